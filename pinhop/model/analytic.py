@@ -1,0 +1,289 @@
+"""The paper's hand-derived kinematic and momentum equations (section 3.2.1-3.2.3).
+
+Every function takes the parameters read from the URDF (:class:`RobotParameters`), so the
+equations and Pinocchio share one source of truth. Functions accept floats or numpy arrays
+(they broadcast). Equation numbers refer to the paper; where the paper is misprinted
+(ERRATA.md item 1) the corrected form is the default and the printed form is kept under a
+name saying so, so that a test can show it is wrong.
+
+Angles: theta1 = theta3 - theta23 - theta12 and theta2 = theta3 - theta23.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import lru_cache
+
+import numpy as np
+
+from pinhop.model.robot import RobotParameters
+
+ArrayLike = float | np.ndarray
+
+
+def _absolute_angles(
+    theta12: ArrayLike, theta23: ArrayLike, theta3: ArrayLike
+) -> tuple[ArrayLike, ArrayLike, ArrayLike]:
+    theta2 = theta3 - theta23
+    return theta2 - theta12, theta2, theta3
+
+
+def cog_offset(
+    params: RobotParameters, theta12: ArrayLike, theta23: ArrayLike, theta3: ArrayLike
+) -> tuple[ArrayLike, ArrayLike]:
+    """Vector from the foot F to the global COG G, eqs. (1)-(2) without X_F, Y_F [m]."""
+    a, b, c = params.cog_lever_a, params.cog_lever_b, params.cog_lever_c
+    t1, t2, t3 = _absolute_angles(theta12, theta23, theta3)
+    return (
+        a * np.cos(t1) + b * np.cos(t2) + c * np.cos(t3),
+        a * np.sin(t1) + b * np.sin(t2) + c * np.sin(t3),
+    )
+
+
+def cog_position(
+    params: RobotParameters,
+    x_foot: ArrayLike,
+    y_foot: ArrayLike,
+    theta12: ArrayLike,
+    theta23: ArrayLike,
+    theta3: ArrayLike,
+) -> tuple[ArrayLike, ArrayLike]:
+    """Global COG (X_G, Y_G) [m], eqs. (1)-(2)."""
+    dx, dy = cog_offset(params, theta12, theta23, theta3)
+    return x_foot + dx, y_foot + dy
+
+
+def cog_jacobian(
+    params: RobotParameters, theta12: float, theta23: float, theta3: float
+) -> np.ndarray:
+    """d(X_G, Y_G) / d(X_F, Y_F, theta12, theta23, theta3), a 2 x 5 matrix (from eqs. 1-2)."""
+    a, b, c = params.cog_lever_a, params.cog_lever_b, params.cog_lever_c
+    t1, t2, t3 = _absolute_angles(theta12, theta23, theta3)
+    # d/dtheta of the lever sum in x (sines) and y (cosines) per absolute angle
+    sx = np.array([-a * np.sin(t1), -b * np.sin(t2), -c * np.sin(t3)])
+    cy = np.array([a * np.cos(t1), b * np.cos(t2), c * np.cos(t3)])
+    # d(theta1, theta2, theta3)/d(theta12, theta23, theta3)
+    chain = np.array([[-1.0, -1.0, 1.0], [0.0, -1.0, 1.0], [0.0, 0.0, 1.0]])
+    jac = np.zeros((2, 5))
+    jac[0, 0] = 1.0
+    jac[1, 1] = 1.0
+    jac[0, 2:] = sx @ chain
+    jac[1, 2:] = cy @ chain
+    return jac
+
+
+def cog_velocity(
+    params: RobotParameters,
+    theta12: ArrayLike,
+    theta23: ArrayLike,
+    theta3: ArrayLike,
+    xdot_foot: ArrayLike,
+    ydot_foot: ArrayLike,
+    theta12dot: ArrayLike,
+    theta23dot: ArrayLike,
+    theta3dot: ArrayLike,
+) -> tuple[ArrayLike, ArrayLike]:
+    """COG velocity (Xdot_G, Ydot_G) [m/s], time derivative of eqs. (1)-(2)."""
+    a, b, c = params.cog_lever_a, params.cog_lever_b, params.cog_lever_c
+    t1, t2, t3 = _absolute_angles(theta12, theta23, theta3)
+    w2 = theta3dot - theta23dot
+    w1 = w2 - theta12dot
+    xdot = xdot_foot - a * np.sin(t1) * w1 - b * np.sin(t2) * w2 - c * np.sin(t3) * theta3dot
+    ydot = ydot_foot + a * np.cos(t1) * w1 + b * np.cos(t2) * w2 + c * np.cos(t3) * theta3dot
+    return xdot, ydot
+
+
+def cog_acceleration(
+    params: RobotParameters,
+    theta12: ArrayLike,
+    theta23: ArrayLike,
+    theta3: ArrayLike,
+    theta12dot: ArrayLike,
+    theta23dot: ArrayLike,
+    theta3dot: ArrayLike,
+    xddot_foot: ArrayLike,
+    yddot_foot: ArrayLike,
+    theta12ddot: ArrayLike,
+    theta23ddot: ArrayLike,
+    theta3ddot: ArrayLike,
+) -> tuple[ArrayLike, ArrayLike]:
+    """COG acceleration (Xddot_G, Yddot_G) [m/s^2], the left-hand sides of eqs. (4)-(5).
+
+    Equals ``J(theta) pddot + bias(theta, thetadot)``; see :func:`cog_bias_acceleration`.
+    """
+    a, b, c = params.cog_lever_a, params.cog_lever_b, params.cog_lever_c
+    t1, t2, t3 = _absolute_angles(theta12, theta23, theta3)
+    w2 = theta3dot - theta23dot
+    w1 = w2 - theta12dot
+    e2 = theta3ddot - theta23ddot
+    e1 = e2 - theta12ddot
+    s1, s2, s3 = np.sin(t1), np.sin(t2), np.sin(t3)
+    c1, c2, c3 = np.cos(t1), np.cos(t2), np.cos(t3)
+    xddot = (
+        xddot_foot
+        - a * s1 * e1 - b * s2 * e2 - c * s3 * theta3ddot
+        - a * c1 * w1**2 - b * c2 * w2**2 - c * c3 * theta3dot**2
+    )
+    yddot = (
+        yddot_foot
+        + a * c1 * e1 + b * c2 * e2 + c * c3 * theta3ddot
+        - a * s1 * w1**2 - b * s2 * w2**2 - c * s3 * theta3dot**2
+    )
+    return xddot, yddot
+
+
+def cog_bias_acceleration(
+    params: RobotParameters,
+    theta12: float,
+    theta23: float,
+    theta3: float,
+    theta12dot: float,
+    theta23dot: float,
+    theta3dot: float,
+) -> np.ndarray:
+    """Velocity-product part of the COG acceleration (zero second derivatives) [m/s^2]."""
+    return np.array(
+        cog_acceleration(
+            params, theta12, theta23, theta3, theta12dot, theta23dot, theta3dot,
+            0.0, 0.0, 0.0, 0.0, 0.0,
+        )
+    )
+
+
+@dataclass(frozen=True)
+class MomentumConstants:
+    """The constants d_i and e_ij below eq. (3) [kg m^2], exactly as printed in the paper."""
+
+    d1: float
+    d2: float
+    d3: float
+    e12: float
+    e13: float
+    e23: float
+
+
+@lru_cache(maxsize=32)
+def momentum_constants(params: RobotParameters) -> MomentumConstants:
+    """d1, d2, d3, e12, e13, e23 of eq. (3) from the robot's parameters."""
+    l1, l2, l3 = (link.length for link in params.links)
+    m1, m2, m3 = (link.mass for link in params.links)
+    i1, i2, i3 = (link.inertia for link in params.links)
+    al, be, ga = params.alpha, params.beta, params.gamma
+    total = m1 + m2 + m3
+    return MomentumConstants(
+        d1=i1 + l1**2 / total * m1 * (m2 + m3) * (1 - al) ** 2,
+        d2=i2 + l2**2 / total * (be**2 * m1 * m2 + (m1 + (1 - be) ** 2 * m2) * m3),
+        d3=i3 + l3**2 / total * ga**2 * m3 * (m1 + m2),
+        e12=l1 * l2 / total * m1 * (1 - al) * (be * m2 + m3),
+        e13=l1 * l3 / total * ga * m1 * m3 * (1 - al),
+        e23=l2 * l3 / total * ga * m3 * (m1 + (1 - be) * m2),
+    )
+
+
+def momentum_coefficients(
+    params: RobotParameters, theta12: ArrayLike, theta23: ArrayLike
+) -> tuple[ArrayLike, ArrayLike, ArrayLike]:
+    """The coefficients (A3, A23, A12) of eq. (3) [kg m^2]; they do not depend on theta3."""
+    k = momentum_constants(params)
+    c12, c23, c123 = np.cos(theta12), np.cos(theta23), np.cos(theta12 + theta23)
+    a3 = k.d1 + k.d2 + k.d3 + 2 * k.e12 * c12 + 2 * k.e23 * c23 + 2 * k.e13 * c123
+    a23 = k.d1 + k.d2 + 2 * k.e12 * c12 + k.e23 * c23 + k.e13 * c123
+    a12 = k.d1 + k.e12 * c12 + k.e13 * c123
+    return a3, a23, a12
+
+
+def momentum_coefficient_gradients(
+    params: RobotParameters, theta12: ArrayLike, theta23: ArrayLike
+) -> tuple[tuple[ArrayLike, ArrayLike], tuple[ArrayLike, ArrayLike], tuple[ArrayLike, ArrayLike]]:
+    """Partial derivatives ((dA3/dth12, dA3/dth23), (dA23/...), (dA12/...)) [kg m^2/rad]."""
+    k = momentum_constants(params)
+    s12, s23, s123 = np.sin(theta12), np.sin(theta23), np.sin(theta12 + theta23)
+    return (
+        (-2 * k.e12 * s12 - 2 * k.e13 * s123, -2 * k.e23 * s23 - 2 * k.e13 * s123),
+        (-2 * k.e12 * s12 - k.e13 * s123, -k.e23 * s23 - k.e13 * s123),
+        (-k.e12 * s12 - k.e13 * s123, -k.e13 * s123),
+    )
+
+
+def angular_momentum(
+    params: RobotParameters,
+    theta12: ArrayLike,
+    theta23: ArrayLike,
+    theta12dot: ArrayLike,
+    theta23dot: ArrayLike,
+    theta3dot: ArrayLike,
+) -> ArrayLike:
+    """Angular momentum about the COG, eq. (3) with the corrected signs [kg m^2/s].
+
+    ``mu_G = A3 theta3dot - A23 theta23dot - A12 theta12dot`` (ERRATA.md item 1).
+    """
+    a3, a23, a12 = momentum_coefficients(params, theta12, theta23)
+    return a3 * theta3dot - a23 * theta23dot - a12 * theta12dot
+
+
+def angular_momentum_as_printed(
+    params: RobotParameters,
+    theta12: ArrayLike,
+    theta23: ArrayLike,
+    theta12dot: ArrayLike,
+    theta23dot: ArrayLike,
+    theta3dot: ArrayLike,
+) -> ArrayLike:
+    """Eq. (3) exactly as printed (``+`` signs). Wrong; kept so tests can show it."""
+    a3, a23, a12 = momentum_coefficients(params, theta12, theta23)
+    return a3 * theta3dot + a23 * theta23dot + a12 * theta12dot
+
+
+def angular_momentum_rate(
+    params: RobotParameters,
+    theta12: ArrayLike,
+    theta23: ArrayLike,
+    theta12dot: ArrayLike,
+    theta23dot: ArrayLike,
+    theta3dot: ArrayLike,
+    theta12ddot: ArrayLike,
+    theta23ddot: ArrayLike,
+    theta3ddot: ArrayLike,
+) -> ArrayLike:
+    """Time derivative of the angular momentum about the COG, left side of eq. (6) [N m]."""
+    a3, a23, a12 = momentum_coefficients(params, theta12, theta23)
+    (g3a, g3b), (g23a, g23b), (g12a, g12b) = momentum_coefficient_gradients(
+        params, theta12, theta23
+    )
+    a3dot = g3a * theta12dot + g3b * theta23dot
+    a23dot = g23a * theta12dot + g23b * theta23dot
+    a12dot = g12a * theta12dot + g12b * theta23dot
+    return (
+        a3 * theta3ddot - a23 * theta23ddot - a12 * theta12ddot
+        + a3dot * theta3dot - a23dot * theta23dot - a12dot * theta12dot
+    )
+
+
+def theta3_rate(
+    params: RobotParameters,
+    mu_G: ArrayLike,
+    theta12: ArrayLike,
+    theta23: ArrayLike,
+    theta12dot: ArrayLike,
+    theta23dot: ArrayLike,
+) -> ArrayLike:
+    """Body rate from the Chaplygin form, eq. (16) corrected (ERRATA.md item 2) [rad/s].
+
+    ``theta3dot = (mu_G + A23 theta23dot + A12 theta12dot) / A3``; the right-hand side does not
+    depend on theta3, which is what lets eq. (17) integrate it.
+    """
+    a3, a23, a12 = momentum_coefficients(params, theta12, theta23)
+    return (mu_G + a23 * theta23dot + a12 * theta12dot) / a3
+
+
+def theta3_rate_as_printed(
+    params: RobotParameters,
+    mu_G: ArrayLike,
+    theta12: ArrayLike,
+    theta23: ArrayLike,
+    theta12dot: ArrayLike,
+    theta23dot: ArrayLike,
+) -> ArrayLike:
+    """Eq. (16) exactly as printed (``-`` signs). Wrong; kept so tests can show it."""
+    a3, a23, a12 = momentum_coefficients(params, theta12, theta23)
+    return (mu_G - a23 * theta23dot - a12 * theta12dot) / a3
