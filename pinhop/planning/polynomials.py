@@ -1,0 +1,82 @@
+"""Fifth-order polynomials between two (position, velocity, acceleration) boundary states.
+
+Used for the flight (section 3.2.3) and stance (section 3.4) steer functions. Coefficients are
+in powers of the normalised time s = t / T, which keeps the 6 x 6 solve well conditioned.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from pinhop.errors import InfeasibleHopError
+
+
+@dataclass(frozen=True)
+class BoundaryState:
+    """Value and first two time derivatives of a scalar at one end of an interval."""
+
+    position: float
+    velocity: float
+    acceleration: float
+
+
+@dataclass(frozen=True)
+class QuinticPolynomial:
+    """x(t) = sum_k c_k (t / T)^k on [0, T], meeting six boundary values.
+
+    Attributes:
+        duration: T [s].
+        coefficients: c_0 ... c_5 in powers of s = t / T (units of x).
+    """
+
+    duration: float
+    coefficients: tuple[float, float, float, float, float, float]
+
+    @classmethod
+    def from_boundary(
+        cls, start: BoundaryState, end: BoundaryState, duration: float
+    ) -> QuinticPolynomial:
+        """The unique quintic with x, xdot, xddot equal to ``start`` at 0 and ``end`` at T.
+
+        Raises:
+            InfeasibleHopError: ``duration`` is not positive and finite.
+        """
+        if not (math.isfinite(duration) and duration > 0.0):
+            raise InfeasibleHopError(f"polynomial duration must be positive, got {duration} s")
+        T = duration
+        x0, v0, a0 = start.position, start.velocity * T, start.acceleration * T * T
+        x1, v1, a1 = end.position, end.velocity * T, end.acceleration * T * T
+        # closed form of the 3 x 3 solve for c3, c4, c5 with s in [0, 1]
+        c0, c1, c2 = x0, v0, 0.5 * a0
+        r0 = x1 - (c0 + c1 + c2)
+        r1 = v1 - (c1 + 2 * c2)
+        r2 = a1 - 2 * c2
+        c3 = 10 * r0 - 4 * r1 + 0.5 * r2
+        c4 = -15 * r0 + 7 * r1 - r2
+        c5 = 6 * r0 - 3 * r1 + 0.5 * r2
+        return cls(duration=T, coefficients=(c0, c1, c2, c3, c4, c5))
+
+    def evaluate(self, t: float | np.ndarray, derivative: int = 0) -> float | np.ndarray:
+        """Value (``derivative = 0``), rate (1) or second derivative (2) at time(s) ``t``."""
+        c0, c1, c2, c3, c4, c5 = self.coefficients
+        T = self.duration
+        s = np.asarray(t, dtype=float) / T if not isinstance(t, float) else t / T
+        if derivative == 0:
+            out = c0 + s * (c1 + s * (c2 + s * (c3 + s * (c4 + s * c5))))
+        elif derivative == 1:
+            out = (c1 + s * (2 * c2 + s * (3 * c3 + s * (4 * c4 + s * 5 * c5)))) / T
+        elif derivative == 2:
+            out = (2 * c2 + s * (6 * c3 + s * (12 * c4 + s * 20 * c5))) / (T * T)
+        else:
+            raise ValueError(f"derivative must be 0, 1 or 2, got {derivative}")
+        return out
+
+    def boundary(self, at_end: bool) -> BoundaryState:
+        """The boundary state the polynomial actually has at t = 0 or t = T."""
+        t = self.duration if at_end else 0.0
+        return BoundaryState(
+            float(self.evaluate(t)), float(self.evaluate(t, 1)), float(self.evaluate(t, 2))
+        )
