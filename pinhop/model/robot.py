@@ -99,19 +99,19 @@ class RobotParameters:
 
     @property
     def cog_lever_a(self) -> float:
-        """a = (alpha eta1 + eta2 + eta3) l1 [m], below eq. (2)."""
+        """A = (alpha eta1 + eta2 + eta3) l1 [m], below eq. (2)."""
         e1, e2, e3 = self.eta
         return (self.alpha * e1 + e2 + e3) * self.lower_leg.length
 
     @property
     def cog_lever_b(self) -> float:
-        """b = (beta eta2 + eta3) l2 [m], below eq. (2)."""
+        """B = (beta eta2 + eta3) l2 [m], below eq. (2)."""
         _, e2, e3 = self.eta
         return (self.beta * e2 + e3) * self.upper_leg.length
 
     @property
     def cog_lever_c(self) -> float:
-        """c = gamma eta3 l3 [m], below eq. (2)."""
+        """C = gamma eta3 l3 [m], below eq. (2)."""
         return self.gamma * self.eta[2] * self.body.length
 
     def table(self) -> str:
@@ -205,7 +205,8 @@ def _link_parameters(
     ratio = float(lever[0]) / length
     if not 0.0 < ratio < 1.0:
         raise ModelError(
-            f"{urdf}: link '{name}' has its COM at {lever[0]:.4g} m, outside (0, l = {length:.4g} m)"
+            f"{urdf}: link '{name}' has its COM at {lever[0]:.4g} m, "
+            f"outside (0, l = {length:.4g} m)"
         )
     return LinkParameters(name=name, length=length, mass=mass, inertia=izz, com_ratio=ratio)
 

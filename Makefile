@@ -1,0 +1,46 @@
+# pinhop: developer entry points. Everything runs inside the project venv built from
+# pyproject.toml, so a fresh clone needs nothing but python3 (3.11 preferred).
+
+VENV := .venv
+PY := $(VENV)/bin/python
+PYTHON ?= $(shell command -v python3.11 2>/dev/null || command -v python3)
+
+.PHONY: install install-dev demo test lint bench clean distclean
+
+install: $(VENV)/.installed
+
+$(VENV)/.installed: pyproject.toml
+	$(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install --upgrade pip
+	$(PY) -m pip install -e ".[test]"
+	touch $@
+
+install-dev: $(VENV)/.installed-dev
+
+$(VENV)/.installed-dev: $(VENV)/.installed pyproject.toml
+	$(PY) -m pip install -e ".[dev]"
+	touch $@
+
+demo: $(VENV)/.installed
+	$(PY) -m pinhop run steady --out out/steady
+
+# pytest exits 5 when it collects no test; make treats that like any nonzero exit.
+test: $(VENV)/.installed
+	$(PY) -m pytest -q
+
+lint: $(VENV)/.installed-dev
+	$(VENV)/bin/ruff check .
+
+bench: $(VENV)/.installed
+	@set -e; for script in bench/*.py; do \
+		[ -e "$$script" ] || { echo "no benchmarks in bench/"; exit 0; }; \
+		echo "== $$script"; \
+		$(PY) "$$script"; \
+	done
+
+clean:
+	rm -rf build dist out .pytest_cache .ruff_cache .mypy_cache *.egg-info
+	find . -path ./$(VENV) -prune -o -type d -name __pycache__ -exec rm -rf {} +
+
+distclean: clean
+	rm -rf $(VENV)
