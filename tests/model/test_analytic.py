@@ -1,0 +1,217 @@
+"""The paper's hand-derived equations (pinhop.model.analytic) against Pinocchio's algorithms.
+
+Every check runs on the same seeded random states (tests/model/conftest.py): shapes inside
+the joint limits, any body angle and foot position, rates and accelerations larger than a
+hop produces. Pinocchio is the independent reference: it knows only the URDF.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+import pinocchio as pin
+import pytest
+
+from pinhop.model import analytic
+from pinhop.model.coordinates import paper_to_v
+from pinhop.model.robot import Robot
+
+# Both sides evaluate the same physics in double precision through a few dozen operations,
+# so they agree to ~1e-15 relative; 1e-10 (the issue's bound) leaves 1e5 of margin for
+# rounding and is still 1e5 below the effect of a wrong COM ratio in its 5th digit or of a
+# wrong sign. "Relative" is to the largest magnitude of the quantity over the batch,
+# because every quantity here passes through zero on some state (a pure rtol would then
+# demand exact zeros).
+RTOL = 1e-10
+
+
+def _assert_close(actual: npt.ArrayLike, expected: npt.ArrayLike, what: str) -> None:
+    actual_arr = np.asarray(actual, dtype=float)
+    expected_arr = np.asarray(expected, dtype=float)
+    scale = float(np.abs(expected_arr).max())
+    np.testing.assert_allclose(
+        actual_arr,
+        expected_arr,
+        rtol=RTOL,
+        atol=RTOL * scale,
+        err_msg=f"{what} (batch scale {scale:.3g})",
+    )
+
+
+@dataclass(frozen=True)
+class Batch:
+    """The paper's state arrays (one row per state) and Pinocchio's results for them."""
+
+    p: np.ndarray
+    pdot: np.ndarray
+    pddot: np.ndarray
+    com: np.ndarray
+    vcom: np.ndarray
+    acom: np.ndarray
+    mu_G: np.ndarray
+    mu_G_dot: np.ndarray
+    angular_row_in_paper_rates: np.ndarray
+    linear_rows_in_paper_rates: np.ndarray
+
+
+def _rates_to_v(q: np.ndarray) -> np.ndarray:
+    """dv / d(Xdot_F, Ydot_F, theta12dot, theta23dot, theta3dot), built column by column.
+
+    paper_to_v is linear in the rates, so its image of the unit vectors is the matrix.
+    """
+    return np.column_stack([paper_to_v(q, *unit) for unit in np.eye(5)])
+
+
+@pytest.fixture(scope="module")
+def batch(robot: Robot, paper_states: list) -> Batch:
+    """Pinocchio's COM, centroidal momentum, its rate and A_G on every random state."""
+    model, data = robot.model, robot.create_data()
+    rows: dict[str, list[np.ndarray]] = {k: [] for k in Batch.__dataclass_fields__}
+    for s in paper_states:
+        pin.centerOfMass(model, data, s.q, s.v, s.a)
+        rows["com"].append(data.com[0].copy())
+        rows["vcom"].append(data.vcom[0].copy())
+        rows["acom"].append(data.acom[0].copy())
+        rows["mu_G"].append(pin.computeCentroidalMomentum(model, data, s.q, s.v).angular[2])
+        pin.computeCentroidalMomentumTimeVariation(model, data, s.q, s.v, s.a)
+        rows["mu_G_dot"].append(data.dhg.angular[2])
+        ag = pin.ccrba(model, data, s.q, s.v) @ _rates_to_v(s.q)
+        rows["angular_row_in_paper_rates"].append(ag[5].copy())
+        rows["linear_rows_in_paper_rates"].append(ag[0:2].copy())
+        rows["p"].append(s.p)
+        rows["pdot"].append(s.pdot)
+        rows["pddot"].append(s.pddot)
+    return Batch(**{k: np.array(v) for k, v in rows.items()})
+
+
+def test_pinocchio_motion_stays_in_the_plane(batch: Batch) -> None:
+    """Sanity of the reference: COM z and its derivatives are zero (the model is planar)."""
+    for name in ("com", "vcom", "acom"):
+        np.testing.assert_allclose(
+            getattr(batch, name)[:, 2], 0.0, atol=1e-12, err_msg=f"{name} z component"
+        )
+
+
+def test_cog_position_eqs_1_2(robot: Robot, batch: Batch) -> None:
+    """(X_G, Y_G) of eqs. (1)-(2) equal pin.centerOfMass."""
+    x, y, t12, t23, t3 = batch.p.T
+    xg, yg = analytic.cog_position(robot.params, x, y, t12, t23, t3)
+    _assert_close(np.column_stack([xg, yg]), batch.com[:, :2], "COG position eqs. (1)-(2)")
+
+
+def test_cog_velocity(robot: Robot, batch: Batch) -> None:
+    """cog_velocity and cog_jacobian @ pdot equal Pinocchio's COM velocity."""
+    _, _, t12, t23, t3 = batch.p.T
+    xd, yd = analytic.cog_velocity(robot.params, t12, t23, t3, *batch.pdot.T)
+    _assert_close(np.column_stack([xd, yd]), batch.vcom[:, :2], "cog_velocity")
+    jac_pdot = np.array(
+        [
+            analytic.cog_jacobian(robot.params, *p[2:]) @ pdot
+            for p, pdot in zip(batch.p, batch.pdot, strict=True)
+        ]
+    )
+    _assert_close(jac_pdot, batch.vcom[:, :2], "cog_jacobian @ pdot")
+
+
+def test_cog_acceleration(robot: Robot, batch: Batch) -> None:
+    """cog_acceleration and J pddot + bias equal Pinocchio's COM acceleration."""
+    _, _, t12, t23, t3 = batch.p.T
+    _, _, t12d, t23d, t3d = batch.pdot.T
+    xdd, ydd = analytic.cog_acceleration(
+        robot.params, t12, t23, t3, t12d, t23d, t3d, *batch.pddot.T
+    )
+    _assert_close(np.column_stack([xdd, ydd]), batch.acom[:, :2], "cog_acceleration")
+    split = np.array(
+        [
+            analytic.cog_jacobian(robot.params, *p[2:]) @ pddot
+            + analytic.cog_bias_acceleration(robot.params, *p[2:], *pdot[2:])
+            for p, pdot, pddot in zip(batch.p, batch.pdot, batch.pddot, strict=True)
+        ]
+    )
+    _assert_close(split, batch.acom[:, :2], "cog_jacobian @ pddot + cog_bias_acceleration")
+
+
+def test_cog_jacobian_is_the_linear_momentum_map(robot: Robot, batch: Batch) -> None:
+    """M * cog_jacobian equals the linear rows of ccrba's A_G in the paper's rates."""
+    jac = np.array([analytic.cog_jacobian(robot.params, *p[2:]) for p in batch.p])
+    _assert_close(
+        robot.params.total_mass * jac, batch.linear_rows_in_paper_rates, "M J vs A_G[0:2]"
+    )
+
+
+def test_angular_momentum_eq_3_corrected(robot: Robot, batch: Batch) -> None:
+    """mu_G = A3 th3d - A23 th23d - A12 th12d equals computeCentroidalMomentum (ERRATA 1)."""
+    _, _, t12, t23, _ = batch.p.T
+    _, _, t12d, t23d, t3d = batch.pdot.T
+    mu = analytic.angular_momentum(robot.params, t12, t23, t12d, t23d, t3d)
+    _assert_close(mu, batch.mu_G, "mu_G eq. (3) corrected")
+
+
+def test_angular_momentum_rate_eq_6(robot: Robot, batch: Batch) -> None:
+    """d mu_G / dt (eq. 6) equals computeCentroidalMomentumTimeVariation."""
+    _, _, t12, t23, _ = batch.p.T
+    _, _, t12d, t23d, t3d = batch.pdot.T
+    _, _, t12dd, t23dd, t3dd = batch.pddot.T
+    mudot = analytic.angular_momentum_rate(
+        robot.params, t12, t23, t12d, t23d, t3d, t12dd, t23dd, t3dd
+    )
+    _assert_close(mudot, batch.mu_G_dot, "mu_G_dot eq. (6)")
+
+
+def test_momentum_coefficients_match_ccrba(robot: Robot, batch: Batch) -> None:
+    """A3, A23, A12 are the angular row of A_G: coefficients (0, 0, -A12, -A23, A3)."""
+    _, _, t12, t23, _ = batch.p.T
+    a3, a23, a12 = analytic.momentum_coefficients(robot.params, t12, t23)
+    row = batch.angular_row_in_paper_rates
+    zeros = np.zeros_like(a3)
+    # foot translation moves the whole robot: no angular momentum about G
+    scale = np.abs(row).max()
+    np.testing.assert_allclose(
+        row[:, :2],
+        np.column_stack([zeros, zeros]),
+        atol=RTOL * scale,
+        err_msg="foot-rate coefficients of the angular row",
+    )
+    _assert_close(-a12, row[:, 2], "A12 vs -A_G[5] . dv/dth12d")
+    _assert_close(-a23, row[:, 3], "A23 vs -A_G[5] . dv/dth23d")
+    _assert_close(a3, row[:, 4], "A3 vs A_G[5] . dv/dth3d")
+
+
+def test_momentum_coefficient_gradients(robot: Robot, batch: Batch) -> None:
+    """momentum_coefficient_gradients equal central differences of momentum_coefficients."""
+    _, _, t12, t23, _ = batch.p.T
+    h = 1e-6
+    grads = analytic.momentum_coefficient_gradients(robot.params, t12, t23)
+    plus12 = analytic.momentum_coefficients(robot.params, t12 + h, t23)
+    minus12 = analytic.momentum_coefficients(robot.params, t12 - h, t23)
+    plus23 = analytic.momentum_coefficients(robot.params, t12, t23 + h)
+    minus23 = analytic.momentum_coefficients(robot.params, t12, t23 - h)
+    for k, name in enumerate(("A3", "A23", "A12")):
+        fd12 = (plus12[k] - minus12[k]) / (2 * h)
+        fd23 = (plus23[k] - minus23[k]) / (2 * h)
+        # truncation h^2/6 * |A'''| ~ 1e-13, rounding 1e-16 * 1 / 1e-6 ~ 1e-10 kg m^2: 1e-8
+        np.testing.assert_allclose(grads[k][0], fd12, rtol=0, atol=1e-8, err_msg=f"d{name}/dth12")
+        np.testing.assert_allclose(grads[k][1], fd23, rtol=0, atol=1e-8, err_msg=f"d{name}/dth23")
+
+
+def test_momentum_as_printed_disagrees_with_pinocchio(robot: Robot, batch: Batch) -> None:
+    """Eq. (3) with the printed '+' signs is wrong: the erratum proven, not asserted."""
+    _, _, t12, t23, _ = batch.p.T
+    _, _, t12d, t23d, t3d = batch.pdot.T
+    printed = analytic.angular_momentum_as_printed(robot.params, t12, t23, t12d, t23d, t3d)
+    error = np.abs(printed - batch.mu_G).max()
+    # the body alone carries ~0.8 kg m^2 x a few rad/s: a real misprint shows as O(1)
+    assert error > 0.1, f"printed eq. (3) is off by only {error:.3g} kg m^2/s"
+
+
+def test_theta3_rate_eq_16(robot: Robot, batch: Batch) -> None:
+    """Corrected eq. (16) recovers th3d from Pinocchio's mu_G; the printed one does not."""
+    _, _, t12, t23, _ = batch.p.T
+    _, _, t12d, t23d, t3d = batch.pdot.T
+    rate = analytic.theta3_rate(robot.params, batch.mu_G, t12, t23, t12d, t23d)
+    _assert_close(rate, t3d, "theta3dot from eq. (16) corrected")
+    printed = analytic.theta3_rate_as_printed(robot.params, batch.mu_G, t12, t23, t12d, t23d)
+    error = np.abs(printed - t3d).max()
+    assert error > 0.1, f"printed eq. (16) is off by only {error:.3g} rad/s"
