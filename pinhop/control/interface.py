@@ -1,0 +1,273 @@
+"""The controller interface: an observation in, joint commands out, for any physics engine.
+
+A controller sees an :class:`Observation` (time, Pinocchio ``q, v`` in the URDF's
+coordinates, and what the foot senses of the ground) and answers with a
+:class:`JointCommand` for the three actuated joints, ordered (ankle, knee, hip):
+
+* ankle: the lower leg's absolute angle ``theta1 = atan2(q[3], q[2])``, rate ``v[2]``.
+  The foot is massless, so the ankle torque only acts through a foot standing on the
+  ground: a backend applies it (to ``tau[2]``) in stance and drops it in flight.
+* knee: ``theta12 = q[4]``, rate ``v[3]``; hip: ``theta23 = q[5]``, rate ``v[4]``.
+
+The command is a feed-forward torque plus a PD law around references,
+``tau = tau_ff + kp (q_ref - q) + kd (v_ref - v)``, evaluated by the backend as if it ran in
+the actuator (as the servo drives of real robots do). Handing the gains to the backend
+instead of a bare torque lets a simulator treat the stiff PD terms implicitly, and lets it
+interpolate the references within a control period (``q_ref + v_ref (t - time)``). A backend
+that only takes torques calls :meth:`JointCommand.torque` at every step.
+
+Nothing here depends on pinhop's simulator: :class:`Controller` is a Protocol, and the two
+helpers :func:`joint_positions` and :func:`joint_velocities` are all a foreign loop needs.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Protocol, runtime_checkable
+
+import numpy as np
+
+from pinhop.errors import ConfigurationError
+
+#: Names of the actuated joints, in the order of every array of a :class:`JointCommand`.
+JOINT_NAMES = ("ankle", "knee", "hip")
+ANKLE, KNEE, HIP = 0, 1, 2
+#: Index in Pinocchio's ``v`` (and ``tau``) of each actuated joint (ankle, knee, hip).
+VELOCITY_INDICES = (2, 3, 4)
+
+
+def joint_positions(q: np.ndarray) -> np.ndarray:
+    """Actuated joint angles (theta1, theta12, theta23) [rad] from a Pinocchio ``q``."""
+    return np.array([math.atan2(q[3], q[2]), q[4], q[5]])
+
+
+def joint_velocities(v: np.ndarray) -> np.ndarray:
+    """Actuated joint rates (theta1dot, theta12dot, theta23dot) [rad/s] from a Pinocchio ``v``."""
+    return np.array([v[2], v[3], v[4]])
+
+
+def wrap_angle(angle: float) -> float:
+    """An angle difference brought into [-pi, pi) [rad]."""
+    return (angle + math.pi) % (2.0 * math.pi) - math.pi
+
+
+@dataclass(frozen=True, slots=True)
+class ContactInfo:
+    """What the foot senses of the ground at one instant.
+
+    Attributes:
+        in_contact: True while the ground carries the foot (stance), False in flight.
+        foot: World position (X_F, Y_F) of the ankle point F [m], shape (2,).
+        force: Ground reaction force R = (R_x, R_y) on the foot, world axes [N], shape (2,);
+            zero in flight. A simulator reports the force of the current state.
+        zmp: Zero-moment point ahead of the ankle along the ground, ``tau_A / R_y`` [m] for
+            the last ankle torque applied; None in flight or while R_y vanishes.
+    """
+
+    in_contact: bool
+    foot: np.ndarray
+    force: np.ndarray
+    zmp: float | None = None
+
+
+@dataclass(frozen=True, slots=True)
+class Observation:
+    """The controller's input.
+
+    Attributes:
+        time: Time [s].
+        q: Pinocchio configuration ``(X_F, Y_F, cos theta1, sin theta1, theta12, theta23)``
+            (nq = 6). Read-only: a backend may hand over its own buffer.
+        v: Pinocchio velocity ``(vx, vy, theta1dot, theta12dot, theta23dot)`` (nv = 5),
+            ``(vx, vy)`` the ankle velocity in the lower-leg frame. Read-only.
+        contact: Contact information of the foot.
+    """
+
+    time: float
+    q: np.ndarray
+    v: np.ndarray
+    contact: ContactInfo
+
+
+_FIELDS = ("tau_ff", "q_ref", "v_ref", "kp", "kd")
+
+
+def _vector3(name: str, value: Sequence[float] | np.ndarray | float) -> np.ndarray:
+    array = np.array(value, dtype=float)
+    if array.shape == ():
+        array = np.full(3, float(array))
+    if array.shape != (3,):
+        raise ConfigurationError(
+            f"JointCommand.{name} must hold 3 values (ankle, knee, hip), got shape {array.shape}"
+        )
+    if not np.isfinite(array).all():
+        raise ConfigurationError(f"JointCommand.{name} must be finite, got {array}")
+    return array
+
+
+@dataclass(frozen=True, slots=True, init=False)
+class JointCommand:
+    """Feed-forward torques, references and PD gains of the ankle, knee and hip.
+
+    Every array holds 3 values ordered (ankle, knee, hip) (:data:`JOINT_NAMES`); a scalar is
+    broadcast to all three. The torque of joint i is
+    ``tau_ff[i] + kp[i] (q_ref[i] - q[i]) + kd[i] (v_ref[i] - v[i])``, the ankle's position
+    error wrapped into [-pi, pi). The ankle's final torque is then clipped to
+    ``ankle_torque_bounds`` when given (the ZMP truncation of section 3.4: with R_y the
+    measured normal force, ``(-l_F2 R_y, l_F1 R_y)`` keeps the ZMP inside the foot).
+
+    Attributes:
+        tau_ff: Feed-forward torques [N m].
+        q_ref: Reference angles (theta1, theta12, theta23) [rad].
+        v_ref: Reference rates [rad/s].
+        kp: Proportional gains [N m/rad], >= 0.
+        kd: Derivative gains [N m s/rad], >= 0.
+        ankle_torque_bounds: Optional (lo, hi) bound of the ankle torque [N m], lo <= hi.
+    """
+
+    tau_ff: np.ndarray
+    q_ref: np.ndarray
+    v_ref: np.ndarray
+    kp: np.ndarray
+    kd: np.ndarray
+    ankle_torque_bounds: tuple[float, float] | None
+
+    def __init__(
+        self,
+        tau_ff: Sequence[float] | np.ndarray | float = 0.0,
+        q_ref: Sequence[float] | np.ndarray | float = 0.0,
+        v_ref: Sequence[float] | np.ndarray | float = 0.0,
+        kp: Sequence[float] | np.ndarray | float = 0.0,
+        kd: Sequence[float] | np.ndarray | float = 0.0,
+        ankle_torque_bounds: tuple[float, float] | None = None,
+    ) -> None:
+        """Validate and store the command (raises :class:`ConfigurationError`)."""
+        values = [
+            (value, value, value) if isinstance(value, float | int) else value
+            for value in (tau_ff, q_ref, v_ref, kp, kd)
+        ]
+        try:
+            # Fast path (the common case in a control loop): five 3-vectors at once.
+            stack = np.array(values, dtype=float)
+        except (ValueError, TypeError):
+            stack = None
+        if stack is None or stack.shape != (5, 3):
+            stack = np.stack(
+                [
+                    _vector3(name, value)
+                    for name, value in zip(_FIELDS, values, strict=True)
+                ]
+            )
+        if not np.isfinite(stack).all():
+            for name, row in zip(_FIELDS, stack, strict=True):
+                _vector3(name, row)
+        if stack[3:].min() < 0.0:
+            raise ConfigurationError(
+                f"JointCommand gains must be >= 0, got kp = {stack[3]}, kd = {stack[4]}"
+            )
+        if ankle_torque_bounds is not None:
+            lo, hi = (float(b) for b in ankle_torque_bounds)
+            if not (math.isfinite(lo) and math.isfinite(hi) and lo <= hi):
+                raise ConfigurationError(
+                    "JointCommand.ankle_torque_bounds must be finite with lo <= hi, "
+                    f"got ({lo}, {hi})"
+                )
+            ankle_torque_bounds = (lo, hi)
+        stack.flags.writeable = False
+        object.__setattr__(self, "tau_ff", stack[0])
+        object.__setattr__(self, "q_ref", stack[1])
+        object.__setattr__(self, "v_ref", stack[2])
+        object.__setattr__(self, "kp", stack[3])
+        object.__setattr__(self, "kd", stack[4])
+        object.__setattr__(self, "ankle_torque_bounds", ankle_torque_bounds)
+
+    @classmethod
+    def zero(cls) -> JointCommand:
+        """No torque at all (limp joints)."""
+        return cls()
+
+    def position_error(self, q_joint: np.ndarray) -> np.ndarray:
+        """``q_ref - q`` [rad], the ankle's entry wrapped into [-pi, pi)."""
+        error = self.q_ref - np.asarray(q_joint, dtype=float)
+        error[ANKLE] = wrap_angle(error[ANKLE])
+        return error
+
+    def unclipped_torque(self, q_joint: np.ndarray, v_joint: np.ndarray) -> np.ndarray:
+        """The PD + feed-forward torques before the ankle bound [N m]."""
+        return (
+            self.tau_ff
+            + self.kp * self.position_error(q_joint)
+            + self.kd * (self.v_ref - np.asarray(v_joint, dtype=float))
+        )
+
+    def clip_ankle(self, ankle_torque: float) -> float:
+        """The ankle torque clipped to :attr:`ankle_torque_bounds` [N m]."""
+        if self.ankle_torque_bounds is None:
+            return ankle_torque
+        lo, hi = self.ankle_torque_bounds
+        return min(max(ankle_torque, lo), hi)
+
+    def torque(self, q_joint: np.ndarray, v_joint: np.ndarray) -> np.ndarray:
+        """Joint torques (ankle, knee, hip) [N m] at joint angles and rates.
+
+        Args:
+            q_joint: (theta1, theta12, theta23) [rad] (see :func:`joint_positions`).
+            v_joint: Their rates [rad/s] (see :func:`joint_velocities`).
+
+        Returns:
+            ``tau_ff + kp (q_ref - q) + kd (v_ref - v)``, the ankle's entry clipped to
+            :attr:`ankle_torque_bounds`.
+        """
+        tau = self.unclipped_torque(q_joint, v_joint)
+        tau[ANKLE] = self.clip_ankle(float(tau[ANKLE]))
+        return tau
+
+
+@runtime_checkable
+class Controller(Protocol):
+    """What a backend drives: observations in, joint commands out."""
+
+    def reset(self, observation: Observation) -> None:
+        """Start a run from ``observation`` (clears any state of a previous run)."""
+        ...
+
+    def command(self, observation: Observation) -> JointCommand:
+        """The joint command to apply from ``observation.time`` until the next call."""
+        ...
+
+
+@dataclass(frozen=True)
+class HoldPostureController:
+    """PD about a fixed posture (ankle, knee, hip angles), with the ZMP truncation.
+
+    A minimal controller: it holds ``posture`` with gains ``kp, kd`` and, when
+    ``foot_length = (l_F1, l_F2)`` is given, bounds the ankle torque to
+    ``(-l_F2 R_y, l_F1 R_y)`` from the measured normal force. Useful to stand the robot, to
+    drop it, and to test a backend.
+
+    Attributes:
+        posture: Target (theta1, theta12, theta23) [rad].
+        kp: Proportional gains [N m/rad] (scalar or 3 values).
+        kd: Derivative gains [N m s/rad] (scalar or 3 values).
+        foot_length: (l_F1, l_F2) [m] for the ZMP truncation; None to skip it.
+    """
+
+    posture: tuple[float, float, float]
+    kp: float | tuple[float, float, float] = 400.0
+    kd: float | tuple[float, float, float] = 40.0
+    foot_length: tuple[float, float] | None = None
+
+    def reset(self, observation: Observation) -> None:
+        """Nothing to reset: the controller has no state."""
+
+    def command(self, observation: Observation) -> JointCommand:
+        """PD about :attr:`posture`, ankle torque bounded by the ZMP condition."""
+        bounds = None
+        if self.foot_length is not None:
+            r_y = max(float(observation.contact.force[1]), 0.0)
+            bounds = (-self.foot_length[1] * r_y, self.foot_length[0] * r_y)
+        return JointCommand(
+            q_ref=self.posture, kp=self.kp, kd=self.kd, ankle_torque_bounds=bounds
+        )

@@ -1,0 +1,425 @@
+"""Touch-down impact (section 3.3): inelastic, impulsive, at the ankle point F.
+
+Assumptions of the paper: the foot is a point at the ankle F; it neither bounces nor slips
+(its velocity is zero right after impact); the configuration does not change during the
+impact; impulsive forces other than the percussions (gravity, actuator torques) are
+negligible.
+
+Two independent solutions are provided and tested against each other:
+
+* :func:`impact_newton_euler` -- the paper's Newton-Euler percussion equations per link, read
+  as ERRATA.md item 4 says: link 1 (lower leg) receives ``P_F`` at F from the ground and
+  ``-P_K`` at K, link 2 receives ``P_K`` at K and ``-P_H`` at H, link 3 receives ``P_H`` at H;
+  moments are ``r x P`` with ``r`` from the link's own COG ``G_i`` to the joint. Nine scalar
+  equations, nine unknowns (three post-impact rates, three planar percussions), solved as one
+  linear system. Nothing of Pinocchio is used apart from reading ``q`` and ``v``.
+* :func:`impact_pinocchio` -- Pinocchio's ``impulseDynamics``. Two contact models:
+  ``"kkt-2d"`` (default) passes the ankle's 2 x nv world-XY Jacobian ``J`` to the KKT
+  overload, ``v+ = v- - M^-1 J^T (J M^-1 J^T)^-1 J v-``, exact; ``"proximal-3d"`` uses a
+  3-D ``RigidConstraintModel`` at the ankle frame. In the planar model its out-of-plane row
+  is empty, so its Delassus matrix is singular; the proximal settings' ``mu`` regularises it
+  (``mu = 0`` returns NaN) at the price of an error proportional to ``mu`` (about
+  ``1e-11`` rad/s for the default ``mu = 1e-12``).
+
+After the impact, :func:`post_impact_acceleration` gives the accelerations from the stance
+equations of motion (foot fixed) with the torques held at their touch-down values, as the
+paper does; :func:`touchdown_torques` computes those values from the flight's last state.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+import pinocchio as pin
+
+from pinhop.errors import ConfigurationError, ContactError
+from pinhop.model.coordinates import check_configuration, paper_to_v, q_to_paper, v_to_paper
+from pinhop.model.dynamics import point_jacobian
+from pinhop.model.robot import Robot
+from pinhop.planning.stance import ankle_contact_3d, checked_state, stance_forward_dynamics
+
+ImpactMethod = Literal["newton-euler", "kkt-2d", "proximal-3d"]
+
+#: Regularisation of the 3-D proximal contact; the error it causes scales with it.
+DEFAULT_PROXIMAL_MU = 1e-12
+
+
+@dataclass(frozen=True)
+class ImpactResult:
+    """State jump of an inelastic impact at the ankle F.
+
+    Percussions are impulses [N s] in world axes (X forward, Y up).
+
+    Attributes:
+        q: Configuration, unchanged by the impact (Pinocchio ``q``).
+        v_minus: Pinocchio velocity just before impact.
+        v_plus: Pinocchio velocity just after impact (foot velocity zero).
+        P_F: Percussion of the ground on the lower leg at F, shape (2,) [N s].
+        P_K: Percussion of the lower leg on the upper leg at the knee K, shape (2,) [N s].
+        P_H: Percussion of the upper leg on the body at the hip H, shape (2,) [N s].
+        kinetic_energy_before: Kinetic energy before impact [J].
+        kinetic_energy_after: Kinetic energy after impact [J].
+        energy_lost: ``kinetic_energy_before - kinetic_energy_after`` (>= 0) [J].
+        method: Which solution produced the result ("newton-euler", "kkt-2d", "proximal-3d").
+    """
+
+    q: np.ndarray
+    v_minus: np.ndarray
+    v_plus: np.ndarray
+    P_F: np.ndarray
+    P_K: np.ndarray
+    P_H: np.ndarray
+    kinetic_energy_before: float
+    kinetic_energy_after: float
+    energy_lost: float
+    method: str
+
+    @property
+    def ground_pushes(self) -> bool:
+        """True if the vertical ground percussion points upwards (P_F^y > 0), section 3.3."""
+        return bool(self.P_F[1] > 0.0)
+
+    def paper_rates_plus(self) -> tuple[float, float, float]:
+        """Post-impact (theta12dot, theta23dot, theta3dot) [rad/s]."""
+        rates = v_to_paper(self.q, self.v_plus)
+        return rates.theta12, rates.theta23, rates.theta3
+
+
+def _check_inputs(robot: Robot, q: np.ndarray, v_minus: np.ndarray) -> tuple[np.ndarray, ...]:
+    q = np.asarray(q, dtype=float)
+    v_minus = np.asarray(v_minus, dtype=float)
+    check_configuration(robot, q, v_minus)
+    return q, v_minus
+
+
+def _perp(r: np.ndarray) -> np.ndarray:
+    """K x r for a planar vector r (rotation by +90 degrees)."""
+    return np.array([-r[1], r[0]])
+
+
+def _cross(r: np.ndarray, p: np.ndarray) -> float:
+    """Z component of r x p."""
+    return float(r[0] * p[1] - r[1] * p[0])
+
+
+def _kinetic_energy(robot: Robot, data: pin.Data, q: np.ndarray, v: np.ndarray) -> float:
+    return float(pin.computeKineticEnergy(robot.model, data, q, v))
+
+
+def _finish(
+    robot: Robot,
+    q: np.ndarray,
+    v_minus: np.ndarray,
+    v_plus: np.ndarray,
+    percussions: tuple[np.ndarray, np.ndarray, np.ndarray],
+    method: str,
+    require_compression: bool,
+) -> ImpactResult:
+    data = robot.create_data()
+    before = _kinetic_energy(robot, data, q, v_minus)
+    after = _kinetic_energy(robot, data, q, v_plus)
+    result = ImpactResult(
+        q=q.copy(),
+        v_minus=v_minus.copy(),
+        v_plus=v_plus,
+        P_F=percussions[0],
+        P_K=percussions[1],
+        P_H=percussions[2],
+        kinetic_energy_before=before,
+        kinetic_energy_after=after,
+        energy_lost=before - after,
+        method=method,
+    )
+    if require_compression and not result.ground_pushes:
+        foot = v_to_paper(q, v_minus)
+        raise ContactError(
+            f"impact ({method}): the ground would have to pull the foot, P_F^y = "
+            f"{result.P_F[1]:.6g} N s <= 0 (pre-impact foot velocity "
+            f"({foot.x_foot:.4g}, {foot.y_foot:.4g}) m/s); choose a touch-down foot velocity "
+            "with a downward component or pass require_compression=False"
+        )
+    return result
+
+
+def impact_newton_euler(
+    robot: Robot, q: np.ndarray, v_minus: np.ndarray, require_compression: bool = True
+) -> ImpactResult:
+    """Impact from the paper's per-link Newton-Euler percussion equations (section 3.3).
+
+    Unknowns ``x = (theta12dot+, theta23dot+, theta3dot+, P_F, P_K, P_H)`` (9 scalars); the
+    post-impact link velocities follow from the rates with the foot at rest. Equations::
+
+        m1 (V_G1+ - V_G1-) = P_F - P_K
+        m2 (V_G2+ - V_G2-) = P_K - P_H
+        m3 (V_G3+ - V_G3-) = P_H
+        I1 (w1+ - w1-) = (F - G1) x P_F - (K - G1) x P_K
+        I2 (w2+ - w2-) = (K - G2) x P_K - (H - G2) x P_H
+        I3 (w3+ - w3-) = (H - G3) x P_H
+
+    with ``w1 = theta1dot``, ``w2 = theta2dot``, ``w3 = theta3dot`` (ERRATA.md item 4).
+
+    Args:
+        robot: The robot (its parameters give lengths, masses, inertias, COM ratios).
+        q: Configuration at touch-down (Pinocchio ``q``).
+        v_minus: Velocity just before impact (Pinocchio ``v``).
+        require_compression: Raise :class:`ContactError` unless ``P_F^y > 0``.
+
+    Returns:
+        The impact result, ``method = "newton-euler"``.
+
+    Raises:
+        ConfigurationError: ``q`` or ``v_minus`` is malformed or not finite.
+        ContactError: ``P_F^y <= 0`` and ``require_compression`` is set.
+    """
+    q, v_minus = _check_inputs(robot, q, v_minus)
+    p = robot.params
+    (l1, l2, l3) = (link.length for link in p.links)
+    (m1, m2, m3) = (link.mass for link in p.links)
+    (i1, i2, i3) = (link.inertia for link in p.links)
+    pose = q_to_paper(q)
+    th3 = pose.theta3
+    th2 = th3 - pose.theta23
+    th1 = th2 - pose.theta12
+    e1, e2, e3 = (np.array([math.cos(t), math.sin(t)]) for t in (th1, th2, th3))
+    # points relative to F
+    knee = l1 * e1
+    hip = knee + l2 * e2
+    g1 = p.alpha * l1 * e1
+    g2 = knee + p.beta * l2 * e2
+    g3 = hip + p.gamma * l3 * e3
+    foot = np.zeros(2)
+
+    # absolute rates w = T (theta12dot, theta23dot, theta3dot)
+    rate_map = np.array([[-1.0, -1.0, 1.0], [0.0, -1.0, 1.0], [0.0, 0.0, 1.0]])
+    # COG velocities relative to the foot: V_Gi = sum_j w_j perp(lever_ij) = L_i w
+    levers = (
+        (g1 - foot, np.zeros(2), np.zeros(2)),
+        (knee - foot, g2 - knee, np.zeros(2)),
+        (knee - foot, hip - knee, g3 - hip),
+    )
+    link_velocity_maps = [np.column_stack([_perp(r) for r in row]) @ rate_map for row in levers]
+
+    before = v_to_paper(q, v_minus)
+    rates_minus = np.array([before.theta12, before.theta23, before.theta3])
+    w_minus = rate_map @ rates_minus
+    foot_velocity_minus = np.array([before.x_foot, before.y_foot])
+    v_g_minus = [foot_velocity_minus + lmap @ rates_minus for lmap in link_velocity_maps]
+
+    masses = (m1, m2, m3)
+    inertias = (i1, i2, i3)
+    a_mat = np.zeros((9, 9))
+    rhs = np.zeros(9)
+    eye = np.eye(2)
+    # columns: 0-2 rates, 3-4 P_F, 5-6 P_K, 7-8 P_H
+    pf, pk, ph = slice(3, 5), slice(5, 7), slice(7, 9)
+    # linear momentum of each link: m_i V_Gi+ - (percussions) = m_i V_Gi-
+    for i, (mass, lmap) in enumerate(zip(masses, link_velocity_maps, strict=True)):
+        rows = slice(2 * i, 2 * i + 2)
+        a_mat[rows, 0:3] = mass * lmap
+        rhs[rows] = mass * v_g_minus[i]
+    a_mat[0:2, pf] = -eye  # link 1: + P_F
+    a_mat[0:2, pk] = eye  # link 1: - P_K
+    a_mat[2:4, pk] = -eye  # link 2: + P_K
+    a_mat[2:4, ph] = eye  # link 2: - P_H
+    a_mat[4:6, ph] = -eye  # link 3: + P_H
+
+    def moment_row(r: np.ndarray) -> np.ndarray:
+        # d/dP of (r x P) = (-r_y, r_x)
+        return np.array([-r[1], r[0]])
+
+    # angular momentum of each link about its own COG: I_i w_i+ - (moments) = I_i w_i-
+    for i, inertia in enumerate(inertias):
+        row = 6 + i
+        a_mat[row, 0:3] = inertia * rate_map[i]
+        rhs[row] = inertia * w_minus[i]
+    a_mat[6, pf] = -moment_row(foot - g1)
+    a_mat[6, pk] = moment_row(knee - g1)
+    a_mat[7, pk] = -moment_row(knee - g2)
+    a_mat[7, ph] = moment_row(hip - g2)
+    a_mat[8, ph] = -moment_row(hip - g3)
+
+    x = np.linalg.solve(a_mat, rhs)
+    v_plus = paper_to_v(q, 0.0, 0.0, x[0], x[1], x[2])
+    return _finish(
+        robot,
+        q,
+        v_minus,
+        v_plus,
+        (x[pf].copy(), x[pk].copy(), x[ph].copy()),
+        "newton-euler",
+        require_compression,
+    )
+
+
+def _link_com_velocities(robot: Robot, data: pin.Data, q: np.ndarray, v: np.ndarray) -> list:
+    """World XY velocity of each link's COM (lower leg, upper leg, body), from Pinocchio."""
+    model = robot.model
+    pin.forwardKinematics(model, data, q, v)
+    out = []
+    for joint_id in range(1, model.njoints):
+        local = data.v[joint_id]
+        lever = model.inertias[joint_id].lever
+        vel_local = local.linear + np.cross(local.angular, lever)
+        out.append((data.oMi[joint_id].rotation @ vel_local)[:2])
+    return out
+
+
+def _joint_percussions(
+    robot: Robot, q: np.ndarray, v_minus: np.ndarray, v_plus: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """P_K and P_H from the momentum jumps of the links above each joint."""
+    data = robot.create_data()
+    before = _link_com_velocities(robot, data, q, v_minus)
+    after = _link_com_velocities(robot, data, q, v_plus)
+    m2, m3 = robot.params.upper_leg.mass, robot.params.body.mass
+    p_h = m3 * (after[2] - before[2])
+    p_k = p_h + m2 * (after[1] - before[1])
+    return p_k, p_h
+
+
+def impact_pinocchio(
+    robot: Robot,
+    q: np.ndarray,
+    v_minus: np.ndarray,
+    contact: Literal["kkt-2d", "proximal-3d"] = "kkt-2d",
+    require_compression: bool = True,
+    mu: float = DEFAULT_PROXIMAL_MU,
+) -> ImpactResult:
+    """Impact from Pinocchio's ``impulseDynamics`` with a point contact at the ankle frame.
+
+    ``contact = "kkt-2d"``: the KKT overload of ``impulseDynamics`` with the ankle's
+    2 x nv world-XY Jacobian (restitution 0, damping 0), exact. ``contact = "proximal-3d"``:
+    a 3-D ``RigidConstraintModel`` at the ankle frame (``LOCAL_WORLD_ALIGNED``); its
+    out-of-plane row is empty in the planar model, so the Delassus matrix is singular and the
+    proximal regularisation ``mu`` is required (error proportional to ``mu``).
+    P_K and P_H are recovered from the momentum jumps of the links above each joint.
+
+    Args:
+        robot: The robot.
+        q: Configuration at touch-down.
+        v_minus: Velocity just before impact.
+        contact: "kkt-2d" or "proximal-3d".
+        require_compression: Raise :class:`ContactError` unless ``P_F^y > 0``.
+        mu: Proximal regularisation for "proximal-3d" [-], must be positive.
+
+    Returns:
+        The impact result, ``method = contact``.
+
+    Raises:
+        ConfigurationError: Malformed or non-finite input, unknown ``contact``, bad ``mu``.
+        ContactError: ``P_F^y <= 0`` and ``require_compression`` is set.
+    """
+    q, v_minus = _check_inputs(robot, q, v_minus)
+    model = robot.model
+    data = robot.create_data()
+    if contact == "kkt-2d":
+        jac = point_jacobian(model, data, q, robot.ankle_frame)
+        v_plus = np.array(pin.impulseDynamics(model, data, q, v_minus, jac, 0.0, 0.0))
+        p_f = np.array(data.impulse_c).copy()
+    elif contact == "proximal-3d":
+        if not (math.isfinite(mu) and mu > 0.0):
+            raise ConfigurationError(
+                f"mu must be positive for the proximal 3-D contact (its Delassus matrix is "
+                f"singular in the plane), got {mu}"
+            )
+        models, datas = ankle_contact_3d(robot, data)
+        settings = pin.ProximalSettings(1e-14, 1e-14, mu, 1)
+        v_plus = np.array(
+            pin.impulseDynamics(model, data, q, v_minus, models, datas, 0.0, settings)
+        )
+        p_f = np.array(data.impulse_c)[:2].copy()
+    else:
+        raise ConfigurationError(f"contact must be 'kkt-2d' or 'proximal-3d', got {contact!r}")
+    if not np.all(np.isfinite(v_plus)):
+        raise ContactError(f"impulseDynamics ({contact}) returned a non-finite velocity {v_plus}")
+    p_k, p_h = _joint_percussions(robot, q, v_minus, v_plus)
+    return _finish(robot, q, v_minus, v_plus, (p_f, p_k, p_h), contact, require_compression)
+
+
+def compute_impact(
+    robot: Robot,
+    q: np.ndarray,
+    v_minus: np.ndarray,
+    method: ImpactMethod = "newton-euler",
+    require_compression: bool = True,
+) -> ImpactResult:
+    """The touch-down impact by the chosen method (see the module docstring).
+
+    Args:
+        robot: The robot.
+        q: Configuration at touch-down.
+        v_minus: Velocity just before impact.
+        method: "newton-euler" (the paper's equations), "kkt-2d" or "proximal-3d" (Pinocchio).
+        require_compression: Raise :class:`ContactError` unless ``P_F^y > 0``.
+
+    Returns:
+        The impact result.
+    """
+    if method == "newton-euler":
+        return impact_newton_euler(robot, q, v_minus, require_compression)
+    if method in ("kkt-2d", "proximal-3d"):
+        return impact_pinocchio(robot, q, v_minus, method, require_compression)
+    raise ConfigurationError(
+        f"impact method must be 'newton-euler', 'kkt-2d' or 'proximal-3d', got {method!r}"
+    )
+
+
+def touchdown_torques(
+    robot: Robot,
+    q: np.ndarray,
+    v: np.ndarray,
+    a: np.ndarray,
+    ankle_torque: float = 0.0,
+) -> np.ndarray:
+    """The flight's last commanded torques, by inverse dynamics of the free-flying robot.
+
+    In flight the foot is free and massless: knee and hip torques are ``rnea(q, v, a)[3:5]``
+    (rows 0-2 vanish when ``a`` satisfies eqs. (4)-(6)). The ankle actuator does nothing in
+    flight; its value held after impact is ``ankle_torque``.
+
+    Args:
+        robot: The robot.
+        q: Configuration at touch-down (just before impact).
+        v: Velocity just before impact.
+        a: Acceleration just before impact (the flight plan's, eqs. (4)-(6)).
+        ankle_torque: Ankle torque tau_A held after impact [N m].
+
+    Returns:
+        Generalized forces ``(0, 0, tau_A, tau_knee, tau_hip)`` [N m].
+
+    Raises:
+        ConfigurationError: Malformed or non-finite input.
+    """
+    q, v, a = checked_state(robot, (q, v, a), "touch-down state")
+    if not math.isfinite(ankle_torque):
+        raise ConfigurationError(f"ankle_torque must be finite, got {ankle_torque}")
+    tau = np.array(pin.rnea(robot.model, robot.create_data(), q, v, a))
+    tau[0:3] = (0.0, 0.0, ankle_torque)
+    return tau
+
+
+def post_impact_acceleration(
+    robot: Robot, q: np.ndarray, v_plus: np.ndarray, tau: np.ndarray
+) -> np.ndarray:
+    """Accelerations right after impact from the stance equations of motion (section 3.3).
+
+    The foot is fixed (``M a + h = tau + J^T R``, ``J a + Jdot v = 0``) and the torques are
+    held at their touch-down values ``tau`` (see :func:`touchdown_torques`).
+
+    Args:
+        robot: The robot.
+        q: Configuration at impact.
+        v_plus: Post-impact velocity (foot at rest).
+        tau: Generalized forces ``(0, 0, tau_A, tau_knee, tau_hip)`` [N m].
+
+    Returns:
+        The post-impact acceleration ``a`` (Pinocchio, foot acceleration zero).
+
+    Raises:
+        ConfigurationError: Malformed or non-finite input.
+    """
+    acceleration, _ = stance_forward_dynamics(robot, q, v_plus, tau)
+    return acceleration

@@ -1,0 +1,304 @@
+"""Time steppers over Pinocchio's dynamics, with the stiff terms treated implicitly.
+
+Why this scheme
+---------------
+Two terms of the closed loop are stiff: the actuators' PD (the knee's effective inertia in
+flight is about 0.017 kg m^2, so an explicit damping ``kd`` is stable only for
+``dt < 2 I / kd``: 1e-4 s already fails at kd = 340 N m s/rad) and the ground (k = 1e6 N/m on
+the robot's 11.7 kg: omega ~ 290 rad/s, and much faster on the lower leg alone). Everything
+else (gravity, Coriolis, the configuration dependence of M) is smooth. So
+:class:`LinearlyImplicitIntegrator` evaluates M(q) and h(q, v) once at the start of a step
+and treats only the stiff generalized forces implicitly, linearised about the start:
+
+    (M + s D + s^2/2 K) dv = s (f(q, v) + s g)                         (1)
+    v+ = v + dv,   q+ = q (+) s (v + dv / 2)    (pin.integrate)          (2)
+
+with ``f = tau(q, v) + J^T F(q, v) - h(q, v)`` the start-of-step force,
+``D = Kd + J^T C J`` and ``K = Kp + J^T K_c J`` (actuator gains on the actuated DOF, the
+ground's linearised damping C and stiffness K_c mapped through the ankle Jacobian J), and
+``g = Kp (v_ref - v) - J^T K_c J v`` the change of the stiff forces along the start
+velocity (the actuator interpolates its reference as ``q_ref + v_ref t``). Equation (1) is
+exactly the stiff force evaluated at the end of the step, ``tau(q+, v+) + J^T F(q+, v+)``,
+for the position update (2).
+
+In Newmark's terms this is gamma = 1, beta = 1/2 (velocity from the end acceleration,
+position from the mean velocity). Its properties, each checked by a test:
+
+* Unconditionally stable for any gains and ground stiffness; damped stiff modes (the
+  overdamped PD, the near-critical ground) decay without ringing, unlike the trapezoidal
+  rule which rings at ``kd dt / I >> 1``.
+* Exact for constant accelerations: a ballistic drop of a rigid posture follows the exact
+  parabola, so the touch-down event is found to round-off.
+* First order in general; the energy of a torque-free flight drifts by O(dt) and
+  the centroidal momentum by O(dt^2) per step (see ``tests/sim/test_integrator.py`` for the
+  measured values). The PD damping acts on the joint DOF only, an internal torque pair: it
+  changes nothing in the root rows, so the implicit treatment keeps momentum conservation as
+  good as the explicit part of the scheme. (Pinocchio's ``model.armature = dt Kd`` trick is
+  the same idea for the joint terms; it is not used here because the ground term
+  ``J^T C J`` is a full 2 x 2 block on the root's translation.)
+* One ``crba``, one ``nonLinearEffects``, one 5 x 5 solve and one ``pin.integrate`` per
+  step. The start-of-step quantities are kept by :meth:`prepare`, so :meth:`advance` can
+  re-solve for any step length ``s``: the simulator uses that to locate touch-down and
+  take-off as events (a root of the foot clearance or of the normal force in ``s``).
+
+:class:`SemiImplicitEulerIntegrator` is the naive baseline for ``bench/simulate.py``:
+``a = ABA(q, v, tau + J^T F)`` with everything explicit, ``v+ = v + dt a``,
+``q+ = q (+) dt v+``, at a fixed small step (1e-4 s), contacts found at the first step that
+penetrates.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+from pinhop.errors import SimulationError
+from pinhop.sim.ground import ContactLinearization
+
+
+@dataclass(slots=True)
+class ActuatorLaw:
+    """Generalized actuator forces of one step, as the integrator needs them (size nv).
+
+    ``tau(s) = torque + kp (rate s - dq(s)) - kd dv(s)`` for a displacement ``dq(s)`` and a
+    velocity change ``dv(s)`` after a time ``s``: ``torque`` is the start-of-step torque and
+    ``rate = v_ref - v``. Entries of unactuated DOF (and of a saturated ankle) have zero gains.
+
+    Attributes:
+        torque: Generalized torques at the start of the step [N m], shape (nv,).
+        kp: Proportional gains per DOF [N m/rad], shape (nv,).
+        kd: Derivative gains per DOF [N m s/rad], shape (nv,).
+        rate: Reference rate minus current rate per DOF [rad/s], shape (nv,).
+    """
+
+    torque: np.ndarray
+    kp: np.ndarray
+    kd: np.ndarray
+    rate: np.ndarray
+
+
+class LinearlyImplicitIntegrator:
+    """Linearly implicit step (Newmark gamma = 1, beta = 1/2) over Pinocchio's dynamics.
+
+    See the module docstring for the scheme and its justification. Two solution paths give
+    the same ``dv`` (a test checks it): when the stiff terms are diagonal in ``v`` (joint PD
+    and an isotropic ground, k = k_t and c = c_t, the default), ``s D + s^2/2 K`` is passed
+    to Pinocchio's ABA as the model's armature (one O(n) ABA call per solve); otherwise
+    (anisotropic ground, sliding friction) ``crba`` + ``nonLinearEffects`` + a dense solve.
+    The integrator works on its own copy of the model, so the armature never leaks.
+
+    Args:
+        model: Pinocchio model with a planar root joint at the contact point (the ankle).
+    """
+
+    name = "linearly-implicit"
+    #: The simulator may locate contact events inside a step of this integrator.
+    locates_events = True
+
+    def __init__(self, model: pin.Model) -> None:
+        self.model = pin.Model(model)
+        self.model.armature = np.zeros(model.nv)
+        self.data = self.model.createData()
+        nv = model.nv
+        self._q = np.zeros(model.nq)
+        self._v = np.zeros(nv)
+        self._kd = np.zeros(nv)
+        self._kp = np.zeros(nv)
+        self._tau = np.zeros(nv)
+        self._g1 = np.zeros(nv)
+        self._dense: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None = None
+
+    def prepare(
+        self,
+        q: np.ndarray,
+        v: np.ndarray,
+        actuators: ActuatorLaw,
+        contact: ContactLinearization | None,
+    ) -> None:
+        """Evaluate the start-of-step quantities of a step from ``(q, v)``.
+
+        Args:
+            q: Configuration (nq,).
+            v: Velocity (nv,).
+            actuators: Actuator torques and gains of the step.
+            contact: Ground force linearised at the start state, or None in flight.
+        """
+        self._q = q
+        self._v = v
+        self._dense = None
+        kd = actuators.kd
+        kp = actuators.kp
+        tau = actuators.torque
+        g1 = kp * actuators.rate
+        if contact is not None:
+            # The ankle is the root joint's origin: its world velocity is R(theta1) v[0:2],
+            # so J^T F = R^T F on v[0:2] and J^T K J = R^T K R on the (0:2, 0:2) block.
+            c, s = float(q[2]), float(q[3])
+            fx, fy = float(contact.force[0]), float(contact.force[1])
+            tau = tau.copy()
+            tau[0] += c * fx + s * fy
+            tau[1] += c * fy - s * fx
+            stiff, damp = contact.stiffness, contact.damping
+            if (
+                stiff[0, 1] == 0.0
+                and stiff[1, 0] == 0.0
+                and damp[0, 1] == 0.0
+                and damp[1, 0] == 0.0
+                and stiff[0, 0] == stiff[1, 1]
+                and damp[0, 0] == damp[1, 1]
+            ):
+                # Isotropic: R^T (k I) R = k I, diagonal in v.
+                k_iso, c_iso = float(stiff[0, 0]), float(damp[0, 0])
+                kp = kp.copy()
+                kd = kd.copy()
+                kp[0] += k_iso
+                kp[1] += k_iso
+                kd[0] += c_iso
+                kd[1] += c_iso
+                g1 = g1.copy()
+                g1[0] -= k_iso * float(v[0])
+                g1[1] -= k_iso * float(v[1])
+            else:
+                rot = np.array([[c, -s], [s, c]])
+                k_local = rot.T @ stiff @ rot
+                c_local = rot.T @ damp @ rot
+                g1 = g1.copy()
+                g1[:2] -= k_local @ v[:2]
+                model, data = self.model, self.data
+                model.armature = np.zeros(model.nv)
+                mass = pin.crba(model, data, q).copy()
+                h = pin.nonLinearEffects(model, data, q, v).copy()
+                damping = np.diag(kd)
+                stiffness = np.diag(kp)
+                damping[:2, :2] += c_local
+                stiffness[:2, :2] += k_local
+                self._dense = (mass, damping, stiffness, tau - h)
+        self._kd = kd
+        self._kp = kp
+        self._tau = tau
+        self._g1 = g1
+
+    def advance(self, step: float) -> tuple[np.ndarray, np.ndarray]:
+        """State ``(q+, v+)`` after a step of length ``step`` [s] from the prepared state."""
+        if self._dense is None:
+            model = self.model
+            model.armature = step * self._kd + (0.5 * step * step) * self._kp
+            dv = step * pin.aba(model, self.data, self._q, self._v, self._tau + step * self._g1)
+        else:
+            mass, damping, stiffness, f0 = self._dense
+            matrix = mass + step * damping + (0.5 * step * step) * stiffness
+            dv = np.linalg.solve(matrix, step * (f0 + step * self._g1))
+        v_next = self._v + dv
+        q_next = pin.integrate(self.model, self._q, step * (self._v + 0.5 * dv))
+        return q_next, v_next
+
+
+class SemiImplicitEulerIntegrator:
+    """Naive baseline: explicit forces, ``v+ = v + dt ABA(q, v, tau)``, ``q+ = q (+) dt v+``.
+
+    Stable only for small steps (explicit PD and ground); used by the benchmark at 1e-4 s.
+
+    Args:
+        model: Pinocchio model with a planar root joint at the contact point.
+    """
+
+    name = "semi-implicit-euler"
+    locates_events = False
+
+    def __init__(self, model: pin.Model) -> None:
+        self.model = pin.Model(model)
+        self.model.armature = np.zeros(model.nv)
+        self.data = self.model.createData()
+        self._q = np.zeros(model.nq)
+        self._v = np.zeros(model.nv)
+        self._tau = np.zeros(model.nv)
+
+    def prepare(
+        self,
+        q: np.ndarray,
+        v: np.ndarray,
+        actuators: ActuatorLaw,
+        contact: ContactLinearization | None,
+    ) -> None:
+        """Store the start state and the explicit generalized force (see the class doc)."""
+        self._q = q
+        self._v = v
+        tau = actuators.torque
+        if contact is not None:
+            c, s = float(q[2]), float(q[3])
+            fx, fy = float(contact.force[0]), float(contact.force[1])
+            tau = tau.copy()
+            tau[0] += c * fx + s * fy
+            tau[1] += c * fy - s * fx
+        self._tau = tau
+
+    def advance(self, step: float) -> tuple[np.ndarray, np.ndarray]:
+        """State after a step of length ``step`` [s]."""
+        acceleration = pin.aba(self.model, self.data, self._q, self._v, self._tau)
+        v_next = self._v + step * acceleration
+        q_next = pin.integrate(self.model, self._q, step * v_next)
+        return q_next, v_next
+
+
+Integrator = LinearlyImplicitIntegrator | SemiImplicitEulerIntegrator
+
+
+def locate_root(
+    func: Callable[[float], float],
+    upper: float,
+    value_at_zero: float,
+    value_at_upper: float,
+    tolerance: float = 1e-12,
+    max_iterations: int = 60,
+) -> float:
+    """Root of ``func`` in (0, upper] by the Illinois method (regula falsi, bracket kept).
+
+    Args:
+        func: Continuous function of the step length [s].
+        upper: Right end of the bracket [s].
+        value_at_zero: ``func(0)``.
+        value_at_upper: ``func(upper)``, of the opposite sign (or zero).
+        tolerance: Width of the bracket at which to stop [s].
+        max_iterations: Iteration cap (each costs one ``func`` call).
+
+    Returns:
+        The step length of the sign change, the end of the final bracket on the far side of
+        the root (so the event has happened at the returned step).
+
+    Raises:
+        SimulationError: The values at the ends of the bracket do not change sign.
+    """
+    lo, hi = 0.0, upper
+    f_lo, f_hi = value_at_zero, value_at_upper
+    if f_hi == 0.0:
+        return hi
+    if f_lo * f_hi > 0.0 or not (math.isfinite(f_lo) and math.isfinite(f_hi)):
+        raise SimulationError(
+            f"event location: no sign change over the step (f(0) = {f_lo:.3g}, "
+            f"f({upper:.3g} s) = {f_hi:.3g})"
+        )
+    last = 0  # which end moved last: -1 lo, +1 hi (Illinois halves the stale end's value)
+    for _ in range(max_iterations):
+        if hi - lo <= tolerance:
+            break
+        mid = (lo * f_hi - hi * f_lo) / (f_hi - f_lo)
+        if not lo < mid < hi:
+            mid = 0.5 * (lo + hi)
+        f_mid = func(mid)
+        if f_mid == 0.0:
+            return mid
+        if (f_mid > 0.0) == (f_hi > 0.0):
+            hi, f_hi = mid, f_mid
+            if last == 1:
+                f_lo *= 0.5
+            last = 1
+        else:
+            lo, f_lo = mid, f_mid
+            if last == -1:
+                f_hi *= 0.5
+            last = -1
+    return hi

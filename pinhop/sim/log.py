@@ -1,0 +1,266 @@
+"""The record of a simulation run, and its npz file.
+
+Schema (one row per integrator step, N rows; SI units, radians; world axes X forward, Y up):
+
+=============  =========  ==================================================================
+key            shape      meaning
+=============  =========  ==================================================================
+t              (N,)       time [s]
+q              (N, 6)     Pinocchio configuration (X_F, Y_F, cos th1, sin th1, th12, th23)
+v              (N, 5)     Pinocchio velocity ((vx, vy) of F in the lower-leg frame, th1dot,
+                          th12dot, th23dot)
+tau            (N, 5)     generalized torques applied, evaluated at the row's state
+                          (index 2 = ankle torque on the lower leg, 0 in flight; 3 = knee;
+                          4 = hip; the ground force is in ``grf``) [N m]
+phase          (N,)       0 flight, 1 stance (the ground carries the foot)
+com            (N, 2)     COG position (X_G, Y_G) [m]
+vcom           (N, 2)     COG velocity [m/s]
+mu_G           (N,)       angular momentum about the COG, counter-clockwise [kg m^2/s]
+foot           (N, 2)     ankle point F (X_F, Y_F) [m]
+grf            (N, 2)     ground reaction force R on the foot [N]
+zmp            (N,)       ZMP ahead of the ankle, tau_A / R_y [m]; NaN where ``zmp_valid``
+                          is False (flight, or R_y = 0)
+zmp_valid      (N,)       bool mask of the rows where ``zmp`` is defined
+event_time     (E,)       times of the contact events [s]
+event_kind     (E,)       0 touch-down, 1 take-off
+event_foot     (E, 2)     foot position at the event [m]
+failure_time   ()         time of the failure [s], NaN when the run did not fail
+failure_kind   ()         short failure code ('' when none): fell, tipped, slipped, ...
+failure_reason ()         the failure's message ('' when none)
+meta_json      ()         JSON text: integrator, steps, ground parameters, ...
+=============  =========  ==================================================================
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import tempfile
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from pinhop.errors import SimulationError
+
+TOUCHDOWN = 0
+TAKEOFF = 1
+EVENT_NAMES = {TOUCHDOWN: "touch-down", TAKEOFF: "take-off"}
+
+
+@dataclass(frozen=True)
+class ContactEvent:
+    """A touch-down or take-off.
+
+    Attributes:
+        time: Time of the event [s].
+        kind: :data:`TOUCHDOWN` or :data:`TAKEOFF`.
+        foot: Foot position at the event [m], shape (2,).
+    """
+
+    time: float
+    kind: int
+    foot: np.ndarray
+
+    @property
+    def name(self) -> str:
+        """'touch-down' or 'take-off'."""
+        return EVENT_NAMES[self.kind]
+
+
+@dataclass(frozen=True)
+class FailureReport:
+    """Why and when a run stopped early.
+
+    Attributes:
+        time: Time of the failure [s].
+        kind: Short code: 'fell', 'tipped', 'slipped', 'penetration', 'riser', 'diverged'.
+        reason: Human-readable message with the offending values.
+    """
+
+    time: float
+    kind: str
+    reason: str
+
+    def __str__(self) -> str:
+        return f"t = {self.time:.4f} s: {self.kind}: {self.reason}"
+
+
+_ROW_FIELDS: dict[str, tuple[int, ...]] = {
+    "t": (),
+    "q": (6,),
+    "v": (5,),
+    "tau": (5,),
+    "phase": (),
+    "com": (2,),
+    "vcom": (2,),
+    "mu_G": (),
+    "foot": (2,),
+    "grf": (2,),
+    "zmp": (),
+    "zmp_valid": (),
+}
+_DTYPES = {"phase": np.int8, "zmp_valid": np.bool_}
+
+
+@dataclass(frozen=True)
+class SimulationLog:
+    """A finished record (see the module docstring for the schema)."""
+
+    t: np.ndarray
+    q: np.ndarray
+    v: np.ndarray
+    tau: np.ndarray
+    phase: np.ndarray
+    com: np.ndarray
+    vcom: np.ndarray
+    mu_G: np.ndarray  # noqa: N815 - the paper's symbol
+    foot: np.ndarray
+    grf: np.ndarray
+    zmp: np.ndarray
+    zmp_valid: np.ndarray
+    events: tuple[ContactEvent, ...] = ()
+    failure: FailureReport | None = None
+    meta: dict[str, Any] = field(default_factory=dict)
+
+    def __len__(self) -> int:
+        return int(self.t.shape[0])
+
+    def event_times(self, kind: int) -> np.ndarray:
+        """Times [s] of the events of one kind (:data:`TOUCHDOWN` or :data:`TAKEOFF`)."""
+        return np.array([e.time for e in self.events if e.kind == kind])
+
+    def to_arrays(self) -> dict[str, np.ndarray]:
+        """All fields as arrays, under the schema's keys."""
+        arrays = {name: getattr(self, name) for name in _ROW_FIELDS}
+        arrays["event_time"] = np.array([e.time for e in self.events], dtype=float)
+        arrays["event_kind"] = np.array([e.kind for e in self.events], dtype=np.int8)
+        arrays["event_foot"] = np.array([e.foot for e in self.events], dtype=float).reshape(-1, 2)
+        failure = self.failure
+        arrays["failure_time"] = np.array(failure.time if failure else math.nan)
+        arrays["failure_kind"] = np.array(failure.kind if failure else "")
+        arrays["failure_reason"] = np.array(failure.reason if failure else "")
+        arrays["meta_json"] = np.array(json.dumps(self.meta, sort_keys=True))
+        return arrays
+
+    def save(self, path: str | Path) -> Path:
+        """Write the log to an npz file atomically (temporary file, then rename).
+
+        Returns:
+            The path written.
+        """
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+        try:
+            with os.fdopen(fd, "wb") as stream:
+                np.savez_compressed(stream, **self.to_arrays())
+            os.replace(tmp, path)
+        except BaseException:
+            Path(tmp).unlink(missing_ok=True)
+            raise
+        return path
+
+    @classmethod
+    def load(cls, path: str | Path) -> SimulationLog:
+        """Read a log written by :meth:`save`.
+
+        Raises:
+            SimulationError: The file is missing or lacks a schema key.
+        """
+        path = Path(path)
+        if not path.is_file():
+            raise SimulationError(f"simulation log not found: {path}")
+        with np.load(path, allow_pickle=False) as archive:
+            missing = [k for k in (*_ROW_FIELDS, "event_time", "meta_json") if k not in archive]
+            if missing:
+                raise SimulationError(f"{path}: not a pinhop simulation log (missing {missing})")
+            rows = {name: archive[name] for name in _ROW_FIELDS}
+            events = tuple(
+                ContactEvent(float(t), int(k), np.asarray(f))
+                for t, k, f in zip(
+                    archive["event_time"], archive["event_kind"], archive["event_foot"],
+                    strict=True,
+                )
+            )
+            failure = None
+            if str(archive["failure_kind"]):
+                failure = FailureReport(
+                    float(archive["failure_time"]),
+                    str(archive["failure_kind"]),
+                    str(archive["failure_reason"]),
+                )
+            meta = json.loads(str(archive["meta_json"]))
+        return cls(**rows, events=events, failure=failure, meta=meta)
+
+
+class LogRecorder:
+    """Growable row buffers for a run; :meth:`finish` makes the :class:`SimulationLog`.
+
+    Args:
+        capacity: Initial number of rows (the buffers double when full).
+    """
+
+    def __init__(self, capacity: int = 4096) -> None:
+        self._size = 0
+        self._capacity = max(int(capacity), 16)
+        self._buffers = {
+            name: np.zeros((self._capacity, *shape), dtype=_DTYPES.get(name, float))
+            for name, shape in _ROW_FIELDS.items()
+        }
+        self.events: list[ContactEvent] = []
+
+    def __len__(self) -> int:
+        return self._size
+
+    def append(
+        self,
+        t: float,
+        q: np.ndarray,
+        v: np.ndarray,
+        tau: np.ndarray,
+        phase: int,
+        com: np.ndarray,
+        vcom: np.ndarray,
+        mu_g: float,
+        foot: np.ndarray,
+        grf: np.ndarray,
+        zmp: float | None,
+    ) -> None:
+        """Add one row (``zmp`` None where undefined)."""
+        if self._size == self._capacity:
+            self._capacity *= 2
+            for name, buffer in self._buffers.items():
+                grown = np.zeros((self._capacity, *buffer.shape[1:]), dtype=buffer.dtype)
+                grown[: self._size] = buffer[: self._size]
+                self._buffers[name] = grown
+        i = self._size
+        b = self._buffers
+        b["t"][i] = t
+        b["q"][i] = q
+        b["v"][i] = v
+        b["tau"][i] = tau
+        b["phase"][i] = phase
+        b["com"][i] = com
+        b["vcom"][i] = vcom
+        b["mu_G"][i] = mu_g
+        b["foot"][i] = foot
+        b["grf"][i] = grf
+        if zmp is None:
+            b["zmp"][i] = math.nan
+            b["zmp_valid"][i] = False
+        else:
+            b["zmp"][i] = zmp
+            b["zmp_valid"][i] = True
+        self._size += 1
+
+    def finish(
+        self, failure: FailureReport | None = None, meta: dict[str, Any] | None = None
+    ) -> SimulationLog:
+        """The rows so far as a :class:`SimulationLog` (copies of the buffers)."""
+        rows = {name: buffer[: self._size].copy() for name, buffer in self._buffers.items()}
+        return SimulationLog(
+            **rows, events=tuple(self.events), failure=failure, meta=dict(meta or {})
+        )

@@ -1,0 +1,520 @@
+"""pinhop's own simulation backend: the robot on a compliant ground, driven by a controller.
+
+One :class:`Simulator` runs any :class:`pinhop.control.interface.Controller`: at every
+integrator step it builds an :class:`~pinhop.control.interface.Observation`, asks for a
+:class:`~pinhop.control.interface.JointCommand`, applies it and advances the dynamics
+(:mod:`pinhop.sim.integrator`) with the ground of :mod:`pinhop.sim.ground`.
+
+Contact and the massless foot
+-----------------------------
+The contact point is the ankle F (the root joint's origin), so the ground force R enters as
+``J_F^T R = (R(theta1)^T R, 0, 0, 0)``. The foot has no mass: in stance it passes the ankle
+torque tau_A to the ground, so the robot receives ``tau[2] = tau_A`` on the lower leg, and
+the moment balance of the foot about F puts the ZMP at ``x_ZMP = tau_A / R_y`` ahead of the
+ankle (ERRATA, eqs. 29-30). In flight the ankle torque has no effect and is not applied.
+The foot stays flat while ``-l_F2 R_y <= tau_A <= l_F1 R_y``; beyond it the foot would tip,
+which the simulator reports as a failure (the controller's job is to truncate tau_A).
+
+Phases and events
+-----------------
+With d the penetration and ``psi = k d + min(c d_dot, 0)`` (continuous, positive exactly when
+the ground pushes), touch-down is ``psi`` rising through 0 (for a foot coming from above,
+``d = 0``) and take-off is ``psi`` falling through 0 (the unilateral force reaching zero).
+With the linearly implicit integrator both are located inside the step by the Illinois
+method on the step length, to 1e-12 s; the step then restarts at the event. The naive
+baseline switches at the first step past the event.
+
+Failures
+--------
+A run stops early, keeping its log, when the robot falls (COG too low above the terrain,
+body tilted too far), the foot tips (ZMP outside the foot), the foot slips more than a
+threshold in one stance, the foot sinks too deep, the foot strikes a step's riser, or the
+state diverges (:class:`FailureCriteria`). The result then carries a
+:class:`~pinhop.sim.log.FailureReport`; :meth:`SimulationResult.raise_for_failure` turns it
+into a :class:`~pinhop.errors.SimulationError`.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import time as _time
+from collections.abc import Callable, Sequence
+from dataclasses import asdict, dataclass
+from typing import Any
+
+import numpy as np
+import pinocchio as pin
+from tqdm import tqdm
+
+from pinhop.control.interface import (
+    ContactInfo,
+    Controller,
+    JointCommand,
+    Observation,
+    wrap_angle,
+)
+from pinhop.errors import ConfigurationError, SimulationError
+from pinhop.model.coordinates import check_configuration
+from pinhop.model.robot import Robot
+from pinhop.sim.ground import GroundModel, GroundParameters
+from pinhop.sim.integrator import (
+    ActuatorLaw,
+    Integrator,
+    LinearlyImplicitIntegrator,
+    SemiImplicitEulerIntegrator,
+    locate_root,
+)
+from pinhop.sim.log import (
+    TAKEOFF,
+    TOUCHDOWN,
+    ContactEvent,
+    FailureReport,
+    LogRecorder,
+    SimulationLog,
+)
+from pinhop.sim.terrain import FlatTerrain, Terrain
+
+#: Default step in flight [s]: the implicit PD keeps it stable; see bench/simulate.py.
+DEFAULT_DT_FLIGHT = 1.0e-3
+#: Default step in stance [s] (the ground's omega ~ 290 rad/s wants omega dt well below 1).
+DEFAULT_DT_STANCE = 5.0e-4
+#: Step of the naive baseline [s].
+BASELINE_DT = 1.0e-4
+#: Tolerance of the event location on the step length [s].
+EVENT_TOLERANCE = 1e-12
+#: A located touch-down deeper than this is a jump of the terrain: the foot hit a riser [m].
+_RISER_DEPTH = 1e-6
+_INTEGRATORS = {"implicit": LinearlyImplicitIntegrator, "euler": SemiImplicitEulerIntegrator}
+
+StopCondition = Callable[[Observation, Sequence[ContactEvent]], bool]
+
+
+@dataclass(frozen=True)
+class FailureCriteria:
+    """When a run counts as failed (each threshold with its unit; None disables a check).
+
+    Attributes:
+        min_cog_height: Lowest COG height above the terrain under it [m].
+        max_body_tilt: Largest |theta3 - 90 deg| of the body [rad].
+        zmp_tolerance: How far the ZMP may leave the foot [m] before the foot counts as
+            tipped (the check is ``tau_A > (l_F1 + tol) R_y`` or ``tau_A < -(l_F2 + tol) R_y``,
+            so any ankle torque at R_y = 0 in stance counts).
+        max_slip: Largest sliding distance of the foot in one stance [m].
+        max_penetration: Deepest penetration of the foot [m].
+    """
+
+    min_cog_height: float | None = 0.3
+    max_body_tilt: float | None = math.radians(60.0)
+    zmp_tolerance: float | None = 1e-3
+    max_slip: float | None = 2e-3
+    max_penetration: float | None = 0.02
+
+
+@dataclass(frozen=True)
+class SimulationResult:
+    """The outcome of :meth:`Simulator.run`.
+
+    Attributes:
+        log: Every step up to the end (or up to the failure).
+        failure: Why the run stopped early, None when it ran to the end or to ``stop``.
+        wall_time: Wall-clock time of the run [s].
+        steps: Number of integrator steps (event steps included).
+    """
+
+    log: SimulationLog
+    failure: FailureReport | None
+    wall_time: float
+    steps: int
+
+    @property
+    def ok(self) -> bool:
+        """True when the run did not fail."""
+        return self.failure is None
+
+    @property
+    def events(self) -> tuple[ContactEvent, ...]:
+        """Touch-downs and take-offs in time order."""
+        return self.log.events
+
+    @property
+    def simulated_time(self) -> float:
+        """Simulated duration [s]."""
+        return float(self.log.t[-1] - self.log.t[0]) if len(self.log) else 0.0
+
+    @property
+    def realtime_factor(self) -> float:
+        """Simulated seconds per wall-clock second."""
+        return self.simulated_time / self.wall_time if self.wall_time > 0.0 else math.inf
+
+    def raise_for_failure(self) -> None:
+        """Raise :class:`SimulationError` with the failure report if the run failed."""
+        if self.failure is not None:
+            raise SimulationError(f"simulation failed at {self.failure}")
+
+
+class Simulator:
+    """The robot on a compliant ground and terrain, stepped by a custom integrator.
+
+    Args:
+        robot: The loaded robot (:func:`pinhop.model.robot.load_robot`).
+        ground: Ground parameters (defaults documented in :mod:`pinhop.sim.ground`).
+        terrain: Height profile (flat at 0 by default).
+        dt: Step for both phases [s]; overrides ``dt_flight`` and ``dt_stance``.
+        dt_flight: Step in flight [s].
+        dt_stance: Step in stance [s].
+        integrator: ``"implicit"`` (:class:`LinearlyImplicitIntegrator`, events located) or
+            ``"euler"`` (the naive explicit baseline, give it ``dt = 1e-4``).
+        failure: Failure criteria.
+        progress: Show a tqdm bar; None shows it for runs of 5 s or more on a terminal.
+    """
+
+    def __init__(
+        self,
+        robot: Robot,
+        ground: GroundParameters | None = None,
+        terrain: Terrain | None = None,
+        dt: float | None = None,
+        dt_flight: float = DEFAULT_DT_FLIGHT,
+        dt_stance: float = DEFAULT_DT_STANCE,
+        integrator: str = "implicit",
+        failure: FailureCriteria | None = None,
+        progress: bool | None = None,
+    ) -> None:
+        if dt is not None:
+            dt_flight = dt_stance = dt
+        for name, value in (("dt_flight", dt_flight), ("dt_stance", dt_stance)):
+            if not (math.isfinite(value) and 0.0 < value <= 0.05):
+                raise ConfigurationError(f"Simulator {name} must be in (0, 0.05] s, got {value}")
+        if integrator not in _INTEGRATORS:
+            raise ConfigurationError(
+                f"Simulator integrator must be one of {sorted(_INTEGRATORS)}, got {integrator!r}"
+            )
+        self.robot = robot
+        self.ground = GroundModel(ground, terrain if terrain is not None else FlatTerrain())
+        self.dt_flight = float(dt_flight)
+        self.dt_stance = float(dt_stance)
+        self.integrator_name = integrator
+        self.failure_criteria = failure if failure is not None else FailureCriteria()
+        self.progress = progress
+        self._data = robot.model.createData()
+
+    @property
+    def terrain(self) -> Terrain:
+        """The terrain."""
+        return self.ground.terrain
+
+    # -- contact helpers ---------------------------------------------------------------
+
+    @staticmethod
+    def foot_state(q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """World position and velocity of the ankle F from ``q, v``."""
+        c, s = float(q[2]), float(q[3])
+        vx, vy = float(v[0]), float(v[1])
+        return np.array([q[0], q[1]]), np.array([c * vx - s * vy, s * vx + c * vy])
+
+    def contact_function(self, q: np.ndarray, v: np.ndarray) -> float:
+        """``psi = k d + min(c d_dot, 0)`` [N] at ``(q, v)`` (:meth:`GroundModel.psi`)."""
+        return self.ground.psi(*self.foot_state(q, v))
+
+    # -- the run -----------------------------------------------------------------------
+
+    def run(
+        self,
+        controller: Controller,
+        q0: np.ndarray,
+        v0: np.ndarray,
+        duration: float,
+        stop: StopCondition | None = None,
+        t0: float = 0.0,
+    ) -> SimulationResult:
+        """Simulate ``controller`` from ``(q0, v0)`` for ``duration`` seconds.
+
+        Args:
+            controller: Any controller of the interface.
+            q0: Initial configuration (nq,).
+            v0: Initial velocity (nv,).
+            duration: Simulated time [s], > 0.
+            stop: Optional ``stop(observation, events) -> bool``, called after each logged
+                step; True ends the run normally (e.g. after N touch-downs).
+            t0: Initial time [s].
+
+        Returns:
+            The result; ``result.failure`` is set (and the log kept up to it) when the robot
+            fell, the foot tipped or slipped, or the state diverged.
+
+        Raises:
+            ConfigurationError: Bad initial state or duration.
+        """
+        check_configuration(self.robot, q0, v0)
+        if not (math.isfinite(duration) and duration > 0.0):
+            raise ConfigurationError(f"duration must be a positive number of seconds, got {duration}")
+        run = _Run(self, controller, np.array(q0, dtype=float), np.array(v0, dtype=float), t0)
+        return run.execute(t0 + duration, stop)
+
+
+class _Run:
+    """The mutable state of one :meth:`Simulator.run` (kept out of the Simulator)."""
+
+    def __init__(
+        self, sim: Simulator, controller: Controller, q: np.ndarray, v: np.ndarray, t0: float
+    ) -> None:
+        self.sim = sim
+        self.model = sim.robot.model
+        self.data = sim._data
+        self.ground = sim.ground
+        self.params = sim.robot.params
+        self.criteria = sim.failure_criteria
+        self.controller = controller
+        self.integrator: Integrator = _INTEGRATORS[sim.integrator_name](self.model)
+        self.t = float(t0)
+        self.q = q
+        self.v = v
+        self.recorder = LogRecorder()
+        self.steps = 0
+        self.last_zmp: float | None = None
+        self.slip = 0.0
+        self.failure: FailureReport | None = None
+        self.anchor = np.array(q[:2], dtype=float)
+        foot, velocity = Simulator.foot_state(q, v)
+        psi = self.ground.psi(foot, velocity)
+        self.stance = psi > 0.0 or (psi == 0.0 and self.ground.penetration(foot) >= 0.0)
+        self.foot, self.velocity = foot, velocity
+        self.contact = self.ground.force(foot, velocity, self.anchor) if self.stance else None
+
+    # -- one step's pieces ---------------------------------------------------------------
+
+    def observe(self) -> Observation:
+        """Observation of the current state."""
+        q, v = self.q, self.v
+        q.flags.writeable = False
+        v.flags.writeable = False
+        if self.contact is not None:
+            info = ContactInfo(True, self.foot, self.contact.force, self.last_zmp)
+        else:
+            info = ContactInfo(False, self.foot, np.zeros(2), None)
+        return Observation(self.t, q, v, info)
+
+    def actuator_law(self, command: JointCommand) -> ActuatorLaw:
+        """Generalized torques and gains of a command at the current state."""
+        q, v = self.q, self.v
+        kp_j, kd_j = command.kp, command.kd
+        q_ref, v_ref, ff = command.q_ref, command.v_ref, command.tau_ff
+        r_knee = float(v_ref[1]) - float(v[3])
+        r_hip = float(v_ref[2]) - float(v[4])
+        r_ankle = float(v_ref[0]) - float(v[2])
+        knee = float(ff[1]) + float(kp_j[1]) * (float(q_ref[1]) - float(q[4])) + float(
+            kd_j[1]
+        ) * r_knee
+        hip = float(ff[2]) + float(kp_j[2]) * (float(q_ref[2]) - float(q[5])) + float(
+            kd_j[2]
+        ) * r_hip
+        rate = np.array([0.0, 0.0, r_ankle, r_knee, r_hip])
+        if self.stance:
+            theta1 = math.atan2(float(q[3]), float(q[2]))
+            raw = (
+                float(ff[0])
+                + float(kp_j[0]) * wrap_angle(float(q_ref[0]) - theta1)
+                + float(kd_j[0]) * r_ankle
+            )
+            ankle = command.clip_ankle(raw)
+            # Inside its bound the ankle PD is linear; a clipped torque is constant.
+            free = ankle == raw
+            kp_a = float(kp_j[0]) if free else 0.0
+            kd_a = float(kd_j[0]) if free else 0.0
+            return ActuatorLaw(
+                np.array([0.0, 0.0, ankle, knee, hip]),
+                np.array([0.0, 0.0, kp_a, kp_j[1], kp_j[2]]),
+                np.array([0.0, 0.0, kd_a, kd_j[1], kd_j[2]]),
+                rate,
+            )
+        return ActuatorLaw(
+            np.array([0.0, 0.0, 0.0, knee, hip]),
+            np.array([0.0, 0.0, 0.0, kp_j[1], kp_j[2]]),
+            np.array([0.0, 0.0, 0.0, kd_j[1], kd_j[2]]),
+            rate,
+        )
+
+    def record(self, observation: Observation, torque: np.ndarray) -> float | None:
+        """Log the current row; returns the ZMP (None in flight)."""
+        model, data, q, v = self.model, self.data, self.q, self.v
+        pin.centerOfMass(model, data, q, v)
+        mu_g = float(pin.computeCentroidalMomentum(model, data, q, v).angular[2])
+        force = observation.contact.force
+        zmp = None
+        if self.contact is not None and force[1] > 0.0:
+            zmp = float(torque[2]) / float(force[1])
+        self.recorder.append(
+            self.t,
+            q,
+            v,
+            torque,
+            1 if self.stance else 0,
+            data.com[0][:2],
+            data.vcom[0][:2],
+            mu_g,
+            self.foot,
+            force,
+            zmp,
+        )
+        return zmp
+
+    def check(self, torque: np.ndarray) -> FailureReport | None:
+        """The first failure criterion the current row violates, if any."""
+        crit, q, t = self.criteria, self.q, self.t
+        if not math.isfinite(float(q.sum()) + float(self.v.sum())):
+            return FailureReport(t, "diverged", "the state is no longer finite")
+        com = self.data.com[0]
+        if crit.min_cog_height is not None:
+            height = float(com[1]) - self.ground.terrain.height(float(com[0]))
+            if height < crit.min_cog_height:
+                return FailureReport(
+                    t, "fell", f"COG {height:.3f} m above the terrain, below the "
+                    f"{crit.min_cog_height:.3f} m limit"
+                )
+        if crit.max_body_tilt is not None:
+            theta3 = math.atan2(float(q[3]), float(q[2])) + float(q[4]) + float(q[5])
+            tilt = abs(wrap_angle(theta3 - 0.5 * math.pi))
+            if tilt > crit.max_body_tilt:
+                return FailureReport(
+                    t, "fell", f"body tilted {math.degrees(tilt):.1f} deg from vertical "
+                    f"(limit {math.degrees(crit.max_body_tilt):.1f} deg)"
+                )
+        contact = self.contact
+        if contact is None:
+            return None
+        depth, normal = contact.penetration, contact.normal
+        if crit.max_penetration is not None and depth > crit.max_penetration:
+            return FailureReport(
+                t, "penetration", f"foot {1e3 * depth:.1f} mm into the ground "
+                f"(limit {1e3 * crit.max_penetration:.1f} mm)"
+            )
+        if crit.zmp_tolerance is not None:
+            tau_a = float(torque[2])
+            toe, heel = self.params.toe_length, self.params.heel_length
+            tol = crit.zmp_tolerance
+            if tau_a > (toe + tol) * normal + 1e-9 or tau_a < -(heel + tol) * normal - 1e-9:
+                where = f"ZMP {tau_a / normal:+.4f} m" if normal > 0.0 else "no normal force"
+                return FailureReport(
+                    t, "tipped", f"ankle torque {tau_a:+.3f} N m at R_y = {normal:.2f} N: "
+                    f"{where}, outside the foot [-{heel:.3f}, {toe:.3f}] m"
+                )
+        if crit.max_slip is not None and self.slip > crit.max_slip:
+            return FailureReport(
+                t, "slipped", f"foot slid {1e3 * self.slip:.2f} mm in this stance "
+                f"(limit {1e3 * crit.max_slip:.2f} mm)"
+            )
+        return None
+
+    def advance(self, actuators: ActuatorLaw, t_end: float) -> None:
+        """One step (or the part of it up to a contact event) from the current state."""
+        sim, integ, ground = self.sim, self.integrator, self.ground
+        q, v, contact = self.q, self.v, self.contact
+        stance = contact is not None
+        step = min(sim.dt_stance if stance else sim.dt_flight, t_end - self.t)
+        integ.prepare(q, v, actuators, ground.linearize(contact) if contact else None)
+        q1, v1 = integ.advance(step)
+        foot1, velocity1 = Simulator.foot_state(q1, v1)
+        psi1 = ground.psi(foot1, velocity1)
+        changes = (psi1 > 0.0) != stance
+        end = None
+        if contact is not None and not changes:
+            end = ground.force(foot1, velocity1, self.anchor)
+            if end.sliding:
+                # Stick failed over this step: redo it sliding, the friction at its cap.
+                sign = math.copysign(1.0, end.tangential_trial)
+                integ.prepare(q, v, actuators, ground.linearize(contact, sign))
+                q1, v1 = integ.advance(step)
+                foot1, velocity1 = Simulator.foot_state(q1, v1)
+                psi1 = ground.psi(foot1, velocity1)
+                changes = psi1 <= 0.0
+                if not changes:
+                    normal = ground.force(foot1, velocity1, self.anchor).normal_trial
+                    anchor = ground.dragged_anchor(foot1, self.anchor, normal)
+                    self.slip += math.hypot(
+                        float(anchor[0] - self.anchor[0]), float(anchor[1] - self.anchor[1])
+                    )
+                    self.anchor = anchor
+                    end = ground.force(foot1, velocity1, anchor)
+        if changes and integ.locates_events:
+            psi0 = ground.psi(self.foot, self.velocity)
+            psi0 = max(psi0, 0.0) if stance else min(psi0, 0.0)
+
+            def psi_at(s: float) -> float:
+                return ground.psi(*Simulator.foot_state(*integ.advance(s)))
+
+            step = locate_root(psi_at, step, psi0, psi1, tolerance=EVENT_TOLERANCE)
+            q1, v1 = integ.advance(step)
+            foot1, velocity1 = Simulator.foot_state(q1, v1)
+        self.q, self.v = q1, v1
+        self.foot, self.velocity = foot1, velocity1
+        self.t += step
+        self.steps += 1
+        if changes:
+            self.switch_phase()
+        else:
+            self.contact = end
+
+    def switch_phase(self) -> None:
+        """Record the touch-down or take-off that just happened."""
+        foot = self.foot
+        if self.contact is not None:
+            self.stance = False
+            self.contact = None
+            self.last_zmp = None
+            self.recorder.events.append(ContactEvent(self.t, TAKEOFF, foot))
+            return
+        depth = self.ground.penetration(foot)
+        if self.integrator.locates_events and depth > _RISER_DEPTH:
+            self.failure = FailureReport(
+                self.t, "riser", f"the foot struck a riser of the terrain at x = "
+                f"{foot[0]:.4f} m ({1e3 * depth:.1f} mm below the upper level)"
+            )
+        self.stance = True
+        self.anchor = foot
+        self.slip = 0.0
+        self.contact = self.ground.force(foot, self.velocity, self.anchor)
+        self.recorder.events.append(ContactEvent(self.t, TOUCHDOWN, foot))
+
+    def execute(self, t_end: float, stop: StopCondition | None) -> SimulationResult:
+        """Run until ``t_end``, ``stop`` or a failure."""
+        start = _time.perf_counter()
+        duration = t_end - self.t
+        show = self.sim.progress
+        if show is None:
+            show = duration >= 5.0 and sys.stderr.isatty()
+        bar = tqdm(total=duration, unit="s", disable=not show, desc="simulating", leave=False)
+        shown = self.t
+        observation = self.observe()
+        self.controller.reset(observation)
+        controller_command = self.controller.command
+        while True:
+            actuators = self.actuator_law(controller_command(observation))
+            self.last_zmp = self.record(observation, actuators.torque)
+            failure = self.failure or self.check(actuators.torque)
+            if failure is not None:
+                self.failure = failure
+                break
+            if stop is not None and stop(observation, self.recorder.events):
+                break
+            if self.t >= t_end - EVENT_TOLERANCE:
+                break
+            self.advance(actuators, t_end)
+            observation = self.observe()
+            if self.steps % 256 == 0:
+                bar.update(self.t - shown)
+                shown = self.t
+        bar.update(self.t - shown)
+        bar.close()
+        wall = _time.perf_counter() - start
+        meta: dict[str, Any] = {
+            "integrator": self.integrator.name,
+            "dt_flight": self.sim.dt_flight,
+            "dt_stance": self.sim.dt_stance,
+            "steps": self.steps,
+            "wall_time": wall,
+            "ground": asdict(self.ground.parameters),
+            "terrain": repr(self.ground.terrain),
+        }
+        log = self.recorder.finish(self.failure, meta)
+        return SimulationResult(log, self.failure, wall, self.steps)
