@@ -82,3 +82,37 @@ def point_position(
     """World position of a frame's origin [m]."""
     pin.framesForwardKinematics(model, data, q)
     return data.oMf[frame_id].translation.copy()
+
+
+def floating_base_inverse_dynamics(
+    model: pin.Model,
+    data: pin.Data,
+    q: np.ndarray,
+    v: np.ndarray,
+    joint_acceleration: np.ndarray,
+    base_dofs: int,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Joint torques that give ``joint_acceleration`` to a robot whose base is unactuated.
+
+    Splits ``M a + h = (0, tau)`` into base rows (which fix the base acceleration) and joint
+    rows (which give the torques): the computed torque of a flying robot.
+
+    Args:
+        model: Pinocchio model whose first ``base_dofs`` velocity entries are unactuated.
+        data: Its data buffer.
+        q: Configuration.
+        v: Velocity.
+        joint_acceleration: Accelerations of the actuated entries ``v[base_dofs:]``.
+        base_dofs: Number of unactuated velocity entries at the front of ``v``.
+
+    Returns:
+        ``(tau_joints, a)``: the actuated torques and the full acceleration ``a``.
+    """
+    mass = pin.crba(model, data, q)
+    mass = np.triu(mass) + np.triu(mass, 1).T
+    bias = pin.nonLinearEffects(model, data, q, v)
+    n = base_dofs
+    a_joint = np.asarray(joint_acceleration, dtype=float)
+    a_base = -np.linalg.solve(mass[:n, :n], mass[:n, n:] @ a_joint + bias[:n])
+    tau = mass[n:, :n] @ a_base + mass[n:, n:] @ a_joint + bias[n:]
+    return tau, np.concatenate([a_base, a_joint])

@@ -117,25 +117,32 @@ def _check_matrix(f_check: np.ndarray) -> np.ndarray:
 
 
 class _Profile(NamedTuple):
-    """Everything that depends on s* = t*/T_fl only."""
+    """Everything that depends on s* = t*/T_fl only (built once per s*)."""
 
     s_star: float
-    nodes: tuple[tuple[float, float], ...]  # (s_i, W*_i): nodes and partial weights to s*
+    #: (6, 2N + 2): quintic coefficients (in s) -> values at the nodes, s-derivatives at the
+    #: nodes, value at s*, s-derivative at s*.
+    evaluation: np.ndarray
+    w_star: tuple[float, ...]  # partial weights W*_i to s*
     corrected: tuple[tuple[float, float, float], ...]  # (W_i, f(s_i), df/ds(s_i))
     check: np.ndarray  # _check_matrix for this s*
-    w_star: tuple[float, ...]
 
 
 def _profile(s_star: float) -> _Profile:
     f = correction_profile(_NODES, 1.0, s_star)
     fd = correction_profile(_NODES, 1.0, s_star, 1)
-    w_star = _partial_weights(s_star)
+    s = np.append(_NODES, s_star)
+    powers = np.vander(s, 6, increasing=True)
+    slopes = np.zeros_like(powers)
+    slopes[:, 1:] = powers[:, :5] * np.arange(1, 6)
+    n = QUADRATURE_NODES
+    evaluation = np.vstack((powers[:n], slopes[:n], powers[n:], slopes[n:])).T.copy()
     return _Profile(
         s_star,
-        tuple(zip(_NODES_T, w_star, strict=True)),
-        tuple(zip(_WEIGHTS_T, (float(x) for x in f), (float(x) for x in fd), strict=True)),
+        evaluation,
+        _partial_weights(s_star),
+        tuple(zip(_WEIGHTS_T, f.tolist(), fd.tolist(), strict=True)),
         _check_matrix(np.asarray(correction_profile(_CHECK_S, 1.0, s_star))),
-        w_star,
     )
 
 
@@ -466,6 +473,17 @@ class FlightPlan:
     theta23_polynomial: QuinticPolynomial
     params: RobotParameters
     cog_takeoff: tuple[float, float]
+
+    @classmethod
+    def _assemble(cls, **fields: object) -> FlightPlan:
+        """Build a plan from the planner's already validated numbers.
+
+        Equivalent to ``FlightPlan(**fields)``; skips the dataclass ``__init__``, whose
+        frozen per-field assignments cost more than the rest of a planning pass.
+        """
+        plan = object.__new__(cls)
+        plan.__dict__.update(fields)
+        return plan
 
     # -- trajectories --------------------------------------------------------------------
 
@@ -860,9 +878,11 @@ class FlightPlanner:
 
         D3 = d1 + d2 + d3
         D23 = d1 + d2
-        uncorrected_nodes = prof.nodes
-        corrected_nodes = prof.corrected
+        evaluation = prof.evaluation
+        corrected = prof.corrected
         w_star = prof.w_star
+        n_nodes = QUADRATURE_NODES
+        n2 = 2 * n_nodes
         previous = settings.zeta3_star == "previous"
         limit = settings.pass_limit
         tol = settings.tolerance
@@ -920,62 +940,55 @@ class FlightPlanner:
             b3 = 10.0 * q0 - 4.0 * q1 + 0.5 * q2
             b4 = -15.0 * q0 + 7.0 * q1 - q2
             b5 = 6.0 * q0 - 3.0 * q1 + 0.5 * q2
-            # derivatives in s (divide by T for rates)
-            da2, da3, da4, da5 = 2.0 * a2, 3.0 * a3, 4.0 * a4, 5.0 * a5
-            db2, db3, db4, db5 = 2.0 * b2, 3.0 * b3, 4.0 * b4, 5.0 * b5
-
-            # the uncorrected plan at the nodes; eq. (16) along it gives theta3* (zeta3* ~ theta3*)
-            values = []
-            push = values.append
-            acc = 0.0
-            approximate = not previous or n_pass == 1
-            for s, ws in uncorrected_nodes:
-                x12 = p12o + s * (a1 + s * (a2 + s * (a3 + s * (a4 + s * a5))))
-                x23 = p23o + s * (b1 + s * (b2 + s * (b3 + s * (b4 + s * b5))))
-                v12 = (a1 + s * (da2 + s * (da3 + s * (da4 + s * da5)))) / T
-                v23 = (b1 + s * (db2 + s * (db3 + s * (db4 + s * db5)))) / T
-                push((x12, x23, v12, v23))
-                if approximate:
+            # the uncorrected plan at the nodes and at t*; rates per unit s = t / T
+            row12, row23 = (
+                np.array(((p12o, a1, a2, a3, a4, a5), (p23o, b1, b2, b3, b4, b5))) @ evaluation
+            ).tolist()
+            x12s, v12s = row12[n2], row12[n2 + 1]
+            x23s, v23s = row23[n2], row23[n2 + 1]
+            x12n, v12n = row12[:n_nodes], row12[n_nodes:n2]
+            x23n, v23n = row23[:n_nodes], row23[n_nodes:n2]
+            muT = mu * T
+            if not previous or n_pass == 1:
+                # eq. (16) along the uncorrected plan up to t*: theta3* (the paper's zeta3*),
+                # in normalised time: dtheta3/ds = (mu T + A23 dtheta23/ds + A12 dtheta12/ds) / A3
+                acc = 0.0
+                for x12, x23, v12, v23, ws in zip(x12n, x23n, v12n, v23n, w_star):
                     pp = e12 * cos(x12)
                     rr = e13 * cos(x12 + x23)
                     ss = pp + e23 * cos(x23) + rr
-                    acc += ws * (mu + (D23 + ss + pp) * v23 + (d1 + pp + rr) * v12) / (D3 + ss + ss)
-            # the uncorrected plan at t*
-            s = s_star
-            x12s = p12o + s * (a1 + s * (a2 + s * (a3 + s * (a4 + s * a5))))
-            x23s = p23o + s * (b1 + s * (b2 + s * (b3 + s * (b4 + s * b5))))
-            v12s = (a1 + s * (da2 + s * (da3 + s * (da4 + s * da5)))) / T
-            v23s = (b1 + s * (db2 + s * (db3 + s * (db4 + s * db5)))) / T
-            if approximate:
-                zeta3 = p3o + T * acc  # theta3* by eq. (17) up to t*
+                    acc += ws * (muT + (D23 + ss + pp) * v23 + (d1 + pp + rr) * v12) / (D3 + ss + ss)
+                zeta3 = p3o + acc
                 pp, rr = e12 * cos(x12s), e13 * cos(x12s + x23s)
                 ss = pp + e23 * cos(x23s) + rr
-                zeta3d = (mu + (D23 + ss + pp) * v23s + (d1 + pp + rr) * v12s) / (D3 + ss + ss)
+                zeta3d = (muT + (D23 + ss + pp) * v23s + (d1 + pp + rr) * v12s) / (
+                    (D3 + ss + ss) * T
+                )  # eq. (16) at t*
             else:
                 zeta3, zeta3d = zeta3_prev, zeta3d_prev
             # foot pull-up, eqs. (22)-(27) with Ydot_F* = 0 and c cos(zeta3*) zeta3dot* ~ 0
             K12, K23 = pullup_gains(
                 a, b,
                 yg_star - c * sin(zeta3) - y_target,  # C1
-                a * (zeta3d - v12s - v23s),  # B1
-                b * (zeta3d - v23s),  # B2
+                a * (zeta3d - (v12s + v23s) / T),  # B1
+                b * (zeta3d - v23s / T),  # B2
                 zeta3, x12s, x23s, knee_sign,
             )
 
             # eq. (17) along the corrected trajectories zeta12, zeta23 (eqs. 20-21)
-            kd12, kd23 = K12 / T, K23 / T
             integrand = []
             keep = integrand.append
             acc = 0.0
-            for (x12, x23, v12, v23), (wi, fi, fdi) in zip(values, corrected_nodes):
+            for x12, x23, v12, v23, (wi, fi, fdi) in zip(x12n, x23n, v12n, v23n, corrected):
                 z12 = x12 + K12 * fi
+                z23 = x23 + K23 * fi
                 pp = e12 * cos(z12)
-                rr = e13 * cos(z12 + x23 + K23 * fi)
-                ss = pp + e23 * cos(x23 + K23 * fi) + rr
-                gi = (mu + (D23 + ss + pp) * (v23 + kd23 * fdi) + (d1 + pp + rr) * (v12 + kd12 * fdi)) / (D3 + ss + ss)
+                rr = e13 * cos(z12 + z23)
+                ss = pp + e23 * cos(z23) + rr
+                gi = (muT + (D23 + ss + pp) * (v23 + K23 * fdi) + (d1 + pp + rr) * (v12 + K12 * fdi)) / (D3 + ss + ss)
                 keep(gi)
                 acc += wi * gi
-            theta3_real = p3o + T * acc  # eq. (17)
+            theta3_real = p3o + acc  # eq. (17)
             residual = theta3_real - p3d
             if not math.isfinite(residual):
                 raise InfeasibleHopError(
@@ -986,11 +999,14 @@ class FlightPlanner:
             if abs(residual) < tol or n_pass >= limit:
                 break
             if previous:
-                zeta3_prev = p3o + T * math.fsum(x * y for x, y in zip(w_star, integrand))
+                # the corrected plan at t* (f = 1, df/dt = 0 there) for the next pass
+                zeta3_prev = p3o + math.fsum(x * y for x, y in zip(w_star, integrand))
                 z12, z23 = x12s + K12, x23s + K23
                 pp, rr = e12 * cos(z12), e13 * cos(z12 + z23)
                 ss = pp + e23 * cos(z23) + rr
-                zeta3d_prev = (mu + (D23 + ss + pp) * v23s + (d1 + pp + rr) * v12s) / (D3 + ss + ss)
+                zeta3d_prev = (muT + (D23 + ss + pp) * v23s + (d1 + pp + rr) * v12s) / (
+                    (D3 + ss + ss) * T
+                )
             # next theta3dot_td
             if use_secant and n_pass > 1 and residual != r_prev:
                 w_next = w - residual * (w - w_prev) / (residual - r_prev)
@@ -1011,14 +1027,12 @@ class FlightPlanner:
         vec = np.array(
             (*cq12, *cq23, K12, K23, *integrand, p3o, yg_o, yd_o * T, 0.5 * g * T2)
         )
-        vec[14:-4] *= T
         rows = (prof.check @ vec).reshape(6, CHECK_POINTS)
-        y_foot = rows[3] - self._levers @ np.sin(rows[:3])
-        i_min = int(y_foot.argmin())
-        i_max = int(y_foot.argmax())
-        tt = T * _CHECK_S
-        foot_min_time, foot_min = _refine_extremum(tt, y_foot, i_min)
-        foot_apex_time, foot_apex = _refine_extremum(tt, y_foot, i_max)
+        y_foot = (rows[3] - self._levers @ np.sin(rows[:3])).tolist()
+        i_min = y_foot.index(min(y_foot))
+        i_max = y_foot.index(max(y_foot))
+        foot_min_time, foot_min = _refine_extremum(T, y_foot, i_min)
+        foot_apex_time, foot_apex = _refine_extremum(T, y_foot, i_max)
         ground = y0 if y0 < yf_d else yf_d
         if foot_min < ground - settings.ground_tolerance:
             raise InfeasibleHopError(
@@ -1026,8 +1040,10 @@ class FlightPlanner:
                 f"(foot height {foot_min:.4f} m at t = {foot_min_time:.4f} s, ground at "
                 f"{ground:.4f} m, tolerance {settings.ground_tolerance:g} m)"
             )
-        (z12min, z23min), (z12max, z23max) = rows[4:].min(axis=1), rows[4:].max(axis=1)
-        if knee_sign * (z12min if knee_sign > 0.0 else z12max) <= 0.0:
+        joints = rows[4:]
+        z12min, z23min = joints.min(axis=1).tolist()
+        z12max, z23max = joints.max(axis=1).tolist()
+        if (z12min if knee_sign > 0.0 else -z12max) <= 0.0:
             raise InfeasibleHopError(
                 "the corrected knee trajectory passes through the straight leg during flight "
                 f"(zeta12 spans [{math.degrees(z12min):.2f}, {math.degrees(z12max):.2f}] deg)"
@@ -1045,7 +1061,7 @@ class FlightPlanner:
                         f"{math.degrees(hi):.2f}] deg"
                     )
 
-        return FlightPlan(
+        return FlightPlan._assemble(
             objective=objective,
             takeoff_shape=takeoff,
             touchdown_shape=touchdown,
@@ -1090,20 +1106,27 @@ class FlightPlanner:
                 )
 
 
-def _refine_extremum(t: np.ndarray, y: np.ndarray, i: int) -> tuple[float, float]:
-    """(time, value) of the extremum of y near grid index i, by a parabola through 3 points."""
+_CHECK_S_LIST = _CHECK_S.tolist()
+
+
+def _refine_extremum(duration: float, y: list[float], i: int) -> tuple[float, float]:
+    """(time, value) of the extremum of y (on the check grid) near index i.
+
+    A parabola through the three grid points around i; an extremum at either end of the
+    flight is the end value.
+    """
     if i == 0 or i == len(y) - 1:
-        return float(t[i]), float(y[i])
-    h1, h2 = float(t[i] - t[i - 1]), float(t[i + 1] - t[i])
-    d1 = float(y[i] - y[i - 1]) / h1
-    d2 = float(y[i + 1] - y[i]) / h2
+        return _CHECK_S_LIST[i] * duration, y[i]
+    s = _CHECK_S_LIST
+    h1, h2 = (s[i] - s[i - 1]) * duration, (s[i + 1] - s[i]) * duration
+    d1 = (y[i] - y[i - 1]) / h1
+    d2 = (y[i + 1] - y[i]) / h2
     curv = (d2 - d1) / (h1 + h2)
     if curv == 0.0:
-        return float(t[i]), float(y[i])
+        return s[i] * duration, y[i]
     slope = d1 + curv * h1
-    tau = -slope / (2.0 * curv)
-    tau = max(-h1, min(h2, tau))
-    return float(t[i]) + tau, float(y[i]) + slope * tau + curv * tau * tau
+    tau = max(-h1, min(h2, -slope / (2.0 * curv)))
+    return s[i] * duration + tau, y[i] + slope * tau + curv * tau * tau
 
 
 _DEFAULT_CLEARANCE = Clearance()

@@ -153,6 +153,15 @@ class GroundModel:
         _, ny, _, _ = surface_frame(self.terrain, x)
         return (self.terrain.height(x) - float(foot[1])) * ny
 
+    def normal_trial(self, foot: np.ndarray, velocity: np.ndarray) -> float:
+        """``k d + c d_dot`` [N] before the unilateral clip (negative: no force)."""
+        x = float(foot[0])
+        nx, ny, _, _ = surface_frame(self.terrain, x)
+        d = (self.terrain.height(x) - float(foot[1])) * ny
+        d_dot = -(nx * float(velocity[0]) + ny * float(velocity[1]))
+        p = self.parameters
+        return p.stiffness * d + p.damping * d_dot
+
     def psi(self, foot: np.ndarray, velocity: np.ndarray) -> float:
         """Contact function ``psi = k d + min(c d_dot, 0)`` [N].
 

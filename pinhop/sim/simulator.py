@@ -17,12 +17,17 @@ which the simulator reports as a failure (the controller's job is to truncate ta
 
 Phases and events
 -----------------
-With d the penetration and ``psi = k d + min(c d_dot, 0)`` (continuous, positive exactly when
-the ground pushes), touch-down is ``psi`` rising through 0 (for a foot coming from above,
-``d = 0``) and take-off is ``psi`` falling through 0 (the unilateral force reaching zero).
-With the linearly implicit integrator both are located inside the step by the Illinois
-method on the step length, to 1e-12 s; the step then restarts at the event. The naive
-baseline switches at the first step past the event.
+With d the penetration (positive below the surface line) the run is in one of three modes:
+flight (d < 0), stance loaded (the Kelvin-Voigt force ``k d + c d_dot`` positive) and stance
+unloaded (d > 0 but the force clipped to zero: the ground does not pull, so after a fast
+unloading the foot may stay below the relaxing surface for a moment). Touch-down is d rising
+through 0 and take-off d falling through 0; both are recorded as events and split the
+stance phase (log ``phase = 1``) from flight. Unloading (the force reaching zero) and
+reloading change the force law inside a stance without an event. With the linearly implicit
+integrator every mode change is located inside the step by the Illinois method on the step
+length, to 1e-12 s, and the step restarts there: a touch-down is found where the foot meets
+the surface, not one step late, and the unilateral force never pulls. The naive baseline
+switches at the first step past the change.
 
 Failures
 --------
@@ -86,6 +91,15 @@ EVENT_TOLERANCE = 1e-12
 #: A located touch-down deeper than this is a jump of the terrain: the foot hit a riser [m].
 _RISER_DEPTH = 1e-6
 _INTEGRATORS = {"implicit": LinearlyImplicitIntegrator, "euler": SemiImplicitEulerIntegrator}
+
+#: Contact modes of a run: flight; stance with the ground pushing; stance with the foot
+#: below the surface line but the force k d + c d_dot clipped to zero (the ground relaxing).
+FLIGHT, LOADED, UNLOADED = 0, 1, 2
+_MODE_EVENTS = {
+    FLIGHT: ("touch-down",),
+    LOADED: ("unload",),
+    UNLOADED: ("take-off", "reload"),
+}
 
 StopCondition = Callable[[Observation, Sequence[ContactEvent]], bool]
 
@@ -277,10 +291,19 @@ class _Run:
         self.failure: FailureReport | None = None
         self.anchor = np.array(q[:2], dtype=float)
         foot, velocity = Simulator.foot_state(q, v)
-        psi = self.ground.psi(foot, velocity)
-        self.stance = psi > 0.0 or (psi == 0.0 and self.ground.penetration(foot) >= 0.0)
         self.foot, self.velocity = foot, velocity
-        self.contact = self.ground.force(foot, velocity, self.anchor) if self.stance else None
+        contact = self.ground.force(foot, velocity, self.anchor)
+        depth, trial = contact.penetration, contact.normal_trial
+        if depth < 0.0 or (depth == 0.0 and trial < 0.0):
+            self.mode = FLIGHT
+        else:
+            self.mode = LOADED if trial >= 0.0 else UNLOADED
+        self.contact = contact if self.mode != FLIGHT else None
+
+    @property
+    def stance(self) -> bool:
+        """True between a touch-down and the next take-off."""
+        return self.mode != FLIGHT
 
     # -- one step's pieces ---------------------------------------------------------------
 
@@ -406,19 +429,34 @@ class _Run:
             )
         return None
 
+    def _event_value(self, kind: str, foot: np.ndarray, velocity: np.ndarray) -> float:
+        """Event function of ``kind``: <= 0 before the event, > 0 after it [N or m]."""
+        ground = self.ground
+        if kind == "touch-down":
+            return ground.penetration(foot)
+        if kind == "take-off":
+            return -ground.penetration(foot)
+        if kind == "reload":
+            return ground.normal_trial(foot, velocity)
+        # unload: the force k d + c d_dot reaches 0 (or the foot rises above the surface)
+        return -ground.psi(foot, velocity)
+
+    def _pending_events(self, foot: np.ndarray, velocity: np.ndarray) -> list[str]:
+        """Mode changes that happened over a step ending at (foot, velocity)."""
+        candidates = _MODE_EVENTS[self.mode]
+        return [kind for kind in candidates if self._event_value(kind, foot, velocity) > 0.0]
+
     def advance(self, actuators: ActuatorLaw, t_end: float) -> None:
         """One step (or the part of it up to a contact event) from the current state."""
         sim, integ, ground = self.sim, self.integrator, self.ground
-        q, v, contact = self.q, self.v, self.contact
-        stance = contact is not None
-        step = min(sim.dt_stance if stance else sim.dt_flight, t_end - self.t)
-        integ.prepare(q, v, actuators, ground.linearize(contact) if contact else None)
+        q, v, contact, mode = self.q, self.v, self.contact, self.mode
+        step = min(sim.dt_flight if mode == FLIGHT else sim.dt_stance, t_end - self.t)
+        loaded = mode == LOADED and contact is not None
+        integ.prepare(q, v, actuators, ground.linearize(contact) if loaded else None)
         q1, v1 = integ.advance(step)
         foot1, velocity1 = Simulator.foot_state(q1, v1)
-        psi1 = ground.psi(foot1, velocity1)
-        changes = (psi1 > 0.0) != stance
-        end = None
-        if contact is not None and not changes:
+        events = self._pending_events(foot1, velocity1)
+        if loaded and not events:
             end = ground.force(foot1, velocity1, self.anchor)
             if end.sliding:
                 # Stick failed over this step: redo it sliding, the friction at its cap.
@@ -426,43 +464,59 @@ class _Run:
                 integ.prepare(q, v, actuators, ground.linearize(contact, sign))
                 q1, v1 = integ.advance(step)
                 foot1, velocity1 = Simulator.foot_state(q1, v1)
-                psi1 = ground.psi(foot1, velocity1)
-                changes = psi1 <= 0.0
-                if not changes:
+                events = self._pending_events(foot1, velocity1)
+                if not events:
                     normal = ground.force(foot1, velocity1, self.anchor).normal_trial
                     anchor = ground.dragged_anchor(foot1, self.anchor, normal)
                     self.slip += math.hypot(
                         float(anchor[0] - self.anchor[0]), float(anchor[1] - self.anchor[1])
                     )
                     self.anchor = anchor
-                    end = ground.force(foot1, velocity1, anchor)
-        if changes and integ.locates_events:
-            psi0 = ground.psi(self.foot, self.velocity)
-            psi0 = max(psi0, 0.0) if stance else min(psi0, 0.0)
+        event = events[0] if events else None
+        if events and integ.locates_events:
+            best = math.inf
+            for kind in events:
 
-            def psi_at(s: float) -> float:
-                return ground.psi(*Simulator.foot_state(*integ.advance(s)))
+                def value_at(s: float, kind: str = kind) -> float:
+                    return self._event_value(kind, *Simulator.foot_state(*integ.advance(s)))
 
-            step = locate_root(psi_at, step, psi0, psi1, tolerance=EVENT_TOLERANCE)
+                start = min(self._event_value(kind, self.foot, self.velocity), 0.0)
+                end_value = self._event_value(kind, foot1, velocity1)
+                root = locate_root(value_at, step, start, end_value, tolerance=EVENT_TOLERANCE)
+                if root < best:
+                    best, event = root, kind
+            step = best
             q1, v1 = integ.advance(step)
             foot1, velocity1 = Simulator.foot_state(q1, v1)
         self.q, self.v = q1, v1
         self.foot, self.velocity = foot1, velocity1
         self.t += step
         self.steps += 1
-        if changes:
-            self.switch_phase()
-        else:
-            self.contact = end
+        if event is not None:
+            self.change_mode(event)
+        if self.mode != FLIGHT:
+            self.contact = ground.force(foot1, velocity1, self.anchor)
 
-    def switch_phase(self) -> None:
-        """Record the touch-down or take-off that just happened."""
+    def change_mode(self, event: str) -> None:
+        """Apply a mode change; touch-down and take-off are recorded as events."""
         foot = self.foot
-        if self.contact is not None:
-            self.stance = False
+        if event == "take-off":
+            self.mode = FLIGHT
             self.contact = None
             self.last_zmp = None
             self.recorder.events.append(ContactEvent(self.t, TAKEOFF, foot))
+            return
+        if event == "unload":
+            self.mode = UNLOADED if self.ground.penetration(foot) > 0.0 else FLIGHT
+            if self.mode == FLIGHT:
+                self.contact = None
+                self.last_zmp = None
+                self.recorder.events.append(ContactEvent(self.t, TAKEOFF, foot))
+            return
+        # Touch-down or reload: the stick point is where the foot meets the loaded ground.
+        self.anchor = foot
+        self.mode = LOADED
+        if event == "reload":
             return
         depth = self.ground.penetration(foot)
         if self.integrator.locates_events and depth > _RISER_DEPTH:
@@ -470,10 +524,7 @@ class _Run:
                 self.t, "riser", f"the foot struck a riser of the terrain at x = "
                 f"{foot[0]:.4f} m ({1e3 * depth:.1f} mm below the upper level)"
             )
-        self.stance = True
-        self.anchor = foot
         self.slip = 0.0
-        self.contact = self.ground.force(foot, self.velocity, self.anchor)
         self.recorder.events.append(ContactEvent(self.t, TOUCHDOWN, foot))
 
     def execute(self, t_end: float, stop: StopCondition | None) -> SimulationResult:

@@ -1,0 +1,390 @@
+"""The hopping controller: phase machine, online planning at every touch-down, tracking.
+
+The controller owns the phase state machine of the paper (flight -> touch-down -> stance ->
+take-off -> flight) and plans each hop with the planners of :mod:`pinhop.planning`:
+
+* at start-up it plans flight 0 from the take-off foothold (:meth:`initial_state` gives the
+  take-off state the paper sets "manually to start the simulation");
+* at each touch-down it measures the state, predicts the impact (section 3.3), plans the
+  next flight from the foothold the foot actually found, and the stance (section 3.4) that
+  joins the predicted post-impact state to that flight's take-off state, with T_st from
+  eq. (28);
+* in each phase it tracks the planned joint trajectories with PD servos plus, optionally,
+  a feed-forward torque from inverse dynamics (free-floating in flight, foot fixed in
+  stance). The ankle torque is truncated so that the ZMP stays in the foot (section 3.4).
+
+The references are tabulated once per phase on a fine grid (vectorised planner calls and one
+inverse-dynamics solve per grid point), so a control step costs an interpolation only.
+It sees the robot only through :class:`~pinhop.control.interface.Observation` and answers
+with :class:`~pinhop.control.interface.JointCommand`: any physics engine can drive it.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+import pinocchio as pin
+
+from pinhop.control.interface import ContactInfo, JointCommand, Observation
+from pinhop.errors import ConfigurationError, InfeasibleHopError
+from pinhop.model.coordinates import paper_to_q, paper_to_v
+from pinhop.model.dynamics import floating_base_inverse_dynamics
+from pinhop.model.robot import Robot
+from pinhop.planning.flight import FlightPlan, FlightSettings, plan_flight
+from pinhop.planning.impact import compute_impact, post_impact_acceleration, touchdown_torques
+from pinhop.planning.limits import stance_inverse_dynamics
+from pinhop.planning.sequence import HopSpec
+from pinhop.planning.stance import StancePlan, plan_stance, stance_time
+
+FLIGHT, STANCE = 0, 1
+
+
+@dataclass(frozen=True)
+class TrackingGains:
+    """PD gains of the actuator servos and the feed-forward switch.
+
+    Gains are ordered (ankle, knee, hip). In flight the ankle has nothing to move (massless
+    foot), so only knee and hip gains matter there.
+
+    Attributes:
+        flight_kp: Stiffness in flight [N m/rad].
+        flight_kd: Damping in flight [N m s/rad].
+        stance_kp: Stiffness in stance [N m/rad].
+        stance_kd: Damping in stance [N m s/rad].
+        feedforward: Add the inverse-dynamics torque of the plan to the PD torque.
+    """
+
+    flight_kp: tuple[float, float, float] = (0.0, 400.0, 400.0)
+    flight_kd: tuple[float, float, float] = (0.0, 8.0, 8.0)
+    stance_kp: tuple[float, float, float] = (1500.0, 1500.0, 1500.0)
+    stance_kd: tuple[float, float, float] = (40.0, 40.0, 40.0)
+    feedforward: bool = True
+
+    def __post_init__(self) -> None:
+        """Reject negative or malformed gains."""
+        for name in ("flight_kp", "flight_kd", "stance_kp", "stance_kd"):
+            value = getattr(self, name)
+            if len(value) != 3 or not all(math.isfinite(g) and g >= 0.0 for g in value):
+                raise ConfigurationError(
+                    f"TrackingGains.{name} must be 3 finite gains >= 0 (ankle, knee, hip), "
+                    f"got {value}"
+                )
+
+    @classmethod
+    def pure_pd(cls, scale: float = 1.0) -> TrackingGains:
+        """PD only (the paper's non-ideal actuators), default gains times ``scale``."""
+        base = cls()
+        return cls(
+            flight_kp=tuple(scale * g for g in base.flight_kp),  # type: ignore[arg-type]
+            flight_kd=tuple(scale * g for g in base.flight_kd),  # type: ignore[arg-type]
+            stance_kp=tuple(scale * g for g in base.stance_kp),  # type: ignore[arg-type]
+            stance_kd=tuple(scale * g for g in base.stance_kd),  # type: ignore[arg-type]
+            feedforward=False,
+        )
+
+
+@dataclass(frozen=True)
+class ControllerSettings:
+    """Settings of :class:`HoppingController`.
+
+    Attributes:
+        gains: Servo gains and feed-forward switch.
+        reference_step: Grid step of the tabulated references [s].
+        truncate_ankle: Clip the ankle torque to keep the ZMP in the foot (section 3.4).
+        zmp_margin: Fraction of each foot half-length the truncation allows (1 = to the edge).
+        min_flight_fraction: Contacts before this fraction of T_fl are not touch-downs [-].
+        impact_method: Impact model used to predict the post-impact state.
+        flight_settings: Flight planner settings (``None``: converged secant update).
+    """
+
+    gains: TrackingGains = field(default_factory=TrackingGains)
+    reference_step: float = 2e-3
+    truncate_ankle: bool = True
+    zmp_margin: float = 0.95
+    min_flight_fraction: float = 0.5
+    impact_method: str = "newton-euler"
+    flight_settings: FlightSettings | None = None
+
+    def __post_init__(self) -> None:
+        """Validate the numbers."""
+        if not (math.isfinite(self.reference_step) and 0.0 < self.reference_step <= 0.02):
+            raise ConfigurationError(
+                f"reference_step must be in (0, 0.02] s, got {self.reference_step}"
+            )
+        if not 0.0 < self.zmp_margin <= 1.0:
+            raise ConfigurationError(f"zmp_margin must be in (0, 1], got {self.zmp_margin}")
+        if not 0.0 <= self.min_flight_fraction < 1.0:
+            raise ConfigurationError(
+                f"min_flight_fraction must be in [0, 1), got {self.min_flight_fraction}"
+            )
+
+
+@dataclass
+class HopRecord:
+    """What the controller planned and saw for one hop (flight k and the stance after it).
+
+    Attributes:
+        index: Hop number k.
+        flight: Flight plan executed in flight k.
+        takeoff_time: Controller time of take-off [s].
+        touchdown_time: Time of the touch-down ending flight k [s], None until it happens.
+        foothold: Foot position measured at that touch-down [m].
+        touchdown_q: Measured configuration at touch-down.
+        touchdown_v: Measured velocity just before the impact.
+        predicted_v_plus: Post-impact velocity predicted by the impact model.
+        stance: Stance plan after flight k, None for the last hop.
+    """
+
+    index: int
+    flight: FlightPlan
+    takeoff_time: float
+    touchdown_time: float | None = None
+    foothold: tuple[float, float] | None = None
+    touchdown_q: np.ndarray | None = None
+    touchdown_v: np.ndarray | None = None
+    predicted_v_plus: np.ndarray | None = None
+    stance: StancePlan | None = None
+
+
+@dataclass(frozen=True)
+class _References:
+    """Tabulated references of one phase on a uniform grid from 0 to ``duration``."""
+
+    duration: float
+    step: float
+    q_ref: np.ndarray  # (n, 3) ankle, knee, hip angles
+    v_ref: np.ndarray  # (n, 3)
+    tau_ff: np.ndarray  # (n, 3)
+
+    def at(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Linear interpolation at phase time ``t``; beyond the end, hold the end rates."""
+        n = self.q_ref.shape[0]
+        if t >= self.duration:
+            extra = t - self.duration
+            return self.q_ref[-1] + extra * self.v_ref[-1], self.v_ref[-1], self.tau_ff[-1]
+        s = max(t, 0.0) / self.step
+        i = min(int(s), n - 2)
+        w = s - i
+        return (
+            (1 - w) * self.q_ref[i] + w * self.q_ref[i + 1],
+            (1 - w) * self.v_ref[i] + w * self.v_ref[i + 1],
+            (1 - w) * self.tau_ff[i] + w * self.tau_ff[i + 1],
+        )
+
+
+def _grid(duration: float, step: float) -> tuple[np.ndarray, float]:
+    n = max(int(math.ceil(duration / step)), 2) + 1
+    return np.linspace(0.0, duration, n), duration / (n - 1)
+
+
+class HoppingController:
+    """Plans and tracks hop after hop; implements the :class:`Controller` protocol.
+
+    Args:
+        robot: The robot (used by the planners and the inverse dynamics).
+        hops: The hop specifications in order, or a callable ``k -> HopSpec | None``
+            (``None`` ends the run). Hop k's flight lands on the foothold found by the
+            robot's foot, and its stance leads to hop k + 1's take-off.
+        settings: Controller settings.
+        takeoff_foot: Foot position at the first take-off [m].
+    """
+
+    def __init__(
+        self,
+        robot: Robot,
+        hops: Sequence[HopSpec] | Callable[[int], HopSpec | None],
+        settings: ControllerSettings | None = None,
+        takeoff_foot: tuple[float, float] = (0.0, 0.0),
+    ) -> None:
+        """Plan the first flight (raises :class:`InfeasibleHopError` if it cannot)."""
+        self.robot = robot
+        self.settings = settings if settings is not None else ControllerSettings()
+        if callable(hops):
+            self._hop_source: Callable[[int], HopSpec | None] = hops
+        else:
+            specs = list(hops)
+            if not specs:
+                raise ConfigurationError("HoppingController needs at least one HopSpec")
+            self._hop_source = lambda k: specs[k] if k < len(specs) else None
+        self._data = robot.create_data()
+        foot = (float(takeoff_foot[0]), float(takeoff_foot[1]))
+        first = self._hop_source(0)
+        if first is None:
+            raise ConfigurationError("the hop source gave no first hop")
+        self._first_flight = self._plan_flight(first, foot)
+        self._takeoff_foot = foot
+        self.records: list[HopRecord] = []
+        self.phase = FLIGHT
+        self.done = False
+        self._phase_start = 0.0
+        self._refs: _References | None = None
+        self._next_flight: FlightPlan | None = None
+        l_f1, l_f2 = robot.params.toe_length, robot.params.heel_length
+        self._zmp_window = (-self.settings.zmp_margin * l_f2, self.settings.zmp_margin * l_f1)
+
+    # -- planning -------------------------------------------------------------------------
+
+    def _plan_flight(self, spec: HopSpec, foot: tuple[float, float]) -> FlightPlan:
+        return plan_flight(
+            self.robot,
+            spec.objective,
+            spec.takeoff,
+            spec.touchdown,
+            foot_motion=spec.foot_motion,
+            clearance=spec.clearance,
+            settings=self.settings.flight_settings,
+            takeoff_foot=foot,
+        )
+
+    def initial_state(self) -> tuple[np.ndarray, np.ndarray]:
+        """Pinocchio ``(q, v)`` at the first planned take-off (foot at rest on the ground)."""
+        q, v, _ = self._first_flight.takeoff_state_q_v_a()
+        return q.copy(), v.copy()
+
+    def _flight_references(self, plan: FlightPlan) -> _References:
+        times, step = _grid(plan.T_fl, self.settings.reference_step)
+        z12, z23 = plan.joint_angles(times, 0)
+        d12, d23 = plan.joint_angles(times, 1)
+        a12, a23 = plan.joint_angles(times, 2)
+        th3 = plan.theta3(times, 0)
+        d3 = plan.theta3(times, 1)
+        xf, yf = plan.foot(times, 0)
+        vxf, vyf = plan.foot(times, 1)
+        th1 = th3 - z23 - z12
+        q_ref = np.stack([th1, z12, z23], axis=1)
+        v_ref = np.stack([d3 - d23 - d12, d12, d23], axis=1)
+        tau = np.zeros_like(q_ref)
+        if self.settings.gains.feedforward:
+            model, data = self.robot.model, self._data
+            for i in range(times.size):
+                q = paper_to_q(z12[i], z23[i], th3[i], xf[i], yf[i])
+                v = paper_to_v(q, vxf[i], vyf[i], d12[i], d23[i], d3[i])
+                tau_j, _ = floating_base_inverse_dynamics(
+                    model, data, q, v, np.array([a12[i], a23[i]]), 3
+                )
+                tau[i, 1:] = tau_j
+        return _References(plan.T_fl, step, q_ref, v_ref, tau)
+
+    def _stance_references(self, plan: StancePlan) -> _References:
+        times, step = _grid(plan.duration, self.settings.reference_step)
+        t12, t23, t1 = plan.angles(times, 0)
+        d12, d23, d1 = plan.angles(times, 1)
+        q_ref = np.stack([t1, t12, t23], axis=1)
+        v_ref = np.stack([d1, d12, d23], axis=1)
+        tau = np.zeros_like(q_ref)
+        if self.settings.gains.feedforward:
+            qs, vs, accs = plan.state(times)
+            for i in range(times.size):
+                tau_i, _ = stance_inverse_dynamics(self.robot, qs[i], vs[i], accs[i], self._data)
+                tau[i] = tau_i[2:5]
+        return _References(plan.duration, step, q_ref, v_ref, tau)
+
+    def _start_flight(self, plan: FlightPlan, time: float) -> None:
+        self.phase = FLIGHT
+        self._phase_start = time
+        self._refs = self._flight_references(plan)
+        self.records.append(HopRecord(index=len(self.records), flight=plan, takeoff_time=time))
+
+    def _touchdown(self, obs: Observation) -> None:
+        record = self.records[-1]
+        q = np.array(obs.q, dtype=float)
+        v = np.array(obs.v, dtype=float)
+        foot = (float(obs.contact.foot[0]), float(obs.contact.foot[1]))
+        record.touchdown_time = obs.time
+        record.foothold = foot
+        record.touchdown_q = q
+        record.touchdown_v = v
+        spec = self._hop_source(record.index + 1)
+        self.phase = STANCE
+        self._phase_start = obs.time
+        if spec is None:
+            self.done = True
+            self._refs = None
+            self._hold = (q, np.zeros(3))
+            return
+        # the foot is on the ground: plan from where it is, with its velocity removed
+        q[0], q[1] = foot
+        impact = compute_impact(
+            self.robot, q, v, self.settings.impact_method, require_compression=False
+        )
+        record.predicted_v_plus = impact.v_plus
+        q_td, v_td, a_td = record.flight.touchdown_state_q_v_a()
+        tau_td = touchdown_torques(self.robot, q_td, v_td, a_td)
+        a_plus = post_impact_acceleration(self.robot, q, impact.v_plus, tau_td)
+        nxt = self._plan_flight(spec, foot)
+        takeoff = nxt.takeoff_state_q_v_a()
+        pin.centerOfMass(self.robot.model, self._data, q)
+        x_cog_td = float(self._data.com[0][0])
+        pin.centerOfMass(self.robot.model, self._data, takeoff[0])
+        x_cog_to = float(self._data.com[0][0])
+        duration = stance_time(  # eq. (28)
+            x_cog_td, x_cog_to, record.flight.objective.velocity, spec.objective.velocity
+        )
+        try:
+            stance = plan_stance(self.robot, (q, impact.v_plus, a_plus), takeoff, duration)
+        except InfeasibleHopError as exc:
+            raise InfeasibleHopError(f"stance after hop {record.index}: {exc}") from exc
+        record.stance = stance
+        self._next_flight = nxt
+        self._refs = self._stance_references(stance)
+
+    # -- Controller protocol ---------------------------------------------------------------
+
+    def reset(self, observation: Observation) -> None:
+        """Start in flight 0 at ``observation.time`` (the robot at the planned take-off)."""
+        self.records = []
+        self.done = False
+        self._start_flight(self._first_flight, observation.time)
+
+    def command(self, observation: Observation) -> JointCommand:
+        """Joint command for the current observation (may switch phase first)."""
+        if self._refs is None and not self.done:
+            self.reset(observation)
+        t = observation.time - self._phase_start
+        gains = self.settings.gains
+        if self.phase == FLIGHT:
+            plan = self.records[-1].flight
+            earliest = self.settings.min_flight_fraction * plan.T_fl
+            if observation.contact.in_contact and t >= earliest:
+                self._touchdown(observation)
+                t = 0.0
+        elif not self.done and self._refs is not None and t >= self._refs.duration:
+            assert self._next_flight is not None
+            self._start_flight(self._next_flight, observation.time)
+            t = 0.0
+        if self.done:
+            q_hold, v_hold = self._hold
+            return JointCommand(
+                0.0,
+                (math.atan2(q_hold[3], q_hold[2]), q_hold[4], q_hold[5]),
+                v_hold,
+                gains.stance_kp,
+                gains.stance_kd,
+                self._ankle_bounds(observation.contact),
+            )
+        assert self._refs is not None
+        q_ref, v_ref, tau_ff = self._refs.at(t)
+        if self.phase == FLIGHT:
+            return JointCommand(tau_ff, q_ref, v_ref, gains.flight_kp, gains.flight_kd)
+        return JointCommand(
+            tau_ff, q_ref, v_ref, gains.stance_kp, gains.stance_kd,
+            self._ankle_bounds(observation.contact),
+        )
+
+    def _ankle_bounds(self, contact: ContactInfo) -> tuple[float, float] | None:
+        if not self.settings.truncate_ankle:
+            return None
+        r_y = max(float(contact.force[1]), 0.0)
+        return (self._zmp_window[0] * r_y, self._zmp_window[1] * r_y)
+
+    @property
+    def planned_footholds(self) -> list[tuple[float, float]]:
+        """Foothold each flight so far was planned to land on [m]."""
+        out = []
+        for record in self.records:
+            q_td = record.flight.touchdown_state_q_v_a()[0]
+            out.append((float(q_td[0]), float(q_td[1])))
+        return out
