@@ -25,7 +25,7 @@
 <robot name="planar_hopper">
   <link name="lower_leg">
     <inertial>
-      <origin xyz="0.286938 0 0" rpy="0 0 0"/>
+      <origin xyz="0.2869551 0 0" rpy="0 0 0"/>
       <mass value="1.781"/>
       <inertia ixx="0.00138" ixy="0" ixz="0" iyy="0.0138" iyz="0" izz="0.0138"/>
     </inertial>
@@ -37,7 +37,7 @@
   </link>
   <link name="upper_leg">
     <inertial>
-      <origin xyz="0.120736 0 0" rpy="0 0 0"/>
+      <origin xyz="0.12081608 0 0" rpy="0 0 0"/>
       <mass value="1.373"/>
       <inertia ixx="0.00218" ixy="0" ixz="0" iyy="0.0218" iyz="0" izz="0.0218"/>
     </inertial>
@@ -49,7 +49,7 @@
   </link>
   <link name="body">
     <inertial>
-      <origin xyz="0.01332 0 0" rpy="0 0 0"/>
+      <origin xyz="0.013180806 0 0" rpy="0 0 0"/>
       <mass value="8.507"/>
       <inertia ixx="0.07979" ixy="0" ixz="0" iyy="0.7979" iyz="0" izz="0.7979"/>
     </inertial>

@@ -160,16 +160,27 @@ class _References:
     tau_ff: np.ndarray  # (n, 3)
 
     def at(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Linear interpolation at phase time ``t``; beyond the end, hold the end rates."""
+        """References at phase time ``t``: cubic Hermite angles, linear rates and torques.
+
+        Beyond the end the final angles are held at zero rate (a late touch-down then comes
+        from the robot falling onto the ground with its touch-down shape).
+        """
         n = self.q_ref.shape[0]
         if t >= self.duration:
-            extra = t - self.duration
-            return self.q_ref[-1] + extra * self.v_ref[-1], self.v_ref[-1], self.tau_ff[-1]
+            return self.q_ref[-1], np.zeros(3), self.tau_ff[-1]
         s = max(t, 0.0) / self.step
         i = min(int(s), n - 2)
         w = s - i
+        h = self.step
+        w2, w3 = w * w, w * w * w
+        q = (
+            (2 * w3 - 3 * w2 + 1) * self.q_ref[i]
+            + (w3 - 2 * w2 + w) * h * self.v_ref[i]
+            + (-2 * w3 + 3 * w2) * self.q_ref[i + 1]
+            + (w3 - w2) * h * self.v_ref[i + 1]
+        )
         return (
-            (1 - w) * self.q_ref[i] + w * self.q_ref[i + 1],
+            q,
             (1 - w) * self.v_ref[i] + w * self.v_ref[i + 1],
             (1 - w) * self.tau_ff[i] + w * self.tau_ff[i + 1],
         )

@@ -22,18 +22,23 @@ Reading of the paper (and of ERRATA.md) that this module implements:
 * "n = 2" (section 4.1) means: pass 1 uses estimate (15), pass 2 uses one update
   ``theta3dot_td += (theta3_td - theta3_real) / T_fl``; the plan returned is pass 2's.
 
-Numerics: everything on the hot path is plain Python floats with ``math`` (small numpy arrays
-cost more in call overhead than they save), the 3 x 3 solves use inverses computed once per
-plan, and eq. (17) uses a fixed Gauss-Legendre rule on [0, T_fl]. theta3(t) at other times
-comes from integrating the Legendre interpolant of the integrand at the same nodes (spectral
-integration), so theta3(T_fl) equals the quadrature exactly.
+Numerics (the planner's hot path, section 4.1 in about 80 us, see bench/plan_flight.py): plain
+Python floats with ``math`` (small numpy arrays cost more in call overhead than they save),
+the 3 x 3 solves of (7)-(9) and (4)-(6) by inverses computed once per plan, and per pass one
+small matrix product evaluating both quintics at all quadrature nodes. Eq. (17) uses a fixed
+14-node Gauss-Legendre rule on [0, T_fl] (~1e-10 rad), theta3* a 7-node rule on [0, t*]. The
+final plan is checked (foot height, knee, joint limits) on a 64-point grid clustered at the
+ends, with theta3 there from the Legendre interpolant of the integrand at the nodes (~1e-6
+rad). :meth:`FlightPlan.theta3` integrates eq. (16) afresh for each t (24 nodes, ~1e-13 rad).
 """
 
 from __future__ import annotations
 
 import math
+import numbers
+from collections.abc import Callable
 from dataclasses import dataclass
-from functools import cached_property
+from functools import cached_property, lru_cache
 from typing import NamedTuple
 
 import numpy as np
@@ -49,12 +54,12 @@ from pinhop.planning.pullup import correction_profile, pullup_gains
 # ---------------------------------------------------------------------------------------------
 # Quadrature and evaluation grids (normalised time s = t / T_fl in [0, 1]), built once.
 
-#: Gauss-Legendre nodes for eq. (17). 14 nodes integrate the section 4.1 flight to ~1e-12 rad
-#: (tests/planning/test_flight.py compares with adaptive quadrature).
+#: Gauss-Legendre nodes for eq. (17). 14 nodes integrate the section 4.1 flight to ~3e-11 rad,
+#: 12 to ~5e-9 (tests/planning/test_flight.py compares with adaptive quadrature).
 QUADRATURE_NODES = 14
 #: Points of the grid on which the foot height and joint limits are checked (clustered at the
 #: ends, where the foot is near the ground).
-CHECK_POINTS = 48
+CHECK_POINTS = 64
 
 
 def _unit_gauss_legendre(n: int) -> tuple[np.ndarray, np.ndarray]:
@@ -75,7 +80,6 @@ def _legendre_antiderivatives(s: np.ndarray, n: int) -> np.ndarray:
 _NODES, _WEIGHTS = _unit_gauss_legendre(QUADRATURE_NODES)
 #: Maps integrand values at the nodes to the Legendre coefficients of their interpolant.
 _INTERPOLATION = np.linalg.inv(_leg.legvander(2.0 * _NODES - 1.0, QUADRATURE_NODES - 1))
-_NODES_T = tuple(float(s) for s in _NODES)
 _WEIGHTS_T = tuple(float(w) for w in _WEIGHTS)
 _CHECK_S = 0.5 * (1.0 - np.cos(np.linspace(0.0, math.pi, CHECK_POINTS)))
 _CHECK_INTEGRATION = _legendre_antiderivatives(_CHECK_S, QUADRATURE_NODES) @ _INTERPOLATION
@@ -93,7 +97,7 @@ def _partial_weights(s_star: float) -> tuple[float, ...]:
 def _check_matrix(f_check: np.ndarray) -> np.ndarray:
     """Linear map from the plan's numbers to six rows of values on the check grid.
 
-    Input vector: [quintic12 (6), quintic23 (6), K12, K23, T_fl * integrand at the nodes (N),
+    Input vector: [quintic12 (6), quintic23 (6), K12, K23, dtheta3/ds at the nodes (N),
     theta3^to, Y_G^to, T_fl Ydot_G^to, g T_fl^2 / 2]. Output rows (each CHECK_POINTS long):
     theta1, theta2, theta3 (the absolute angles), Y_G, zeta12, zeta23.
     """
@@ -116,14 +120,22 @@ def _check_matrix(f_check: np.ndarray) -> np.ndarray:
     return np.vstack((th2 - z12, th2, th3, yg, z12, z23))
 
 
+#: Gauss-Legendre nodes on [0, t*] for theta3* along the uncorrected plan (smoother than the
+#: corrected one: 7 nodes give ~1e-11 rad in section 4.1).
+STAR_NODES = 7
+_STAR_UNIT_NODES, _STAR_UNIT_WEIGHTS = _unit_gauss_legendre(STAR_NODES)
+
+
 class _Profile(NamedTuple):
     """Everything that depends on s* = t*/T_fl only (built once per s*)."""
 
     s_star: float
-    #: (6, 2N + 2): quintic coefficients (in s) -> values at the nodes, s-derivatives at the
-    #: nodes, value at s*, s-derivative at s*.
+    #: (12, 2 (2N + 2M + 2)): the two joints' quintic coefficients (in s) -> for each joint:
+    #: values at the N nodes, s-derivatives there, values at the M nodes on [0, s*],
+    #: s-derivatives there, value and s-derivative at s*.
     evaluation: np.ndarray
-    w_star: tuple[float, ...]  # partial weights W*_i to s*
+    star_weights: tuple[float, ...]  # weights of the M nodes on [0, s*] (sum = s*)
+    w_star: tuple[float, ...]  # partial weights W*_i to s* of the N-node interpolant
     corrected: tuple[tuple[float, float, float], ...]  # (W_i, f(s_i), df/ds(s_i))
     check: np.ndarray  # _check_matrix for this s*
 
@@ -131,26 +143,47 @@ class _Profile(NamedTuple):
 def _profile(s_star: float) -> _Profile:
     f = correction_profile(_NODES, 1.0, s_star)
     fd = correction_profile(_NODES, 1.0, s_star, 1)
-    s = np.append(_NODES, s_star)
+    s = np.concatenate((_NODES, s_star * _STAR_UNIT_NODES, [s_star]))
     powers = np.vander(s, 6, increasing=True)
     slopes = np.zeros_like(powers)
     slopes[:, 1:] = powers[:, :5] * np.arange(1, 6)
-    n = QUADRATURE_NODES
-    evaluation = np.vstack((powers[:n], slopes[:n], powers[n:], slopes[n:])).T.copy()
+    n, m = QUADRATURE_NODES, STAR_NODES
+    single = np.vstack((
+        powers[:n], slopes[:n], powers[n:n + m], slopes[n:n + m], powers[-1:], slopes[-1:]
+    )).T
+    # block-diagonal: both joints' coefficients (12,) in, both joints' values out
+    evaluation = np.zeros((12, 2 * single.shape[1]))
+    evaluation[:6, : single.shape[1]] = single
+    evaluation[6:, single.shape[1]:] = single
     return _Profile(
         s_star,
         evaluation,
+        tuple((s_star * _STAR_UNIT_WEIGHTS).tolist()),
         _partial_weights(s_star),
-        tuple(zip(_WEIGHTS_T, f.tolist(), fd.tolist(), strict=True)),
+        tuple(zip(_WEIGHTS_T, np.asarray(f).tolist(), np.asarray(fd).tolist(), strict=True)),
         _check_matrix(np.asarray(correction_profile(_CHECK_S, 1.0, s_star))),
     )
 
 
 _HALF_PROFILE = _profile(0.5)
+#: Profiles for fixed fractions t*/T_fl (Clearance.time given as a number) are reused.
+_fraction_profile = lru_cache(maxsize=16)(_profile)
 
 
 # ---------------------------------------------------------------------------------------------
 # Inputs
+
+
+def _require_finite(owner: object, *names: str) -> None:
+    """Raise ConfigurationError unless each named attribute is a finite real number."""
+    for name in names:
+        value = getattr(owner, name)
+        if isinstance(value, bool) or not isinstance(value, numbers.Real) or not math.isfinite(
+            value
+        ):
+            raise ConfigurationError(
+                f"{type(owner).__name__}.{name} must be a finite number, got {value!r}"
+            )
 
 
 @dataclass(frozen=True)
@@ -169,10 +202,7 @@ class HopObjective:
 
     def __post_init__(self) -> None:
         """Reject non-finite values and a velocity the strategy cannot realise."""
-        for name in ("velocity", "step_length", "step_height"):
-            value = getattr(self, name)
-            if not isinstance(value, int | float) or not math.isfinite(value):
-                raise ConfigurationError(f"HopObjective.{name} must be a finite number, got {value!r}")
+        _require_finite(self, "velocity", "step_length", "step_height")
         if self.velocity <= 0.0:
             raise InfeasibleHopError(
                 f"forward velocity must be positive, got {self.velocity} m/s: the paper's "
@@ -201,10 +231,7 @@ class FootMotion:
 
     def __post_init__(self) -> None:
         """Reject non-finite values."""
-        for name in ("xdot", "ydot", "xddot", "yddot"):
-            value = getattr(self, name)
-            if not isinstance(value, int | float) or not math.isfinite(value):
-                raise ConfigurationError(f"FootMotion.{name} must be a finite number, got {value!r}")
+        _require_finite(self, "xdot", "ydot", "xddot", "yddot")
 
     @classmethod
     def from_kick_factors(
@@ -216,11 +243,13 @@ class FootMotion:
         cog_velocity: tuple[float, float],
         cog_acceleration: tuple[float, float],
     ) -> FootMotion:
-        """The paper's kick factors: Xdot_F = k1 Xdot_G, Ydot_F = k2 Ydot_G, same k3, k4 for
-        the accelerations, all at touch-down.
+        """The foot motion of the paper's kick factors (section 3.2.3), all at touch-down.
 
         Args:
-            k1, k2, k3, k4: Kick factors [-].
+            k1: Xdot_F / Xdot_G [-].
+            k2: Ydot_F / Ydot_G [-].
+            k3: Xddot_F / Xddot_G [-].
+            k4: Yddot_F / Yddot_G [-].
             cog_velocity: (Xdot_G, Ydot_G) at touch-down [m/s].
             cog_acceleration: (Xddot_G, Yddot_G) at touch-down [m/s^2], (0, -g) in flight.
         """
@@ -236,8 +265,8 @@ class FootMotion:
 class KickFactors:
     """Touch-down foot motion relative to the COG's (section 3.2.3), resolved by the planner.
 
-    Section 4.1's motion is ``KickFactors(k1=-1/nu, ...)``-like only for nu = 1; the paper's
-    own choice k2 = 0, k3 = 0, k4 > 1 is the default with k1 = -1.
+    The defaults (k1 = -1, k2 = 0, k3 = 0, k4 = 2) give section 4.1's foot motion when
+    nu = 1 m/s: Xdot_F = -nu, Ydot_F = 0, Xddot_F = 0, Yddot_F = -2 g.
 
     Attributes:
         k1: Xdot_F^td / Xdot_G^td [-].
@@ -253,10 +282,7 @@ class KickFactors:
 
     def __post_init__(self) -> None:
         """Reject non-finite values."""
-        for name in ("k1", "k2", "k3", "k4"):
-            value = getattr(self, name)
-            if not isinstance(value, int | float) or not math.isfinite(value):
-                raise ConfigurationError(f"KickFactors.{name} must be a finite number, got {value!r}")
+        _require_finite(self, "k1", "k2", "k3", "k4")
 
 
 _T_STAR_MODES = ("midpoint", "apex")
@@ -279,14 +305,11 @@ class Clearance:
 
     def __post_init__(self) -> None:
         """Validate the target."""
-        if not isinstance(self.foot_height, int | float) or not math.isfinite(self.foot_height):
-            raise ConfigurationError(
-                f"Clearance.foot_height must be a finite number, got {self.foot_height!r}"
-            )
+        _require_finite(self, "foot_height")
         t = self.time
         if t is None or (isinstance(t, str) and t in _T_STAR_MODES):
             return
-        if isinstance(t, int | float) and not isinstance(t, bool) and 0.0 < t < 1.0:
+        if isinstance(t, numbers.Real) and not isinstance(t, bool) and 0.0 < t < 1.0:
             return
         raise ConfigurationError(
             f"Clearance.time must be None, 'midpoint', 'apex' or a fraction of T_fl in (0, 1), "
@@ -328,7 +351,9 @@ class FlightSettings:
     def __post_init__(self) -> None:
         """Validate the settings."""
         if self.update not in _UPDATES:
-            raise ConfigurationError(f"FlightSettings.update must be one of {_UPDATES}, got {self.update!r}")
+            raise ConfigurationError(
+                f"FlightSettings.update must be one of {_UPDATES}, got {self.update!r}"
+            )
         if self.zeta3_star not in _ZETA3_MODES:
             raise ConfigurationError(
                 f"FlightSettings.zeta3_star must be one of {_ZETA3_MODES}, got {self.zeta3_star!r}"
@@ -338,13 +363,15 @@ class FlightSettings:
             or self.max_passes < 1
         ):
             raise ConfigurationError(
-                f"FlightSettings.max_passes must be a positive integer or None, got {self.max_passes!r}"
+                "FlightSettings.max_passes must be a positive integer or None, "
+                f"got {self.max_passes!r}"
             )
-        if not (isinstance(self.tolerance, int | float) and self.tolerance > 0.0
-                and math.isfinite(self.tolerance)):
-            raise ConfigurationError(f"FlightSettings.tolerance must be positive, got {self.tolerance!r}")
-        if not (isinstance(self.ground_tolerance, int | float) and self.ground_tolerance >= 0.0
-                and math.isfinite(self.ground_tolerance)):
+        _require_finite(self, "tolerance", "ground_tolerance")
+        if not self.tolerance > 0.0:
+            raise ConfigurationError(
+                f"FlightSettings.tolerance must be positive, got {self.tolerance!r} rad"
+            )
+        if not self.ground_tolerance >= 0.0:
             raise ConfigurationError(
                 f"FlightSettings.ground_tolerance must be >= 0 m, got {self.ground_tolerance!r}"
             )
@@ -425,7 +452,8 @@ class FlightPlan:
         foot_motion: Touch-down foot velocity and acceleration used (resolved kick factors).
         T_fl: Flight time, eq. (12) [s].
         Ydot_G_to: Vertical COG velocity at take-off, eq. (13) [m/s].
-        hop_height: COG rise above its take-off height, eq. (14) [m].
+        hop_height: COG rise above its take-off height, eq. (14) [m] (0 if the COG leaves
+            downwards: its highest point is then the take-off).
         mu_G: Angular momentum about the COG, eq. (9) [kg m^2/s].
         theta3dot_td: Touch-down body rate of the final pass [rad/s].
         K12: Knee pull-up gain [rad].
@@ -499,8 +527,8 @@ class FlightPlan:
         t = _as_time_array(t, self.T_fl)
         f = correction_profile(t, self.T_fl, self.t_star, derivative)
         return (
-            self.theta12_polynomial.evaluate(t, derivative) + self.K12 * f,
-            self.theta23_polynomial.evaluate(t, derivative) + self.K23 * f,
+            np.asarray(self.theta12_polynomial.evaluate(t, derivative) + self.K12 * f),
+            np.asarray(self.theta23_polynomial.evaluate(t, derivative) + self.K23 * f),
         )
 
     def theta3(self, t: float | np.ndarray, derivative: int = 0) -> np.ndarray:
@@ -520,7 +548,9 @@ class FlightPlan:
             return self.takeoff_shape.theta3 + t * (self.theta3(tq, 1) @ _DENSE_WEIGHTS)
         z12, z23 = self.joint_angles(t)
         zd12, zd23 = self.joint_angles(t, 1)
-        rate = analytic.theta3_rate(self.params, self.mu_G, z12, z23, zd12, zd23)  # eq. (16)
+        rate = np.asarray(
+            analytic.theta3_rate(self.params, self.mu_G, z12, z23, zd12, zd23)  # eq. (16)
+        )
         if derivative == 1:
             return rate
         if derivative != 2:
@@ -534,9 +564,9 @@ class FlightPlan:
         a23dot = g23a * zd12 + g23b * zd23
         a12dot = g12a * zd12 + g12b * zd23
         # d/dt of eq. (16) with mu_G constant (eq. 6)
-        return (
-            a23 * zdd23 + a12 * zdd12 + a23dot * zd23 + a12dot * zd12 - a3dot * rate
-        ) / a3
+        return np.asarray(
+            (a23 * zdd23 + a12 * zdd12 + a23dot * zd23 + a12dot * zd12 - a3dot * rate) / a3
+        )
 
     def cog(self, t: float | np.ndarray, derivative: int = 0) -> tuple[np.ndarray, np.ndarray]:
         """Global COG (X_G, Y_G) on its parabola, eqs. (10)-(11), or its derivatives (7)-(8)."""
@@ -562,45 +592,44 @@ class FlightPlan:
         gx, gy = self.cog(t, derivative)
         if derivative == 0:
             dx, dy = analytic.cog_offset(self.params, z12, z23, th3)
-            return gx - dx, gy - dy
-        zd12, zd23 = self.joint_angles(t, 1)
-        th3d = self.theta3(t, 1)
-        if derivative == 1:
-            dx, dy = analytic.cog_velocity(self.params, z12, z23, th3, 0.0, 0.0, zd12, zd23, th3d)
-            return gx - dx, gy - dy
-        zdd12, zdd23 = self.joint_angles(t, 2)
-        th3dd = self.theta3(t, 2)
-        dx, dy = analytic.cog_acceleration(
-            self.params, z12, z23, th3, zd12, zd23, th3d, 0.0, 0.0, zdd12, zdd23, th3dd
-        )
-        return gx - dx, gy - dy
+        else:
+            zd12, zd23 = self.joint_angles(t, 1)
+            th3d = self.theta3(t, 1)
+            if derivative == 1:
+                dx, dy = analytic.cog_velocity(
+                    self.params, z12, z23, th3, 0.0, 0.0, zd12, zd23, th3d
+                )
+            else:
+                zdd12, zdd23 = self.joint_angles(t, 2)
+                dx, dy = analytic.cog_acceleration(
+                    self.params, z12, z23, th3, zd12, zd23, th3d, 0.0, 0.0, zdd12, zdd23,
+                    self.theta3(t, 2),
+                )
+        return np.asarray(gx - dx), np.asarray(gy - dy)
 
     # -- boundary states -----------------------------------------------------------------
 
     def _boundary(self, time: float) -> FlightBoundary:
         t = np.array([time])
 
-        def triple(fn: object) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-            return fn(t, 0), fn(t, 1), fn(t, 2)  # type: ignore[operator]
+        def at(fn: Callable[[np.ndarray, int], tuple[np.ndarray, np.ndarray]], d: int) -> tuple[
+            float, float
+        ]:
+            x, y = fn(t, d)
+            return float(x[0]), float(y[0])
 
-        (p12, p23), (v12, v23), (a12, a23) = triple(self.joint_angles)
-        th3 = triple(self.theta3)
-        foot = triple(self.foot)
-        cog = triple(self.cog)
-
-        def pair(xy: tuple[np.ndarray, np.ndarray]) -> tuple[float, float]:
-            return float(xy[0][0]), float(xy[1][0])
-
+        (p12, p23), (v12, v23), (a12, a23) = (at(self.joint_angles, d) for d in (0, 1, 2))
+        th3 = [float(self.theta3(t, d)[0]) for d in (0, 1, 2)]
         return FlightBoundary(
             time=time,
-            theta12=BoundaryState(float(p12[0]), float(v12[0]), float(a12[0])),
-            theta23=BoundaryState(float(p23[0]), float(v23[0]), float(a23[0])),
-            theta3=BoundaryState(float(th3[0][0]), float(th3[1][0]), float(th3[2][0])),
-            foot_position=pair(foot[0]),
-            foot_velocity=pair(foot[1]),
-            foot_acceleration=pair(foot[2]),
-            cog_position=pair(cog[0]),
-            cog_velocity=pair(cog[1]),
+            theta12=BoundaryState(p12, v12, a12),
+            theta23=BoundaryState(p23, v23, a23),
+            theta3=BoundaryState(th3[0], th3[1], th3[2]),
+            foot_position=at(self.foot, 0),
+            foot_velocity=at(self.foot, 1),
+            foot_acceleration=at(self.foot, 2),
+            cog_position=at(self.cog, 0),
+            cog_velocity=at(self.cog, 1),
         )
 
     @cached_property
@@ -718,7 +747,8 @@ class FlightPlanner:
             self.limits = None
         else:
             raise ConfigurationError(
-                f"plan_flight needs a Robot or RobotParameters, got {type(robot_or_params).__name__}"
+                "plan_flight needs a Robot or RobotParameters, "
+                f"got {type(robot_or_params).__name__}"
             )
         self.params = params
         k = analytic.momentum_constants(params)
@@ -738,6 +768,7 @@ class FlightPlanner:
         clearance: Clearance | None = None,
         settings: FlightSettings | None = None,
         takeoff_foot: tuple[float, float] = (0.0, 0.0),
+        theta3dot_td_guess: float | None = None,
     ) -> FlightPlan:
         """Plan one flight; see :func:`plan_flight`."""
         if not isinstance(objective, HopObjective):
@@ -746,7 +777,16 @@ class FlightPlanner:
             raise ConfigurationError("takeoff and touchdown must be Shape instances")
         clearance = _DEFAULT_CLEARANCE if clearance is None else clearance
         settings = _DEFAULT_SETTINGS if settings is None else settings
-        x0, y0 = float(takeoff_foot[0]), float(takeoff_foot[1])
+        if not isinstance(clearance, Clearance) or not isinstance(settings, FlightSettings):
+            raise ConfigurationError(
+                "clearance must be a Clearance and settings a FlightSettings (or None)"
+            )
+        try:
+            x0, y0 = (float(v) for v in takeoff_foot)
+        except (TypeError, ValueError):
+            raise ConfigurationError(
+                f"takeoff_foot must be two numbers (x0, y0) [m], got {takeoff_foot!r}"
+            ) from None
         if not (math.isfinite(x0) and math.isfinite(y0)):
             raise ConfigurationError(f"takeoff_foot must be finite, got {takeoff_foot!r}")
         self._check_shape("take-off", takeoff)
@@ -820,7 +860,7 @@ class FlightPlanner:
                 )
             prof = _profile(s_apex)
         else:
-            prof = _HALF_PROFILE if mode == 0.5 else _profile(float(mode))
+            prof = _HALF_PROFILE if mode == 0.5 else _fraction_profile(float(mode))
         s_star = prof.s_star
         t_star = s_star * T
         y_target = y0 + clearance.foot_height
@@ -861,6 +901,11 @@ class FlightPlanner:
         bo3 = io31 * nu + io32 * yd_o
         # touch-down rates, eqs. (7)-(8) at T for u1, u2 given u3 = theta3dot_td: affine in it
         det_d = a * b * sin(p12d)  # = a b sin(theta12^td), zero for a straight knee
+        if abs(det_d) < 1e-9 * a * b:
+            raise InfeasibleHopError(
+                "unreachable configuration: with the knee straight or folded flat at touch-down "
+                f"(theta12 = {math.degrees(p12d):.2f} deg) eqs. (7)-(8) do not fix the leg rates"
+            )
         rx, ry = nu - xdf, yd_d - ydf
         u1d0 = b * (c2d * rx + s2d * ry) / det_d
         u1dw = b * c * sin(p3d - t2d) / det_d
@@ -879,10 +924,14 @@ class FlightPlanner:
         D3 = d1 + d2 + d3
         D23 = d1 + d2
         evaluation = prof.evaluation
+        n_eval = evaluation.shape[1] // 2
         corrected = prof.corrected
         w_star = prof.w_star
         n_nodes = QUADRATURE_NODES
         n2 = 2 * n_nodes
+        n3 = n2 + STAR_NODES
+        n4 = n3 + STAR_NODES
+        star_weights = prof.star_weights
         previous = settings.zeta3_star == "previous"
         limit = settings.pass_limit
         tol = settings.tolerance
@@ -890,6 +939,12 @@ class FlightPlanner:
         T2 = T * T
 
         w = (p3d - p3o) / T  # eq. (15)
+        if theta3dot_td_guess is not None:
+            if not math.isfinite(theta3dot_td_guess):
+                raise ConfigurationError(
+                    f"theta3dot_td_guess must be finite, got {theta3dot_td_guess!r}"
+                )
+            w = float(theta3dot_td_guess)
         history: list[FlightPass] = []
         w_prev = r_prev = 0.0
         zeta3_prev = zeta3d_prev = 0.0
@@ -941,11 +996,10 @@ class FlightPlanner:
             b4 = -15.0 * q0 + 7.0 * q1 - q2
             b5 = 6.0 * q0 - 3.0 * q1 + 0.5 * q2
             # the uncorrected plan at the nodes and at t*; rates per unit s = t / T
-            row12, row23 = (
-                np.array(((p12o, a1, a2, a3, a4, a5), (p23o, b1, b2, b3, b4, b5))) @ evaluation
-            ).tolist()
-            x12s, v12s = row12[n2], row12[n2 + 1]
-            x23s, v23s = row23[n2], row23[n2 + 1]
+            both = (np.array((p12o, a1, a2, a3, a4, a5, p23o, b1, b2, b3, b4, b5)) @ evaluation
+                    ).tolist()
+            row12, row23 = both[:n_eval], both[n_eval:]
+            x12s, x23s, v12s, v23s = row12[-2], row23[-2], row12[-1], row23[-1]
             x12n, v12n = row12[:n_nodes], row12[n_nodes:n2]
             x23n, v23n = row23[:n_nodes], row23[n_nodes:n2]
             muT = mu * T
@@ -953,11 +1007,17 @@ class FlightPlanner:
                 # eq. (16) along the uncorrected plan up to t*: theta3* (the paper's zeta3*),
                 # in normalised time: dtheta3/ds = (mu T + A23 dtheta23/ds + A12 dtheta12/ds) / A3
                 acc = 0.0
-                for x12, x23, v12, v23, ws in zip(x12n, x23n, v12n, v23n, w_star):
+                for x12, x23, v12, v23, ws in zip(
+                    row12[n2:n3], row23[n2:n3], row12[n3:n4], row23[n3:n4], star_weights,
+                    strict=True,
+                ):
+                    # A12 = d1 + pp + rr, A23 = D23 + ss + pp, A3 = D3 + 2 ss (eq. 3)
                     pp = e12 * cos(x12)
                     rr = e13 * cos(x12 + x23)
                     ss = pp + e23 * cos(x23) + rr
-                    acc += ws * (muT + (D23 + ss + pp) * v23 + (d1 + pp + rr) * v12) / (D3 + ss + ss)
+                    acc += ws * (muT + (D23 + ss + pp) * v23 + (d1 + pp + rr) * v12) / (
+                        D3 + ss + ss
+                    )
                 zeta3 = p3o + acc
                 pp, rr = e12 * cos(x12s), e13 * cos(x12s + x23s)
                 ss = pp + e23 * cos(x23s) + rr
@@ -976,16 +1036,20 @@ class FlightPlanner:
             )
 
             # eq. (17) along the corrected trajectories zeta12, zeta23 (eqs. 20-21)
-            integrand = []
+            integrand: list[float] = []
             keep = integrand.append
             acc = 0.0
-            for x12, x23, v12, v23, (wi, fi, fdi) in zip(x12n, x23n, v12n, v23n, corrected):
+            for x12, x23, v12, v23, (wi, fi, fdi) in zip(
+                x12n, x23n, v12n, v23n, corrected, strict=True
+            ):
                 z12 = x12 + K12 * fi
                 z23 = x23 + K23 * fi
                 pp = e12 * cos(z12)
                 rr = e13 * cos(z12 + z23)
                 ss = pp + e23 * cos(z23) + rr
-                gi = (muT + (D23 + ss + pp) * (v23 + K23 * fdi) + (d1 + pp + rr) * (v12 + K12 * fdi)) / (D3 + ss + ss)
+                gi = (
+                    muT + (D23 + ss + pp) * (v23 + K23 * fdi) + (d1 + pp + rr) * (v12 + K12 * fdi)
+                ) / (D3 + ss + ss)
                 keep(gi)
                 acc += wi * gi
             theta3_real = p3o + acc  # eq. (17)
@@ -1000,7 +1064,9 @@ class FlightPlanner:
                 break
             if previous:
                 # the corrected plan at t* (f = 1, df/dt = 0 there) for the next pass
-                zeta3_prev = p3o + math.fsum(x * y for x, y in zip(w_star, integrand))
+                zeta3_prev = p3o + math.fsum(
+                    x * y for x, y in zip(w_star, integrand, strict=True)
+                )
                 z12, z23 = x12s + K12, x23s + K23
                 pp, rr = e12 * cos(z12), e13 * cos(z12 + z23)
                 ss = pp + e23 * cos(z23) + rr
@@ -1024,15 +1090,19 @@ class FlightPlanner:
         cq23 = (p23o, b1, b2, b3, b4, b5)
 
         # The final plan on the check grid: foot height, knee sign, joint limits.
-        vec = np.array(
-            (*cq12, *cq23, K12, K23, *integrand, p3o, yg_o, yd_o * T, 0.5 * g * T2)
-        )
-        rows = (prof.check @ vec).reshape(6, CHECK_POINTS)
-        y_foot = (rows[3] - self._levers @ np.sin(rows[:3])).tolist()
-        i_min = y_foot.index(min(y_foot))
-        i_max = y_foot.index(max(y_foot))
-        foot_min_time, foot_min = _refine_extremum(T, y_foot, i_min)
-        foot_apex_time, foot_apex = _refine_extremum(T, y_foot, i_max)
+        m = CHECK_POINTS
+        numbers_in = [*cq12, *cq23, K12, K23, *integrand, p3o, yg_o, yd_o * T, 0.5 * g * T2]
+        rows = prof.check @ np.array(numbers_in)
+        sines = np.sin(rows[: 3 * m])  # of theta1, theta2, theta3
+        sines.shape = (3, m)
+        grid = rows[3 * m:]  # Y_G, zeta12, zeta23
+        grid.shape = (3, m)
+        grid[0] -= self._levers @ sines  # the foot height Y_G - (eq. 2 offset)
+        lows = grid.argmin(1).tolist()
+        highs = grid.argmax(1).tolist()
+        y_foot = grid[0].tolist()
+        foot_min_time, foot_min = _refine_extremum(T, y_foot, lows[0])
+        foot_apex_time, foot_apex = _refine_extremum(T, y_foot, highs[0])
         ground = y0 if y0 < yf_d else yf_d
         if foot_min < ground - settings.ground_tolerance:
             raise InfeasibleHopError(
@@ -1040,18 +1110,21 @@ class FlightPlanner:
                 f"(foot height {foot_min:.4f} m at t = {foot_min_time:.4f} s, ground at "
                 f"{ground:.4f} m, tolerance {settings.ground_tolerance:g} m)"
             )
-        joints = rows[4:]
-        z12min, z23min = joints.min(axis=1).tolist()
-        z12max, z23max = joints.max(axis=1).tolist()
+        z12min, z23min = grid.item(1, lows[1]), grid.item(2, lows[2])
+        z12max, z23max = grid.item(1, highs[1]), grid.item(2, highs[2])
         if (z12min if knee_sign > 0.0 else -z12max) <= 0.0:
             raise InfeasibleHopError(
                 "the corrected knee trajectory passes through the straight leg during flight "
                 f"(zeta12 spans [{math.degrees(z12min):.2f}, {math.degrees(z12max):.2f}] deg)"
             )
-        if self.limits is not None:
+        limits = self.limits
+        if limits is not None and (
+            z12min < limits.knee[0] or z12max > limits.knee[1]
+            or z23min < limits.hip[0] or z23max > limits.hip[1]
+        ):
             for name, zmin, zmax, (lo, hi) in (
-                ("knee", z12min, z12max, self.limits.knee),
-                ("hip", z23min, z23max, self.limits.hip),
+                ("knee", z12min, z12max, limits.knee),
+                ("hip", z23min, z23max, limits.hip),
             ):
                 if zmin < lo or zmax > hi:
                     raise InfeasibleHopError(
@@ -1092,11 +1165,15 @@ class FlightPlanner:
         )
 
     def _check_shape(self, which: str, shape: Shape) -> None:
-        if self.limits is None:
+        limits = self.limits
+        if limits is None or (
+            limits.knee[0] <= shape.theta12 <= limits.knee[1]
+            and limits.hip[0] <= shape.theta23 <= limits.hip[1]
+        ):
             return
         for name, value, (lo, hi) in (
-            ("knee angle theta12", shape.theta12, self.limits.knee),
-            ("hip angle theta23", shape.theta23, self.limits.hip),
+            ("knee angle theta12", shape.theta12, limits.knee),
+            ("hip angle theta23", shape.theta23, limits.hip),
         ):
             if not lo <= value <= hi:
                 raise InfeasibleHopError(
@@ -1155,6 +1232,7 @@ def plan_flight(
     clearance: Clearance | None = None,
     settings: FlightSettings | None = None,
     takeoff_foot: tuple[float, float] = (0.0, 0.0),
+    theta3dot_td_guess: float | None = None,
 ) -> FlightPlan:
     """Plan one flight phase (section 3.2.3).
 
@@ -1168,6 +1246,8 @@ def plan_flight(
         clearance: Foot pull-up target; ``None``: 0.05 m above the take-off foot at T_fl / 2.
         settings: Iteration settings; ``None``: secant update to 1e-6 rad.
         takeoff_foot: Foot position (x0, y0) at take-off [m].
+        theta3dot_td_guess: Touch-down body rate of the first pass [rad/s]; ``None``: the
+            paper's estimate (15). With ``max_passes=1`` it plans for exactly this rate.
 
     Returns:
         The flight plan.
@@ -1180,7 +1260,8 @@ def plan_flight(
         ConfigurationError: An input has the wrong type or a non-finite value.
     """
     return planner_for(robot_or_params).plan(
-        objective, takeoff, touchdown, foot_motion, clearance, settings, takeoff_foot
+        objective, takeoff, touchdown, foot_motion, clearance, settings, takeoff_foot,
+        theta3dot_td_guess,
     )
 
 

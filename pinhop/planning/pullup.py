@@ -19,6 +19,7 @@ COG ratio alpha of the lower leg.
 from __future__ import annotations
 
 import math
+from math import asin, atan2, copysign, cos, pi, remainder, sqrt
 from typing import NamedTuple
 
 import numpy as np
@@ -108,28 +109,28 @@ def _solutions(
     qa = A1B2 - A2 * A2 * B1s
     qb = 2.0 * A2 * B1s * C1  # corrected linear term (ERRATA item 3)
     qc = B1s * A1 * A1 - B1s * C1 * C1 - A1B2
+    roots: tuple[float, ...]
     if abs(qa) < 1e-14 * (abs(qb) + abs(qc)):
         roots = (-qc / qb,) if qb != 0.0 else ()
     else:
         disc = qb * qb - 4.0 * qa * qc
         if disc < 0.0:
             return []
-        q = -0.5 * (qb + math.copysign(math.sqrt(disc), qb))  # stable pair of roots
+        q = -0.5 * (qb + copysign(sqrt(disc), qb))  # stable pair of roots
         roots = (q / qa, qc / q) if q != 0.0 else (q / qa,)
     out = []
     for x2 in roots:
         if not -1.0 - _UNIT_SLACK <= x2 <= 1.0 + _UNIT_SLACK:
             continue
         x2 = -1.0 if x2 < -1.0 else (1.0 if x2 > 1.0 else x2)
-        base = math.asin(x2)
+        base = asin(x2)
         x1 = (C1 - A2 * x2) / A1  # eq. (26)
-        for branch, alpha2 in ((0, base), (1, math.pi - base)):
-            y1 = -B2 * math.cos(alpha2) / B1  # eq. (27)
-            alpha1 = math.atan2(x1, y1)
-            # alpha2 = zeta3* - zeta23*, alpha1 = alpha2 - zeta12*; keep each joint angle
-            # within half a turn of the uncorrected one
-            zeta23 = theta23 - math.remainder(theta23 - zeta3 + alpha2, _TWO_PI)
-            zeta12 = theta12 - math.remainder(theta12 - alpha2 + alpha1, _TWO_PI)
+        y1 = -B2 * cos(base) / B1  # eq. (27); cos(pi - base) = -cos(base)
+        # alpha2 = zeta3* - zeta23*, alpha1 = alpha2 - zeta12*; keep each joint angle within
+        # half a turn of the uncorrected one
+        for branch, alpha2, alpha1 in ((0, base, atan2(x1, y1)), (1, pi - base, atan2(x1, -y1))):
+            zeta23 = theta23 - remainder(theta23 - zeta3 + alpha2, _TWO_PI)
+            zeta12 = theta12 - remainder(theta12 - alpha2 + alpha1, _TWO_PI)
             out.append((zeta12 - theta12, zeta23 - theta23, zeta12, zeta23, x2, branch))
     return out
 
@@ -191,7 +192,14 @@ def pullup_gains(
     take-off and touch-down: ``0 < knee_sign * zeta12* < pi``.
 
     Args:
-        a, b, C1, B1, B2, zeta3, theta12, theta23: As in :func:`pullup_candidates`.
+        a: COG lever A1 = a [m].
+        b: COG lever A2 = b [m].
+        C1: Right-hand side of eq. (26) [m].
+        B1: a (zeta3dot* - theta12dot* - theta23dot*) [m/s].
+        B2: b (zeta3dot* - theta23dot*) [m/s].
+        zeta3: Body angle used at t* [rad].
+        theta12: Uncorrected knee angle theta12* at t* [rad].
+        theta23: Uncorrected hip angle theta23* at t* [rad].
         knee_sign: +1 if the knee is bent positively (theta12 > 0) at both ends, -1 if
             negatively.
 
@@ -211,7 +219,7 @@ def pullup_gains(
     best = None
     size = math.inf
     for cand in candidates:
-        if 0.0 < knee_sign * cand[2] < math.pi and abs(cand[0]) + abs(cand[1]) < size:
+        if 0.0 < knee_sign * cand[2] < pi and abs(cand[0]) + abs(cand[1]) < size:
             best, size = cand, abs(cand[0]) + abs(cand[1])
     if best is None:
         found = ", ".join(f"{math.degrees(c[2]):.1f}" for c in candidates)

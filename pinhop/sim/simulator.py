@@ -100,6 +100,7 @@ _MODE_EVENTS = {
     LOADED: ("unload",),
     UNLOADED: ("take-off", "reload"),
 }
+_PHASE_EVENTS = ("touch-down", "take-off")
 
 StopCondition = Callable[[Observation, Sequence[ContactEvent]], bool]
 
@@ -441,21 +442,55 @@ class _Run:
         # unload: the force k d + c d_dot reaches 0 (or the foot rises above the surface)
         return -ground.psi(foot, velocity)
 
-    def _pending_events(self, foot: np.ndarray, velocity: np.ndarray) -> list[str]:
+    def _pending_events(
+        self, foot: np.ndarray, velocity: np.ndarray, clip_events: bool
+    ) -> list[str]:
         """Mode changes that happened over a step ending at (foot, velocity)."""
-        candidates = _MODE_EVENTS[self.mode]
-        return [kind for kind in candidates if self._event_value(kind, foot, velocity) > 0.0]
+        return [
+            kind
+            for kind in _MODE_EVENTS[self.mode]
+            if (clip_events or kind in _PHASE_EVENTS)
+            and self._event_value(kind, foot, velocity) > 0.0
+        ]
 
-    def advance(self, actuators: ActuatorLaw, t_end: float) -> None:
-        """One step (or the part of it up to a contact event) from the current state."""
-        sim, integ, ground = self.sim, self.integrator, self.ground
+    def advance(self, command: JointCommand, actuators: ActuatorLaw, t_end: float) -> None:
+        """One step from the current state, split at a contact event if one occurs.
+
+        A touch-down or take-off ends the step there (the controller sees the event). An
+        unloading or reloading of the ground splits the step once: the rest of it is taken
+        with the other force law, without a second split, so a foot that rides the relaxing
+        ground (the force hovering at zero) costs at most two solves per step instead of
+        an endless sequence of vanishing steps.
+        """
+        step = min(self.sim.dt_flight if self.mode == FLIGHT else self.sim.dt_stance,
+                   t_end - self.t)
+        used, event = self._substep(actuators, step, clip_events=True)
+        self.steps += 1
+        if event in _PHASE_EVENTS or event is None:
+            return
+        rest = step - used
+        if rest > EVENT_TOLERANCE:
+            self._substep(self.actuator_law(command), rest, clip_events=False)
+            # The rest was not split: settle the force law on the state it ends in.
+            contact = self.contact
+            if contact is not None and contact.penetration > 0.0:
+                if self.mode == LOADED and contact.normal_trial < 0.0:
+                    self.mode = UNLOADED
+                elif self.mode == UNLOADED and contact.normal_trial > 0.0:
+                    self.change_mode("reload")
+                    self.contact = self.ground.force(self.foot, self.velocity, self.anchor)
+
+    def _substep(
+        self, actuators: ActuatorLaw, step: float, clip_events: bool
+    ) -> tuple[float, str | None]:
+        """Advance by ``step`` or up to the first mode change; returns (time used, event)."""
+        integ, ground = self.integrator, self.ground
         q, v, contact, mode = self.q, self.v, self.contact, self.mode
-        step = min(sim.dt_flight if mode == FLIGHT else sim.dt_stance, t_end - self.t)
         loaded = mode == LOADED and contact is not None
         integ.prepare(q, v, actuators, ground.linearize(contact) if loaded else None)
         q1, v1 = integ.advance(step)
         foot1, velocity1 = Simulator.foot_state(q1, v1)
-        events = self._pending_events(foot1, velocity1)
+        events = self._pending_events(foot1, velocity1, clip_events)
         if loaded and not events:
             end = ground.force(foot1, velocity1, self.anchor)
             if end.sliding:
@@ -464,7 +499,7 @@ class _Run:
                 integ.prepare(q, v, actuators, ground.linearize(contact, sign))
                 q1, v1 = integ.advance(step)
                 foot1, velocity1 = Simulator.foot_state(q1, v1)
-                events = self._pending_events(foot1, velocity1)
+                events = self._pending_events(foot1, velocity1, clip_events)
                 if not events:
                     normal = ground.force(foot1, velocity1, self.anchor).normal_trial
                     anchor = ground.dragged_anchor(foot1, self.anchor, normal)
@@ -491,11 +526,11 @@ class _Run:
         self.q, self.v = q1, v1
         self.foot, self.velocity = foot1, velocity1
         self.t += step
-        self.steps += 1
         if event is not None:
             self.change_mode(event)
         if self.mode != FLIGHT:
             self.contact = ground.force(foot1, velocity1, self.anchor)
+        return step, event
 
     def change_mode(self, event: str) -> None:
         """Apply a mode change; touch-down and take-off are recorded as events."""
@@ -540,7 +575,8 @@ class _Run:
         self.controller.reset(observation)
         controller_command = self.controller.command
         while True:
-            actuators = self.actuator_law(controller_command(observation))
+            command = controller_command(observation)
+            actuators = self.actuator_law(command)
             self.last_zmp = self.record(observation, actuators.torque)
             failure = self.failure or self.check(actuators.torque)
             if failure is not None:
@@ -550,7 +586,7 @@ class _Run:
                 break
             if self.t >= t_end - EVENT_TOLERANCE:
                 break
-            self.advance(actuators, t_end)
+            self.advance(command, actuators, t_end)
             observation = self.observe()
             if self.steps % 256 == 0:
                 bar.update(self.t - shown)

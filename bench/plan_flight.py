@@ -1,0 +1,154 @@
+"""Speed of the flight planner (section 3.2.3) against shooting with the true dynamics.
+
+Times one complete section 4.1 plan (median of many single calls, one process, one thread):
+the paper's update at n = 2, the paper's update run to |theta3_real - theta3_td| < 1e-6 rad,
+and the default secant update to the same tolerance. Then solves the same boundary-value
+problem the way one would without the paper's Chaplygin trick: scipy root-finding on
+theta3dot_td, each evaluation integrating the floating-base flight dynamics with Pinocchio
+ABA, the joints forced along zeta12(t), zeta23(t) by computed torque. Prints the ratio.
+
+The last line is one JSON object (``us_per_plan_converged``, ``passes_converged``,
+``us_per_plan_paper``, ``ratio_vs_shooting``, ...).
+
+Usage: ``python bench/plan_flight.py [--repeats N]``
+"""
+
+from __future__ import annotations
+
+import os
+
+for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")  # one core: no BLAS threads
+
+import argparse  # noqa: E402
+import json  # noqa: E402
+import statistics  # noqa: E402
+import time  # noqa: E402
+
+import numpy as np  # noqa: E402
+import pinocchio as pin  # noqa: E402
+from scipy.integrate import solve_ivp  # noqa: E402
+from scipy.optimize import root_scalar  # noqa: E402
+
+from pinhop.model.coordinates import q_to_paper  # noqa: E402
+from pinhop.model.robot import load_robot  # noqa: E402
+from pinhop.planning.flight import (  # noqa: E402
+    PAPER_OBJECTIVE,
+    PAPER_TAKEOFF,
+    PAPER_TOUCHDOWN,
+    FlightPlan,
+    FlightSettings,
+    plan_flight,
+)
+
+
+def median_us(fn, repeats: int) -> float:
+    """Median wall time of single calls of ``fn`` [us], after a warm-up."""
+    for _ in range(min(200, repeats)):
+        fn()
+    samples = []
+    clock = time.perf_counter_ns
+    for _ in range(repeats):
+        t0 = clock()
+        fn()
+        samples.append(clock() - t0)
+    return statistics.median(samples) / 1000.0
+
+
+def simulate_theta3(robot, plan: FlightPlan, rtol: float) -> float:
+    """theta3 at touch-down of the free flight, joints forced along the plan (ABA + CTC)."""
+    model = robot.model
+    data = model.createData()
+    nv = model.nv
+    q0, v0, _ = plan.takeoff_state_q_v_a()
+    zero = np.zeros(nv)
+
+    def rhs(t, y):
+        dq, v = y[:nv], y[nv:]
+        q = pin.integrate(model, q0, dq)
+        jac = pin.dIntegrate(model, q0, dq, pin.ArgumentPosition.ARG1)
+        a_free = pin.aba(model, data, q, v, zero).copy()
+        minv = pin.computeMinverse(model, data, q)
+        minv = np.triu(minv) + np.triu(minv, 1).T
+        zdd12, zdd23 = plan.joint_angles(t, 2)
+        # computed torque: the knee and hip torques that give the planned joint accelerations
+        tau = np.linalg.solve(minv[3:, 3:], np.array([zdd12, zdd23]) - a_free[3:])
+        a = a_free + minv[:, 3:] @ tau
+        return np.concatenate((np.linalg.solve(jac, v), a))
+
+    sol = solve_ivp(rhs, (0.0, plan.T_fl), np.concatenate((zero, v0)), method="DOP853",
+                    rtol=rtol, atol=1e-12)
+    q_end = pin.integrate(model, q0, sol.y[:nv, -1])
+    return q_to_paper(q_end).theta3
+
+
+def shooting(robot, rtol: float = 1e-10) -> tuple[float, int, float]:
+    """Root-find theta3dot_td on the simulated flight; returns (rate, evaluations, residual)."""
+    # same trajectories for a given rate as the planner's (boundary solves, quintics, pull-up);
+    # only the integration of the body angle is replaced by the dynamics
+    one_pass = FlightSettings(update="paper", max_passes=1, ground_tolerance=1.0)
+
+    def residual(rate: float) -> float:
+        plan = plan_flight(robot, PAPER_OBJECTIVE, PAPER_TAKEOFF, PAPER_TOUCHDOWN,
+                           settings=one_pass, theta3dot_td_guess=rate)
+        return simulate_theta3(robot, plan, rtol) - PAPER_TOUCHDOWN.theta3
+
+    start = (PAPER_TOUCHDOWN.theta3 - PAPER_TAKEOFF.theta3) / 0.2  # a guess, eq. (15)-like
+    sol = root_scalar(residual, x0=start, x1=start + 0.1, method="secant", xtol=1e-9)
+    return float(sol.root), int(sol.function_calls), residual(float(sol.root))
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--repeats", type=int, default=3000, help="timed calls per variant")
+    parser.add_argument("--shooting-repeats", type=int, default=3, help="timed shooting solves")
+    args = parser.parse_args()
+
+    robot = load_robot()
+    variants = {
+        "paper n=2": FlightSettings(update="paper", max_passes=2),
+        "paper to 1e-6": FlightSettings(update="paper", max_passes=50),
+        "secant to 1e-6": FlightSettings(update="secant"),
+    }
+    results = {}
+    print(f"{'variant':<16} {'us/plan':>9} {'passes':>7} {'|residual| [rad]':>17}")
+    for name, settings in variants.items():
+        def call(settings=settings):
+            return plan_flight(robot, PAPER_OBJECTIVE, PAPER_TAKEOFF, PAPER_TOUCHDOWN,
+                               settings=settings)
+
+        plan = call()
+        us = median_us(call, args.repeats)
+        results[name] = (us, plan)
+        print(f"{name:<16} {us:9.1f} {plan.passes:7d} {abs(plan.residual):17.2e}")
+
+    times = []
+    for _ in range(args.shooting_repeats):
+        t0 = time.perf_counter()
+        rate, evaluations, res = shooting(robot)
+        times.append(time.perf_counter() - t0)
+    shoot_us = statistics.median(times) * 1e6
+    converged_us, converged = results["secant to 1e-6"]
+    ratio = shoot_us / converged_us
+    print(f"{'shooting (ABA)':<16} {shoot_us:9.0f} {evaluations:7d} {abs(res):17.2e}"
+          "   (scipy secant on theta3dot_td, DOP853 rtol 1e-10)")
+    print(f"shooting / planner: {ratio:.0f}x; theta3dot_td: planner {converged.theta3dot_td:.9f}, "
+          f"shooting {rate:.9f} rad/s")
+    print(json.dumps({
+        "us_per_plan_converged": round(converged_us, 2),
+        "passes_converged": converged.passes,
+        "residual_converged": abs(converged.residual),
+        "us_per_plan_paper": round(results["paper n=2"][0], 2),
+        "passes_paper": results["paper n=2"][1].passes,
+        "us_per_plan_paper_converged": round(results["paper to 1e-6"][0], 2),
+        "passes_paper_converged": results["paper to 1e-6"][1].passes,
+        "us_per_shooting": round(shoot_us, 1),
+        "shooting_evaluations": evaluations,
+        "ratio_vs_shooting": round(ratio, 1),
+        "theta3dot_td_planner_minus_shooting": converged.theta3dot_td - rate,
+        "target_us": 100.0,
+    }))
+
+
+if __name__ == "__main__":
+    main()
