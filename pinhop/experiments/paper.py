@@ -275,6 +275,8 @@ def measure_hops(
         loaded = stance & (log.grf[:, 1] > 0.05 * weight)
         zmp_rows = loaded & log.zmp_valid
         settled = loaded & (log.t >= t_down + IMPACT_WINDOW)
+        if record.stance is None:  # the run ends here: no planned stance to measure
+            zmp_rows = settled = np.zeros_like(stance)
         if zmp_rows.any():
             zmp_min = float(np.min(log.zmp[zmp_rows]))
             zmp_max = float(np.max(log.zmp[zmp_rows]))

@@ -247,6 +247,65 @@ class SemiImplicitEulerIntegrator:
 Integrator = LinearlyImplicitIntegrator | SemiImplicitEulerIntegrator
 
 
+class FlightInvariants:
+    """Projection of a flight state onto the exact ballistic invariants.
+
+    In flight the only external force is gravity, so the COG follows the parabola of its
+    take-off state and the angular momentum about the COG is constant, whatever the joint
+    torques. A first-order step violates both by O(dt) over a flight (measured: 0.3 mm of
+    COG and 2e-4 kg m^2/s of mu_G at dt = 1e-3 s over 0.3 s). After each step the projection
+    restores them exactly: the root twist ``v[0:3]`` is corrected so that the centroidal
+    momentum ``A_G v`` (linear X, Y and angular Z rows) takes its exact value, and the root
+    translation so that the COG sits on the parabola. The shape (joint angles and rates)
+    is untouched: the correction is of the size of the integrator's error, O(dt^2) per
+    step, and only removes the drift of quantities the dynamics conserve. It costs one
+    ``ccrba`` and a 3 x 3 solve.
+
+    Args:
+        model: The robot's Pinocchio model (planar root).
+    """
+
+    def __init__(self, model: pin.Model) -> None:
+        self.model = model
+        self.data = model.createData()
+        self.mass = float(sum(inertia.mass for inertia in model.inertias))
+        self.gravity = np.asarray(model.gravity.linear[:2], dtype=float).copy()
+        self._t0 = 0.0
+        self._com0 = np.zeros(2)
+        self._vcom0 = np.zeros(2)
+        self._mu = 0.0
+
+    def start(self, t: float, q: np.ndarray, v: np.ndarray) -> None:
+        """Record the invariants of the flight that starts at time ``t`` in state (q, v)."""
+        ag = pin.ccrba(self.model, self.data, q, v)
+        self._t0 = float(t)
+        self._com0 = np.asarray(self.data.com[0][:2], dtype=float).copy()
+        momentum = ag @ v
+        self._vcom0 = momentum[:2] / self.mass
+        self._mu = float(momentum[5])
+
+    def project(self, t: float, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The state at time ``t`` moved onto the exact COG parabola and momentum."""
+        tau = float(t) - self._t0
+        ag = pin.ccrba(self.model, self.data, q, v)
+        rows = ag[(0, 1, 5), :]
+        target = np.array(
+            [
+                self.mass * (self._vcom0[0] + self.gravity[0] * tau),
+                self.mass * (self._vcom0[1] + self.gravity[1] * tau),
+                self._mu,
+            ]
+        )
+        correction = np.linalg.solve(rows[:, :3], target - rows @ v)
+        v = v.copy()
+        v[:3] += correction
+        com = self.data.com[0]
+        q = q.copy()
+        q[0] += self._com0[0] + (self._vcom0[0] + 0.5 * self.gravity[0] * tau) * tau - com[0]
+        q[1] += self._com0[1] + (self._vcom0[1] + 0.5 * self.gravity[1] * tau) * tau - com[1]
+        return q, v
+
+
 def locate_root(
     func: Callable[[float], float],
     upper: float,

@@ -65,6 +65,7 @@ from pinhop.model.robot import Robot
 from pinhop.sim.ground import GroundModel, GroundParameters
 from pinhop.sim.integrator import (
     ActuatorLaw,
+    FlightInvariants,
     Integrator,
     LinearlyImplicitIntegrator,
     SemiImplicitEulerIntegrator,
@@ -182,6 +183,8 @@ class Simulator:
             ``"euler"`` (the naive explicit baseline, give it ``dt = 1e-4``).
         failure: Failure criteria.
         progress: Show a tqdm bar; None shows it for runs of 5 s or more on a terminal.
+        flight_projection: Keep the flight's COG parabola and angular momentum exact
+            (:class:`~pinhop.sim.integrator.FlightInvariants`); only with ``"implicit"``.
     """
 
     def __init__(
@@ -195,6 +198,7 @@ class Simulator:
         integrator: str = "implicit",
         failure: FailureCriteria | None = None,
         progress: bool | None = None,
+        flight_projection: bool = True,
     ) -> None:
         if dt is not None:
             dt_flight = dt_stance = dt
@@ -212,6 +216,7 @@ class Simulator:
         self.integrator_name = integrator
         self.failure_criteria = failure if failure is not None else FailureCriteria()
         self.progress = progress
+        self.flight_projection = bool(flight_projection) and integrator == "implicit"
         self._data = robot.model.createData()
 
     @property
@@ -300,6 +305,9 @@ class _Run:
         else:
             self.mode = LOADED if trial >= 0.0 else UNLOADED
         self.contact = contact if self.mode != FLIGHT else None
+        self.invariants = FlightInvariants(self.model) if sim.flight_projection else None
+        if self.invariants is not None and self.mode == FLIGHT:
+            self.invariants.start(self.t, q, v)
 
     @property
     def stance(self) -> bool:
@@ -523,6 +531,9 @@ class _Run:
             step = best
             q1, v1 = integ.advance(step)
             foot1, velocity1 = Simulator.foot_state(q1, v1)
+        if self.invariants is not None and mode == FLIGHT:
+            q1, v1 = self.invariants.project(self.t + step, q1, v1)
+            foot1, velocity1 = Simulator.foot_state(q1, v1)
         self.q, self.v = q1, v1
         self.foot, self.velocity = foot1, velocity1
         self.t += step
@@ -535,18 +546,16 @@ class _Run:
     def change_mode(self, event: str) -> None:
         """Apply a mode change; touch-down and take-off are recorded as events."""
         foot = self.foot
-        if event == "take-off":
+        if event == "unload" and self.ground.penetration(foot) > 0.0:
+            self.mode = UNLOADED
+            return
+        if event in ("take-off", "unload"):
             self.mode = FLIGHT
             self.contact = None
             self.last_zmp = None
             self.recorder.events.append(ContactEvent(self.t, TAKEOFF, foot))
-            return
-        if event == "unload":
-            self.mode = UNLOADED if self.ground.penetration(foot) > 0.0 else FLIGHT
-            if self.mode == FLIGHT:
-                self.contact = None
-                self.last_zmp = None
-                self.recorder.events.append(ContactEvent(self.t, TAKEOFF, foot))
+            if self.invariants is not None:
+                self.invariants.start(self.t, self.q, self.v)
             return
         # Touch-down or reload: the stick point is where the foot meets the loaded ground.
         self.anchor = foot

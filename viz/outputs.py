@@ -1,0 +1,56 @@
+"""viz's writers for pinhop runs, registered under the ``pinhop.outputs`` entry points.
+
+pinhop calls them after a run (``pinhop run ...``) without importing viz by name.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict
+from pathlib import Path
+
+import numpy as np
+
+from pinhop.experiments.outputs import run_log_arrays
+from pinhop.experiments.paper import ExperimentResult
+from viz.figures import write_figures
+from viz.meshcat_html import record_html
+
+
+def _hop_rows(result: ExperimentResult) -> list[dict]:
+    rows = []
+    for hop in result.hops:
+        row = asdict(hop)
+        rows.append({k: (math.nan if v is None else v) for k, v in row.items()})
+    return rows
+
+
+def write_run_figures(result: ExperimentResult, out_dir: Path) -> list[Path]:
+    """The paper's figures (2-10) and the per-hop table, PNG and SVG, into ``out_dir``."""
+    return write_figures(
+        run_log_arrays(result), _hop_rows(result), Path(out_dir) / "figures",
+        title=result.config.name,
+    )
+
+
+def write_run_playback(result: ExperimentResult, out_dir: Path) -> list[Path]:
+    """The run as one self-contained Meshcat HTML file, ``playback.html``."""
+    log = result.log
+    footholds = np.array(
+        [r.flight.touchdown_state_q_v_a()[0][:2] for r in result.records], dtype=float
+    ).reshape(-1, 2)
+    x_lo, x_hi = float(np.min(log.foot[:, 0])) - 0.5, float(np.max(log.foot[:, 0])) + 0.5
+    xs = np.linspace(x_lo, x_hi, 400)
+    terrain = result.config.terrain
+    profile = (xs, np.array([terrain.height(float(x)) for x in xs]))
+    path = record_html(
+        result.robot,
+        log.t,
+        log.q,
+        Path(out_dir) / "playback.html",
+        footholds=footholds,
+        cog_path=log.com,
+        terrain_profile=profile,
+        phase=log.phase,
+    )
+    return [path]
