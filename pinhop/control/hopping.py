@@ -21,6 +21,7 @@ with :class:`~pinhop.control.interface.JointCommand`: any physics engine can dri
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -33,7 +34,7 @@ from pinhop.errors import ConfigurationError, InfeasibleHopError
 from pinhop.model.coordinates import paper_to_q, paper_to_v
 from pinhop.model.dynamics import floating_base_inverse_dynamics
 from pinhop.model.robot import Robot
-from pinhop.planning.flight import FlightPlan, FlightSettings, plan_flight
+from pinhop.planning.flight import FlightPlan, FlightSettings, HopObjective, plan_flight
 from pinhop.planning.impact import compute_impact, post_impact_acceleration, touchdown_torques
 from pinhop.planning.limits import stance_inverse_dynamics
 from pinhop.planning.sequence import HopSpec
@@ -98,6 +99,14 @@ class ControllerSettings:
         min_flight_fraction: Contacts before this fraction of T_fl are not touch-downs [-].
         impact_method: Impact model used to predict the post-impact state.
         flight_settings: Flight planner settings (``None``: converged secant update).
+        touchdown_clearance: Height above the foothold at which the executed flight plan
+            ends [m]. With the paper's Ydot_F^td = 0 and Yddot_F^td = -2 g the touch-down is a
+            local maximum of the planned foot height, so the plan dips ~0.1 mm below the
+            landing height just before T_fl while the foot still moves back at 1 m/s; a real
+            ground sees that dip as an early contact up to ~9 mm ahead of the foothold
+            (ERRATA, "touch-down foot motion"). The controller therefore plans each flight to
+            end this far plus the dip above the foothold; the foot then meets the ground a
+            fraction of a millisecond after T_fl, at the foothold.
     """
 
     gains: TrackingGains = field(default_factory=TrackingGains)
@@ -107,9 +116,14 @@ class ControllerSettings:
     min_flight_fraction: float = 0.5
     impact_method: str = "newton-euler"
     flight_settings: FlightSettings | None = None
+    touchdown_clearance: float = 3e-4
 
     def __post_init__(self) -> None:
         """Validate the numbers."""
+        if not (math.isfinite(self.touchdown_clearance) and 0.0 <= self.touchdown_clearance < 0.01):
+            raise ConfigurationError(
+                f"touchdown_clearance must be in [0, 0.01) m, got {self.touchdown_clearance}"
+            )
         if not (math.isfinite(self.reference_step) and 0.0 < self.reference_step <= 0.02):
             raise ConfigurationError(
                 f"reference_step must be in (0, 0.02] s, got {self.reference_step}"
@@ -239,16 +253,30 @@ class HoppingController:
     # -- planning -------------------------------------------------------------------------
 
     def _plan_flight(self, spec: HopSpec, foot: tuple[float, float]) -> FlightPlan:
-        return plan_flight(
-            self.robot,
-            spec.objective,
-            spec.takeoff,
-            spec.touchdown,
-            foot_motion=spec.foot_motion,
-            clearance=spec.clearance,
-            settings=self.settings.flight_settings,
-            takeoff_foot=foot,
+        def plan(objective: HopObjective) -> FlightPlan:
+            return plan_flight(
+                self.robot,
+                objective,
+                spec.takeoff,
+                spec.touchdown,
+                foot_motion=spec.foot_motion,
+                clearance=spec.clearance,
+                settings=self.settings.flight_settings,
+                takeoff_foot=foot,
+            )
+
+        nominal = plan(spec.objective)
+        clearance = self.settings.touchdown_clearance
+        if clearance == 0.0:
+            return nominal
+        # lowest planned foot height over the last quarter of the flight (the landing dip)
+        times = np.linspace(0.75 * nominal.T_fl, nominal.T_fl, 64)
+        landing = foot[1] + spec.objective.step_height
+        dip = max(0.0, landing - float(np.min(nominal.foot(times)[1])))
+        raised = dataclasses.replace(
+            spec.objective, step_height=spec.objective.step_height + dip + clearance
         )
+        return plan(raised)
 
     def initial_state(self) -> tuple[np.ndarray, np.ndarray]:
         """Pinocchio ``(q, v)`` at the first planned take-off (foot at rest on the ground)."""

@@ -257,12 +257,15 @@ def measure_hops(
     theta3 = _theta3(log.q)
     out = []
     previous_foot = log.foot[0].copy()
+    takeoff_times = np.array([e.time for e in takeoffs])
     for k, record in enumerate(records):
-        t_up = float(log.t[0]) if k == 0 else (takeoffs[k - 1].time if k - 1 < len(takeoffs) else math.nan)
-        if not math.isfinite(t_up) or k >= len(touchdowns):
+        if k >= len(touchdowns):
             break
         touch = touchdowns[k]
         t_down = touch.time
+        # the flight starts at the last take-off before this touch-down (or the log's start)
+        earlier = takeoff_times[takeoff_times < t_down]
+        t_up = float(earlier[-1]) if earlier.size else float(log.t[0])
         flight = (log.t >= t_up) & (log.t <= t_down) & (log.phase == 0)
         if not flight.any():
             break
@@ -270,7 +273,8 @@ def measure_hops(
         foot = np.asarray(touch.foot, dtype=float)
         td_row = min(int(np.searchsorted(log.t, t_down)), len(log.t) - 1)
         # stance after this flight: up to the next take-off (or the end of the log)
-        t_next = takeoffs[k].time if k < len(takeoffs) else float(log.t[-1])
+        later = takeoff_times[takeoff_times > t_down]
+        t_next = float(later[0]) if later.size else float(log.t[-1])
         stance = (log.t >= t_down) & (log.t <= t_next) & (log.phase == 1)
         loaded = stance & (log.grf[:, 1] > 0.05 * weight)
         zmp_rows = loaded & log.zmp_valid
