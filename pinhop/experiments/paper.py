@@ -32,6 +32,12 @@ from pinhop.sim.terrain import FlatTerrain, Terrain
 #: Xdot_F = -1 m/s (the paper's kick) and slides until the compliant ground's friction stops it.
 IMPACT_WINDOW = 0.01
 
+#: Fraction of the weight below which stance rows are left out of the ZMP and friction
+#: margins [-]: as the foot unloads at lift-off, R_y and the ankle torque vanish together
+#: and their ratio is dominated by sub-millimetre tracking errors (the truncation keeps the
+#: ZMP in the foot there regardless).
+LOADED_FRACTION = 0.2
+
 #: Section 4.1's hop: objectives, shapes, default foot motion and clearance.
 PAPER_HOP = HopSpec(objective=PAPER_OBJECTIVE, takeoff=PAPER_TAKEOFF, touchdown=PAPER_TOUCHDOWN)
 
@@ -140,12 +146,13 @@ class HopMetrics:
         mu_G_planned: The plan's mu_G [kg m^2/s].
         flight_time: Measured flight duration [s].
         flight_time_planned: T_fl [s].
-        zmp_min: Smallest ZMP ahead of the ankle in the following stance [m].
+        zmp_min: Smallest ZMP ahead of the ankle in the following stance, while R_y >
+            ``LOADED_FRACTION`` of the weight [m].
         zmp_max: Largest ZMP [m].
         zmp_margin: Smallest distance of the ZMP to a foot edge [m] (negative: tipping).
         friction_ratio: Largest |R_x| / R_y over the stance, after the impact transient
             (the first ``IMPACT_WINDOW`` seconds, while the foot arriving at -1 m/s slides
-            to rest on the compliant ground) and while R_y > 5 % of the weight [-].
+            to rest on the compliant ground) and while R_y > ``LOADED_FRACTION`` of the weight [-].
         friction_margin: friction - friction_ratio [-] (negative: slipping).
     """
 
@@ -276,7 +283,7 @@ def measure_hops(
         later = takeoff_times[takeoff_times > t_down]
         t_next = float(later[0]) if later.size else float(log.t[-1])
         stance = (log.t >= t_down) & (log.t <= t_next) & (log.phase == 1)
-        loaded = stance & (log.grf[:, 1] > 0.05 * weight)
+        loaded = stance & (log.grf[:, 1] > LOADED_FRACTION * weight)
         zmp_rows = loaded & log.zmp_valid
         settled = loaded & (log.t >= t_down + IMPACT_WINDOW)
         if record.stance is None:  # the run ends here: no planned stance to measure
