@@ -95,7 +95,12 @@ _FIELDS = ("tau_ff", "q_ref", "v_ref", "kp", "kd")
 
 
 def _vector3(name: str, value: Sequence[float] | np.ndarray | float) -> np.ndarray:
-    array = np.array(value, dtype=float)
+    try:
+        array = np.array(value, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise ConfigurationError(
+            f"JointCommand.{name} must be numbers (ankle, knee, hip), got {value!r}"
+        ) from exc
     if array.shape == ():
         array = np.full(3, float(array))
     if array.shape != (3,):

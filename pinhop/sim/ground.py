@@ -185,14 +185,15 @@ class GroundModel:
             anchor: Stick point of the tangential spring (world) [m].
         """
         p = self.parameters
-        x, y = float(foot[0]), float(foot[1])
+        x, y = foot.tolist()
         frame = surface_frame(self.terrain, x)
         nx, ny, tx, ty = frame
         d = (self.terrain.height(x) - y) * ny
-        ux, uy = float(velocity[0]), float(velocity[1])
+        ux, uy = velocity.tolist()
         trial = p.stiffness * d - p.damping * (nx * ux + ny * uy)
         f_n = trial if (d > 0.0 and trial > 0.0) else 0.0
-        s = tx * (x - float(anchor[0])) + ty * (y - float(anchor[1]))
+        ax, ay = anchor.tolist()
+        s = tx * (x - ax) + ty * (y - ay)
         f_t_trial = -p.tangential_stiffness * s - p.tangential_damping * (tx * ux + ty * uy)
         cap = p.friction * f_n
         sliding = abs(f_t_trial) > cap
@@ -224,7 +225,9 @@ class GroundModel:
             stiffness = np.array(
                 [[k * nx * nx + kt * tx * tx, kxy], [kxy, k * ny * ny + kt * ty * ty]]
             )
-            damping = np.array([[c * nx * nx + ct * tx * tx, cxy], [cxy, c * ny * ny + ct * ty * ty]])
+            damping = np.array(
+                [[c * nx * nx + ct * tx * tx, cxy], [cxy, c * ny * ny + ct * ty * ty]]
+            )
             return ContactLinearization(force, stiffness, damping)
         ax, ay = nx + slide_sign * p.friction * tx, ny + slide_sign * p.friction * ty
         return ContactLinearization(

@@ -5,41 +5,63 @@ Why this scheme
 Two terms of the closed loop are stiff: the actuators' PD (the knee's effective inertia in
 flight is about 0.017 kg m^2, so an explicit damping ``kd`` is stable only for
 ``dt < 2 I / kd``: 1e-4 s already fails at kd = 340 N m s/rad) and the ground (k = 1e6 N/m on
-the robot's 11.7 kg: omega ~ 290 rad/s, and much faster on the lower leg alone). Everything
+the robot's 11.7 kg: omega ~ 290 rad/s; with the joints free the ankle's smallest effective
+mass is about 0.16 kg, so the explicit ground damping c = 6.8e3 N s/m needs dt < 2 m / c =
+5e-5 s: the naive baseline at 1e-4 s is not stable on the default ground). Everything
 else (gravity, Coriolis, the configuration dependence of M) is smooth. So
 :class:`LinearlyImplicitIntegrator` evaluates M(q) and h(q, v) once at the start of a step
 and treats only the stiff generalized forces implicitly, linearised about the start:
 
-    (M + s D + s^2/2 K) dv = s (f(q, v) + s g)                         (1)
+    (M + s Theta (D + s/2 K)) dv = s (f(q, v) + s Theta g)               (1)
     v+ = v + dv,   q+ = q (+) s (v + dv / 2)    (pin.integrate)          (2)
 
 with ``f = tau(q, v) + J^T F(q, v) - h(q, v)`` the start-of-step force,
 ``D = Kd + J^T C J`` and ``K = Kp + J^T K_c J`` (actuator gains on the actuated DOF, the
 ground's linearised damping C and stiffness K_c mapped through the ankle Jacobian J), and
 ``g = Kp (v_ref - v) - J^T K_c J v`` the change of the stiff forces along the start
-velocity (the actuator interpolates its reference as ``q_ref + v_ref t``). Equation (1) is
-exactly the stiff force evaluated at the end of the step, ``tau(q+, v+) + J^T F(q+, v+)``,
-for the position update (2).
+velocity (the servo interpolates its reference as ``q_ref + v_ref t``). ``Theta`` is a
+diagonal of weights theta_j in [1/2, 1]: the stiff force of DOF j enters as
+``theta_j F_end + (1 - theta_j) F_start`` with ``F_end = tau(q+, v+) + J^T F(q+, v+)``
+linearised, for the position update (2).
 
-In Newmark's terms this is gamma = 1, beta = 1/2 (velocity from the end acceleration,
-position from the mean velocity). Its properties, each checked by a test:
+* theta = 1 (backward Euler, L-stable) for the ground and every term in stance: stiff
+  damped modes (the near-critical ground, the foot's 0.16 kg on its damper, joint modes
+  coupled with the ground) decay without ringing. theta < 1 in stance was measured to make
+  the section 4.1 convergence worse.
+* In flight the only stiff terms are the joint PD, and theta_j = max(1/2, 1 - I_j /
+  (s kd_j)) with I_j the joint's smallest effective inertia
+  (:func:`effective_inertia_floor`): the trapezoidal rule (second order) while the damping
+  mode is resolved (``s kd / I <= 2``), rising towards backward Euler for stiffer damping,
+  so that mode is never over-corrected into a sign-alternating ringing (the trapezoidal
+  rule's flaw at ``kd dt / I >> 1``). With the section 4.1 controller's flight gains this
+  cut the knee's error at dt = 1e-3 s from 3.5e-3 rad to 3e-5 rad, and the first foothold's
+  change when halving the step from 11 mm to 0.6 mm.
 
-* Unconditionally stable for any gains and ground stiffness; damped stiff modes (the
-  overdamped PD, the near-critical ground) decay without ringing, unlike the trapezoidal
-  rule which rings at ``kd dt / I >> 1``.
+Properties, each checked by a test:
+
+* Unconditionally stable for any gains and ground stiffness.
 * Exact for constant accelerations: a ballistic drop of a rigid posture follows the exact
   parabola, so the touch-down event is found to round-off.
-* First order in general; the energy of a torque-free flight drifts by O(dt) and
-  the centroidal momentum by O(dt^2) per step (see ``tests/sim/test_integrator.py`` for the
-  measured values). The PD damping acts on the joint DOF only, an internal torque pair: it
-  changes nothing in the root rows, so the implicit treatment keeps momentum conservation as
-  good as the explicit part of the scheme. (Pinocchio's ``model.armature = dt Kd`` trick is
-  the same idea for the joint terms; it is not used here because the ground term
-  ``J^T C J`` is a full 2 x 2 block on the root's translation.)
-* One ``crba``, one ``nonLinearEffects``, one 5 x 5 solve and one ``pin.integrate`` per
-  step. The start-of-step quantities are kept by :meth:`prepare`, so :meth:`advance` can
-  re-solve for any step length ``s``: the simulator uses that to locate touch-down and
-  take-off as events (a root of the foot clearance or of the normal force in ``s``).
+* First order in stance and for the smooth terms (M and h frozen over the step): the
+  energy of a torque-free flight drifts by O(dt) (halving the step halves it; measured
+  1.7e-2 J over 0.3 s at dt = 1e-3 s without the flight projection below, 6e-5 J with it),
+  and so do mu_G and the COG parabola without the projection. The PD damping acts on the
+  joint DOF only, an internal torque pair: it adds nothing to the root rows, so its
+  implicit treatment does not break momentum conservation (the armature below is added to
+  the joint DOF only in flight, the same internal modification); the drift is the
+  explicit part's error. :class:`FlightInvariants` then projects a flight state back onto
+  the exact COG parabola and constant mu_G (tests check both, projection on and off).
+* Cheap: when the stiff terms are diagonal in ``v`` (joint PD, and the default isotropic
+  ground k = k_t, c = c_t on flat ground, whose ``J^T K J`` block is ``k I`` in any
+  rotation), the matrix of (1) is exactly ABA's with
+  ``model.armature = s Theta (D + s/2 K)``: one ``pin.aba`` call per solve. Otherwise
+  (anisotropic ground, sliding friction, whose linearisation is not symmetric) ``crba`` +
+  ``nonLinearEffects`` + a dense 5 x 5 solve. The start-of-step quantities are kept by
+  :meth:`prepare`, so :meth:`advance` can re-solve for any step length ``s``: the
+  simulator uses that to locate touch-down and take-off as events (a root of the foot
+  clearance or of the normal force in ``s``).
+* Measured cost (bench/simulate.py): about 30 us per simulator step in Python, of which
+  Pinocchio's calls are under 5 us; the rest is the Python around them.
 
 :class:`SemiImplicitEulerIntegrator` is the naive baseline for ``bench/simulate.py``:
 ``a = ABA(q, v, tau + J^T F)`` with everything explicit, ``v+ = v + dt a``,
@@ -82,7 +104,7 @@ class ActuatorLaw:
 
 
 class LinearlyImplicitIntegrator:
-    """Linearly implicit step (Newmark gamma = 1, beta = 1/2) over Pinocchio's dynamics.
+    """Linearly implicit step (equations (1)-(2) of the module doc) over Pinocchio's dynamics.
 
     See the module docstring for the scheme and its justification. Two solution paths give
     the same ``dv`` (a test checks it): when the stiff terms are diagonal in ``v`` (joint PD
@@ -111,6 +133,21 @@ class LinearlyImplicitIntegrator:
         self._tau = np.zeros(nv)
         self._g1 = np.zeros(nv)
         self._dense: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None = None
+        self.inertia_floor = effective_inertia_floor(self.model)
+        self._flight = True
+        self._ones = np.ones(nv)
+
+    def weights(self, step: float, kd: np.ndarray) -> np.ndarray:
+        """Implicitness theta per DOF for a step: ``max(1/2, 1 - I / (step kd))``.
+
+        1/2 (trapezoidal, second order) while the actuator's damping mode is resolved
+        (``step kd / I <= 2``), rising towards 1 (backward Euler) for stiffer damping so
+        that the mode is never over-corrected into a sign-alternating ringing (at
+        ``theta = 1 - I / (step kd)`` the mode is removed in one step); 1 on the root's
+        translation (the ground). ``I`` is :attr:`inertia_floor`.
+        """
+        ratio = self.inertia_floor / np.maximum(step * kd, 1e-300)
+        return 1.0 - np.minimum(0.5, ratio)
 
     def prepare(
         self,
@@ -130,6 +167,7 @@ class LinearlyImplicitIntegrator:
         self._q = q
         self._v = v
         self._dense = None
+        self._flight = contact is None
         kd = actuators.kd
         kp = actuators.kp
         tau = actuators.torque
@@ -184,14 +222,18 @@ class LinearlyImplicitIntegrator:
 
     def advance(self, step: float) -> tuple[np.ndarray, np.ndarray]:
         """State ``(q+, v+)`` after a step of length ``step`` [s] from the prepared state."""
+        # Trapezoidal PD terms in flight only: in stance the joint modes couple with the
+        # stiff ground (theta = 1 there); measured on section 4.1, theta < 1 in stance
+        # too made the step-length convergence worse, not better.
+        theta = (self.weights(step, self._kd) if self._flight else self._ones) * step
         if self._dense is None:
             model = self.model
-            model.armature = step * self._kd + (0.5 * step * step) * self._kp
-            dv = step * pin.aba(model, self.data, self._q, self._v, self._tau + step * self._g1)
+            model.armature = theta * (self._kd + (0.5 * step) * self._kp)
+            dv = step * pin.aba(model, self.data, self._q, self._v, self._tau + theta * self._g1)
         else:
             mass, damping, stiffness, f0 = self._dense
-            matrix = mass + step * damping + (0.5 * step * step) * stiffness
-            dv = np.linalg.solve(matrix, step * (f0 + step * self._g1))
+            matrix = mass + theta[:, None] * (damping + (0.5 * step) * stiffness)
+            dv = np.linalg.solve(matrix, step * f0 + step * theta * self._g1)
         v_next = self._v + dv
         q_next = pin.integrate(self.model, self._q, step * (self._v + 0.5 * dv))
         return q_next, v_next
@@ -247,6 +289,36 @@ class SemiImplicitEulerIntegrator:
 Integrator = LinearlyImplicitIntegrator | SemiImplicitEulerIntegrator
 
 
+def effective_inertia_floor(model: pin.Model, samples: int = 64) -> np.ndarray:
+    """Smallest effective inertia of each joint DOF over sampled configurations [kg m^2].
+
+    The effective inertia of DOF j with every other DOF free (the robot in flight) is
+    ``1 / (M^-1)_jj``; its minimum over configurations within the joint limits (a seeded
+    sample plus the neutral one) bounds how fast an actuator damping ``kd`` acts on the DOF
+    (rate ``kd / I``). The root's translation (v[0:2], where the ground acts) gets 0: its
+    stiff terms are always treated fully implicitly. For the Table I robot: ankle (the
+    root's rotation) 0.015, knee 0.011, hip 0.127 kg m^2.
+    """
+    data = model.createData()
+    lower = model.lowerPositionLimit.copy()
+    upper = model.upperPositionLimit.copy()
+    root = model.joints[1]
+    lower[: root.nq] = -1.0
+    upper[: root.nq] = 1.0
+    rng = np.random.default_rng(42)
+    floor = np.full(model.nv, np.inf)
+    configurations = [pin.neutral(model)]
+    for _ in range(samples):
+        sample = lower + (upper - lower) * rng.random(model.nq)
+        configurations.append(pin.normalize(model, sample))
+    for q in configurations:
+        m_inv = pin.computeMinverse(model, data, q)
+        m_inv = np.triu(m_inv) + np.triu(m_inv, 1).T
+        floor = np.minimum(floor, 1.0 / np.diag(m_inv))
+    floor[:2] = 0.0  # the root's translation: only the ground acts on it
+    return floor
+
+
 class FlightInvariants:
     """Projection of a flight state onto the exact ballistic invariants.
 
@@ -288,21 +360,34 @@ class FlightInvariants:
         """The state at time ``t`` moved onto the exact COG parabola and momentum."""
         tau = float(t) - self._t0
         ag = pin.ccrba(self.model, self.data, q, v)
-        rows = ag[(0, 1, 5), :]
-        target = np.array(
-            [
-                self.mass * (self._vcom0[0] + self.gravity[0] * tau),
-                self.mass * (self._vcom0[1] + self.gravity[1] * tau),
-                self._mu,
-            ]
-        )
-        correction = np.linalg.solve(rows[:, :3], target - rows @ v)
-        v = v.copy()
-        v[:3] += correction
-        com = self.data.com[0]
+        hg = self.data.hg
+        px, py, _ = hg.linear.tolist()
+        mu = float(hg.angular[2])
+        mass, (gx, gy) = self.mass, self.gravity.tolist()
+        vx0, vy0 = self._vcom0.tolist()
+        r0 = mass * (vx0 + gx * tau) - px
+        r1 = mass * (vy0 + gy * tau) - py
+        r2 = self._mu - mu
+        # Cramer's rule on the 3 x 3 block (rows: linear X, linear Y, angular Z; columns:
+        # the root's vx, vy, theta1dot): faster than a LAPACK call at this size.
+        rows = ag.tolist()
+        a, b, c = rows[0][:3]
+        d, e, f = rows[1][:3]
+        g, h, i = rows[5][:3]
+        co0, co1, co2 = e * i - f * h, f * g - d * i, d * h - e * g
+        det = a * co0 + b * co1 + c * co2
+        x0 = (r0 * co0 + b * (f * r2 - r1 * i) + c * (r1 * h - e * r2)) / det
+        x1 = (a * (r1 * i - f * r2) + r0 * co1 + c * (d * r2 - r1 * g)) / det
+        x2 = (a * (e * r2 - r1 * h) + b * (r1 * g - d * r2) + r0 * co2) / det
+        com_x, com_y, _ = self.data.com[0].tolist()
+        cx0, cy0 = self._com0.tolist()
         q = q.copy()
-        q[0] += self._com0[0] + (self._vcom0[0] + 0.5 * self.gravity[0] * tau) * tau - com[0]
-        q[1] += self._com0[1] + (self._vcom0[1] + 0.5 * self.gravity[1] * tau) * tau - com[1]
+        v = v.copy()
+        v[0] += x0
+        v[1] += x1
+        v[2] += x2
+        q[0] += cx0 + (vx0 + 0.5 * gx * tau) * tau - com_x
+        q[1] += cy0 + (vy0 + 0.5 * gy * tau) * tau - com_y
         return q, v
 
 
@@ -319,23 +404,21 @@ def locate_root(
     Args:
         func: Continuous function of the step length [s].
         upper: Right end of the bracket [s].
-        value_at_zero: ``func(0)``.
-        value_at_upper: ``func(upper)``, of the opposite sign (or zero).
+        value_at_zero: ``func(0)``, <= 0.
+        value_at_upper: ``func(upper)``, > 0.
         tolerance: Width of the bracket at which to stop [s].
         max_iterations: Iteration cap (each costs one ``func`` call).
 
     Returns:
-        The step length of the sign change, the end of the final bracket on the far side of
-        the root (so the event has happened at the returned step).
+        The right end of the final bracket: the smallest step found at which the sign has
+        changed (so the event has happened at the returned step).
 
     Raises:
         SimulationError: The values at the ends of the bracket do not change sign.
     """
     lo, hi = 0.0, upper
     f_lo, f_hi = value_at_zero, value_at_upper
-    if f_hi == 0.0:
-        return hi
-    if f_lo * f_hi > 0.0 or not (math.isfinite(f_lo) and math.isfinite(f_hi)):
+    if not (math.isfinite(f_lo) and math.isfinite(f_hi)) or f_lo > 0.0 or f_hi <= 0.0:
         raise SimulationError(
             f"event location: no sign change over the step (f(0) = {f_lo:.3g}, "
             f"f({upper:.3g} s) = {f_hi:.3g})"
@@ -348,9 +431,7 @@ def locate_root(
         if not lo < mid < hi:
             mid = 0.5 * (lo + hi)
         f_mid = func(mid)
-        if f_mid == 0.0:
-            return mid
-        if (f_mid > 0.0) == (f_hi > 0.0):
+        if f_mid > 0.0:
             hi, f_hi = mid, f_mid
             if last == 1:
                 f_lo *= 0.5

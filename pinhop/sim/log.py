@@ -44,6 +44,8 @@ from typing import Any
 import numpy as np
 
 from pinhop.errors import SimulationError
+from pinhop.model.analytic import angular_momentum, cog_position, cog_velocity
+from pinhop.model.robot import RobotParameters
 
 TOUCHDOWN = 0
 TAKEOFF = 1
@@ -156,7 +158,7 @@ class SimulationLog:
         fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
         try:
             with os.fdopen(fd, "wb") as stream:
-                np.savez_compressed(stream, **self.to_arrays())
+                np.savez_compressed(stream, **self.to_arrays())  # type: ignore[arg-type]
             os.replace(tmp, path)
         except BaseException:
             Path(tmp).unlink(missing_ok=True)
@@ -196,8 +198,16 @@ class SimulationLog:
         return cls(**rows, events=events, failure=failure, meta=meta)
 
 
+_RECORDED = ("t", "q", "v", "tau", "phase", "foot", "grf", "zmp", "zmp_valid")
+
+
 class LogRecorder:
     """Growable row buffers for a run; :meth:`finish` makes the :class:`SimulationLog`.
+
+    Only the state, torques and contact are recorded per step; the COG position and
+    velocity and the angular momentum are computed once, vectorised, by :meth:`finish`
+    (eqs. (1)-(3) of :mod:`pinhop.model.analytic`, which agree with Pinocchio's
+    ``centerOfMass`` and ``computeCentroidalMomentum`` to 1e-15).
 
     Args:
         capacity: Initial number of rows (the buffers double when full).
@@ -206,9 +216,9 @@ class LogRecorder:
     def __init__(self, capacity: int = 4096) -> None:
         self._size = 0
         self._capacity = max(int(capacity), 16)
-        self._buffers = {
-            name: np.zeros((self._capacity, *shape), dtype=_DTYPES.get(name, float))
-            for name, shape in _ROW_FIELDS.items()
+        self._buffers: dict[str, np.ndarray] = {
+            name: np.zeros((self._capacity, *_ROW_FIELDS[name]), dtype=_DTYPES.get(name, float))
+            for name in _RECORDED
         }
         self.events: list[ContactEvent] = []
 
@@ -221,10 +231,7 @@ class LogRecorder:
         q: np.ndarray,
         v: np.ndarray,
         tau: np.ndarray,
-        phase: int,
-        com: np.ndarray,
-        vcom: np.ndarray,
-        mu_g: float,
+        stance: bool,
         foot: np.ndarray,
         grf: np.ndarray,
         zmp: float | None,
@@ -242,25 +249,48 @@ class LogRecorder:
         b["q"][i] = q
         b["v"][i] = v
         b["tau"][i] = tau
-        b["phase"][i] = phase
-        b["com"][i] = com
-        b["vcom"][i] = vcom
-        b["mu_G"][i] = mu_g
+        b["phase"][i] = stance
         b["foot"][i] = foot
         b["grf"][i] = grf
-        if zmp is None:
-            b["zmp"][i] = math.nan
-            b["zmp_valid"][i] = False
-        else:
+        if zmp is not None:
             b["zmp"][i] = zmp
             b["zmp_valid"][i] = True
         self._size += 1
 
     def finish(
-        self, failure: FailureReport | None = None, meta: dict[str, Any] | None = None
+        self,
+        params: RobotParameters,
+        failure: FailureReport | None = None,
+        meta: dict[str, Any] | None = None,
     ) -> SimulationLog:
         """The rows so far as a :class:`SimulationLog` (copies of the buffers)."""
         rows = {name: buffer[: self._size].copy() for name, buffer in self._buffers.items()}
-        return SimulationLog(
-            **rows, events=tuple(self.events), failure=failure, meta=dict(meta or {})
+        rows["zmp"][~rows["zmp_valid"]] = math.nan
+        q, v = rows["q"], rows["v"]
+        paper = _paper_coordinates(q, v)
+        x_foot, y_foot, th12, th23, th3, xd, yd, th12d, th23d, th3d = paper
+        com = np.stack(cog_position(params, x_foot, y_foot, th12, th23, th3), axis=-1)
+        vcom = np.stack(
+            cog_velocity(params, th12, th23, th3, xd, yd, th12d, th23d, th3d), axis=-1
         )
+        mu_g = np.asarray(angular_momentum(params, th12, th23, th12d, th23d, th3d), dtype=float)
+        return SimulationLog(
+            **rows,
+            com=com.reshape(-1, 2),
+            vcom=vcom.reshape(-1, 2),
+            mu_G=mu_g.reshape(-1),
+            events=tuple(self.events),
+            failure=failure,
+            meta=dict(meta or {}),
+        )
+
+
+def _paper_coordinates(q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, ...]:
+    """Vectorised :func:`pinhop.model.coordinates.q_to_paper` and ``v_to_paper``."""
+    c, s = q[:, 2], q[:, 3]
+    theta1 = np.arctan2(s, c)
+    theta3 = theta1 + q[:, 4] + q[:, 5]
+    xdot = c * v[:, 0] - s * v[:, 1]
+    ydot = s * v[:, 0] + c * v[:, 1]
+    theta3dot = v[:, 2] + v[:, 3] + v[:, 4]
+    return (q[:, 0], q[:, 1], q[:, 4], q[:, 5], theta3, xdot, ydot, v[:, 3], v[:, 4], theta3dot)

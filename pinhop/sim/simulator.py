@@ -1,9 +1,22 @@
 """pinhop's own simulation backend: the robot on a compliant ground, driven by a controller.
 
 One :class:`Simulator` runs any :class:`pinhop.control.interface.Controller`: at every
-integrator step it builds an :class:`~pinhop.control.interface.Observation`, asks for a
-:class:`~pinhop.control.interface.JointCommand`, applies it and advances the dynamics
-(:mod:`pinhop.sim.integrator`) with the ground of :mod:`pinhop.sim.ground`.
+integrator step (or every ``control_period``) it builds an
+:class:`~pinhop.control.interface.Observation`, asks for a
+:class:`~pinhop.control.interface.JointCommand`, applies it through the servo model (PD with
+interpolated references, evaluated at every step and treated implicitly) and advances the
+dynamics (:mod:`pinhop.sim.integrator`) with the ground of :mod:`pinhop.sim.ground` on a
+terrain of :mod:`pinhop.sim.terrain`. The flight's COG parabola and angular momentum are
+kept exact (:class:`~pinhop.sim.integrator.FlightInvariants`). Each step is logged
+(:mod:`pinhop.sim.log`).
+
+Step sizes: the defaults (1e-3 s in flight, 5e-4 s in stance) were chosen by measurement
+with bench/simulate.py on the 20-hop section 4.1 run: halving them moves the footholds by
+at most 1.7 mm (accumulated over the 20 hops), each step length by at most 0.7 mm and the
+flight apexes by 0.24 mm; against a reference 8x finer, 1.8, 0.54 and 0.4 mm. A 2e-3 s
+flight step moves the first foothold by 11 mm: the planned touch-down is tangential, so
+the touch-down time amplifies sub-millimetre errors of the foot height. The cost is about
+30-40 us of simulator time per step, plus the controller.
 
 Contact and the massless foot
 -----------------------------
@@ -18,12 +31,14 @@ which the simulator reports as a failure (the controller's job is to truncate ta
 Phases and events
 -----------------
 With d the penetration (positive below the surface line) the run is in one of three modes:
-flight (d < 0), stance loaded (the Kelvin-Voigt force ``k d + c d_dot`` positive) and stance
-unloaded (d > 0 but the force clipped to zero: the ground does not pull, so after a fast
-unloading the foot may stay below the relaxing surface for a moment). Touch-down is d rising
-through 0 and take-off d falling through 0; both are recorded as events and split the
-stance phase (log ``phase = 1``) from flight. Unloading (the force reaching zero) and
-reloading change the force law inside a stance without an event. With the linearly implicit
+flight, stance loaded (the Kelvin-Voigt force ``k d + c d_dot`` positive) and stance
+unloaded (the force clipped to zero: the ground does not pull, so after a fast unloading the
+foot may stay below the relaxing surface for a moment, or rebound by micrometres). A
+touch-down is d rising through 0 from flight; a take-off is an unloaded foot rising
+``lift_off_clearance`` (0.1 mm) above the surface, so micro-rebounds stay inside the stance
+instead of chattering between phases. Both are recorded as events and split the stance
+phase (log ``phase = 1``) from flight. Unloading (the force reaching zero) and reloading
+change the force law inside a stance without an event. With the linearly implicit
 integrator every mode change is located inside the step by the Illinois method on the step
 length, to 1e-12 s, and the step restarts there: a touch-down is found where the foot meets
 the surface, not one step late, and the unilateral force never pulls. The naive baseline
@@ -87,11 +102,23 @@ DEFAULT_DT_FLIGHT = 1.0e-3
 DEFAULT_DT_STANCE = 5.0e-4
 #: Step of the naive baseline [s].
 BASELINE_DT = 1.0e-4
+#: Period of the controller [s]; None: at every integrator step.
+DEFAULT_CONTROL_PERIOD: float | None = None
+#: Clearance [m] at which an unloaded foot has taken off (0.1 mm, the order of the static
+#: sinkage M g / k = 0.11 mm on the default ground).
+DEFAULT_LIFT_OFF_CLEARANCE = 1e-4
 #: Tolerance of the event location on the step length [s].
 EVENT_TOLERANCE = 1e-12
 #: A located touch-down deeper than this is a jump of the terrain: the foot hit a riser [m].
 _RISER_DEPTH = 1e-6
-_INTEGRATORS = {"implicit": LinearlyImplicitIntegrator, "euler": SemiImplicitEulerIntegrator}
+_NO_FORCE = np.zeros(2)
+_NO_FORCE.flags.writeable = False
+#: A speed (m/s or rad/s) no hopping motion reaches: beyond it the integration diverged.
+_DIVERGED_SPEED = 1e3
+_INTEGRATORS: dict[str, type[LinearlyImplicitIntegrator] | type[SemiImplicitEulerIntegrator]] = {
+    "implicit": LinearlyImplicitIntegrator,
+    "euler": SemiImplicitEulerIntegrator,
+}
 
 #: Contact modes of a run: flight; stance with the ground pushing; stance with the foot
 #: below the surface line but the force k d + c d_dot clipped to zero (the ground relaxing).
@@ -185,6 +212,15 @@ class Simulator:
         progress: Show a tqdm bar; None shows it for runs of 5 s or more on a terminal.
         flight_projection: Keep the flight's COG parabola and angular momentum exact
             (:class:`~pinhop.sim.integrator.FlightInvariants`); only with ``"implicit"``.
+        lift_off_clearance: Height above the surface [m] at which an unloaded foot counts
+            as taken off. Below it the foot is still in stance (zero force): a foot that
+            rebounds by micrometres after a touch-down (the Kelvin-Voigt ground can bounce
+            a light leg) does not start a flight, and grazing contacts do not chatter.
+        control_period: Period of the controller [s] (1 kHz by default, like the
+            controllers of real robots); None calls it at every integrator step. Between
+            calls the servos keep the last command, their references interpolated as
+            ``q_ref + v_ref (t - t_command)``; integrator steps end on the control instants,
+            and a touch-down or take-off calls the controller at once.
     """
 
     def __init__(
@@ -199,6 +235,8 @@ class Simulator:
         failure: FailureCriteria | None = None,
         progress: bool | None = None,
         flight_projection: bool = True,
+        lift_off_clearance: float = DEFAULT_LIFT_OFF_CLEARANCE,
+        control_period: float | None = DEFAULT_CONTROL_PERIOD,
     ) -> None:
         if dt is not None:
             dt_flight = dt_stance = dt
@@ -217,6 +255,18 @@ class Simulator:
         self.failure_criteria = failure if failure is not None else FailureCriteria()
         self.progress = progress
         self.flight_projection = bool(flight_projection) and integrator == "implicit"
+        if not (math.isfinite(lift_off_clearance) and 0.0 <= lift_off_clearance <= 0.01):
+            raise ConfigurationError(
+                f"lift_off_clearance must be in [0, 0.01] m, got {lift_off_clearance}"
+            )
+        self.lift_off_clearance = float(lift_off_clearance)
+        if control_period is not None and not (
+            math.isfinite(control_period) and 0.0 < control_period <= 0.05
+        ):
+            raise ConfigurationError(
+                f"control_period must be None or in (0, 0.05] s, got {control_period}"
+            )
+        self.control_period = None if control_period is None else float(control_period)
         self._data = robot.model.createData()
 
     @property
@@ -229,13 +279,9 @@ class Simulator:
     @staticmethod
     def foot_state(q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """World position and velocity of the ankle F from ``q, v``."""
-        c, s = float(q[2]), float(q[3])
-        vx, vy = float(v[0]), float(v[1])
-        return np.array([q[0], q[1]]), np.array([c * vx - s * vy, s * vx + c * vy])
-
-    def contact_function(self, q: np.ndarray, v: np.ndarray) -> float:
-        """``psi = k d + min(c d_dot, 0)`` [N] at ``(q, v)`` (:meth:`GroundModel.psi`)."""
-        return self.ground.psi(*self.foot_state(q, v))
+        x, y, c, s, _, _ = q.tolist()
+        vx, vy, _, _, _ = v.tolist()
+        return np.array([x, y]), np.array([c * vx - s * vy, s * vx + c * vy])
 
     # -- the run -----------------------------------------------------------------------
 
@@ -268,7 +314,9 @@ class Simulator:
         """
         check_configuration(self.robot, q0, v0)
         if not (math.isfinite(duration) and duration > 0.0):
-            raise ConfigurationError(f"duration must be a positive number of seconds, got {duration}")
+            raise ConfigurationError(
+                f"duration must be a positive number of seconds, got {duration}"
+            )
         run = _Run(self, controller, np.array(q0, dtype=float), np.array(v0, dtype=float), t0)
         return run.execute(t0 + duration, stop)
 
@@ -295,6 +343,8 @@ class _Run:
         self.last_zmp: float | None = None
         self.slip = 0.0
         self.failure: FailureReport | None = None
+        self.command_time = self.t
+        self._step_start_x = float(q[0])
         self.anchor = np.array(q[:2], dtype=float)
         foot, velocity = Simulator.foot_state(q, v)
         self.foot, self.velocity = foot, velocity
@@ -324,81 +374,71 @@ class _Run:
         if self.contact is not None:
             info = ContactInfo(True, self.foot, self.contact.force, self.last_zmp)
         else:
-            info = ContactInfo(False, self.foot, np.zeros(2), None)
+            info = ContactInfo(False, self.foot, _NO_FORCE, None)
         return Observation(self.t, q, v, info)
 
-    def actuator_law(self, command: JointCommand) -> ActuatorLaw:
-        """Generalized torques and gains of a command at the current state."""
-        q, v = self.q, self.v
-        kp_j, kd_j = command.kp, command.kd
-        q_ref, v_ref, ff = command.q_ref, command.v_ref, command.tau_ff
-        r_knee = float(v_ref[1]) - float(v[3])
-        r_hip = float(v_ref[2]) - float(v[4])
-        r_ankle = float(v_ref[0]) - float(v[2])
-        knee = float(ff[1]) + float(kp_j[1]) * (float(q_ref[1]) - float(q[4])) + float(
-            kd_j[1]
-        ) * r_knee
-        hip = float(ff[2]) + float(kp_j[2]) * (float(q_ref[2]) - float(q[5])) + float(
-            kd_j[2]
-        ) * r_hip
+    def actuator_law(self, command: JointCommand, elapsed: float = 0.0) -> ActuatorLaw:
+        """Generalized torques and gains of a command at the current state.
+
+        The servo interpolates its references: ``q_ref + v_ref elapsed`` for a command
+        given ``elapsed`` seconds ago.
+        """
+        _, _, c1, s1, knee_q, hip_q = self.q.tolist()
+        _, _, ankle_v, knee_v, hip_v = self.v.tolist()
+        kp_a, kp_k, kp_h = command.kp.tolist()
+        kd_a, kd_k, kd_h = command.kd.tolist()
+        qr_a, qr_k, qr_h = command.q_ref.tolist()
+        vr_a, vr_k, vr_h = command.v_ref.tolist()
+        ff_a, ff_k, ff_h = command.tau_ff.tolist()
+        if elapsed:
+            qr_a, qr_k, qr_h = qr_a + vr_a * elapsed, qr_k + vr_k * elapsed, qr_h + vr_h * elapsed
+        r_ankle, r_knee, r_hip = vr_a - ankle_v, vr_k - knee_v, vr_h - hip_v
+        knee = ff_k + kp_k * (qr_k - knee_q) + kd_k * r_knee
+        hip = ff_h + kp_h * (qr_h - hip_q) + kd_h * r_hip
         rate = np.array([0.0, 0.0, r_ankle, r_knee, r_hip])
-        if self.stance:
-            theta1 = math.atan2(float(q[3]), float(q[2]))
-            raw = (
-                float(ff[0])
-                + float(kp_j[0]) * wrap_angle(float(q_ref[0]) - theta1)
-                + float(kd_j[0]) * r_ankle
-            )
-            ankle = command.clip_ankle(raw)
-            # Inside its bound the ankle PD is linear; a clipped torque is constant.
-            free = ankle == raw
-            kp_a = float(kp_j[0]) if free else 0.0
-            kd_a = float(kd_j[0]) if free else 0.0
+        if self.mode == FLIGHT:
+            # The massless foot: the ankle torque has nothing to act on in flight.
             return ActuatorLaw(
-                np.array([0.0, 0.0, ankle, knee, hip]),
-                np.array([0.0, 0.0, kp_a, kp_j[1], kp_j[2]]),
-                np.array([0.0, 0.0, kd_a, kd_j[1], kd_j[2]]),
+                np.array([0.0, 0.0, 0.0, knee, hip]),
+                np.array([0.0, 0.0, 0.0, kp_k, kp_h]),
+                np.array([0.0, 0.0, 0.0, kd_k, kd_h]),
                 rate,
             )
+        raw = ff_a + kp_a * wrap_angle(qr_a - math.atan2(s1, c1)) + kd_a * r_ankle
+        ankle = command.clip_ankle(raw)
+        if ankle != raw:
+            # Clipped, the ankle torque is a constant: no PD terms in the implicit solve.
+            kp_a = kd_a = 0.0
         return ActuatorLaw(
-            np.array([0.0, 0.0, 0.0, knee, hip]),
-            np.array([0.0, 0.0, 0.0, kp_j[1], kp_j[2]]),
-            np.array([0.0, 0.0, 0.0, kd_j[1], kd_j[2]]),
+            np.array([0.0, 0.0, ankle, knee, hip]),
+            np.array([0.0, 0.0, kp_a, kp_k, kp_h]),
+            np.array([0.0, 0.0, kd_a, kd_k, kd_h]),
             rate,
         )
 
-    def record(self, observation: Observation, torque: np.ndarray) -> float | None:
+    def record(self, torque: np.ndarray) -> float | None:
         """Log the current row; returns the ZMP (None in flight)."""
-        model, data, q, v = self.model, self.data, self.q, self.v
-        pin.centerOfMass(model, data, q, v)
-        mu_g = float(pin.computeCentroidalMomentum(model, data, q, v).angular[2])
-        force = observation.contact.force
+        force = self.contact.force if self.contact is not None else _NO_FORCE
         zmp = None
         if self.contact is not None and force[1] > 0.0:
             zmp = float(torque[2]) / float(force[1])
         self.recorder.append(
-            self.t,
-            q,
-            v,
-            torque,
-            1 if self.stance else 0,
-            data.com[0][:2],
-            data.vcom[0][:2],
-            mu_g,
-            self.foot,
-            force,
-            zmp,
+            self.t, self.q, self.v, torque, self.mode != FLIGHT, self.foot, force, zmp
         )
         return zmp
 
     def check(self, torque: np.ndarray) -> FailureReport | None:
         """The first failure criterion the current row violates, if any."""
         crit, q, t = self.criteria, self.q, self.t
-        if not math.isfinite(float(q.sum()) + float(self.v.sum())):
-            return FailureReport(t, "diverged", "the state is no longer finite")
-        com = self.data.com[0]
+        speed = max(map(abs, self.v.tolist()))
+        if not (math.isfinite(float(q.sum())) and speed < _DIVERGED_SPEED):
+            return FailureReport(
+                t, "diverged", f"the state is no longer finite or bounded (|v| = {speed:.3g}, "
+                f"limit {_DIVERGED_SPEED:.0f}): the step is too large for the integrator"
+            )
         if crit.min_cog_height is not None:
-            height = float(com[1]) - self.ground.terrain.height(float(com[0]))
+            com_x, com_y, _ = pin.centerOfMass(self.model, self.data, q).tolist()
+            height = com_y - self.ground.terrain.height(com_x)
             if height < crit.min_cog_height:
                 return FailureReport(
                     t, "fell", f"COG {height:.3f} m above the terrain, below the "
@@ -444,9 +484,9 @@ class _Run:
         if kind == "touch-down":
             return ground.penetration(foot)
         if kind == "take-off":
-            return -ground.penetration(foot)
+            return -ground.penetration(foot) - self.sim.lift_off_clearance
         if kind == "reload":
-            return ground.normal_trial(foot, velocity)
+            return ground.psi(foot, velocity)
         # unload: the force k d + c d_dot reaches 0 (or the foot rises above the surface)
         return -ground.psi(foot, velocity)
 
@@ -478,7 +518,8 @@ class _Run:
             return
         rest = step - used
         if rest > EVENT_TOLERANCE:
-            self._substep(self.actuator_law(command), rest, clip_events=False)
+            law = self.actuator_law(command, self.t - self.command_time)
+            self._substep(law, rest, clip_events=False)
             # The rest was not split: settle the force law on the state it ends in.
             contact = self.contact
             if contact is not None and contact.penetration > 0.0:
@@ -494,12 +535,25 @@ class _Run:
         """Advance by ``step`` or up to the first mode change; returns (time used, event)."""
         integ, ground = self.integrator, self.ground
         q, v, contact, mode = self.q, self.v, self.contact, self.mode
+        self._step_start_x = float(q[0])
         loaded = mode == LOADED and contact is not None
-        integ.prepare(q, v, actuators, ground.linearize(contact) if loaded else None)
-        q1, v1 = integ.advance(step)
+        integ.prepare(
+            q, v, actuators, ground.linearize(contact) if contact is not None and loaded else None
+        )
+        invariants = self.invariants if mode == FLIGHT else None
+        t0 = self.t
+
+        def advance(s: float) -> tuple[np.ndarray, np.ndarray]:
+            q_s, v_s = integ.advance(s)
+            if invariants is not None:
+                q_s, v_s = invariants.project(t0 + s, q_s, v_s)
+            return q_s, v_s
+
+        q1, v1 = advance(step)
         foot1, velocity1 = Simulator.foot_state(q1, v1)
         events = self._pending_events(foot1, velocity1, clip_events)
-        if loaded and not events:
+        end = None  # the ground force at the end state, when it is a stance state
+        if loaded and contact is not None and not events:
             end = ground.force(foot1, velocity1, self.anchor)
             if end.sliding:
                 # Stick failed over this step: redo it sliding, the friction at its cap.
@@ -508,6 +562,7 @@ class _Run:
                 q1, v1 = integ.advance(step)
                 foot1, velocity1 = Simulator.foot_state(q1, v1)
                 events = self._pending_events(foot1, velocity1, clip_events)
+                end = None
                 if not events:
                     normal = ground.force(foot1, velocity1, self.anchor).normal_trial
                     anchor = ground.dragged_anchor(foot1, self.anchor, normal)
@@ -515,13 +570,14 @@ class _Run:
                         float(anchor[0] - self.anchor[0]), float(anchor[1] - self.anchor[1])
                     )
                     self.anchor = anchor
+                    end = ground.force(foot1, velocity1, anchor)
         event = events[0] if events else None
         if events and integ.locates_events:
             best = math.inf
             for kind in events:
 
                 def value_at(s: float, kind: str = kind) -> float:
-                    return self._event_value(kind, *Simulator.foot_state(*integ.advance(s)))
+                    return self._event_value(kind, *Simulator.foot_state(*advance(s)))
 
                 start = min(self._event_value(kind, self.foot, self.velocity), 0.0)
                 end_value = self._event_value(kind, foot1, velocity1)
@@ -529,27 +585,25 @@ class _Run:
                 if root < best:
                     best, event = root, kind
             step = best
-            q1, v1 = integ.advance(step)
-            foot1, velocity1 = Simulator.foot_state(q1, v1)
-        if self.invariants is not None and mode == FLIGHT:
-            q1, v1 = self.invariants.project(self.t + step, q1, v1)
+            q1, v1 = advance(step)
             foot1, velocity1 = Simulator.foot_state(q1, v1)
         self.q, self.v = q1, v1
         self.foot, self.velocity = foot1, velocity1
         self.t += step
         if event is not None:
             self.change_mode(event)
+            end = None
         if self.mode != FLIGHT:
-            self.contact = ground.force(foot1, velocity1, self.anchor)
+            self.contact = end if end is not None else ground.force(foot1, velocity1, self.anchor)
         return step, event
 
     def change_mode(self, event: str) -> None:
         """Apply a mode change; touch-down and take-off are recorded as events."""
         foot = self.foot
-        if event == "unload" and self.ground.penetration(foot) > 0.0:
+        if event == "unload":
             self.mode = UNLOADED
             return
-        if event in ("take-off", "unload"):
+        if event == "take-off":
             self.mode = FLIGHT
             self.contact = None
             self.last_zmp = None
@@ -563,7 +617,9 @@ class _Run:
         if event == "reload":
             return
         depth = self.ground.penetration(foot)
-        if self.integrator.locates_events and depth > _RISER_DEPTH:
+        terrain = self.ground.terrain
+        jump = abs(terrain.height(float(foot[0])) - terrain.height(float(self._step_start_x)))
+        if self.integrator.locates_events and depth > _RISER_DEPTH and jump > 0.0:
             self.failure = FailureReport(
                 self.t, "riser", f"the foot struck a riser of the terrain at x = "
                 f"{foot[0]:.4f} m ({1e3 * depth:.1f} mm below the upper level)"
@@ -583,20 +639,32 @@ class _Run:
         observation = self.observe()
         self.controller.reset(observation)
         controller_command = self.controller.command
+        period = self.sim.control_period
+        events = self.recorder.events
+        command = controller_command(observation)
+        self.command_time, seen, due_at = self.t, len(events), self.t + (period or 0.0)
         while True:
-            command = controller_command(observation)
-            actuators = self.actuator_law(command)
-            self.last_zmp = self.record(observation, actuators.torque)
+            actuators = self.actuator_law(command, self.t - self.command_time)
+            self.last_zmp = self.record(actuators.torque)
             failure = self.failure or self.check(actuators.torque)
             if failure is not None:
                 self.failure = failure
                 break
-            if stop is not None and stop(observation, self.recorder.events):
+            if stop is not None and stop(observation, events):
                 break
             if self.t >= t_end - EVENT_TOLERANCE:
                 break
-            self.advance(command, actuators, t_end)
-            observation = self.observe()
+            # A fixed control period: steps end on the control instants.
+            horizon = min(t_end, due_at) if period is not None else t_end
+            self.advance(command, actuators, horizon)
+            due = period is None or self.t >= due_at - EVENT_TOLERANCE or len(events) != seen
+            if due or stop is not None:
+                observation = self.observe()
+            if due:
+                # Every control instant, and at once after a touch-down or take-off.
+                command = controller_command(observation)
+                self.command_time, seen = self.t, len(events)
+                due_at = self.t + (period or 0.0)
             if self.steps % 256 == 0:
                 bar.update(self.t - shown)
                 shown = self.t
@@ -612,5 +680,5 @@ class _Run:
             "ground": asdict(self.ground.parameters),
             "terrain": repr(self.ground.terrain),
         }
-        log = self.recorder.finish(self.failure, meta)
+        log = self.recorder.finish(self.sim.robot.params, self.failure, meta)
         return SimulationResult(log, self.failure, wall, self.steps)

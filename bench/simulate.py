@@ -1,0 +1,393 @@
+"""Speed of the closed loop: pinhop's simulator against a naive fixed-step baseline.
+
+Runs a controller for N hops (default 20: take-off to the 20th touch-down) on the default
+ground with
+
+1. the default simulator (linearly implicit steps at the default dt, contact events
+   located),
+2. the same at half the steps (convergence: how far the footfalls, step lengths and
+   flight apexes move),
+3. the naive baseline: fixed-step semi-implicit Euler at dt = 1e-4 s with explicit PD and
+   ground forces, the same controller,
+
+and prints the real-time factors (simulated seconds per wall second, best of ``--repeat``
+runs), then one JSON object on its last line with at least ``realtime_factor``,
+``baseline_realtime_factor`` and ``peak_rss_mb``.
+
+Controllers (:data:`CONTROLLER_FACTORIES`, ``--controller``): ``steady`` (default) is the
+section 4.1 run of :class:`pinhop.control.hopping.HoppingController`; ``hop-in-place`` is a
+bench-only test controller of this file (PD tracking of a leg-length trajectory, hopping in
+place at the section 4.1 timing) that needs nothing but the simulator. Another controller
+plugs in as a factory ``(robot, hops) -> (controller, q0, v0)``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import resource
+import sys
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+import pinocchio as pin
+from scipy.integrate import solve_ivp
+from scipy.optimize import brentq
+
+from pinhop.control.interface import Controller, JointCommand, Observation, joint_positions
+from pinhop.model.analytic import cog_offset, momentum_coefficients
+from pinhop.model.coordinates import paper_to_q, paper_to_v
+from pinhop.model.robot import Robot, RobotParameters, load_robot
+from pinhop.planning.polynomials import BoundaryState, QuinticPolynomial
+from pinhop.sim.log import TOUCHDOWN
+from pinhop.sim.simulator import BASELINE_DT, SimulationResult, Simulator
+
+
+@dataclass
+class HopInPlaceController:
+    """Bench-only test controller: hops in place with the COG above the foot.
+
+    The leg length is the COG height above the ankle, ``h``; every posture keeps the COG
+    ``cog_ahead`` in front of the ankle with the body upright (a table of postures by
+    ``h``). Flight: the COG follows its parabola and the foot a bump of height
+    ``foot_apex``, so the foot leaves and meets the ground at zero velocity. Stance: ``h``
+    follows a quintic from its touch-down state to the take-off state (``h`` nominal,
+    rising at ``take_off_speed``). PD tracking only, ankle torque truncated to keep the ZMP
+    in the foot. It hops at the section 4.1 timing (0.2 s flight, 0.2 s stance).
+    """
+
+    robot: Robot
+    kp: tuple[float, float, float] = (3000.0, 3000.0, 3000.0)
+    kd: tuple[float, float, float] = (100.0, 100.0, 100.0)
+    stance_time: float = 0.2
+    take_off_speed: float = 0.981
+    foot_apex: float = 0.05
+    landing_speed: float = 0.2
+    cog_ahead: float = 0.03
+    nominal_knee: float = math.radians(42.0)
+    balance_gains: tuple[float, float] = (2.0, 0.5)
+    _table: tuple[np.ndarray, ...] = field(init=False, repr=False)
+    _plan: QuinticPolynomial | None = field(init=False, default=None, repr=False)
+    _t_td: float = field(init=False, default=0.0)
+    _t_to: float | None = field(init=False, default=None)
+    _take_off_rate: float = field(init=False, default=0.0)
+    _offset: np.ndarray = field(init=False, default_factory=lambda: np.zeros(3))
+    _data: pin.Data = field(init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        params = self.robot.params
+        self._data = self.robot.model.createData()
+        knees, hips, bodies = self._zero_momentum_family(params)
+        heights = np.array(
+            [cog_offset(params, k, h, b)[1] for k, h, b in zip(knees, hips, bodies, strict=True)]
+        )
+        order = np.argsort(heights)
+        y = heights[order]
+        columns = [knees[order], hips[order], bodies[order]]
+        self._table = (y, *columns, *(np.gradient(c, y) for c in columns))
+        self.nominal_height = float(np.interp(self.nominal_knee, knees, heights))
+        self.flight_time = 2.0 * self.take_off_speed / params.gravity
+
+    def _zero_momentum_family(
+        self, params: RobotParameters
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Postures by knee angle with the COG ``cog_ahead`` in front of the ankle along which
+        the angular momentum about the COG stays zero (mu_G = A3 th3' - A23 th23' - A12 th12',
+        ERRATA 1): moving along it needs no moment about the COG, in flight or in stance."""
+
+        def ahead(knee: float, hip: float, body: float) -> float:
+            return float(cog_offset(params, knee, hip, body)[0]) - self.cog_ahead
+
+        def slope(knee: float, state: np.ndarray) -> np.ndarray:
+            hip, body = float(state[0]), float(state[1])
+            eps = 1e-7
+            dk = (ahead(knee + eps, hip, body) - ahead(knee - eps, hip, body)) / (2 * eps)
+            dh = (ahead(knee, hip + eps, body) - ahead(knee, hip - eps, body)) / (2 * eps)
+            db = (ahead(knee, hip, body + eps) - ahead(knee, hip, body - eps)) / (2 * eps)
+            a3, a23, a12 = momentum_coefficients(params, knee, hip)
+            # body' = (a23 hip' + a12) / a3 and dk + dh hip' + db body' = 0
+            hip_rate = -(dk + db * a12 / a3) / (dh + db * a23 / a3)
+            return np.array([hip_rate, (a23 * hip_rate + a12) / a3])
+
+        body0 = 0.5 * math.pi
+        hip0 = brentq(lambda h: ahead(self.nominal_knee, h, body0), -2.5, 1.5)
+        parts = []
+        for end in (math.radians(10.0), math.radians(100.0)):
+            grid = np.linspace(self.nominal_knee, end, 200)
+            sol = solve_ivp(
+                slope, (grid[0], grid[-1]), [hip0, body0], t_eval=grid, rtol=1e-10, atol=1e-12
+            )
+            parts.append((grid, sol.y))
+        (k0, y0), (k1, y1) = parts
+        knees = np.concatenate([k0[::-1], k1[1:]])
+        hips = np.concatenate([y0[0][::-1], y1[0][1:]])
+        bodies = np.concatenate([y0[1][::-1], y1[1][1:]])
+        return knees, hips, bodies
+
+    def posture(self, height: float, rate: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+        """Joint references (theta1, theta12, theta23) and rates for a leg length ``h`` [m]."""
+        y, knee_y, hip_y, body_y, dknee, dhip, dbody = self._table
+        knee = float(np.interp(height, y, knee_y))
+        hip = float(np.interp(height, y, hip_y))
+        body = float(np.interp(height, y, body_y))
+        knee_rate = float(np.interp(height, y, dknee)) * rate
+        hip_rate = float(np.interp(height, y, dhip)) * rate
+        body_rate = float(np.interp(height, y, dbody)) * rate
+        q_ref = np.array([body - knee - hip, knee, hip])
+        v_ref = np.array([body_rate - knee_rate - hip_rate, knee_rate, hip_rate])
+        return q_ref, v_ref
+
+    def initial_state(self) -> tuple[np.ndarray, np.ndarray]:
+        """Just after a take-off: nominal posture, COG rising, foot at rest 1 um up."""
+        q_ref, v_ref = self.posture(self.nominal_height, self.take_off_speed)
+        body = float(q_ref.sum())
+        q0 = paper_to_q(q_ref[1], q_ref[2], body, 0.0, 1e-6)
+        v0 = paper_to_v(q0, 0.0, 0.0, v_ref[1], v_ref[2], float(v_ref.sum()))
+        return q0, v0
+
+    def reset(self, observation: Observation) -> None:
+        """Forget the phase plans."""
+        self._plan = None
+        self._t_to = None
+
+    def _flight_leg(self, t: float) -> tuple[float, float]:
+        """Leg length and rate ``t`` after take-off: the COG's parabola minus a foot bump,
+        then (if the ground is not there yet) the foot descending at 0.3 m/s."""
+        v, g = self._take_off_rate, self.robot.params.gravity
+        period = max(2.0 * v / g, 0.05)
+        cog = v * t - 0.5 * g * t * t
+        if t >= period:
+            late = t - period
+            return self.nominal_height + cog + 0.3 * late, v - g * t + 0.3
+        s = t / period
+        # Foot height: a bump of height ~foot_apex leaving the ground smoothly and landing
+        # at landing_speed (a non-tangential touch-down keeps its time well conditioned).
+        apex, landing = 64.0 * self.foot_apex, self.landing_speed * period
+        bump = apex * (s * (1.0 - s)) ** 3 + landing * s**3 * (1.0 - s)
+        bump_rate = (
+            apex * 3.0 * (s * (1.0 - s)) ** 2 * (1.0 - 2.0 * s)
+            + landing * (3.0 * s**2 - 4.0 * s**3)
+        ) / period
+        return self.nominal_height + cog - bump, v - g * t - bump_rate
+
+    def command(self, observation: Observation) -> JointCommand:
+        """PD references of the current phase."""
+        contact = observation.contact
+        if not contact.in_contact:
+            self._plan = None
+            if self._t_to is None:
+                self._t_to = observation.time
+                pin.centerOfMass(self.robot.model, self._data, observation.q, observation.v)
+                self._take_off_rate = float(self._data.vcom[0][1])
+            height, rate = self._flight_leg(observation.time - self._t_to)
+            q_ref, v_ref = self.posture(height, rate)
+            return JointCommand(q_ref=q_ref, v_ref=v_ref, kp=self.kp, kd=self.kd)
+        self._t_to = None
+        if self._plan is None:
+            pin.centerOfMass(self.robot.model, self._data, observation.q, observation.v)
+            height = float(self._data.com[0][1] - contact.foot[1])
+            c, s = float(observation.q[2]), float(observation.q[3])
+            foot_vy = s * float(observation.v[0]) + c * float(observation.v[1])
+            rate = float(self._data.vcom[0][1]) - foot_vy
+            g = self.robot.params.gravity
+            self._plan = QuinticPolynomial.from_boundary(
+                BoundaryState(height, rate, -g),
+                BoundaryState(self.nominal_height, self.take_off_speed, -g),
+                self.stance_time,
+            )
+            self._t_td = observation.time
+            q_family, _ = self.posture(height)
+            self._offset = joint_positions(observation.q) - q_family
+        s = min(observation.time - self._t_td, self.stance_time)
+        height = float(self._plan.evaluate(s))
+        rate = float(self._plan.evaluate(s, 1))
+        q_ref, v_ref = self.posture(height, rate)
+        # Start from the measured posture and blend into the family by mid-stance.
+        u = min(2.0 * s / self.stance_time, 1.0)
+        fade = 1.0 - u * u * u * (10.0 - 15.0 * u + 6.0 * u * u)
+        fade_rate = -30.0 * u * u * (1.0 - u) ** 2 * 2.0 / self.stance_time
+        q_ref = q_ref + fade * self._offset
+        v_ref = v_ref + fade_rate * self._offset
+        # Balance: lean the leg back when the COG is ahead of its place or moving forward.
+        pin.centerOfMass(self.robot.model, self._data, observation.q, observation.v)
+        ahead = float(self._data.com[0][0] - contact.foot[0]) - self.cog_ahead
+        q_ref[0] += self.balance_gains[0] * ahead + self.balance_gains[1] * float(
+            self._data.vcom[0][0]
+        )
+        r_y = max(float(contact.force[1]), 0.0)
+        params = self.robot.params
+        bounds = (-params.heel_length * r_y, params.toe_length * r_y)
+        return JointCommand(
+            q_ref=q_ref, v_ref=v_ref, kp=self.kp, kd=self.kd, ankle_torque_bounds=bounds
+        )
+
+
+def hop_in_place(robot: Robot, hops: int) -> tuple[Controller, np.ndarray, np.ndarray]:
+    """The bench test controller and its initial state (just after a take-off)."""
+    controller = HopInPlaceController(robot)
+    q0, v0 = controller.initial_state()
+    return controller, q0, v0
+
+
+def steady(robot: Robot, hops: int) -> tuple[Controller, np.ndarray, np.ndarray]:
+    """The section 4.1 run: the hopping controller from its first planned take-off."""
+    from pinhop.control.hopping import HoppingController
+    from pinhop.experiments.paper import steady_state
+
+    config = steady_state(hops=hops)
+    controller = HoppingController(robot, list(config.hops), config.controller)
+    q0, v0 = controller.initial_state()
+    return controller, q0, v0
+
+
+Factory = Callable[[Robot, int], tuple[Controller, np.ndarray, np.ndarray]]
+#: name -> factory ``(robot, hops) -> (controller, q0, v0)``, the state at a take-off.
+CONTROLLER_FACTORIES: dict[str, Factory] = {"steady": steady, "hop-in-place": hop_in_place}
+
+
+class TimedController:
+    """A controller proxy that adds up the wall time spent in ``command``."""
+
+    def __init__(self, inner: Controller) -> None:
+        self.inner = inner
+        self.seconds = 0.0
+        self.calls = 0
+
+    def reset(self, observation: Observation) -> None:
+        self.inner.reset(observation)
+
+    def command(self, observation: Observation) -> JointCommand:
+        start = time.perf_counter()
+        command = self.inner.command(observation)
+        self.seconds += time.perf_counter() - start
+        self.calls += 1
+        return command
+
+
+#: Controller wall time of each result, by id (filled by :func:`run`).
+CONTROLLER_SECONDS: dict[int, tuple[float, int]] = {}
+
+
+def run(
+    robot: Robot, factory: str, hops: int, duration: float, **simulator_options: object
+) -> SimulationResult:
+    """Run a registered controller from a take-off up to its ``hops``-th touch-down."""
+    controller, q0, v0 = CONTROLLER_FACTORIES[factory](robot, hops)
+    timed = TimedController(controller)
+    simulator = Simulator(robot, progress=False, **simulator_options)  # type: ignore[arg-type]
+
+    def stop(observation: Observation, events: object) -> bool:
+        return sum(1 for e in events if e.kind == TOUCHDOWN) >= hops  # type: ignore[attr-defined]
+
+    result = simulator.run(timed, q0, v0, duration, stop=stop)
+    CONTROLLER_SECONDS[id(result)] = (timed.seconds, timed.calls)
+    return result
+
+
+def best_of(repeat: int, job: Callable[[], SimulationResult]) -> SimulationResult:
+    """The fastest of ``repeat`` runs (the machine is shared: the minimum is the cost)."""
+    results = [job() for _ in range(repeat)]
+    return min(results, key=lambda r: r.wall_time)
+
+
+def footfalls(result: SimulationResult) -> np.ndarray:
+    """Touch-down foot positions (N, 2) [m]."""
+    return np.array([e.foot for e in result.events if e.kind == TOUCHDOWN]).reshape(-1, 2)
+
+
+def apexes(result: SimulationResult) -> np.ndarray:
+    """Highest foot height of each flight [m]."""
+    log = result.log
+    flight = log.phase == 0
+    edges = np.flatnonzero(np.diff(flight.astype(int)) != 0) + 1
+    peaks = []
+    for segment in np.split(np.arange(len(log)), edges):
+        if segment.size and flight[segment[0]]:
+            peaks.append(float(log.foot[segment, 1].max()))
+    return np.array(peaks)
+
+
+def compare(a: SimulationResult, b: SimulationResult) -> dict[str, float]:
+    """Largest differences between two runs: footfalls, step lengths, flight apexes [m]."""
+    fa, fb = footfalls(a), footfalls(b)
+    n = min(len(fa), len(fb))
+    m = min(len(apexes(a)), len(apexes(b)))
+    if n < 2:
+        return {"footfall_m": math.nan, "step_length_m": math.nan, "apex_m": math.nan}
+    steps_a, steps_b = np.diff(fa[:n, 0]), np.diff(fb[:n, 0])
+    return {
+        "footfall_m": float(np.abs(fa[:n] - fb[:n]).max()),
+        "step_length_m": float(np.abs(steps_a - steps_b).max()),
+        "apex_m": float(np.abs(apexes(a)[:m] - apexes(b)[:m]).max()) if m else math.nan,
+    }
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument(
+        "--controller", choices=sorted(CONTROLLER_FACTORIES), default="steady"
+    )
+    parser.add_argument("--hops", type=int, default=20)
+    parser.add_argument("--repeat", type=int, default=3, help="runs per timing (best is kept)")
+    parser.add_argument("--no-baseline", action="store_true", help="skip the slow baseline")
+    args = parser.parse_args(argv)
+
+    robot = load_robot()
+    duration = 0.5 * (args.hops + 2)
+    name = args.controller
+    fast = best_of(args.repeat, lambda: run(robot, name, args.hops, duration))
+    half = run(robot, name, args.hops, duration, dt_flight=5e-4, dt_stance=2.5e-4)
+    summary: dict[str, object] = {
+        "controller": name,
+        "hops": len(footfalls(fast)),
+        "simulated_s": fast.simulated_time,
+        "failure": str(fast.failure) if fast.failure else None,
+        "steps": fast.steps,
+        "wall_s": fast.wall_time,
+        "realtime_factor": fast.realtime_factor,
+        "controller_wall_s": CONTROLLER_SECONDS[id(fast)][0],
+        "controller_calls": CONTROLLER_SECONDS[id(fast)][1],
+        "simulator_us_per_step": 1e6
+        * (fast.wall_time - CONTROLLER_SECONDS[id(fast)][0])
+        / max(fast.steps, 1),
+        "half_step_change": compare(fast, half),
+        "half_step_realtime_factor": half.realtime_factor,
+    }
+    print(f"controller {name}: {summary['hops']} hops, {fast.simulated_time:.3f} s simulated")
+    print(
+        f"implicit (dt 1e-3 flight / 5e-4 stance): {fast.steps} steps, "
+        f"{fast.wall_time:.3f} s wall, {fast.realtime_factor:.1f}x real time "
+        f"(controller {summary['controller_wall_s']:.3f} s, simulator "
+        f"{summary['simulator_us_per_step']:.1f} us per step)"
+    )
+    change = summary["half_step_change"]
+    print(
+        f"half step: footfalls move {1e3 * change['footfall_m']:.3f} mm, "  # type: ignore[index]
+        f"apexes {1e3 * change['apex_m']:.3f} mm"
+    )  # type: ignore[index]
+    if not args.no_baseline:
+        baseline = best_of(
+            max(1, args.repeat // 2),
+            lambda: run(robot, name, args.hops, duration, dt=BASELINE_DT, integrator="euler"),
+        )
+        summary["baseline_realtime_factor"] = baseline.realtime_factor
+        summary["baseline_steps"] = baseline.steps
+        summary["baseline_failure"] = str(baseline.failure) if baseline.failure else None
+        summary["baseline_vs_implicit"] = compare(fast, baseline)
+        summary["speedup"] = fast.realtime_factor / baseline.realtime_factor
+        print(
+            f"baseline (semi-implicit Euler, dt 1e-4, explicit PD): {baseline.steps} steps, "
+            f"{baseline.wall_time:.3f} s wall, {baseline.realtime_factor:.1f}x real time"
+        )
+    else:
+        summary["baseline_realtime_factor"] = None
+    summary["peak_rss_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+    print(json.dumps(summary, sort_keys=True))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
