@@ -31,6 +31,7 @@ import pinocchio as pin
 
 from pinhop.control.interface import ContactInfo, JointCommand, Observation
 from pinhop.errors import ConfigurationError, InfeasibleHopError
+from pinhop.model.analytic import cog_jacobian
 from pinhop.model.coordinates import paper_to_q, paper_to_v
 from pinhop.model.dynamics import floating_base_inverse_dynamics
 from pinhop.model.robot import Robot
@@ -107,6 +108,17 @@ class ControllerSettings:
             (ERRATA, "touch-down foot motion"). The controller therefore plans each flight to
             end this far plus the dip above the foothold; the foot then meets the ground a
             fraction of a millisecond after T_fl, at the foothold.
+        foothold_feedback: Gain of an outer loop on foot placement [-], 0 to disable (the
+            paper's open-loop placement). The compliant ground gives the foot a small upward
+            velocity as it unloads at lift-off (about -dR_y/dt / k = 15 mm/s at k = 1e6 N/m),
+            which the rigid-ground planner cannot know; the robot then takes off slightly too
+            fast upwards and lands a few millimetres long, hop after hop. With a gain K > 0,
+            the step length commanded to the planner is corrected after every touch-down by
+            ``s <- s - K (measured step - objective step)``, which removes such a constant
+            bias within a few hops (an extension of the paper; disable it to compare).
+        compensate_sinkage: In stance, move the references so that the COG follows the
+            plan in the world frame although the foot sinks into the compliant ground
+            (see :meth:`HoppingController._sinkage_compensation`).
     """
 
     gains: TrackingGains = field(default_factory=TrackingGains)
@@ -117,9 +129,15 @@ class ControllerSettings:
     impact_method: str = "newton-euler"
     flight_settings: FlightSettings | None = None
     touchdown_clearance: float = 3e-4
+    foothold_feedback: float = 0.7
+    compensate_sinkage: bool = True
 
     def __post_init__(self) -> None:
         """Validate the numbers."""
+        if not (math.isfinite(self.foothold_feedback) and 0.0 <= self.foothold_feedback <= 1.5):
+            raise ConfigurationError(
+                f"foothold_feedback must be in [0, 1.5], got {self.foothold_feedback}"
+            )
         if not (math.isfinite(self.touchdown_clearance) and 0.0 <= self.touchdown_clearance < 0.01):
             raise ConfigurationError(
                 f"touchdown_clearance must be in [0, 0.01) m, got {self.touchdown_clearance}"
@@ -142,6 +160,8 @@ class HopRecord:
 
     Attributes:
         index: Hop number k.
+        objective: The hop's objectives as asked (the executed plan's own objective carries
+            the touch-down clearance and the foothold correction).
         flight: Flight plan executed in flight k.
         takeoff_time: Controller time of take-off [s].
         touchdown_time: Time of the touch-down ending flight k [s], None until it happens.
@@ -153,6 +173,7 @@ class HopRecord:
     """
 
     index: int
+    objective: HopObjective
     flight: FlightPlan
     takeoff_time: float
     touchdown_time: float | None = None
@@ -235,10 +256,13 @@ class HoppingController:
                 raise ConfigurationError("HoppingController needs at least one HopSpec")
             self._hop_source = lambda k: specs[k] if k < len(specs) else None
         self._data = robot.create_data()
+        self._step_correction = 0.0
+        self._specs_used: list[HopSpec] = []
         foot = (float(takeoff_foot[0]), float(takeoff_foot[1]))
         first = self._hop_source(0)
         if first is None:
             raise ConfigurationError("the hop source gave no first hop")
+        self._first_spec = first
         self._first_flight = self._plan_flight(first, foot)
         self._takeoff_foot = foot
         self.records: list[HopRecord] = []
@@ -253,6 +277,12 @@ class HoppingController:
     # -- planning -------------------------------------------------------------------------
 
     def _plan_flight(self, spec: HopSpec, foot: tuple[float, float]) -> FlightPlan:
+        commanded = spec.objective
+        if self._step_correction != 0.0:
+            commanded = dataclasses.replace(
+                commanded, step_length=commanded.step_length + self._step_correction
+            )
+
         def plan(objective: HopObjective) -> FlightPlan:
             return plan_flight(
                 self.robot,
@@ -265,7 +295,7 @@ class HoppingController:
                 takeoff_foot=foot,
             )
 
-        nominal = plan(spec.objective)
+        nominal = plan(commanded)
         clearance = self.settings.touchdown_clearance
         if clearance == 0.0:
             return nominal
@@ -274,7 +304,7 @@ class HoppingController:
         landing = foot[1] + spec.objective.step_height
         dip = max(0.0, landing - float(np.min(nominal.foot(times)[1])))
         raised = dataclasses.replace(
-            spec.objective, step_height=spec.objective.step_height + dip + clearance
+            commanded, step_height=commanded.step_height + dip + clearance
         )
         return plan(raised)
 
@@ -321,11 +351,14 @@ class HoppingController:
                 tau[i] = tau_i[2:5]
         return _References(plan.duration, step, q_ref, v_ref, tau)
 
-    def _start_flight(self, plan: FlightPlan, time: float) -> None:
+    def _start_flight(self, plan: FlightPlan, spec: HopSpec, time: float) -> None:
+        self._specs_used.append(spec)
         self.phase = FLIGHT
         self._phase_start = time
         self._refs = self._flight_references(plan)
-        self.records.append(HopRecord(index=len(self.records), flight=plan, takeoff_time=time))
+        self.records.append(HopRecord(
+                index=len(self.records), objective=spec.objective, flight=plan, takeoff_time=time
+            ))
 
     def _touchdown(self, obs: Observation) -> None:
         record = self.records[-1]
@@ -334,6 +367,11 @@ class HoppingController:
         foot = (float(obs.contact.foot[0]), float(obs.contact.foot[1]))
         record.touchdown_time = obs.time
         record.foothold = foot
+        # outer loop on foot placement (ControllerSettings.foothold_feedback)
+        start = record.flight.takeoff_foot
+        objective_step = record.objective.step_length
+        step_error = (foot[0] - start[0]) - objective_step
+        self._step_correction -= self.settings.foothold_feedback * step_error
         record.touchdown_q = q
         record.touchdown_v = v
         spec = self._hop_source(record.index + 1)
@@ -360,7 +398,7 @@ class HoppingController:
         pin.centerOfMass(self.robot.model, self._data, takeoff[0])
         x_cog_to = float(self._data.com[0][0])
         duration = stance_time(  # eq. (28)
-            x_cog_td, x_cog_to, record.flight.objective.velocity, spec.objective.velocity
+            x_cog_td, x_cog_to, record.objective.velocity, spec.objective.velocity
         )
         try:
             stance = plan_stance(self.robot, (q, impact.v_plus, a_plus), takeoff, duration)
@@ -368,6 +406,7 @@ class HoppingController:
             raise InfeasibleHopError(f"stance after hop {record.index}: {exc}") from exc
         record.stance = stance
         self._next_flight = nxt
+        self._next_spec = spec
         self._refs = self._stance_references(stance)
 
     # -- Controller protocol ---------------------------------------------------------------
@@ -376,7 +415,9 @@ class HoppingController:
         """Start in flight 0 at ``observation.time`` (the robot at the planned take-off)."""
         self.records = []
         self.done = False
-        self._start_flight(self._first_flight, observation.time)
+        self._specs_used = []
+        self._step_correction = 0.0
+        self._start_flight(self._first_flight, self._first_spec, observation.time)
 
     def command(self, observation: Observation) -> JointCommand:
         """Joint command for the current observation (may switch phase first)."""
@@ -392,7 +433,7 @@ class HoppingController:
                 t = 0.0
         elif not self.done and self._refs is not None and t >= self._refs.duration:
             assert self._next_flight is not None
-            self._start_flight(self._next_flight, observation.time)
+            self._start_flight(self._next_flight, self._next_spec, observation.time)
             t = 0.0
         if self.done:
             q_hold, v_hold = self._hold
@@ -408,10 +449,42 @@ class HoppingController:
         q_ref, v_ref, tau_ff = self._refs.at(t)
         if self.phase == FLIGHT:
             return JointCommand(tau_ff, q_ref, v_ref, gains.flight_kp, gains.flight_kd)
+        if self.settings.compensate_sinkage:
+            q_ref, v_ref = self._sinkage_compensation(observation, q_ref, v_ref)
         return JointCommand(
             tau_ff, q_ref, v_ref, gains.stance_kp, gains.stance_kd,
             self._ankle_bounds(observation.contact),
         )
+
+    def _sinkage_compensation(
+        self, observation: Observation, q_ref: np.ndarray, v_ref: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Shift the stance references so the COG follows the plan in the world frame.
+
+        The plan keeps the foot at its foothold; on a compliant ground the foot sinks and
+        rises by fractions of a millimetre as the load changes, and the COG would follow it
+        (at lift-off the unloading ground lifts the foot at ~15 mm/s, an error the flight
+        cannot undo). With the foot's measured offset (dx, dy) from the foothold, the
+        references move so that the COG moves by (-dx, -dy) at constant theta3 (2 x 2 solve
+        with the COG Jacobian of eqs. 1-2). Only positions are shifted: feeding the foot's
+        velocity back through the servo damping couples it to the stiff ground and diverges.
+        """
+        stance = self.records[-1].stance
+        assert stance is not None
+        q = observation.q
+        dx = float(q[0]) - stance.foothold[0]
+        dy = float(q[1]) - stance.foothold[1]
+        theta3 = float(q_ref[0] + q_ref[1] + q_ref[2])
+        jac = cog_jacobian(self.robot.params, float(q_ref[1]), float(q_ref[2]), theta3)
+        # columns (theta12, theta23) at constant theta3: theta1 absorbs -(d12 + d23)
+        j = jac[:, 2:4]
+        det = j[0, 0] * j[1, 1] - j[0, 1] * j[1, 0]
+        if abs(det) < 1e-9:
+            return q_ref, v_ref
+        inv = np.array([[j[1, 1], -j[0, 1]], [-j[1, 0], j[0, 0]]]) / det
+        d = inv @ np.array([-dx, -dy])
+        q_out = q_ref + np.array([-d[0] - d[1], d[0], d[1]])
+        return q_out, v_ref
 
     def _ankle_bounds(self, contact: ContactInfo) -> tuple[float, float] | None:
         if not self.settings.truncate_ankle:

@@ -260,7 +260,12 @@ def test_phase_machine_runs_flight_stance_flight_then_done(robot):
     assert second.touchdown_time == t2 and second.stance is None
     np.testing.assert_allclose(cmd.q_ref, joint_positions(q2), atol=1e-15, err_msg="hold")
     np.testing.assert_allclose(cmd.v_ref, 0.0, atol=0, err_msg="hold")
-    assert controller.planned_footholds[1][0] == pytest.approx(record.foothold[0] + 0.4, abs=1e-6)
+    # the foothold loop corrects the next commanded step by -K * (measured - asked step)
+    gain = controller.settings.foothold_feedback
+    step_error = record.foothold[0] - 0.0 - 0.4
+    expected = record.foothold[0] + 0.4 - gain * step_error
+    assert controller.planned_footholds[1][0] == pytest.approx(expected, abs=1e-6)
+    assert second.objective.step_length == 0.4  # the asked objective is kept as asked
 
 
 @pytest.mark.parametrize("fraction", [0.2, 0.8])

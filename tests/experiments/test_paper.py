@@ -141,7 +141,7 @@ def test_halving_the_step_moves_footholds_less_than_1_mm(steady):
 def test_transition_completes_with_the_new_objectives(changed):
     assert changed.ok, changed.simulation.failure
     assert len(changed.hops) == TRANSITION_HOPS
-    objectives = [r.flight.objective for r in changed.records]
+    objectives = [r.objective for r in changed.records]
     assert (objectives[0].velocity, objectives[0].step_length) == (NU, LAMBDA)
     for o in objectives[1:]:
         assert o.velocity == pytest.approx(1.2 * NU, rel=1e-15)
