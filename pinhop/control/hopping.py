@@ -31,7 +31,6 @@ import pinocchio as pin
 
 from pinhop.control.interface import ContactInfo, JointCommand, Observation
 from pinhop.errors import ConfigurationError, InfeasibleHopError
-from pinhop.model.analytic import cog_jacobian
 from pinhop.model.coordinates import paper_to_q, paper_to_v
 from pinhop.model.dynamics import floating_base_inverse_dynamics
 from pinhop.model.robot import Robot
@@ -258,6 +257,12 @@ class HoppingController:
         self._data = robot.create_data()
         self._step_correction = 0.0
         self._specs_used: list[HopSpec] = []
+        g = self.settings.gains
+        self._gain_arrays = tuple(
+            np.array(x, dtype=float) for x in (g.flight_kp, g.flight_kd, g.stance_kp, g.stance_kd)
+        )
+        for array in self._gain_arrays:
+            array.flags.writeable = False
         foot = (float(takeoff_foot[0]), float(takeoff_foot[1]))
         first = self._hop_source(0)
         if first is None:
@@ -448,11 +453,13 @@ class HoppingController:
         assert self._refs is not None
         q_ref, v_ref, tau_ff = self._refs.at(t)
         if self.phase == FLIGHT:
-            return JointCommand(tau_ff, q_ref, v_ref, gains.flight_kp, gains.flight_kd)
+            return JointCommand.from_trusted(
+                tau_ff, q_ref, v_ref, self._gain_arrays[0], self._gain_arrays[1]
+            )
         if self.settings.compensate_sinkage:
             q_ref, v_ref = self._sinkage_compensation(observation, q_ref, v_ref)
-        return JointCommand(
-            tau_ff, q_ref, v_ref, gains.stance_kp, gains.stance_kd,
+        return JointCommand.from_trusted(
+            tau_ff, q_ref, v_ref, self._gain_arrays[2], self._gain_arrays[3],
             self._ankle_bounds(observation.contact),
         )
 
@@ -474,15 +481,21 @@ class HoppingController:
         q = observation.q
         dx = float(q[0]) - stance.foothold[0]
         dy = float(q[1]) - stance.foothold[1]
-        theta3 = float(q_ref[0] + q_ref[1] + q_ref[2])
-        jac = cog_jacobian(self.robot.params, float(q_ref[1]), float(q_ref[2]), theta3)
-        # columns (theta12, theta23) at constant theta3: theta1 absorbs -(d12 + d23)
-        j = jac[:, 2:4]
-        det = j[0, 0] * j[1, 1] - j[0, 1] * j[1, 0]
+        params = self.robot.params
+        a, b = params.cog_lever_a, params.cog_lever_b
+        theta1 = float(q_ref[0])
+        theta2 = theta1 + float(q_ref[1])
+        s1, c1 = a * math.sin(theta1), a * math.cos(theta1)
+        s2, c2 = b * math.sin(theta2), b * math.cos(theta2)
+        # d(X_G, Y_G)/d(theta12, theta23) at constant theta3 (eqs. 1-2, theta1 absorbs both)
+        j00, j01 = s1, s1 + s2
+        j10, j11 = -c1, -c1 - c2
+        det = j00 * j11 - j01 * j10
         if abs(det) < 1e-9:
             return q_ref, v_ref
-        inv = np.array([[j[1, 1], -j[0, 1]], [-j[1, 0], j[0, 0]]]) / det
-        d = inv @ np.array([-dx, -dy])
+        d0 = (j11 * -dx - j01 * -dy) / det
+        d1 = (-j10 * -dx + j00 * -dy) / det
+        d = (d0, d1)
         q_out = q_ref + np.array([-d[0] - d[1], d[0], d[1]])
         return q_out, v_ref
 

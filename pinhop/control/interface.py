@@ -189,6 +189,31 @@ class JointCommand:
         object.__setattr__(self, "ankle_torque_bounds", ankle_torque_bounds)
 
     @classmethod
+    def from_trusted(
+        cls,
+        tau_ff: np.ndarray,
+        q_ref: np.ndarray,
+        v_ref: np.ndarray,
+        kp: np.ndarray,
+        kd: np.ndarray,
+        ankle_torque_bounds: tuple[float, float] | None = None,
+    ) -> JointCommand:
+        """Build a command from float arrays of shape (3,) without validating them.
+
+        For controllers in a hot loop whose arrays are finite by construction (each call of
+        the validating constructor costs several microseconds). The arrays are made
+        read-only, not copied: do not reuse them.
+        """
+        command = object.__new__(cls)
+        for name, value in (
+            ("tau_ff", tau_ff), ("q_ref", q_ref), ("v_ref", v_ref), ("kp", kp), ("kd", kd)
+        ):
+            value.flags.writeable = False
+            object.__setattr__(command, name, value)
+        object.__setattr__(command, "ankle_torque_bounds", ankle_torque_bounds)
+        return command
+
+    @classmethod
     def zero(cls) -> JointCommand:
         """No torque at all (limp joints)."""
         return cls()

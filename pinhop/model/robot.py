@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from functools import cached_property
 from pathlib import Path
 
 import numpy as np
@@ -71,12 +72,12 @@ class RobotParameters:
         """The three links in the paper's order (1, 2, 3)."""
         return (self.lower_leg, self.upper_leg, self.body)
 
-    @property
+    @cached_property
     def total_mass(self) -> float:
         """M = m1 + m2 + m3 [kg]."""
         return self.lower_leg.mass + self.upper_leg.mass + self.body.mass
 
-    @property
+    @cached_property
     def eta(self) -> tuple[float, float, float]:
         """Mass fractions eta_i = m_i / M [-]."""
         total = self.total_mass
@@ -97,19 +98,19 @@ class RobotParameters:
         """H G3 / l3 [-]."""
         return self.body.com_ratio
 
-    @property
+    @cached_property
     def cog_lever_a(self) -> float:
         """A = (alpha eta1 + eta2 + eta3) l1 [m], below eq. (2)."""
         e1, e2, e3 = self.eta
         return (self.alpha * e1 + e2 + e3) * self.lower_leg.length
 
-    @property
+    @cached_property
     def cog_lever_b(self) -> float:
         """B = (beta eta2 + eta3) l2 [m], below eq. (2)."""
         _, e2, e3 = self.eta
         return (self.beta * e2 + e3) * self.upper_leg.length
 
-    @property
+    @cached_property
     def cog_lever_c(self) -> float:
         """C = gamma eta3 l3 [m], below eq. (2)."""
         return self.gamma * self.eta[2] * self.body.length
