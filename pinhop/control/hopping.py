@@ -42,6 +42,10 @@ from pinhop.planning.stance import StancePlan, plan_stance, stance_time
 
 FLIGHT, STANCE = 0, 1
 
+#: Largest correction the foothold loop may add to a commanded step length [m]
+#: (anti-windup: it is meant to trim biases of a few millimetres).
+MAX_STEP_CORRECTION = 0.02
+
 
 @dataclass(frozen=True)
 class TrackingGains:
@@ -114,7 +118,8 @@ class ControllerSettings:
             fast upwards and lands a few millimetres long, hop after hop. With a gain K > 0,
             the step length commanded to the planner is corrected after every touch-down by
             ``s <- s - K (measured step - objective step)``, which removes such a constant
-            bias within a few hops (an extension of the paper; disable it to compare).
+            bias within a few hops (an extension of the paper; disable it to compare). The
+            correction saturates at ``MAX_STEP_CORRECTION`` (anti-windup).
         compensate_sinkage: In stance, move the references so that the COG follows the
             plan in the world frame although the foot sinks into the compliant ground
             (see :meth:`HoppingController._sinkage_compensation`).
@@ -376,7 +381,10 @@ class HoppingController:
         start = record.flight.takeoff_foot
         objective_step = record.objective.step_length
         step_error = (foot[0] - start[0]) - objective_step
-        self._step_correction -= self.settings.foothold_feedback * step_error
+        correction = self._step_correction - self.settings.foothold_feedback * step_error
+        # anti-windup: the loop trims millimetre biases; a bad landing is not its business
+        limit = MAX_STEP_CORRECTION
+        self._step_correction = min(max(correction, -limit), limit)
         record.touchdown_q = q
         record.touchdown_v = v
         spec = self._hop_source(record.index + 1)

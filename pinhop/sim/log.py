@@ -78,7 +78,8 @@ class FailureReport:
 
     Attributes:
         time: Time of the failure [s].
-        kind: Short code: 'fell', 'tipped', 'slipped', 'penetration', 'riser', 'diverged'.
+        kind: Short code: 'fell', 'tipped', 'slipped', 'penetration', 'riser', 'diverged',
+            'controller' (the controller raised a PinhopError, e.g. an unplannable hop).
         reason: Human-readable message with the offending values.
     """
 

@@ -74,7 +74,7 @@ from pinhop.control.interface import (
     Observation,
     wrap_angle,
 )
-from pinhop.errors import ConfigurationError, SimulationError
+from pinhop.errors import ConfigurationError, PinhopError, SimulationError
 from pinhop.model.coordinates import check_configuration
 from pinhop.model.robot import Robot
 from pinhop.sim.ground import GroundModel, GroundParameters
@@ -662,7 +662,15 @@ class _Run:
                 observation = self.observe()
             if due:
                 # Every control instant, and at once after a touch-down or take-off.
-                command = controller_command(observation)
+                try:
+                    command = controller_command(observation)
+                except PinhopError as exc:
+                    # e.g. the next hop cannot be planned from where the robot landed: stop
+                    # with a report and keep the log, as for a physical failure
+                    self.failure = FailureReport(
+                        self.t, "controller", f"the controller gave up: {exc}"
+                    )
+                    break
                 self.command_time, seen = self.t, len(events)
                 due_at = self.t + (period or 0.0)
             if self.steps % 256 == 0:
