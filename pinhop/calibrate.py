@@ -32,15 +32,14 @@ unique from any start in the box tried by the tests.
 from __future__ import annotations
 
 import math
-import os
 import re
-import tempfile
 from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
 from scipy.optimize import least_squares
 
+from pinhop.atomic import atomic_path
 from pinhop.errors import ConfigurationError, PinhopError
 from pinhop.model.analytic import cog_offset
 from pinhop.model.robot import RobotParameters, load_robot
@@ -252,12 +251,5 @@ def write_urdf_with_ratios(
     target = Path(target)
     # keep the permissions of the file replaced (mkstemp creates it owner-only)
     mode = (target if target.exists() else source).stat().st_mode & 0o777
-    fd, tmp = tempfile.mkstemp(dir=target.parent, prefix=f".{target.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w") as handle:
-            handle.write(new)
-        os.chmod(tmp, mode)
-        os.replace(tmp, target)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    with atomic_path(target, mode) as tmp:
+        tmp.write_text(new)

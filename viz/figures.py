@@ -48,8 +48,8 @@ from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 from matplotlib.patches import Patch
 
+from pinhop.atomic import atomic_path
 from pinhop.errors import ConfigurationError
-from viz._atomic import atomic_path
 
 REQUIRED_KEYS = ("t", "phase", "com", "vcom", "foot", "mu_G")
 FORMATS = ("png", "svg")

@@ -46,9 +46,9 @@ import umsgpack
 from meshcat.animation import Animation
 from meshcat.servers.tree import SceneTree, find_node, walk
 
+from pinhop.atomic import write_text_atomic
 from pinhop.errors import ConfigurationError, ModelError
 from pinhop.model.robot import Robot
-from viz._atomic import write_text_atomic
 
 #: Transform of the root node ``/meshcat/pinhop``: +90 degrees about X, paper Y -> Meshcat Z.
 PAPER_TO_MESHCAT = np.array(

@@ -5,7 +5,6 @@ pinhop calls them after a run (``pinhop run ...``) without importing viz by name
 
 from __future__ import annotations
 
-import math
 from dataclasses import asdict
 from pathlib import Path
 
@@ -18,11 +17,7 @@ from viz.meshcat_html import record_html
 
 
 def _hop_rows(result: ExperimentResult) -> list[dict]:
-    rows = []
-    for hop in result.hops:
-        row = asdict(hop)
-        rows.append({k: (math.nan if v is None else v) for k, v in row.items()})
-    return rows
+    return [asdict(hop) for hop in result.hops]
 
 
 def write_run_figures(result: ExperimentResult, out_dir: Path) -> list[Path]:
@@ -36,9 +31,12 @@ def write_run_figures(result: ExperimentResult, out_dir: Path) -> list[Path]:
 def write_run_playback(result: ExperimentResult, out_dir: Path) -> list[Path]:
     """The run as one self-contained Meshcat HTML file, ``playback.html``."""
     log = result.log
-    footholds = np.array(
-        [r.flight.touchdown_state_q_v_a()[0][:2] for r in result.records], dtype=float
+    # the footholds the objectives ask for, from the first take-off foot
+    start = result.records[0].flight.takeoff_foot if result.records else (0.0, 0.0)
+    steps = np.array(
+        [(r.objective.step_length, r.objective.step_height) for r in result.records], dtype=float
     ).reshape(-1, 2)
+    footholds = np.asarray(start, dtype=float) + np.cumsum(steps, axis=0)
     x_lo, x_hi = float(np.min(log.foot[:, 0])) - 0.5, float(np.max(log.foot[:, 0])) + 0.5
     xs = np.linspace(x_lo, x_hi, 400)
     terrain = result.config.terrain

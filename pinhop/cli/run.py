@@ -68,6 +68,7 @@ def _config(args: argparse.Namespace) -> ExperimentConfig:
         ground = GroundParameters.critically_damped(args.stiffness)
     if args.friction is not None:
         ground = dataclasses.replace(ground, friction=args.friction)
+        kwargs["friction"] = args.friction  # the margins are measured against it too
     kwargs["ground"] = ground
     if args.dt_flight is not None:
         kwargs["dt_flight"] = args.dt_flight
@@ -79,6 +80,8 @@ def _config(args: argparse.Namespace) -> ExperimentConfig:
 def run(args: argparse.Namespace) -> int:
     """Run the experiment, write the outputs, print the per-hop table and where they are."""
     config = _config(args)
+    if args.out.exists() and not args.out.is_dir():
+        raise ConfigurationError(f"--out {args.out} exists and is not a folder")
     result = run_experiment(config, progress=False if args.quiet else None)
     written = write_outputs(result, args.out, plugins=not args.no_viz)
     if args.json:

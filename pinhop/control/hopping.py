@@ -42,6 +42,9 @@ from pinhop.planning.stance import StancePlan, plan_stance, stance_time
 
 FLIGHT, STANCE = 0, 1
 
+#: Impact models the controller can use to predict the post-impact state.
+IMPACT_METHODS = ("newton-euler", "kkt-2d", "proximal-3d")
+
 #: Largest correction the foothold loop may add to a commanded step length [m]
 #: (anti-windup: it is meant to trim biases of a few millimetres).
 MAX_STEP_CORRECTION = 0.02
@@ -72,7 +75,13 @@ class TrackingGains:
         """Reject negative or malformed gains."""
         for name in ("flight_kp", "flight_kd", "stance_kp", "stance_kd"):
             value = getattr(self, name)
-            if len(value) != 3 or not all(math.isfinite(g) and g >= 0.0 for g in value):
+            try:
+                valid = len(value) == 3 and all(
+                    math.isfinite(float(g)) and float(g) >= 0.0 for g in value
+                )
+            except (TypeError, ValueError):
+                valid = False
+            if not valid:
                 raise ConfigurationError(
                     f"TrackingGains.{name} must be 3 finite gains >= 0 (ankle, knee, hip), "
                     f"got {value}"
@@ -145,6 +154,10 @@ class ControllerSettings:
         if not (math.isfinite(self.touchdown_clearance) and 0.0 <= self.touchdown_clearance < 0.01):
             raise ConfigurationError(
                 f"touchdown_clearance must be in [0, 0.01) m, got {self.touchdown_clearance}"
+            )
+        if self.impact_method not in IMPACT_METHODS:
+            raise ConfigurationError(
+                f"impact_method must be one of {IMPACT_METHODS}, got {self.impact_method!r}"
             )
         if not (math.isfinite(self.reference_step) and 0.0 < self.reference_step <= 0.02):
             raise ConfigurationError(
@@ -258,6 +271,11 @@ class HoppingController:
             specs = list(hops)
             if not specs:
                 raise ConfigurationError("HoppingController needs at least one HopSpec")
+            for k, spec in enumerate(specs):
+                if not isinstance(spec, HopSpec):
+                    raise ConfigurationError(
+                        f"HoppingController: hops[{k}] must be a HopSpec, got {type(spec).__name__}"
+                    )
             self._hop_source = lambda k: specs[k] if k < len(specs) else None
         self._data = robot.create_data()
         self._step_correction = 0.0

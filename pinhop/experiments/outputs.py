@@ -13,34 +13,18 @@ so a failed run never leaves a half-written file or destroys an earlier one.
 
 from __future__ import annotations
 
-import json
 import os
-import tempfile
 from collections.abc import Callable
 from importlib.metadata import entry_points
 from pathlib import Path
 
 import numpy as np
 
+from pinhop.atomic import write_json_atomic, write_npz_atomic
 from pinhop.errors import ConfigurationError
 from pinhop.experiments.paper import ExperimentResult, planned_arrays
 
 ENTRY_POINT_GROUP = "pinhop.outputs"
-
-
-def write_json_atomic(data: object, path: Path) -> Path:
-    """Write ``data`` as indented JSON to ``path`` atomically."""
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w") as handle:
-            json.dump(data, handle, indent=2, allow_nan=False)
-            handle.write("\n")
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-    return path
 
 
 def run_log_arrays(result: ExperimentResult) -> dict[str, np.ndarray]:
@@ -82,18 +66,9 @@ def write_outputs(
     out.mkdir(parents=True, exist_ok=True)
     written: dict[str, list[Path]] = {}
     arrays = run_log_arrays(result)
-    fd, tmp = tempfile.mkstemp(dir=out, prefix=".log.npz.", suffix=".tmp")
-    os.close(fd)
-    try:
-        with open(tmp, "wb") as handle:
-            np.savez_compressed(handle, **arrays)
-        os.replace(tmp, out / "log.npz")
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    write_npz_atomic(out / "log.npz", arrays)
     written["log"] = [out / "log.npz"]
-    written["summary"] = [write_json_atomic(result.summary(), out / "summary.json")]
+    written["summary"] = [write_json_atomic(out / "summary.json", result.summary())]
     if plugins:
         for name, writer in output_writers():
             written[name] = list(writer(result, out))

@@ -19,6 +19,7 @@ import numpy as np
 
 from pinhop.control.hopping import ControllerSettings, HoppingController, HopRecord
 from pinhop.errors import ConfigurationError
+from pinhop.model.analytic import cog_velocity
 from pinhop.model.robot import Robot, load_robot
 from pinhop.planning.flight import PAPER_OBJECTIVE, PAPER_TAKEOFF, PAPER_TOUCHDOWN, HopObjective
 from pinhop.planning.limits import DEFAULT_FRICTION
@@ -68,9 +69,21 @@ class ExperimentConfig:
     friction: float = DEFAULT_FRICTION
 
     def __post_init__(self) -> None:
-        """Reject an empty hop list."""
+        """Reject an empty hop list, foreign hop objects and bad numbers."""
         if not self.hops:
             raise ConfigurationError(f"experiment '{self.name}' needs at least one hop")
+        for k, hop in enumerate(self.hops):
+            if not isinstance(hop, HopSpec):
+                raise ConfigurationError(
+                    f"experiment '{self.name}': hops[{k}] must be a HopSpec, "
+                    f"got {type(hop).__name__}"
+                )
+        for name in ("dt_flight", "dt_stance", "friction"):
+            value = getattr(self, name)
+            if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
+                raise ConfigurationError(
+                    f"experiment '{self.name}': {name} must be a positive number, got {value!r}"
+                )
 
     def settings_dict(self) -> dict:
         """The settings as plain JSON-ready values (SI units, radians)."""
@@ -87,15 +100,10 @@ class ExperimentConfig:
                 }
                 for h in self.hops
             ],
-            "controller": {
-                "gains": asdict(self.controller.gains),
-                "reference_step": self.controller.reference_step,
-                "truncate_ankle": self.controller.truncate_ankle,
-                "zmp_margin": self.controller.zmp_margin,
-                "impact_method": self.controller.impact_method,
-            },
+            "controller": asdict(self.controller),
             "ground": asdict(self.ground),
-            "terrain": type(self.terrain).__name__,
+            "terrain": repr(self.terrain),
+            "friction_for_margins": self.friction,
             "dt_flight": self.dt_flight,
             "dt_stance": self.dt_stance,
         }
@@ -103,15 +111,15 @@ class ExperimentConfig:
 
 def steady_state(hops: int = 20, **kwargs: object) -> ExperimentConfig:
     """Section 4.1: ``hops`` identical hops at 1 m/s, 0.4 m, 0 m."""
-    if hops < 1:
-        raise ConfigurationError(f"hops must be at least 1, got {hops}")
+    if not isinstance(hops, int) or hops < 1:
+        raise ConfigurationError(f"hops must be an integer >= 1, got {hops!r}")
     return ExperimentConfig(name="steady", hops=(PAPER_HOP,) * hops, **kwargs)  # type: ignore[arg-type]
 
 
 def transition(hops: int = 20, factor: float = 1.2, **kwargs: object) -> ExperimentConfig:
     """Section 4.2: one hop as 4.1, then step length and velocity times ``factor``."""
-    if hops < 2:
-        raise ConfigurationError(f"the transition needs at least 2 hops, got {hops}")
+    if not isinstance(hops, int) or hops < 2:
+        raise ConfigurationError(f"the transition needs an integer >= 2 hops, got {hops!r}")
     if not (math.isfinite(factor) and factor > 0.0):
         raise ConfigurationError(f"factor must be positive, got {factor}")
     o = PAPER_OBJECTIVE
@@ -265,10 +273,16 @@ def measure_hops(
     out = []
     previous_foot = log.foot[0].copy()
     takeoff_times = np.array([e.time for e in takeoffs])
+    touchdown_times = np.array([e.time for e in touchdowns])
     for k, record in enumerate(records):
-        if k >= len(touchdowns):
+        if record.touchdown_time is None:
             break
-        touch = touchdowns[k]
+        # the controller switches on the first observation at or after the contact event
+        # (it ignores contacts early in a flight), so its event is the last one before
+        candidates = np.nonzero(touchdown_times <= record.touchdown_time + 1e-9)[0]
+        if candidates.size == 0:
+            break
+        touch = touchdowns[int(candidates[-1])]
         t_down = touch.time
         # the flight starts at the last take-off before this touch-down (or the log's start)
         earlier = takeoff_times[takeoff_times < t_down]
@@ -356,10 +370,11 @@ def planned_arrays(log: SimulationLog, records: tuple[HopRecord, ...]) -> dict[s
                 tau = log.t[rows] - record.touchdown_time
                 foot[rows] = st.foothold
                 th3[rows] = st.theta3(tau)
-                dt = 1e-6
-                x_a, _ = st.cog(np.clip(tau - dt, 0.0, st.duration))
-                x_b, _ = st.cog(np.clip(tau + dt, 0.0, st.duration))
-                vx[rows] = (x_b - x_a) / (np.clip(tau + dt, 0.0, st.duration) - np.clip(tau - dt, 0.0, st.duration))
+                t12, t23, t1 = st.angles(tau, 0)
+                d12, d23, d1 = st.angles(tau, 1)
+                vx[rows] = cog_velocity(  # time derivative of eqs. (1)-(2), foot at rest
+                    st.params, t12, t23, t1 + t12 + t23, 0.0, 0.0, d12, d23, d1 + d12 + d23
+                )[0]
     return {"planned_vcom_x": vx, "planned_foot": foot, "planned_mu_G": mu, "planned_theta3": th3}
 
 

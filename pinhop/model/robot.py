@@ -229,7 +229,7 @@ def load_robot(urdf: str | Path | None = None, gravity: float = STANDARD_GRAVITY
     path = Path(urdf) if urdf is not None else urdf_path()
     if not path.is_file():
         raise ModelError(f"URDF file not found: {path}")
-    if not (math.isfinite(gravity) and gravity > 0.0):
+    if not (isinstance(gravity, int | float) and math.isfinite(gravity) and gravity > 0.0):
         raise ModelError(f"gravity must be a positive finite number, got {gravity}")
     try:
         model = pin.buildModelFromUrdf(str(path), pin.JointModelPlanar())

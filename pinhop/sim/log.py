@@ -35,14 +35,13 @@ from __future__ import annotations
 
 import json
 import math
-import os
-import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from pinhop.atomic import write_npz_atomic
 from pinhop.errors import SimulationError
 from pinhop.model.analytic import angular_momentum, cog_position, cog_velocity
 from pinhop.model.robot import RobotParameters
@@ -154,17 +153,7 @@ class SimulationLog:
         Returns:
             The path written.
         """
-        path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-        try:
-            with os.fdopen(fd, "wb") as stream:
-                np.savez_compressed(stream, **self.to_arrays())  # type: ignore[arg-type]
-            os.replace(tmp, path)
-        except BaseException:
-            Path(tmp).unlink(missing_ok=True)
-            raise
-        return path
+        return write_npz_atomic(path, self.to_arrays())
 
     @classmethod
     def load(cls, path: str | Path) -> SimulationLog:
