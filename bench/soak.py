@@ -28,6 +28,10 @@ from pinhop.experiments.paper import run_experiment, steady_state
 STEP_LENGTH, STEP_TOLERANCE = 0.4, 0.005  # section 4.1 and the issue's tolerance [m]
 
 
+#: Acceptance of issue 5: theta3 at touch-down trends by less than this [deg/hop].
+TREND_LIMIT_DEG_PER_HOP = 0.01
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run the soak and print the trend; exit 1 if the run failed."""
     parser = argparse.ArgumentParser(description="200-hop soak of section 4.1")
@@ -71,7 +75,8 @@ def main(argv: list[str] | None = None) -> int:
         "completed": result.ok,
         "failure": None if failure is None else str(failure),
     }))
-    return 0 if result.ok else 1
+    drifting = not math.isnan(trend) and abs(trend) >= TREND_LIMIT_DEG_PER_HOP
+    return 0 if (result.ok and outside == 0 and not drifting) else 1
 
 
 if __name__ == "__main__":
