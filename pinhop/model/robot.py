@@ -11,6 +11,7 @@ import math
 from dataclasses import dataclass, field
 from functools import cached_property
 from pathlib import Path
+from xml.etree import ElementTree
 
 import numpy as np
 import pinocchio as pin
@@ -231,6 +232,11 @@ def load_robot(urdf: str | Path | None = None, gravity: float = STANDARD_GRAVITY
         raise ModelError(f"URDF file not found: {path}")
     if not (isinstance(gravity, int | float) and math.isfinite(gravity) and gravity > 0.0):
         raise ModelError(f"gravity must be a positive finite number, got {gravity}")
+    try:
+        # parse first: urdfdom prints its own errors to stderr before Pinocchio raises
+        ElementTree.parse(path)
+    except ElementTree.ParseError as exc:
+        raise ModelError(f"{path}: not a valid XML/URDF file: {exc}") from exc
     try:
         model = pin.buildModelFromUrdf(str(path), pin.JointModelPlanar())
         visual_model = pin.buildGeomFromUrdf(model, str(path), pin.GeometryType.VISUAL)
