@@ -103,6 +103,20 @@ class ActuatorLaw:
     rate: np.ndarray
 
 
+def _add_ground_force(tau: np.ndarray, q: np.ndarray, force: np.ndarray) -> np.ndarray:
+    """A copy of ``tau`` plus ``J^T F`` for a ground force ``F`` (world axes) at the ankle.
+
+    The ankle is the root joint's origin: its world velocity is R(theta1) v[0:2], so
+    ``J^T F = R^T F`` on v[0:2] (and nothing on the other DOF).
+    """
+    c, s = float(q[2]), float(q[3])
+    fx, fy = float(force[0]), float(force[1])
+    tau = tau.copy()
+    tau[0] += c * fx + s * fy
+    tau[1] += c * fy - s * fx
+    return tau
+
+
 class LinearlyImplicitIntegrator:
     """Linearly implicit step (equations (1)-(2) of the module doc) over Pinocchio's dynamics.
 
@@ -173,13 +187,7 @@ class LinearlyImplicitIntegrator:
         tau = actuators.torque
         g1 = kp * actuators.rate
         if contact is not None:
-            # The ankle is the root joint's origin: its world velocity is R(theta1) v[0:2],
-            # so J^T F = R^T F on v[0:2] and J^T K J = R^T K R on the (0:2, 0:2) block.
-            c, s = float(q[2]), float(q[3])
-            fx, fy = float(contact.force[0]), float(contact.force[1])
-            tau = tau.copy()
-            tau[0] += c * fx + s * fy
-            tau[1] += c * fy - s * fx
+            tau = _add_ground_force(tau, q, contact.force)
             stiff, damp = contact.stiffness, contact.damping
             if (
                 stiff[0, 1] == 0.0
@@ -201,6 +209,8 @@ class LinearlyImplicitIntegrator:
                 g1[0] -= k_iso * float(v[0])
                 g1[1] -= k_iso * float(v[1])
             else:
+                # J^T K J = R^T K R on the (0:2, 0:2) block, as J^T F = R^T F on v[0:2]
+                c, s = float(q[2]), float(q[3])
                 rot = np.array([[c, -s], [s, c]])
                 k_local = rot.T @ stiff @ rot
                 c_local = rot.T @ damp @ rot
@@ -271,11 +281,7 @@ class SemiImplicitEulerIntegrator:
         self._v = v
         tau = actuators.torque
         if contact is not None:
-            c, s = float(q[2]), float(q[3])
-            fx, fy = float(contact.force[0]), float(contact.force[1])
-            tau = tau.copy()
-            tau[0] += c * fx + s * fy
-            tau[1] += c * fy - s * fx
+            tau = _add_ground_force(tau, q, contact.force)
         self._tau = tau
 
     def advance(self, step: float) -> tuple[np.ndarray, np.ndarray]:

@@ -10,9 +10,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-import numpy.typing as npt
 import pinocchio as pin
 import pytest
+from modelhelpers import assert_batch_close
 
 from pinhop.model import analytic
 from pinhop.model.coordinates import paper_to_v
@@ -25,19 +25,6 @@ from pinhop.model.robot import Robot
 # because every quantity here passes through zero on some state (a pure rtol would then
 # demand exact zeros).
 RTOL = 1e-10
-
-
-def _assert_close(actual: npt.ArrayLike, expected: npt.ArrayLike, what: str) -> None:
-    actual_arr = np.asarray(actual, dtype=float)
-    expected_arr = np.asarray(expected, dtype=float)
-    scale = float(np.abs(expected_arr).max())
-    np.testing.assert_allclose(
-        actual_arr,
-        expected_arr,
-        rtol=RTOL,
-        atol=RTOL * scale,
-        err_msg=f"{what} (batch scale {scale:.3g})",
-    )
 
 
 @dataclass(frozen=True)
@@ -98,21 +85,23 @@ def test_cog_position_eqs_1_2(robot: Robot, batch: Batch) -> None:
     """(X_G, Y_G) of eqs. (1)-(2) equal pin.centerOfMass."""
     x, y, t12, t23, t3 = batch.p.T
     xg, yg = analytic.cog_position(robot.params, x, y, t12, t23, t3)
-    _assert_close(np.column_stack([xg, yg]), batch.com[:, :2], "COG position eqs. (1)-(2)")
+    assert_batch_close(
+        np.column_stack([xg, yg]), batch.com[:, :2], RTOL, "COG position eqs. (1)-(2)"
+    )
 
 
 def test_cog_velocity(robot: Robot, batch: Batch) -> None:
     """cog_velocity and cog_jacobian @ pdot equal Pinocchio's COM velocity."""
     _, _, t12, t23, t3 = batch.p.T
     xd, yd = analytic.cog_velocity(robot.params, t12, t23, t3, *batch.pdot.T)
-    _assert_close(np.column_stack([xd, yd]), batch.vcom[:, :2], "cog_velocity")
+    assert_batch_close(np.column_stack([xd, yd]), batch.vcom[:, :2], RTOL, "cog_velocity")
     jac_pdot = np.array(
         [
             analytic.cog_jacobian(robot.params, *p[2:]) @ pdot
             for p, pdot in zip(batch.p, batch.pdot, strict=True)
         ]
     )
-    _assert_close(jac_pdot, batch.vcom[:, :2], "cog_jacobian @ pdot")
+    assert_batch_close(jac_pdot, batch.vcom[:, :2], RTOL, "cog_jacobian @ pdot")
 
 
 def test_cog_acceleration(robot: Robot, batch: Batch) -> None:
@@ -122,7 +111,7 @@ def test_cog_acceleration(robot: Robot, batch: Batch) -> None:
     xdd, ydd = analytic.cog_acceleration(
         robot.params, t12, t23, t3, t12d, t23d, t3d, *batch.pddot.T
     )
-    _assert_close(np.column_stack([xdd, ydd]), batch.acom[:, :2], "cog_acceleration")
+    assert_batch_close(np.column_stack([xdd, ydd]), batch.acom[:, :2], RTOL, "cog_acceleration")
     split = np.array(
         [
             analytic.cog_jacobian(robot.params, *p[2:]) @ pddot
@@ -130,14 +119,16 @@ def test_cog_acceleration(robot: Robot, batch: Batch) -> None:
             for p, pdot, pddot in zip(batch.p, batch.pdot, batch.pddot, strict=True)
         ]
     )
-    _assert_close(split, batch.acom[:, :2], "cog_jacobian @ pddot + cog_bias_acceleration")
+    assert_batch_close(
+        split, batch.acom[:, :2], RTOL, "cog_jacobian @ pddot + cog_bias_acceleration"
+    )
 
 
 def test_cog_jacobian_is_the_linear_momentum_map(robot: Robot, batch: Batch) -> None:
     """M * cog_jacobian equals the linear rows of ccrba's A_G in the paper's rates."""
     jac = np.array([analytic.cog_jacobian(robot.params, *p[2:]) for p in batch.p])
-    _assert_close(
-        robot.params.total_mass * jac, batch.linear_rows_in_paper_rates, "M J vs A_G[0:2]"
+    assert_batch_close(
+        robot.params.total_mass * jac, batch.linear_rows_in_paper_rates, RTOL, "M J vs A_G[0:2]"
     )
 
 
@@ -146,7 +137,7 @@ def test_angular_momentum_eq_3_corrected(robot: Robot, batch: Batch) -> None:
     _, _, t12, t23, _ = batch.p.T
     _, _, t12d, t23d, t3d = batch.pdot.T
     mu = analytic.angular_momentum(robot.params, t12, t23, t12d, t23d, t3d)
-    _assert_close(mu, batch.mu_G, "mu_G eq. (3) corrected")
+    assert_batch_close(mu, batch.mu_G, RTOL, "mu_G eq. (3) corrected")
 
 
 def test_angular_momentum_rate_eq_6(robot: Robot, batch: Batch) -> None:
@@ -157,7 +148,7 @@ def test_angular_momentum_rate_eq_6(robot: Robot, batch: Batch) -> None:
     mudot = analytic.angular_momentum_rate(
         robot.params, t12, t23, t12d, t23d, t3d, t12dd, t23dd, t3dd
     )
-    _assert_close(mudot, batch.mu_G_dot, "mu_G_dot eq. (6)")
+    assert_batch_close(mudot, batch.mu_G_dot, RTOL, "mu_G_dot eq. (6)")
 
 
 def test_momentum_coefficients_match_ccrba(robot: Robot, batch: Batch) -> None:
@@ -174,9 +165,9 @@ def test_momentum_coefficients_match_ccrba(robot: Robot, batch: Batch) -> None:
         atol=RTOL * scale,
         err_msg="foot-rate coefficients of the angular row",
     )
-    _assert_close(-a12, row[:, 2], "A12 vs -A_G[5] . dv/dth12d")
-    _assert_close(-a23, row[:, 3], "A23 vs -A_G[5] . dv/dth23d")
-    _assert_close(a3, row[:, 4], "A3 vs A_G[5] . dv/dth3d")
+    assert_batch_close(-a12, row[:, 2], RTOL, "A12 vs -A_G[5] . dv/dth12d")
+    assert_batch_close(-a23, row[:, 3], RTOL, "A23 vs -A_G[5] . dv/dth23d")
+    assert_batch_close(a3, row[:, 4], RTOL, "A3 vs A_G[5] . dv/dth3d")
 
 
 def test_momentum_coefficient_gradients(robot: Robot, batch: Batch) -> None:
@@ -211,7 +202,7 @@ def test_theta3_rate_eq_16(robot: Robot, batch: Batch) -> None:
     _, _, t12, t23, _ = batch.p.T
     _, _, t12d, t23d, t3d = batch.pdot.T
     rate = analytic.theta3_rate(robot.params, batch.mu_G, t12, t23, t12d, t23d)
-    _assert_close(rate, t3d, "theta3dot from eq. (16) corrected")
+    assert_batch_close(rate, t3d, RTOL, "theta3dot from eq. (16) corrected")
     printed = analytic.theta3_rate_as_printed(robot.params, batch.mu_G, t12, t23, t12d, t23d)
     error = np.abs(printed - t3d).max()
     assert error > 0.1, f"printed eq. (16) is off by only {error:.3g} rad/s"

@@ -14,6 +14,7 @@ from collections.abc import Iterator
 import numpy as np
 import pinocchio as pin
 import pytest
+from modelhelpers import assert_batch_close
 
 from pinhop.model.dynamics import (
     centroidal_momentum,
@@ -39,23 +40,6 @@ H = 1e-3
 FD_STEPS = (2.0, 1.0, -1.0, -2.0)
 FIRST_DERIVATIVE = np.array([-1.0, 8.0, -8.0, 1.0]) / (12 * H)
 SECOND_DERIVATIVE = np.array([-1.0, 16.0, 16.0, -1.0, -30.0]) / (12 * H**2)  # last: f(0)
-
-
-def _close(actual: list, expected: list, rtol: float, what: str) -> None:
-    """Compare batches, relative to the largest magnitude of ``expected`` over the batch.
-
-    Single components pass through zero (a point on a joint axis does not move), so a
-    per-element rtol would demand exact zeros from finite differences.
-    """
-    actual_arr, expected_arr = np.asarray(actual), np.asarray(expected)
-    scale = float(np.abs(expected_arr).max())
-    np.testing.assert_allclose(
-        actual_arr,
-        expected_arr,
-        rtol=rtol,
-        atol=rtol * scale,
-        err_msg=f"{what} (batch scale {scale:.3g}, first axis = state index)",
-    )
 
 
 def _random_states(
@@ -113,8 +97,8 @@ def test_com_position_and_velocity(generic_model: pin.Model) -> None:
         )
         got["vcom"].append(vcom)
         got["jcom_v"].append(pin.jacobianCenterOfMass(model, ref, q) @ v)
-    _close(got["com"], got["by_body"], EXACT_RTOL, "COM position vs sum of body COMs")
-    _close(got["vcom"], got["jcom_v"], EXACT_RTOL, "COM velocity vs Jcom v")
+    assert_batch_close(got["com"], got["by_body"], EXACT_RTOL, "COM position vs sum of body COMs")
+    assert_batch_close(got["vcom"], got["jcom_v"], EXACT_RTOL, "COM velocity vs Jcom v")
 
 
 def test_com_state_defaults_to_rest(generic_model: pin.Model) -> None:
@@ -141,8 +125,8 @@ def test_com_derivatives_by_finite_differences(generic_model: pin.Model) -> None
         got["acom_fd"].append(
             sum(w * st[1] for w, st in zip(FIRST_DERIVATIVE, states, strict=True))
         )
-    _close(got["vcom"], got["vcom_fd"], FD_RTOL, "COM velocity vs d com/dt")
-    _close(got["acom"], got["acom_fd"], FD_RTOL, "COM acceleration vs d vcom/dt")
+    assert_batch_close(got["vcom"], got["vcom_fd"], FD_RTOL, "COM velocity vs d com/dt")
+    assert_batch_close(got["acom"], got["acom_fd"], FD_RTOL, "COM acceleration vs d vcom/dt")
 
 
 def test_centroidal_momentum_body_by_body(generic_model: pin.Model) -> None:
@@ -167,10 +151,12 @@ def test_centroidal_momentum_body_by_body(generic_model: pin.Model) -> None:
         assert a_g.shape == (6, model.nv), f"A_G shape {a_g.shape}"
         got["h"].append(np.concatenate([linear, angular]))
         got["ag_v"].append(a_g @ v)
-    _close(got["lin"], got["lin_ref"], EXACT_RTOL, "linear momentum vs sum over bodies")
-    _close(got["ang"], got["ang_ref"], EXACT_RTOL, "angular momentum about G vs sum over bodies")
-    _close(got["lin"], got["m_vcom"], EXACT_RTOL, "linear momentum vs M vcom")
-    _close(got["ag_v"], got["h"], EXACT_RTOL, "A_G v vs centroidal momentum")
+    assert_batch_close(got["lin"], got["lin_ref"], EXACT_RTOL, "linear momentum vs sum over bodies")
+    assert_batch_close(
+        got["ang"], got["ang_ref"], EXACT_RTOL, "angular momentum about G vs sum over bodies"
+    )
+    assert_batch_close(got["lin"], got["m_vcom"], EXACT_RTOL, "linear momentum vs M vcom")
+    assert_batch_close(got["ag_v"], got["h"], EXACT_RTOL, "A_G v vs centroidal momentum")
 
 
 def test_centroidal_momentum_rate_by_finite_differences(generic_model: pin.Model) -> None:
@@ -188,9 +174,9 @@ def test_centroidal_momentum_rate_by_finite_differences(generic_model: pin.Model
         got["f_fd"].append(sum(w * h[0] for w, h in zip(FIRST_DERIVATIVE, around, strict=True)))
         got["t_fd"].append(sum(w * h[1] for w, h in zip(FIRST_DERIVATIVE, around, strict=True)))
         got["m_acom"].append(total * com_state(model, data, q, v, a)[2])
-    _close(got["f"], got["f_fd"], FD_RTOL, "d p / dt vs finite differences")
-    _close(got["t"], got["t_fd"], FD_RTOL, "d h_G / dt vs finite differences")
-    _close(got["f"], got["m_acom"], EXACT_RTOL, "d p / dt vs M acom")
+    assert_batch_close(got["f"], got["f_fd"], FD_RTOL, "d p / dt vs finite differences")
+    assert_batch_close(got["t"], got["t_fd"], FD_RTOL, "d h_G / dt vs finite differences")
+    assert_batch_close(got["f"], got["m_acom"], EXACT_RTOL, "d p / dt vs M acom")
 
 
 @pytest.mark.parametrize("plane", [(0, 1), (1, 2)])
@@ -214,7 +200,7 @@ def test_point_jacobian_by_finite_differences(
             fd[:, k] = sum(w * p for w, p in zip(FIRST_DERIVATIVE, positions, strict=True))
         got["jac"].append(jac)
         got["fd"].append(fd[list(plane)])
-    _close(got["jac"], got["fd"], FD_RTOL, f"frame Jacobians, plane {plane}")
+    assert_batch_close(got["jac"], got["fd"], FD_RTOL, f"frame Jacobians, plane {plane}")
 
 
 def test_point_bias_acceleration_by_finite_differences(generic_model: pin.Model) -> None:
@@ -238,7 +224,7 @@ def test_point_bias_acceleration_by_finite_differences(generic_model: pin.Model)
             )
         )
         got["fd"].append(np.concatenate([fd[[0, 1]], fd[[1, 2]]]))
-    _close(got["bias"], got["fd"], FD_RTOL, "J-dot v vs second differences")
+    assert_batch_close(got["bias"], got["fd"], FD_RTOL, "J-dot v vs second differences")
 
 
 def test_point_acceleration_splits_into_jacobian_and_bias(generic_model: pin.Model) -> None:
@@ -259,7 +245,9 @@ def test_point_acceleration_splits_into_jacobian_and_bias(generic_model: pin.Mod
             point_jacobian(model, data, q, frame) @ a
             + point_bias_acceleration(model, data, q, v, frame)
         )
-    _close(got["split"], got["classical"], EXACT_RTOL, "J a + J-dot v vs classical acceleration")
+    assert_batch_close(
+        got["split"], got["classical"], EXACT_RTOL, "J a + J-dot v vs classical acceleration"
+    )
 
 
 def test_point_position_matches_the_hopper_geometry(robot: Robot) -> None:

@@ -18,13 +18,7 @@ from scipy.optimize import brentq
 
 from pinhop.model import analytic
 from pinhop.model.coordinates import paper_to_q
-from pinhop.model.robot import load_robot
 from pinhop.planning.limits import stance_inverse_dynamics, truncate_ankle_torque
-
-
-@pytest.fixture(scope="module")
-def robot():
-    return load_robot()
 
 
 def _static(robot, cog_offset_x):

@@ -26,7 +26,6 @@ from pinhop.model.coordinates import (
     q_to_paper,
     v_to_paper,
 )
-from pinhop.model.robot import load_robot
 from pinhop.planning.flight import (
     PAPER_OBJECTIVE,
     PAPER_TAKEOFF,
@@ -46,11 +45,6 @@ PAPER_N2 = FlightSettings(update="paper", max_passes=2)
 PAPER_T_FL, PAPER_T_FL_DIGIT = 0.2, 0.1
 PAPER_THETA3DOT, PAPER_THETA3DOT_DIGIT = -0.74, 0.01
 PAPER_MU, PAPER_MU_DIGIT = -0.255, 0.001
-
-
-@pytest.fixture(scope="module")
-def robot():
-    return load_robot()
 
 
 @pytest.fixture(scope="module")

@@ -9,7 +9,6 @@ import pytest
 from pinhop.errors import ConfigurationError, ContactError
 from pinhop.model.coordinates import paper_to_q, paper_to_v
 from pinhop.model.dynamics import point_bias_acceleration, point_jacobian
-from pinhop.model.robot import load_robot
 from pinhop.planning.impact import (
     compute_impact,
     impact_newton_euler,
@@ -20,11 +19,6 @@ from pinhop.planning.impact import (
 from pinhop.planning.stance import ankle_contact_3d
 
 N_STATES = 25
-
-
-@pytest.fixture(scope="module")
-def robot():
-    return load_robot()
 
 
 def _random_touchdown(rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:

@@ -11,7 +11,6 @@ import pytest
 from pinhop.errors import ConfigurationError
 from pinhop.model import analytic
 from pinhop.model.coordinates import Shape, paper_to_q
-from pinhop.model.robot import load_robot
 from pinhop.planning.limits import (
     ActuatorLimits,
     check_stance_limits,
@@ -25,11 +24,6 @@ from pinhop.planning.stance import (
     stance_forward_dynamics,
     stance_state_from_paper,
 )
-
-
-@pytest.fixture(scope="module")
-def robot():
-    return load_robot()
 
 
 def _random_stance_state(rng, foothold=(0.2, 0.05)):

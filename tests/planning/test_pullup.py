@@ -10,7 +10,6 @@ from scipy.integrate import quad
 
 from pinhop.errors import InfeasibleHopError
 from pinhop.model import analytic
-from pinhop.model.robot import load_robot
 from pinhop.planning.flight import (
     PAPER_OBJECTIVE,
     PAPER_TAKEOFF,
@@ -83,9 +82,8 @@ def test_candidates_solve_eqs_26_27():
 
 
 @pytest.fixture(scope="module")
-def section_4_1_inputs():
+def section_4_1_inputs(robot):
     """Inputs of eqs. (26)-(27) for section 4.1 (n = 2), recomputed outside the planner."""
-    robot = load_robot()
     p = robot.params
     plan = plan_flight(robot, PAPER_OBJECTIVE, PAPER_TAKEOFF, PAPER_TOUCHDOWN,
                        settings=FlightSettings(update="paper", max_passes=2))

@@ -11,7 +11,6 @@ import pytest
 
 from pinhop.errors import ConfigurationError
 from pinhop.model.coordinates import a_to_paper, q_to_paper, v_to_paper
-from pinhop.model.robot import load_robot
 from pinhop.planning.flight import (
     PAPER_OBJECTIVE,
     PAPER_TAKEOFF,
@@ -23,11 +22,6 @@ from pinhop.planning.sequence import HopSpec, plan_hops, steady_hops, transition
 from pinhop.planning.stance import plan_stance, stance_forward_dynamics
 
 PAPER_SPEC = HopSpec(PAPER_OBJECTIVE, PAPER_TAKEOFF, PAPER_TOUCHDOWN)
-
-
-@pytest.fixture(scope="module")
-def robot():
-    return load_robot()
 
 
 @pytest.fixture(scope="module")

@@ -11,7 +11,6 @@ import pytest
 from pinhop.errors import ConfigurationError, InfeasibleHopError
 from pinhop.model.analytic import cog_position
 from pinhop.model.coordinates import Shape, q_to_paper
-from pinhop.model.robot import load_robot
 from pinhop.planning.stance import plan_stance, stance_state_from_paper, stance_time
 
 # section 4.1 objectives and shapes
@@ -19,11 +18,6 @@ VELOCITY = 1.0
 STEP_LENGTH = 0.4
 TAKEOFF = Shape.from_degrees(42.0, -9.5, 90.0)
 TOUCHDOWN = Shape.from_degrees(44.0, -42.5, 80.0)
-
-
-@pytest.fixture(scope="module")
-def robot():
-    return load_robot()
 
 
 def _random_pair(rng: np.random.Generator, foothold=(0.3, -0.1)):
