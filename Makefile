@@ -30,6 +30,7 @@ test: $(VENV)/.installed
 
 lint: $(VENV)/.installed-dev
 	$(VENV)/bin/ruff check .
+	$(VENV)/bin/mypy pinhop viz --ignore-missing-imports
 
 bench: $(VENV)/.installed
 	@set -e; for script in bench/*.py; do \

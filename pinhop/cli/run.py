@@ -6,6 +6,7 @@ import argparse
 import dataclasses
 import json
 import math
+from collections.abc import Callable
 from pathlib import Path
 
 from pinhop.control.hopping import ControllerSettings, TrackingGains
@@ -14,7 +15,10 @@ from pinhop.experiments.outputs import write_outputs
 from pinhop.experiments.paper import ExperimentConfig, run_experiment, steady_state, transition
 from pinhop.sim.ground import GroundParameters
 
-_EXPERIMENTS = {"steady": steady_state, "transition": transition}
+_EXPERIMENTS: dict[str, Callable[..., ExperimentConfig]] = {
+    "steady": steady_state,
+    "transition": transition,
+}
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:

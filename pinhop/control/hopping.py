@@ -35,7 +35,12 @@ from pinhop.model.coordinates import paper_to_q, paper_to_v
 from pinhop.model.dynamics import floating_base_inverse_dynamics
 from pinhop.model.robot import Robot
 from pinhop.planning.flight import FlightPlan, FlightSettings, HopObjective, plan_flight
-from pinhop.planning.impact import compute_impact, post_impact_acceleration, touchdown_torques
+from pinhop.planning.impact import (
+    ImpactMethod,
+    compute_impact,
+    post_impact_acceleration,
+    touchdown_torques,
+)
 from pinhop.planning.limits import stance_inverse_dynamics
 from pinhop.planning.sequence import HopSpec
 from pinhop.planning.stance import StancePlan, plan_stance, stance_time
@@ -139,7 +144,7 @@ class ControllerSettings:
     truncate_ankle: bool = True
     zmp_margin: float = 0.95
     min_flight_fraction: float = 0.5
-    impact_method: str = "newton-euler"
+    impact_method: ImpactMethod = "newton-euler"
     flight_settings: FlightSettings | None = None
     touchdown_clearance: float = 3e-4
     foothold_feedback: float = 0.7

@@ -149,7 +149,9 @@ def cog_pose_to_q(
     from pinhop.model.analytic import cog_offset
 
     dx, dy = cog_offset(params, shape.theta12, shape.theta23, shape.theta3)
-    return paper_to_q(shape.theta12, shape.theta23, shape.theta3, x_cog - dx, y_cog - dy)
+    return paper_to_q(
+        shape.theta12, shape.theta23, shape.theta3, float(x_cog - dx), float(y_cog - dy)
+    )
 
 
 def check_configuration(robot: Robot, q: np.ndarray, v: np.ndarray | None = None) -> None:
