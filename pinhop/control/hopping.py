@@ -306,6 +306,9 @@ class HoppingController:
         self._next_flight: FlightPlan | None = None
         l_f1, l_f2 = robot.params.toe_length, robot.params.heel_length
         self._zmp_window = (-self.settings.zmp_margin * l_f2, self.settings.zmp_margin * l_f1)
+        # the window travels with the command, so a backend applies it with the normal force
+        # of each step; the torque bounds from the observed force serve backends that don't
+        self._window = self._zmp_window if self.settings.truncate_ankle else None
 
     # -- planning -------------------------------------------------------------------------
 
@@ -480,6 +483,7 @@ class HoppingController:
                 gains.stance_kp,
                 gains.stance_kd,
                 self._ankle_bounds(observation.contact),
+                self._window,
             )
         assert self._refs is not None
         q_ref, v_ref, tau_ff = self._refs.at(t)
@@ -491,7 +495,7 @@ class HoppingController:
             q_ref, v_ref = self._sinkage_compensation(observation, q_ref, v_ref)
         return JointCommand.from_trusted(
             tau_ff, q_ref, v_ref, self._gain_arrays[2], self._gain_arrays[3],
-            self._ankle_bounds(observation.contact),
+            self._ankle_bounds(observation.contact), self._window,
         )
 
     def _sinkage_compensation(

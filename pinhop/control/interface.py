@@ -130,6 +130,9 @@ class JointCommand:
         kp: Proportional gains [N m/rad], >= 0.
         kd: Derivative gains [N m s/rad], >= 0.
         ankle_torque_bounds: Optional (lo, hi) bound of the ankle torque [N m], lo <= hi.
+        zmp_window: Optional (lo, hi) ZMP window ahead of the ankle [m], lo <= 0 <= hi; a
+            backend clips the ankle torque to ``(lo R_y, hi R_y)`` with its current normal
+            force (see :meth:`clip_ankle`), e.g. ``(-l_F2, l_F1)``.
     """
 
     tau_ff: np.ndarray
@@ -138,6 +141,7 @@ class JointCommand:
     kp: np.ndarray
     kd: np.ndarray
     ankle_torque_bounds: tuple[float, float] | None
+    zmp_window: tuple[float, float] | None
 
     def __init__(
         self,
@@ -147,6 +151,7 @@ class JointCommand:
         kp: Sequence[float] | np.ndarray | float = 0.0,
         kd: Sequence[float] | np.ndarray | float = 0.0,
         ankle_torque_bounds: tuple[float, float] | None = None,
+        zmp_window: tuple[float, float] | None = None,
     ) -> None:
         """Validate and store the command (raises :class:`ConfigurationError`)."""
         values = [
@@ -187,6 +192,15 @@ class JointCommand:
         object.__setattr__(self, "kp", stack[3])
         object.__setattr__(self, "kd", stack[4])
         object.__setattr__(self, "ankle_torque_bounds", ankle_torque_bounds)
+        if zmp_window is not None:
+            lo, hi = (float(b) for b in zmp_window)
+            if not (math.isfinite(lo) and math.isfinite(hi) and lo <= 0.0 <= hi):
+                raise ConfigurationError(
+                    "JointCommand.zmp_window must be finite with lo <= 0 <= hi [m], "
+                    f"got ({lo}, {hi})"
+                )
+            zmp_window = (lo, hi)
+        object.__setattr__(self, "zmp_window", zmp_window)
 
     @classmethod
     def from_trusted(
@@ -197,6 +211,7 @@ class JointCommand:
         kp: np.ndarray,
         kd: np.ndarray,
         ankle_torque_bounds: tuple[float, float] | None = None,
+        zmp_window: tuple[float, float] | None = None,
     ) -> JointCommand:
         """Build a command from float arrays of shape (3,) without validating them.
 
@@ -211,6 +226,7 @@ class JointCommand:
             value.flags.writeable = False
             object.__setattr__(command, name, value)
         object.__setattr__(command, "ankle_torque_bounds", ankle_torque_bounds)
+        object.__setattr__(command, "zmp_window", zmp_window)
         return command
 
     @classmethod
@@ -232,11 +248,23 @@ class JointCommand:
             + self.kd * (self.v_ref - np.asarray(v_joint, dtype=float))
         )
 
-    def clip_ankle(self, ankle_torque: float) -> float:
-        """The ankle torque clipped to :attr:`ankle_torque_bounds` [N m]."""
-        if self.ankle_torque_bounds is None:
+    def clip_ankle(self, ankle_torque: float, normal_force: float | None = None) -> float:
+        """The ankle torque clipped to the command's bounds [N m].
+
+        A backend that knows its current normal force ``R_y`` [N] passes it: with a
+        :attr:`zmp_window`, the torque is then clipped to ``zmp_window * max(R_y, 0)``, the
+        ZMP truncation of section 3.4 evaluated with the force of this very step (right
+        however long the command is held, e.g. at a fixed control period), and
+        :attr:`ankle_torque_bounds` (computed by the controller from the force it observed)
+        is not used. Otherwise the torque is clipped to :attr:`ankle_torque_bounds`.
+        """
+        if self.zmp_window is not None and normal_force is not None:
+            r_y = max(float(normal_force), 0.0)
+            lo, hi = self.zmp_window[0] * r_y, self.zmp_window[1] * r_y
+        elif self.ankle_torque_bounds is not None:
+            lo, hi = self.ankle_torque_bounds
+        else:
             return ankle_torque
-        lo, hi = self.ankle_torque_bounds
         return min(max(ankle_torque, lo), hi)
 
     def torque(self, q_joint: np.ndarray, v_joint: np.ndarray) -> np.ndarray:

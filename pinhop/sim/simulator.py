@@ -405,7 +405,8 @@ class _Run:
                 rate,
             )
         raw = ff_a + kp_a * wrap_angle(qr_a - math.atan2(s1, c1)) + kd_a * r_ankle
-        ankle = command.clip_ankle(raw)
+        normal = float(self.contact.force[1]) if self.contact is not None else 0.0
+        ankle = command.clip_ankle(raw, normal)
         if ankle != raw:
             # Clipped, the ankle torque is a constant: no PD terms in the implicit solve.
             kp_a = kd_a = 0.0
