@@ -95,7 +95,7 @@ HOP_COLUMNS = (
     HopColumn("foot_apex_planned", "planned apex\n[mm]", 1e3, "{:.2f}"),
     HopColumn("theta3_touchdown", "theta3 at td\n[deg]", 180.0 / math.pi, "{:.3f}"),
     HopColumn("zmp_margin", "ZMP margin\n[mm]", 1e3, "{:.1f}"),
-    HopColumn("friction_margin", "friction margin\n(as logged)", 1.0, "{:.3g}"),
+    HopColumn("friction_margin", "friction margin\n(f - max |R_x|/R_y)", 1.0, "{:.3f}"),
 )
 
 
