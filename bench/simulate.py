@@ -279,8 +279,15 @@ def run(
     timed = TimedController(controller)
     simulator = Simulator(robot, progress=False, **simulator_options)  # type: ignore[arg-type]
 
+    seen = [0, 0]  # events counted so far, touch-downs among them
+
     def stop(observation: Observation, events: object) -> bool:
-        return sum(1 for e in events if e.kind == TOUCHDOWN) >= hops  # type: ignore[attr-defined]
+        # called after every step: count the new events only
+        if len(events) != seen[0]:  # type: ignore[arg-type]
+            new = events[seen[0]:]  # type: ignore[index]
+            seen[1] += sum(1 for e in new if e.kind == TOUCHDOWN)
+            seen[0] = len(events)  # type: ignore[arg-type]
+        return seen[1] >= hops
 
     result = simulator.run(timed, q0, v0, duration, stop=stop)
     CONTROLLER_SECONDS[id(result)] = (timed.seconds, timed.calls)

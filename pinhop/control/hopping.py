@@ -41,7 +41,6 @@ from pinhop.planning.impact import (
     post_impact_acceleration,
     touchdown_torques,
 )
-from pinhop.planning.limits import stance_inverse_dynamics
 from pinhop.planning.sequence import HopSpec
 from pinhop.planning.stance import StancePlan, plan_stance, stance_time
 
@@ -216,31 +215,48 @@ class _References:
     v_ref: np.ndarray  # (n, 3)
     tau_ff: np.ndarray  # (n, 3)
 
+    def __post_init__(self) -> None:
+        # Python-float rows for :meth:`at`, called at every control step: plain float
+        # arithmetic on 9 numbers beats a dozen numpy operations on (3,) arrays.
+        hv = self.step * self.v_ref
+        rows = np.concatenate([self.q_ref, hv, self.v_ref, self.tau_ff], axis=1).tolist()
+        object.__setattr__(self, "_rows", rows)
+
     def at(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """References at phase time ``t``: cubic Hermite angles, linear rates and torques.
 
         Beyond the end the final angles are held at zero rate (a late touch-down then comes
         from the robot falling onto the ground with its touch-down shape).
         """
-        n = self.q_ref.shape[0]
+        rows: list[list[float]] = self._rows  # type: ignore[attr-defined]
+        n = len(rows)
         if t >= self.duration:
-            return self.q_ref[-1], np.zeros(3), self.tau_ff[-1]
+            last = rows[-1]
+            out = np.array(last[0:3] + [0.0, 0.0, 0.0] + last[9:12])
+            return out[0:3], out[3:6], out[6:9]
         s = max(t, 0.0) / self.step
         i = min(int(s), n - 2)
         w = s - i
-        h = self.step
-        w2, w3 = w * w, w * w * w
-        q = (
-            (2 * w3 - 3 * w2 + 1) * self.q_ref[i]
-            + (w3 - 2 * w2 + w) * h * self.v_ref[i]
-            + (-2 * w3 + 3 * w2) * self.q_ref[i + 1]
-            + (w3 - w2) * h * self.v_ref[i + 1]
-        )
-        return (
-            q,
-            (1 - w) * self.v_ref[i] + w * self.v_ref[i + 1],
-            (1 - w) * self.tau_ff[i] + w * self.tau_ff[i + 1],
-        )
+        w2 = w * w
+        w3 = w2 * w
+        h00 = 2 * w3 - 3 * w2 + 1
+        h10 = w3 - 2 * w2 + w
+        h01 = -2 * w3 + 3 * w2
+        h11 = w3 - w2
+        u = 1 - w
+        a, b = rows[i], rows[i + 1]
+        out = np.array([
+            h00 * a[0] + h10 * a[3] + h01 * b[0] + h11 * b[3],
+            h00 * a[1] + h10 * a[4] + h01 * b[1] + h11 * b[4],
+            h00 * a[2] + h10 * a[5] + h01 * b[2] + h11 * b[5],
+            u * a[6] + w * b[6],
+            u * a[7] + w * b[7],
+            u * a[8] + w * b[8],
+            u * a[9] + w * b[9],
+            u * a[10] + w * b[10],
+            u * a[11] + w * b[11],
+        ])
+        return out[0:3], out[3:6], out[6:9]
 
 
 def _grid(duration: float, step: float) -> tuple[np.ndarray, float]:
@@ -381,10 +397,16 @@ class HoppingController:
         v_ref = np.stack([d1, d12, d23], axis=1)
         tau = np.zeros_like(q_ref)
         if self.settings.gains.feedforward:
+            # The ankle F is the root joint's origin, so the contact Jacobian is
+            # (R(theta1), 0): the stance inverse dynamics M a + h = tau + J^T R has the
+            # actuated torques equal to the last three rows of RNEA (the first two give R).
+            # That is stance_inverse_dynamics without its 5 x 5 solve and input checks (the
+            # plan's states are finite by construction; a test compares the two).
+            model, data = self.robot.model, self._data
             qs, vs, accs = plan.state(times)
+            rnea = pin.rnea
             for i in range(times.size):
-                tau_i, _ = stance_inverse_dynamics(self.robot, qs[i], vs[i], accs[i], self._data)
-                tau[i] = tau_i[2:5]
+                tau[i] = rnea(model, data, qs[i], vs[i], accs[i])[2:5]
         return _References(plan.duration, step, q_ref, v_ref, tau)
 
     def _start_flight(self, plan: FlightPlan, spec: HopSpec, time: float) -> None:
@@ -530,9 +552,8 @@ class HoppingController:
             return q_ref, v_ref
         d0 = (j11 * -dx - j01 * -dy) / det
         d1 = (-j10 * -dx + j00 * -dy) / det
-        d = (d0, d1)
-        q_out = q_ref + np.array([-d[0] - d[1], d[0], d[1]])
-        return q_out, v_ref
+        r0, r1, r2 = q_ref.tolist()
+        return np.array([r0 + (-d0 - d1), r1 + d0, r2 + d1]), v_ref
 
     def _ankle_bounds(self, contact: ContactInfo) -> tuple[float, float] | None:
         if not self.settings.truncate_ankle:

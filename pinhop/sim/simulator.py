@@ -431,8 +431,9 @@ class _Run:
     def check(self, torque: np.ndarray) -> FailureReport | None:
         """The first failure criterion the current row violates, if any."""
         crit, q, t = self.criteria, self.q, self.t
+        q0, q1, c1, s1, q4, q5 = q.tolist()
         speed = max(map(abs, self.v.tolist()))
-        if not (math.isfinite(float(q.sum())) and speed < _DIVERGED_SPEED):
+        if not (math.isfinite(q0 + q1 + c1 + s1 + q4 + q5) and speed < _DIVERGED_SPEED):
             return FailureReport(
                 t, "diverged", f"the state is no longer finite or bounded (|v| = {speed:.3g}, "
                 f"limit {_DIVERGED_SPEED:.0f}): the step is too large for the integrator"
@@ -446,7 +447,7 @@ class _Run:
                     f"{crit.min_cog_height:.3f} m limit"
                 )
         if crit.max_body_tilt is not None:
-            theta3 = math.atan2(float(q[3]), float(q[2])) + float(q[4]) + float(q[5])
+            theta3 = math.atan2(s1, c1) + q4 + q5
             tilt = abs(wrap_angle(theta3 - 0.5 * math.pi))
             if tilt > crit.max_body_tilt:
                 return FailureReport(
