@@ -149,7 +149,6 @@ class LinearlyImplicitIntegrator:
         self._dense: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None = None
         self.inertia_floor = effective_inertia_floor(self.model)
         self._flight = True
-        self._ones = np.ones(nv)
 
     def weights(self, step: float, kd: np.ndarray) -> np.ndarray:
         """Implicitness theta per DOF for a step: ``max(1/2, 1 - I / (step kd))``.
@@ -235,14 +234,16 @@ class LinearlyImplicitIntegrator:
         # Trapezoidal PD terms in flight only: in stance the joint modes couple with the
         # stiff ground (theta = 1 there); measured on section 4.1, theta < 1 in stance
         # too made the step-length convergence worse, not better.
-        theta = (self.weights(step, self._kd) if self._flight else self._ones) * step
+        # (a scalar theta in stance: the same products as a vector of ones, fewer arrays)
+        theta = self.weights(step, self._kd) * step if self._flight else step
         if self._dense is None:
             model = self.model
             model.armature = theta * (self._kd + (0.5 * step) * self._kp)
             dv = step * pin.aba(model, self.data, self._q, self._v, self._tau + theta * self._g1)
         else:
             mass, damping, stiffness, f0 = self._dense
-            matrix = mass + theta[:, None] * (damping + (0.5 * step) * stiffness)
+            weights = theta[:, None] if isinstance(theta, np.ndarray) else theta
+            matrix = mass + weights * (damping + (0.5 * step) * stiffness)
             dv = np.linalg.solve(matrix, step * f0 + step * theta * self._g1)
         v_next = self._v + dv
         q_next = pin.integrate(self.model, self._q, step * (self._v + 0.5 * dv))

@@ -395,27 +395,29 @@ class _Run:
         r_ankle, r_knee, r_hip = vr_a - ankle_v, vr_k - knee_v, vr_h - hip_v
         knee = ff_k + kp_k * (qr_k - knee_q) + kd_k * r_knee
         hip = ff_h + kp_h * (qr_h - hip_q) + kd_h * r_hip
-        rate = np.array([0.0, 0.0, r_ankle, r_knee, r_hip])
         if self.mode == FLIGHT:
             # The massless foot: the ankle torque has nothing to act on in flight.
-            return ActuatorLaw(
-                np.array([0.0, 0.0, 0.0, knee, hip]),
-                np.array([0.0, 0.0, 0.0, kp_k, kp_h]),
-                np.array([0.0, 0.0, 0.0, kd_k, kd_h]),
-                rate,
-            )
+            # (one array, four views: a numpy allocation costs more than the arithmetic)
+            law = np.array([
+                0.0, 0.0, 0.0, knee, hip,
+                0.0, 0.0, 0.0, kp_k, kp_h,
+                0.0, 0.0, 0.0, kd_k, kd_h,
+                0.0, 0.0, r_ankle, r_knee, r_hip,
+            ])
+            return ActuatorLaw(law[0:5], law[5:10], law[10:15], law[15:20])
         raw = ff_a + kp_a * wrap_angle(qr_a - math.atan2(s1, c1)) + kd_a * r_ankle
         normal = float(self.contact.force[1]) if self.contact is not None else 0.0
         ankle = command.clip_ankle(raw, normal)
         if ankle != raw:
             # Clipped, the ankle torque is a constant: no PD terms in the implicit solve.
             kp_a = kd_a = 0.0
-        return ActuatorLaw(
-            np.array([0.0, 0.0, ankle, knee, hip]),
-            np.array([0.0, 0.0, kp_a, kp_k, kp_h]),
-            np.array([0.0, 0.0, kd_a, kd_k, kd_h]),
-            rate,
-        )
+        law = np.array([
+            0.0, 0.0, ankle, knee, hip,
+            0.0, 0.0, kp_a, kp_k, kp_h,
+            0.0, 0.0, kd_a, kd_k, kd_h,
+            0.0, 0.0, r_ankle, r_knee, r_hip,
+        ])
+        return ActuatorLaw(law[0:5], law[5:10], law[10:15], law[15:20])
 
     def record(self, torque: np.ndarray) -> float | None:
         """Log the current row; returns the ZMP (None in flight)."""
