@@ -31,8 +31,6 @@ import pinocchio as pin
 
 from pinhop.control.interface import ContactInfo, JointCommand, Observation
 from pinhop.errors import ConfigurationError, InfeasibleHopError
-from pinhop.model.coordinates import paper_to_q, paper_to_v
-from pinhop.model.dynamics import floating_base_inverse_dynamics
 from pinhop.model.robot import Robot
 from pinhop.planning.flight import FlightPlan, FlightSettings, HopObjective, plan_flight
 from pinhop.planning.impact import (
@@ -379,14 +377,33 @@ class HoppingController:
         v_ref = np.stack([d3 - d23 - d12, d12, d23], axis=1)
         tau = np.zeros_like(q_ref)
         if self.settings.gains.feedforward:
+            # The computed torque of the flying robot at every grid point: the per-point
+            # part (M, h) from Pinocchio, the 3 x 3 base solves batched (the same algebra as
+            # floating_base_inverse_dynamics, a test compares them).
             model, data = self.robot.model, self._data
-            for i in range(times.size):
-                q = paper_to_q(z12[i], z23[i], th3[i], xf[i], yf[i])
-                v = paper_to_v(q, vxf[i], vyf[i], d12[i], d23[i], d3[i])
-                tau_j, _ = floating_base_inverse_dynamics(
-                    model, data, q, v, np.array([a12[i], a23[i]]), 3
-                )
-                tau[i, 1:] = tau_j
+            n = times.size
+            c1, s1 = np.cos(th1), np.sin(th1)
+            qs = np.stack([xf, yf, c1, s1, z12, z23], axis=1)
+            # ankle velocity in the lower-leg frame: R(theta1)^T (xdot_F, ydot_F)
+            vs = np.stack(
+                [c1 * vxf + s1 * vyf, -s1 * vxf + c1 * vyf, v_ref[:, 0], d12, d23], axis=1
+            )
+            mass = np.empty((n, model.nv, model.nv))
+            bias = np.empty((n, model.nv))
+            crba, nle = pin.crba, pin.nonLinearEffects
+            for i in range(n):
+                mass[i] = crba(model, data, qs[i])
+                bias[i] = nle(model, data, qs[i], vs[i])
+            upper = np.triu(np.ones((model.nv, model.nv), dtype=bool))
+            mass = np.where(upper, mass, np.swapaxes(mass, 1, 2))  # crba fills the upper half
+            a_joint = np.stack([a12, a23], axis=1)
+            rhs = np.einsum("nij,nj->ni", mass[:, :3, 3:], a_joint) + bias[:, :3]
+            a_base = -np.linalg.solve(mass[:, :3, :3], rhs[:, :, None])[:, :, 0]
+            tau[:, 1:] = (
+                np.einsum("nij,nj->ni", mass[:, 3:, :3], a_base)
+                + np.einsum("nij,nj->ni", mass[:, 3:, 3:], a_joint)
+                + bias[:, 3:]
+            )
         return _References(plan.T_fl, step, q_ref, v_ref, tau)
 
     def _stance_references(self, plan: StancePlan) -> _References:

@@ -6,10 +6,15 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from pinhop.control.hopping import _References
-from pinhop.model.coordinates import paper_to_q
+from pinhop.control.hopping import HoppingController, _References
+from pinhop.model.coordinates import paper_to_q, paper_to_v
+from pinhop.model.dynamics import floating_base_inverse_dynamics
 from pinhop.model.robot import load_robot
+from pinhop.planning.flight import PAPER_OBJECTIVE, PAPER_TAKEOFF, PAPER_TOUCHDOWN
 from pinhop.planning.limits import stance_inverse_dynamics
+from pinhop.planning.sequence import HopSpec
+
+HOP = HopSpec(objective=PAPER_OBJECTIVE, takeoff=PAPER_TAKEOFF, touchdown=PAPER_TOUCHDOWN)
 
 
 @pytest.fixture(scope="module")
@@ -65,3 +70,29 @@ def test_rnea_rows_are_the_stance_inverse_dynamics_torques(robot):
         fast = pin.rnea(robot.model, data, q, v, a)[2:5]
         # 1e-9 N m: a 5 x 5 solve against a direct read-out, round-off of ~100 N m terms
         np.testing.assert_allclose(fast, tau[2:5], rtol=0, atol=1e-9, err_msg=f"q={q}")
+
+
+def test_flight_feedforward_is_the_floating_base_inverse_dynamics(robot):
+    # The flight tables batch the computed torque; each grid point must equal the plain
+    # per-point floating_base_inverse_dynamics of the plan's state.
+    controller = HoppingController(robot, [HOP])
+    plan = controller._first_flight
+    table = controller._flight_references(plan)
+    times = np.linspace(0.0, plan.T_fl, table.q_ref.shape[0])
+    z12, z23 = plan.joint_angles(times, 0)
+    d12, d23 = plan.joint_angles(times, 1)
+    a12, a23 = plan.joint_angles(times, 2)
+    th3, d3 = plan.theta3(times, 0), plan.theta3(times, 1)
+    (xf, yf), (vxf, vyf) = plan.foot(times, 0), plan.foot(times, 1)
+    data = robot.create_data()
+    for i in range(times.size):
+        q = paper_to_q(z12[i], z23[i], th3[i], xf[i], yf[i])
+        v = paper_to_v(q, vxf[i], vyf[i], d12[i], d23[i], d3[i])
+        tau, _ = floating_base_inverse_dynamics(
+            robot.model, data, q, v, np.array([a12[i], a23[i]]), 3
+        )
+        # 1e-9 N m: the same algebra in another order (round-off of ~10 N m terms)
+        np.testing.assert_allclose(
+            table.tau_ff[i, 1:], tau, rtol=0, atol=1e-9, err_msg=f"grid point {i}"
+        )
+    np.testing.assert_array_equal(table.tau_ff[:, 0], 0.0, err_msg="no ankle torque in flight")
