@@ -149,6 +149,7 @@ class LinearlyImplicitIntegrator:
         self._dense: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None = None
         self.inertia_floor = effective_inertia_floor(self.model)
         self._flight = True
+        self._theta_cache: dict[tuple[float, ...], np.ndarray] = {}
 
     def weights(self, step: float, kd: np.ndarray) -> np.ndarray:
         """Implicitness theta per DOF for a step: ``max(1/2, 1 - I / (step kd))``.
@@ -235,7 +236,19 @@ class LinearlyImplicitIntegrator:
         # stiff ground (theta = 1 there); measured on section 4.1, theta < 1 in stance
         # too made the step-length convergence worse, not better.
         # (a scalar theta in stance: the same products as a vector of ones, fewer arrays)
-        theta = self.weights(step, self._kd) * step if self._flight else step
+        if self._flight:
+            # the flight gains and step rarely change: cache theta * step by (step, kd)
+            key = (step, *self._kd.tolist())
+            cached = self._theta_cache.get(key)
+            if cached is None:
+                if len(self._theta_cache) > 64:
+                    self._theta_cache.clear()
+                cached = self.weights(step, self._kd) * step
+                cached.flags.writeable = False
+                self._theta_cache[key] = cached
+            theta: np.ndarray | float = cached
+        else:
+            theta = step
         if self._dense is None:
             model = self.model
             model.armature = theta * (self._kd + (0.5 * step) * self._kp)
