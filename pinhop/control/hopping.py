@@ -298,7 +298,6 @@ class HoppingController:
             self._hop_source = lambda k: specs[k] if k < len(specs) else None
         self._data = robot.create_data()
         self._step_correction = 0.0
-        self._specs_used: list[HopSpec] = []
         g = self.settings.gains
         self._gain_arrays = tuple(
             np.array(x, dtype=float) for x in (g.flight_kp, g.flight_kd, g.stance_kp, g.stance_kd)
@@ -318,6 +317,8 @@ class HoppingController:
         self._phase_start = 0.0
         self._refs: _References | None = None
         self._next_flight: FlightPlan | None = None
+        self._next_spec: HopSpec | None = None
+        self._hold: tuple[np.ndarray, np.ndarray] | None = None  # shape held once done
         l_f1, l_f2 = robot.params.toe_length, robot.params.heel_length
         self._zmp_window = (-self.settings.zmp_margin * l_f2, self.settings.zmp_margin * l_f1)
         # the window travels with the command, so a backend applies it with the normal force
@@ -427,7 +428,6 @@ class HoppingController:
         return _References(plan.duration, step, q_ref, v_ref, tau)
 
     def _start_flight(self, plan: FlightPlan, spec: HopSpec, time: float) -> None:
-        self._specs_used.append(spec)
         self.phase = FLIGHT
         self._phase_start = time
         self._refs = self._flight_references(plan)
@@ -493,7 +493,6 @@ class HoppingController:
         """Start in flight 0 at ``observation.time`` (the robot at the planned take-off)."""
         self.records = []
         self.done = False
-        self._specs_used = []
         self._step_correction = 0.0
         self._start_flight(self._first_flight, self._first_spec, observation.time)
 
@@ -511,9 +510,11 @@ class HoppingController:
                 t = 0.0
         elif not self.done and self._refs is not None and t >= self._refs.duration:
             assert self._next_flight is not None
+            assert self._next_spec is not None
             self._start_flight(self._next_flight, self._next_spec, observation.time)
             t = 0.0
         if self.done:
+            assert self._hold is not None
             q_hold, v_hold = self._hold
             return JointCommand(
                 0.0,
