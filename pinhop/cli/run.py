@@ -10,7 +10,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 from pinhop.control.hopping import ControllerSettings, TrackingGains
-from pinhop.errors import ConfigurationError
+from pinhop.errors import ConfigurationError, SimulationError
 from pinhop.experiments.outputs import write_outputs
 from pinhop.experiments.paper import ExperimentConfig, run_experiment, steady_state, transition
 from pinhop.sim.ground import GroundParameters
@@ -58,14 +58,7 @@ def _config(args: argparse.Namespace) -> ExperimentConfig:
     if args.pure_pd:
         gains = TrackingGains.pure_pd(args.gain_scale)
     else:
-        base = TrackingGains()
-        gains = dataclasses.replace(
-            base,
-            flight_kp=tuple(args.gain_scale * g for g in base.flight_kp),
-            flight_kd=tuple(args.gain_scale * g for g in base.flight_kd),
-            stance_kp=tuple(args.gain_scale * g for g in base.stance_kp),
-            stance_kd=tuple(args.gain_scale * g for g in base.stance_kd),
-        )
+        gains = TrackingGains().scaled(args.gain_scale)
     kwargs: dict = {"controller": ControllerSettings(gains=gains)}
     ground = GroundParameters()
     if args.stiffness is not None:
@@ -84,10 +77,17 @@ def _config(args: argparse.Namespace) -> ExperimentConfig:
 def run(args: argparse.Namespace) -> int:
     """Run the experiment, write the outputs, print the per-hop table and where they are."""
     config = _config(args)
-    if args.out.exists() and not args.out.is_dir():
-        raise ConfigurationError(f"--out {args.out} exists and is not a folder")
+    try:  # before the run, so that a bad folder costs no simulation
+        args.out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise ConfigurationError(f"--out {args.out}: cannot create the folder: {exc}") from exc
     result = run_experiment(config, progress=False if args.quiet else None)
-    written = write_outputs(result, args.out, plugins=not args.no_viz)
+    try:
+        written = write_outputs(result, args.out, plugins=not args.no_viz)
+    except OSError as exc:
+        raise SimulationError(
+            f"the run finished but writing into {args.out} failed: {exc}"
+        ) from exc
     if args.json:
         print(json.dumps(result.summary(), allow_nan=False))
     else:

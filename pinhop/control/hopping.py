@@ -29,7 +29,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import pinocchio as pin
 
-from pinhop.control.interface import ContactInfo, JointCommand, Observation
+from pinhop.control.interface import ContactInfo, JointCommand, Observation, joint_positions
 from pinhop.errors import ConfigurationError, InfeasibleHopError
 from pinhop.model.robot import Robot
 from pinhop.planning.flight import FlightPlan, FlightSettings, HopObjective, plan_flight
@@ -89,17 +89,22 @@ class TrackingGains:
                     f"got {value}"
                 )
 
+    def scaled(self, scale: float) -> TrackingGains:
+        """These gains with every PD gain multiplied by ``scale`` (> 0)."""
+        if not (isinstance(scale, int | float) and math.isfinite(scale) and scale > 0.0):
+            raise ConfigurationError(f"gain scale must be a positive number, got {scale!r}")
+        return dataclasses.replace(
+            self,
+            flight_kp=tuple(scale * g for g in self.flight_kp),  # type: ignore[arg-type]
+            flight_kd=tuple(scale * g for g in self.flight_kd),  # type: ignore[arg-type]
+            stance_kp=tuple(scale * g for g in self.stance_kp),  # type: ignore[arg-type]
+            stance_kd=tuple(scale * g for g in self.stance_kd),  # type: ignore[arg-type]
+        )
+
     @classmethod
     def pure_pd(cls, scale: float = 1.0) -> TrackingGains:
         """PD only (the paper's non-ideal actuators), default gains times ``scale``."""
-        base = cls()
-        return cls(
-            flight_kp=tuple(scale * g for g in base.flight_kp),  # type: ignore[arg-type]
-            flight_kd=tuple(scale * g for g in base.flight_kd),  # type: ignore[arg-type]
-            stance_kp=tuple(scale * g for g in base.stance_kp),  # type: ignore[arg-type]
-            stance_kd=tuple(scale * g for g in base.stance_kd),  # type: ignore[arg-type]
-            feedforward=False,
-        )
+        return dataclasses.replace(cls().scaled(scale), feedforward=False)
 
 
 @dataclass(frozen=True)
@@ -458,7 +463,7 @@ class HoppingController:
         if spec is None:
             self.done = True
             self._refs = None
-            self._hold = (q, np.zeros(3))
+            self._hold = (joint_positions(q), np.zeros(3))
             return
         # the foot is on the ground: plan from where it is, with its velocity removed
         q[0], q[1] = foot
@@ -501,7 +506,6 @@ class HoppingController:
         if self._refs is None and not self.done:
             self.reset(observation)
         t = observation.time - self._phase_start
-        gains = self.settings.gains
         if self.phase == FLIGHT:
             plan = self.records[-1].flight
             earliest = self.settings.min_flight_fraction * plan.T_fl
@@ -516,14 +520,10 @@ class HoppingController:
         if self.done:
             assert self._hold is not None
             q_hold, v_hold = self._hold
-            return JointCommand(
-                0.0,
-                (math.atan2(q_hold[3], q_hold[2]), q_hold[4], q_hold[5]),
-                v_hold,
-                gains.stance_kp,
-                gains.stance_kd,
-                self._ankle_bounds(observation.contact),
-                self._window,
+            return JointCommand.from_trusted(
+                np.zeros(3), q_hold.copy(), v_hold.copy(),
+                self._gain_arrays[2], self._gain_arrays[3],
+                self._ankle_bounds(observation.contact), self._window,
             )
         assert self._refs is not None
         q_ref, v_ref, tau_ff = self._refs.at(t)

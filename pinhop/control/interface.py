@@ -94,6 +94,16 @@ class Observation:
 _FIELDS = ("tau_ff", "q_ref", "v_ref", "kp", "kd")
 
 
+def _pair(name: str, value: object) -> tuple[float, float]:
+    try:
+        lo, hi = (float(b) for b in value)  # type: ignore[attr-defined]
+    except (TypeError, ValueError) as exc:
+        raise ConfigurationError(
+            f"JointCommand.{name} must be two numbers (lo, hi), got {value!r}"
+        ) from exc
+    return lo, hi
+
+
 def _vector3(name: str, value: Sequence[float] | np.ndarray | float) -> np.ndarray:
     try:
         array = np.array(value, dtype=float)
@@ -178,7 +188,7 @@ class JointCommand:
                 f"JointCommand gains must be >= 0, got kp = {stack[3]}, kd = {stack[4]}"
             )
         if ankle_torque_bounds is not None:
-            lo, hi = (float(b) for b in ankle_torque_bounds)
+            lo, hi = _pair("ankle_torque_bounds", ankle_torque_bounds)
             if not (math.isfinite(lo) and math.isfinite(hi) and lo <= hi):
                 raise ConfigurationError(
                     "JointCommand.ankle_torque_bounds must be finite with lo <= hi, "
@@ -193,7 +203,7 @@ class JointCommand:
         object.__setattr__(self, "kd", stack[4])
         object.__setattr__(self, "ankle_torque_bounds", ankle_torque_bounds)
         if zmp_window is not None:
-            lo, hi = (float(b) for b in zmp_window)
+            lo, hi = _pair("zmp_window", zmp_window)
             if not (math.isfinite(lo) and math.isfinite(hi) and lo <= 0.0 <= hi):
                 raise ConfigurationError(
                     "JointCommand.zmp_window must be finite with lo <= 0 <= hi [m], "

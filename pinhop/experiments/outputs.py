@@ -22,7 +22,7 @@ import numpy as np
 
 from pinhop.atomic import write_json_atomic, write_npz_atomic
 from pinhop.errors import ConfigurationError
-from pinhop.experiments.paper import ExperimentResult, planned_arrays
+from pinhop.experiments.paper import ExperimentResult, body_angles, planned_arrays
 
 ENTRY_POINT_GROUP = "pinhop.outputs"
 
@@ -30,8 +30,7 @@ ENTRY_POINT_GROUP = "pinhop.outputs"
 def run_log_arrays(result: ExperimentResult) -> dict[str, np.ndarray]:
     """The simulation log's arrays plus theta3 and the planned overlays (same length)."""
     arrays = result.log.to_arrays()
-    q = result.log.q
-    arrays["theta3"] = np.arctan2(q[:, 3], q[:, 2]) + q[:, 4] + q[:, 5]
+    arrays["theta3"] = body_angles(result.log.q)
     arrays.update(planned_arrays(result.log, result.records))
     return arrays
 

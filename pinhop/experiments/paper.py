@@ -140,7 +140,7 @@ class HopMetrics:
     Attributes:
         index: Hop number k.
         takeoff_time: Time the foot left the ground [s].
-        touchdown_time: Time it landed [s] (NaN if the run ended in flight).
+        touchdown_time: Time it landed [s] (a run ending in flight has no metrics for it).
         step_length: Horizontal distance from the previous foothold [m].
         step_height: Vertical distance from the previous foothold [m].
         step_length_planned: The objective lambda [m].
@@ -256,7 +256,8 @@ def _json_number(value: object) -> object:
     return value
 
 
-def _theta3(q: np.ndarray) -> np.ndarray:
+def body_angles(q: np.ndarray) -> np.ndarray:
+    """Body angle theta3 = theta1 + theta12 + theta23 [rad] for each row of an (N, 6) ``q``."""
     return np.arctan2(q[:, 3], q[:, 2]) + q[:, 4] + q[:, 5]
 
 
@@ -269,7 +270,7 @@ def measure_hops(
     touchdowns = [e for e in events if e.kind == TOUCHDOWN]
     weight = robot.params.total_mass * robot.params.gravity
     l_f1, l_f2 = robot.params.toe_length, robot.params.heel_length
-    theta3 = _theta3(log.q)
+    theta3 = body_angles(log.q)
     out = []
     previous_foot = log.foot[0].copy()
     takeoff_times = np.array([e.time for e in takeoffs])
