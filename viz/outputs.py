@@ -10,7 +10,6 @@ from pathlib import Path
 
 import numpy as np
 
-from pinhop.experiments.outputs import run_log_arrays
 from pinhop.experiments.paper import ExperimentResult
 from viz.figures import write_figures
 from viz.meshcat_html import record_html
@@ -23,7 +22,7 @@ def _hop_rows(result: ExperimentResult) -> list[dict]:
 def write_run_figures(result: ExperimentResult, out_dir: Path) -> list[Path]:
     """The paper's figures (2-10) and the per-hop table, PNG and SVG, into ``out_dir``."""
     return write_figures(
-        run_log_arrays(result), _hop_rows(result), Path(out_dir) / "figures",
+        result.log_arrays, _hop_rows(result), Path(out_dir) / "figures",
         title=result.config.name,
     )
 

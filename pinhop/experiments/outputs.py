@@ -1,11 +1,12 @@
 """Write a run's outputs into a folder the user names: log, summary, and plug-in outputs.
 
-pinhop itself writes ``log.npz`` (schema in :mod:`pinhop.sim.log`, plus the planned overlays
-of :func:`pinhop.experiments.paper.planned_arrays`) and ``summary.json``. Figures and the
-browser playback belong to the separate ``viz`` package, which pinhop never imports: viz
-registers writers under the entry-point group ``pinhop.outputs`` (see ``pyproject.toml``),
-each a callable ``writer(result, out_dir) -> list[Path]``, and this module calls every
-writer it finds. Without viz installed, the log and summary are still written.
+pinhop itself writes ``log.npz`` (schema in :mod:`pinhop.sim.log`, plus theta3 and the
+planned overlays: :attr:`~pinhop.experiments.paper.ExperimentResult.log_arrays`) and
+``summary.json``. Figures and the browser playback belong to the separate ``viz`` package,
+which pinhop never imports: viz registers writers under the entry-point group
+``pinhop.outputs`` (see ``pyproject.toml``), each a callable
+``writer(result, out_dir) -> list[Path]``, and this module calls every writer it finds.
+Without viz installed, the log and summary are still written.
 
 Every file is written atomically (temporary file in the same folder, then ``os.replace``),
 so a failed run never leaves a half-written file or destroys an earlier one.
@@ -18,21 +19,11 @@ from collections.abc import Callable
 from importlib.metadata import entry_points
 from pathlib import Path
 
-import numpy as np
-
 from pinhop.atomic import write_json_atomic, write_npz_atomic
 from pinhop.errors import ConfigurationError
-from pinhop.experiments.paper import ExperimentResult, body_angles, planned_arrays
+from pinhop.experiments.paper import ExperimentResult
 
 ENTRY_POINT_GROUP = "pinhop.outputs"
-
-
-def run_log_arrays(result: ExperimentResult) -> dict[str, np.ndarray]:
-    """The simulation log's arrays plus theta3 and the planned overlays (same length)."""
-    arrays = result.log.to_arrays()
-    arrays["theta3"] = body_angles(result.log.q)
-    arrays.update(planned_arrays(result.log, result.records))
-    return arrays
 
 
 def output_writers() -> list[tuple[str, Callable[[ExperimentResult, Path], list[Path]]]]:
@@ -64,7 +55,7 @@ def write_outputs(
         raise ConfigurationError(f"output folder {out} exists and is not a folder")
     out.mkdir(parents=True, exist_ok=True)
     written: dict[str, list[Path]] = {}
-    arrays = run_log_arrays(result)
+    arrays = result.log_arrays
     write_npz_atomic(out / "log.npz", arrays)
     written["log"] = [out / "log.npz"]
     written["summary"] = [write_json_atomic(out / "summary.json", result.summary())]

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import asdict, dataclass, field
+from functools import cached_property
 
 import numpy as np
 
@@ -209,6 +210,17 @@ class ExperimentResult:
     def log(self) -> SimulationLog:
         """The simulation log."""
         return self.simulation.log
+
+    @cached_property
+    def log_arrays(self) -> dict[str, np.ndarray]:
+        """The log's arrays plus ``theta3`` and the planned overlays, computed once.
+
+        The overlays are those of :func:`planned_arrays`, of the log's length.
+        """
+        arrays = self.log.to_arrays()
+        arrays["theta3"] = body_angles(self.log.q)
+        arrays.update(planned_arrays(self.log, self.records))
+        return arrays
 
     @property
     def ok(self) -> bool:
