@@ -29,7 +29,14 @@ from dataclasses import dataclass, field
 import numpy as np
 import pinocchio as pin
 
-from pinhop.control.interface import ContactInfo, JointCommand, Observation, joint_positions
+from pinhop.control.interface import (
+    CommandSchedule,
+    JointCommand,
+    Observation,
+    ReferenceTable,
+    SinkageCompensation,
+    joint_positions,
+)
 from pinhop.errors import ConfigurationError, InfeasibleHopError
 from pinhop.model.robot import Robot
 from pinhop.planning.flight import FlightPlan, FlightSettings, HopObjective, plan_flight
@@ -208,60 +215,6 @@ class HopRecord:
     stance: StancePlan | None = None
 
 
-@dataclass(frozen=True)
-class _References:
-    """Tabulated references of one phase on a uniform grid from 0 to ``duration``."""
-
-    duration: float
-    step: float
-    q_ref: np.ndarray  # (n, 3) ankle, knee, hip angles
-    v_ref: np.ndarray  # (n, 3)
-    tau_ff: np.ndarray  # (n, 3)
-
-    def __post_init__(self) -> None:
-        # Python-float rows for :meth:`at`, called at every control step: plain float
-        # arithmetic on 9 numbers beats a dozen numpy operations on (3,) arrays.
-        hv = self.step * self.v_ref
-        rows = np.concatenate([self.q_ref, hv, self.v_ref, self.tau_ff], axis=1).tolist()
-        object.__setattr__(self, "_rows", rows)
-
-    def at(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """References at phase time ``t``: cubic Hermite angles, linear rates and torques.
-
-        Beyond the end the final angles are held at zero rate (a late touch-down then comes
-        from the robot falling onto the ground with its touch-down shape).
-        """
-        rows: list[list[float]] = self._rows  # type: ignore[attr-defined]
-        n = len(rows)
-        if t >= self.duration:
-            last = rows[-1]
-            out = np.array(last[0:3] + [0.0, 0.0, 0.0] + last[9:12])
-            return out[0:3], out[3:6], out[6:9]
-        s = max(t, 0.0) / self.step
-        i = min(int(s), n - 2)
-        w = s - i
-        w2 = w * w
-        w3 = w2 * w
-        h00 = 2 * w3 - 3 * w2 + 1
-        h10 = w3 - 2 * w2 + w
-        h01 = -2 * w3 + 3 * w2
-        h11 = w3 - w2
-        u = 1 - w
-        a, b = rows[i], rows[i + 1]
-        out = np.array([
-            h00 * a[0] + h10 * a[3] + h01 * b[0] + h11 * b[3],
-            h00 * a[1] + h10 * a[4] + h01 * b[1] + h11 * b[4],
-            h00 * a[2] + h10 * a[5] + h01 * b[2] + h11 * b[5],
-            u * a[6] + w * b[6],
-            u * a[7] + w * b[7],
-            u * a[8] + w * b[8],
-            u * a[9] + w * b[9],
-            u * a[10] + w * b[10],
-            u * a[11] + w * b[11],
-        ])
-        return out[0:3], out[3:6], out[6:9]
-
-
 def _grid(duration: float, step: float) -> tuple[np.ndarray, float]:
     n = max(int(math.ceil(duration / step)), 2) + 1
     return np.linspace(0.0, duration, n), duration / (n - 1)
@@ -320,10 +273,13 @@ class HoppingController:
         self.phase = FLIGHT
         self.done = False
         self._phase_start = 0.0
-        self._refs: _References | None = None
+        self._refs: ReferenceTable | None = None
         self._next_flight: FlightPlan | None = None
         self._next_spec: HopSpec | None = None
-        self._hold: tuple[np.ndarray, np.ndarray] | None = None  # shape held once done
+        self._hold_table: ReferenceTable | None = None  # the shape held once done
+        # the current phase (bumped at each switch) and the schedule built for it
+        self._phase_key = 0
+        self._schedule: tuple[tuple[int, bool], CommandSchedule] | None = None
         l_f1, l_f2 = robot.params.toe_length, robot.params.heel_length
         self._zmp_window = (-self.settings.zmp_margin * l_f2, self.settings.zmp_margin * l_f1)
         # the window travels with the command, so a backend applies it with the normal force
@@ -369,7 +325,7 @@ class HoppingController:
         q, v, _ = self._first_flight.takeoff_state_q_v_a()
         return q.copy(), v.copy()
 
-    def _flight_references(self, plan: FlightPlan) -> _References:
+    def _flight_references(self, plan: FlightPlan) -> ReferenceTable:
         times, step = _grid(plan.T_fl, self.settings.reference_step)
         z12, z23 = plan.joint_angles(times, 0)
         d12, d23 = plan.joint_angles(times, 1)
@@ -410,9 +366,9 @@ class HoppingController:
                 + np.einsum("nij,nj->ni", mass[:, 3:, 3:], a_joint)
                 + bias[:, 3:]
             )
-        return _References(plan.T_fl, step, q_ref, v_ref, tau)
+        return ReferenceTable(plan.T_fl, step, q_ref, v_ref, tau)
 
-    def _stance_references(self, plan: StancePlan) -> _References:
+    def _stance_references(self, plan: StancePlan) -> ReferenceTable:
         times, step = _grid(plan.duration, self.settings.reference_step)
         t12, t23, t1 = plan.angles(times, 0)
         d12, d23, d1 = plan.angles(times, 1)
@@ -430,11 +386,12 @@ class HoppingController:
             rnea = pin.rnea
             for i in range(times.size):
                 tau[i] = rnea(model, data, qs[i], vs[i], accs[i])[2:5]
-        return _References(plan.duration, step, q_ref, v_ref, tau)
+        return ReferenceTable(plan.duration, step, q_ref, v_ref, tau)
 
     def _start_flight(self, plan: FlightPlan, spec: HopSpec, time: float) -> None:
         self.phase = FLIGHT
         self._phase_start = time
+        self._phase_key += 1
         self._refs = self._flight_references(plan)
         self.records.append(HopRecord(
                 index=len(self.records), objective=spec.objective, flight=plan, takeoff_time=time
@@ -460,10 +417,11 @@ class HoppingController:
         spec = self._hop_source(record.index + 1)
         self.phase = STANCE
         self._phase_start = obs.time
+        self._phase_key += 1
         if spec is None:
             self.done = True
             self._refs = None
-            self._hold = (joint_positions(q), np.zeros(3))
+            self._hold_table = ReferenceTable.constant(joint_positions(q))
             return
         # the foot is on the ground: plan from where it is, with its velocity removed
         q[0], q[1] = foot
@@ -499,85 +457,72 @@ class HoppingController:
         self.records = []
         self.done = False
         self._step_correction = 0.0
+        self._hold_table = None
+        self._schedule = None
         self._start_flight(self._first_flight, self._first_spec, observation.time)
 
-    def command(self, observation: Observation) -> JointCommand:
-        """Joint command for the current observation (may switch phase first)."""
+    def schedule(self, observation: Observation) -> CommandSchedule:
+        """The commands from ``observation`` on, up to the next contact event or phase end.
+
+        Switches phase first when ``observation`` calls for it (a touch-down seen in flight
+        after ``min_flight_fraction`` of it, or the end of the stance's references).
+        """
         if self._refs is None and not self.done:
             self.reset(observation)
         t = observation.time - self._phase_start
         if self.phase == FLIGHT:
             plan = self.records[-1].flight
             earliest = self.settings.min_flight_fraction * plan.T_fl
-            if observation.contact.in_contact and t >= earliest:
-                self._touchdown(observation)
-                t = 0.0
+            if observation.contact.in_contact:
+                if t >= earliest:
+                    self._touchdown(observation)
+                else:
+                    # a contact this early is not the touch-down: the flight references go
+                    # on, and the touch-down is taken at ``earliest`` if the foot is still down
+                    return self._schedule_for(True, earliest)
         elif not self.done and self._refs is not None and t >= self._refs.duration:
             assert self._next_flight is not None
             assert self._next_spec is not None
             self._start_flight(self._next_flight, self._next_spec, observation.time)
-            t = 0.0
+        return self._schedule_for(False, math.inf)
+
+    def _schedule_for(self, early_contact: bool, expires_after: float) -> CommandSchedule:
+        key = (self._phase_key, early_contact)
+        cached = self._schedule
+        if cached is not None and cached[0] == key:
+            return cached[1]
         if self.done:
-            assert self._hold is not None
-            q_hold, v_hold = self._hold
-            return JointCommand.from_trusted(
-                np.zeros(3), q_hold.copy(), v_hold.copy(),
-                self._gain_arrays[2], self._gain_arrays[3],
-                self._ankle_bounds(observation.contact), self._window,
+            assert self._hold_table is not None
+            schedule = CommandSchedule(
+                self._phase_start, self._hold_table, self._gain_arrays[2],
+                self._gain_arrays[3], self._window,
             )
-        assert self._refs is not None
-        q_ref, v_ref, tau_ff = self._refs.at(t)
-        if self.phase == FLIGHT:
-            return JointCommand.from_trusted(
-                tau_ff, q_ref, v_ref, self._gain_arrays[0], self._gain_arrays[1]
+        elif self.phase == FLIGHT:
+            assert self._refs is not None
+            schedule = CommandSchedule(
+                self._phase_start, self._refs, self._gain_arrays[0], self._gain_arrays[1],
+                expires_after=expires_after,
             )
-        if self.settings.compensate_sinkage:
-            q_ref, v_ref = self._sinkage_compensation(observation, q_ref, v_ref)
-        return JointCommand.from_trusted(
-            tau_ff, q_ref, v_ref, self._gain_arrays[2], self._gain_arrays[3],
-            self._ankle_bounds(observation.contact), self._window,
-        )
+        else:
+            assert self._refs is not None
+            stance = self.records[-1].stance
+            assert stance is not None
+            params = self.robot.params
+            sinkage = (
+                SinkageCompensation(stance.foothold, params.cog_lever_a, params.cog_lever_b)
+                if self.settings.compensate_sinkage
+                else None
+            )
+            schedule = CommandSchedule(
+                self._phase_start, self._refs, self._gain_arrays[2], self._gain_arrays[3],
+                self._window, sinkage, expires_after=self._refs.duration,
+            )
+        self._schedule = (key, schedule)
+        return schedule
 
-    def _sinkage_compensation(
-        self, observation: Observation, q_ref: np.ndarray, v_ref: np.ndarray
-    ) -> tuple[np.ndarray, np.ndarray]:
-        """Shift the stance references so the COG follows the plan in the world frame.
-
-        The plan keeps the foot at its foothold; on a compliant ground the foot sinks and
-        rises by fractions of a millimetre as the load changes, and the COG would follow it
-        (at lift-off the unloading ground lifts the foot at ~15 mm/s, an error the flight
-        cannot undo). With the foot's measured offset (dx, dy) from the foothold, the
-        references move so that the COG moves by (-dx, -dy) at constant theta3 (2 x 2 solve
-        with the COG Jacobian of eqs. 1-2). Only positions are shifted: feeding the foot's
-        velocity back through the servo damping couples it to the stiff ground and diverges.
-        """
-        stance = self.records[-1].stance
-        assert stance is not None
-        q = observation.q
-        dx = float(q[0]) - stance.foothold[0]
-        dy = float(q[1]) - stance.foothold[1]
-        params = self.robot.params
-        a, b = params.cog_lever_a, params.cog_lever_b
-        theta1 = float(q_ref[0])
-        theta2 = theta1 + float(q_ref[1])
-        s1, c1 = a * math.sin(theta1), a * math.cos(theta1)
-        s2, c2 = b * math.sin(theta2), b * math.cos(theta2)
-        # d(X_G, Y_G)/d(theta12, theta23) at constant theta3 (eqs. 1-2, theta1 absorbs both)
-        j00, j01 = s1, s1 + s2
-        j10, j11 = -c1, -c1 - c2
-        det = j00 * j11 - j01 * j10
-        if abs(det) < 1e-9:
-            return q_ref, v_ref
-        d0 = (j11 * -dx - j01 * -dy) / det
-        d1 = (-j10 * -dx + j00 * -dy) / det
-        r0, r1, r2 = q_ref.tolist()
-        return np.array([r0 + (-d0 - d1), r1 + d0, r2 + d1]), v_ref
-
-    def _ankle_bounds(self, contact: ContactInfo) -> tuple[float, float] | None:
-        if not self.settings.truncate_ankle:
-            return None
-        r_y = max(float(contact.force[1]), 0.0)
-        return (self._zmp_window[0] * r_y, self._zmp_window[1] * r_y)
+    def command(self, observation: Observation) -> JointCommand:
+        """Joint command for the current observation (may switch phase first)."""
+        return self.schedule(observation).command(observation)
 
     @property
     def planned_footholds(self) -> list[tuple[float, float]]:

@@ -66,8 +66,9 @@ def test_sinkage_compensation_keeps_the_cog_where_the_plan_puts_it(robot):
     dx, dy = 2e-5, -4e-4  # the foot 0.4 mm into the ground and 0.02 mm forward
     sunk[0] += dx
     sunk[1] += dy
-    q_comp, v_comp = controller._sinkage_compensation(_obs(0.2 + t, sunk, v_td, True), q_ref,
-                                                      v_ref)
+    sinkage = controller.schedule(_obs(0.2 + t, sunk, v_td, True)).sinkage
+    assert sinkage is not None and sinkage.foothold == stance.foothold
+    q_comp, v_comp = sinkage.apply(sunk, q_ref, v_ref)
     params = robot.params
 
     def cog(foot, joints):

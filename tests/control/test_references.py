@@ -6,7 +6,8 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from pinhop.control.hopping import HoppingController, _References
+from pinhop.control.hopping import HoppingController
+from pinhop.control.interface import ReferenceTable
 from pinhop.model.coordinates import paper_to_q, paper_to_v
 from pinhop.model.dynamics import floating_base_inverse_dynamics
 from pinhop.model.robot import load_robot
@@ -22,7 +23,7 @@ def robot():
     return load_robot()
 
 
-def _hermite(table: _References, t: float):
+def _hermite(table: ReferenceTable, t: float):
     """Plain numpy cubic Hermite angles and linear rates / torques (the definition)."""
     s = t / table.step
     i = min(int(s), table.q_ref.shape[0] - 2)
@@ -41,7 +42,7 @@ def _hermite(table: _References, t: float):
 def test_references_at_matches_the_hermite_definition():
     rng = np.random.default_rng(42)
     n, step = 11, 0.02
-    table = _References(
+    table = ReferenceTable(
         (n - 1) * step, step, rng.normal(size=(n, 3)), rng.normal(size=(n, 3)),
         rng.normal(size=(n, 3)),
     )
