@@ -423,14 +423,12 @@ def run_experiment(
     duration = 3.0 * estimate + 1.0
     settle = 0.02  # s of stance logged after the last touch-down, for its footfall
 
-    def stop(observation: object, events: object) -> bool:
+    def stop(observation: object, events: object) -> float | bool:
+        # once the last flight has landed: end the run ``settle`` after its touch-down
         record = controller.records[-1] if controller.records else None
-        return bool(
-            controller.done
-            and record is not None
-            and record.touchdown_time is not None
-            and observation.time >= record.touchdown_time + settle  # type: ignore[attr-defined]
-        )
+        if controller.done and record is not None and record.touchdown_time is not None:
+            return record.touchdown_time + settle
+        return False
 
     result = sim.run(controller, q0, v0, duration, stop=stop)
     records = tuple(controller.records)

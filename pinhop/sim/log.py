@@ -215,6 +215,19 @@ class LogRecorder:
     def __len__(self) -> int:
         return self._size
 
+    def reserve(self, rows: int) -> None:
+        """Make room for ``rows`` more rows (the buffers double as often as needed)."""
+        capacity = self._capacity
+        while self._size + rows > capacity:
+            capacity *= 2
+        if capacity == self._capacity:
+            return
+        for name, buffer in self._buffers.items():
+            grown = np.zeros((capacity, *buffer.shape[1:]), dtype=buffer.dtype)
+            grown[: self._size] = buffer[: self._size]
+            self._buffers[name] = grown
+        self._capacity = capacity
+
     def append(
         self,
         t: float,
@@ -228,11 +241,7 @@ class LogRecorder:
     ) -> None:
         """Add one row (``zmp`` None where undefined)."""
         if self._size == self._capacity:
-            self._capacity *= 2
-            for name, buffer in self._buffers.items():
-                grown = np.zeros((self._capacity, *buffer.shape[1:]), dtype=buffer.dtype)
-                grown[: self._size] = buffer[: self._size]
-                self._buffers[name] = grown
+            self.reserve(1)
         i = self._size
         b = self._buffers
         b["t"][i] = t

@@ -56,6 +56,7 @@ into a :class:`~pinhop.errors.SimulationError`.
 
 from __future__ import annotations
 
+import ctypes
 import math
 import sys
 import time as _time
@@ -115,6 +116,7 @@ _NO_FORCE = np.zeros(2)
 _NO_FORCE.flags.writeable = False
 #: A speed (m/s or rad/s) no hopping motion reaches: beyond it the integration diverged.
 _DIVERGED_SPEED = 1e3
+_BACKENDS = ("auto", "python", "native")
 _INTEGRATORS: dict[str, type[LinearlyImplicitIntegrator] | type[SemiImplicitEulerIntegrator]] = {
     "implicit": LinearlyImplicitIntegrator,
     "euler": SemiImplicitEulerIntegrator,
@@ -130,7 +132,7 @@ _MODE_EVENTS = {
 }
 _PHASE_EVENTS = ("touch-down", "take-off")
 
-StopCondition = Callable[[Observation, Sequence[ContactEvent]], bool]
+StopCondition = Callable[[Observation, Sequence[ContactEvent]], "bool | float | None"]
 
 
 @dataclass(frozen=True)
@@ -221,6 +223,12 @@ class Simulator:
             calls the servos keep the last command, their references interpolated as
             ``q_ref + v_ref (t - t_command)``; integrator steps end on the control instants,
             and a touch-down or take-off calls the controller at once.
+        backend: ``"python"`` (this module's loop), ``"native"`` (the same loop compiled,
+            :mod:`pinhop.sim.native`: it needs a
+            :class:`~pinhop.control.interface.ScheduledController`, the implicit integrator,
+            ``control_period=None`` and a flat or step terrain) or ``"auto"`` (native when
+            it can run the setup and the library is built, else python). Both give the same
+            run to round-off; native is about 10x faster.
     """
 
     def __init__(
@@ -237,7 +245,14 @@ class Simulator:
         flight_projection: bool = True,
         lift_off_clearance: float = DEFAULT_LIFT_OFF_CLEARANCE,
         control_period: float | None = DEFAULT_CONTROL_PERIOD,
+        backend: str = "auto",
     ) -> None:
+        if backend not in _BACKENDS:
+            raise ConfigurationError(
+                f"Simulator backend must be one of {list(_BACKENDS)}, got {backend!r}"
+            )
+        self.backend = backend
+        self._native_model: Any = None
         if dt is not None:
             dt_flight = dt_stance = dt
         for name, value in (("dt_flight", dt_flight), ("dt_stance", dt_stance)):
@@ -301,8 +316,11 @@ class Simulator:
             q0: Initial configuration (nq,).
             v0: Initial velocity (nv,).
             duration: Simulated time [s], > 0.
-            stop: Optional ``stop(observation, events) -> bool``, called after each logged
-                step; True ends the run normally (e.g. after N touch-downs).
+            stop: Optional ``stop(observation, events)``: True ends the run normally (e.g.
+                after N touch-downs); a number ends it at that time [s]. The python backend
+                calls it after each logged step; the native one where it calls the
+                controller (the start, each touch-down and take-off, each schedule expiry).
+                A condition on the time alone should therefore answer with the end time.
             t0: Initial time [s].
 
         Returns:
@@ -317,8 +335,41 @@ class Simulator:
             raise ConfigurationError(
                 f"duration must be a positive number of seconds, got {duration}"
             )
-        run = _Run(self, controller, np.array(q0, dtype=float), np.array(v0, dtype=float), t0)
+        runner = _NativeRun if self.backend_for(controller) == "native" else _Run
+        run = runner(self, controller, np.array(q0, dtype=float), np.array(v0, dtype=float), t0)
         return run.execute(t0 + duration, stop)
+
+    def backend_for(self, controller: Controller) -> str:
+        """The backend :meth:`run` uses for ``controller``: ``"python"`` or ``"native"``.
+
+        Raises:
+            ConfigurationError: ``backend="native"`` was asked for but cannot run this setup.
+            NativeUnavailable: ``backend="native"`` was asked for and the library is missing.
+        """
+        from pinhop.sim import native
+
+        if self.backend == "python":
+            return "python"
+        if self.backend == "native":
+            native.check_supported(self, controller)
+            native.load()
+            return "native"
+        try:
+            native.check_supported(self, controller)
+        except ConfigurationError:
+            return "python"
+        return "native" if native.available() else "python"
+
+    def native_model(self) -> Any:
+        """The compiled model of this simulator (built on first use)."""
+        if self._native_model is None:
+            from pinhop.sim import native
+
+            profile = native.terrain_profile(self.ground.terrain)
+            if profile is None:
+                raise ConfigurationError("the native backend needs a flat or step terrain")
+            self._native_model = native.NativeModel(self.robot.model, *profile)
+        return self._native_model
 
 
 class _Run:
@@ -654,8 +705,10 @@ class _Run:
             if failure is not None:
                 self.failure = failure
                 break
-            if stop is not None and stop(observation, events):
-                break
+            if stop is not None:
+                now, t_end = _stop_verdict(stop(observation, events), t_end)
+                if now:
+                    break
             if self.t >= t_end - EVENT_TOLERANCE:
                 break
             # A fixed control period: steps end on the control instants.
@@ -682,8 +735,13 @@ class _Run:
                 shown = self.t
         bar.update(self.t - shown)
         bar.close()
+        return self.finish(start, "python")
+
+    def finish(self, start: float, backend: str) -> SimulationResult:
+        """The result of the run that began at ``perf_counter() == start``."""
         wall = _time.perf_counter() - start
         meta: dict[str, Any] = {
+            "backend": backend,
             "integrator": self.integrator.name,
             "dt_flight": self.sim.dt_flight,
             "dt_stance": self.sim.dt_stance,
@@ -694,3 +752,150 @@ class _Run:
         }
         log = self.recorder.finish(self.sim.robot.params, self.failure, meta)
         return SimulationResult(log, self.failure, wall, self.steps)
+
+
+def _stop_verdict(verdict: object, t_end: float) -> tuple[bool, float]:
+    """``(stop now, end time)`` from a stop condition's answer (bool, None or a time)."""
+    if verdict is None or isinstance(verdict, bool | np.bool_):
+        return bool(verdict), t_end
+    try:
+        when = float(verdict)  # type: ignore[arg-type]
+    except (TypeError, ValueError) as exc:
+        raise ConfigurationError(
+            f"a stop condition must return a bool or a time [s], got {verdict!r}"
+        ) from exc
+    if math.isnan(when):
+        raise ConfigurationError("a stop condition returned NaN as its end time")
+    return False, min(t_end, when)
+
+
+class _NativeRun(_Run):
+    """A run on the compiled backend: the same state, stepped by ``fastloop.cpp``.
+
+    The Python side keeps what is discrete: the controller (one schedule per phase), the
+    events, the stop condition and the failure messages. ``stop`` is polled where the
+    controller is called (each contact event and schedule expiry, and at the start), not
+    after every step; it may answer with an end time instead of True.
+    """
+
+    def execute(self, t_end: float, stop: StopCondition | None) -> SimulationResult:
+        """Run until ``t_end``, ``stop`` or a failure."""
+        from pinhop.sim import native as N
+
+        start = _time.perf_counter()
+        sim = self.sim
+        model = sim.native_model()
+        lib, handle = model.lib, model.handle
+        integrator = self.integrator
+        assert isinstance(integrator, LinearlyImplicitIntegrator)
+        mass = float(sum(inertia.mass for inertia in self.model.inertias))
+        gravity = np.asarray(self.model.gravity.linear, dtype=float)
+        cfg = N.config_array(sim, integrator.inertia_floor, mass, gravity)
+        lib.ph_set_config(handle, N._dptr(cfg))
+        state = np.zeros(N.S_SIZE)
+        state[N.S_T] = self.t
+        state[N.S_Q : N.S_Q + 6] = self.q
+        state[N.S_V : N.S_V + 5] = self.v
+        state[N.S_MODE] = self.mode
+        state[N.S_ANCHOR : N.S_ANCHOR + 2] = self.anchor
+        state[N.S_STEP_START_X] = self._step_start_x
+        state[N.S_LAST_ZMP] = math.nan
+        invariants = self.invariants
+        if invariants is not None and self.mode == FLIGHT:
+            state[N.S_INV_T0] = invariants._t0
+            state[N.S_INV_COM0 : N.S_INV_COM0 + 2] = invariants._com0
+            state[N.S_INV_VCOM0 : N.S_INV_VCOM0 + 2] = invariants._vcom0
+            state[N.S_INV_MU] = invariants._mu
+        duration = t_end - self.t
+        show = sim.progress
+        if show is None:
+            show = duration >= 5.0 and sys.stderr.isatty()
+        bar = tqdm(total=duration, unit="s", disable=not show, desc="simulating", leave=False)
+        shown = self.t
+        events = self.recorder.events
+        observation = self.observe()
+        self.controller.reset(observation)
+        schedule = self.controller.schedule(observation)  # type: ignore[attr-defined]
+        record_only = False
+        end = t_end
+        if stop is not None:
+            record_only, end = _stop_verdict(stop(observation, events), end)
+        failure_code = ctypes.c_int(0)
+        recorder = self.recorder
+        while True:
+            recorder.reserve(1)
+            buffers = recorder._buffers
+            state[N.S_LOG_SIZE] = len(recorder)
+            header = N.schedule_header(schedule)
+            code = lib.ph_run(
+                handle, N._dptr(state), N._dptr(header), N._dptr(schedule.table.rows),
+                end, int(record_only),
+                *(N._ptr(buffers[name]) for name in (
+                    "t", "q", "v", "tau", "phase", "foot", "grf", "zmp", "zmp_valid"
+                )),
+                recorder._capacity, ctypes.byref(failure_code),
+            )
+            recorder._size = int(state[N.S_LOG_SIZE])
+            self._sync(state)
+            if code == N.R_BUFFER:
+                continue
+            if code == N.R_ERROR:
+                raise SimulationError(model.error())
+            if code == N.R_FAILED:
+                torque = recorder._buffers["tau"][len(recorder) - 1]
+                self.failure = self.failure or self.check(torque) or FailureReport(
+                    self.t, N.FAILURES.get(failure_code.value, "failed"),
+                    "a failure criterion was violated (the native check; within round-off "
+                    "of its threshold)",
+                )
+                break
+            if code in (N.R_END, N.R_RECORDED):
+                break
+            if code == N.R_EVENT:
+                foot = state[N.S_EVENT_FOOT : N.S_EVENT_FOOT + 2].copy()
+                events.append(ContactEvent(float(state[N.S_EVENT_T]),
+                                           int(state[N.S_EVENT_KIND]), foot))
+                if state[N.S_RISER]:
+                    self.failure = FailureReport(
+                        self.t, "riser", f"the foot struck a riser of the terrain at x = "
+                        f"{state[N.S_RISER_X]:.4f} m "
+                        f"({1e3 * state[N.S_RISER_DEPTH]:.1f} mm below the upper level)"
+                    )
+            observation = self.observe()
+            try:
+                schedule = self.controller.schedule(observation)  # type: ignore[attr-defined]
+            except PinhopError as exc:
+                self.failure = FailureReport(
+                    self.t, "controller", f"the controller gave up: {exc}"
+                )
+                break
+            if self.failure is not None:
+                record_only = True
+            elif stop is not None:
+                record_only, end = _stop_verdict(stop(observation, events), end)
+            bar.update(self.t - shown)
+            shown = self.t
+        bar.update(self.t - shown)
+        bar.close()
+        return self.finish(start, "native")
+
+    def _sync(self, state: np.ndarray) -> None:
+        """Take the state the library left in ``state``."""
+        from pinhop.sim import native as N
+
+        self.t = float(state[N.S_T])
+        self.q = state[N.S_Q : N.S_Q + 6].copy()
+        self.v = state[N.S_V : N.S_V + 5].copy()
+        self.mode = int(state[N.S_MODE])
+        self.anchor = state[N.S_ANCHOR : N.S_ANCHOR + 2].copy()
+        self.slip = float(state[N.S_SLIP])
+        self._step_start_x = float(state[N.S_STEP_START_X])
+        zmp = float(state[N.S_LAST_ZMP])
+        self.last_zmp = None if math.isnan(zmp) else zmp
+        self.steps = int(state[N.S_STEPS])
+        self.foot, self.velocity = Simulator.foot_state(self.q, self.v)
+        self.contact = (
+            self.ground.force(self.foot, self.velocity, self.anchor)
+            if self.mode != FLIGHT
+            else None
+        )

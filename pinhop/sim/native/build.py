@@ -1,0 +1,138 @@
+"""Compile pinhop's native inner loop (``fastloop.cpp``) against Pinocchio's C++ headers.
+
+Used by the wheel's build hook (``hatch_build.py`` at the repository root, run by
+``pip install``) and by ``python -m pinhop.sim.native.build`` to rebuild in place. The
+library is header-only Pinocchio (no link against ``libpinocchio``): it needs a C++17
+compiler, the headers of Pinocchio and Boost (shipped in the ``pin`` wheel's
+``cmeel.prefix``) and of Eigen (the ``cmeel-eigen`` wheel). Without them the build fails
+with a message naming what is missing, and pinhop runs on its Python backend.
+
+This module must stay importable on its own (the build hook loads it by path, before pinhop
+is installed): standard library only.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import shutil
+import subprocess
+import sys
+import sysconfig
+import tempfile
+from pathlib import Path
+
+SOURCE = Path(__file__).with_name("fastloop.cpp")
+#: File name of the compiled library, next to the source.
+LIBRARY_NAME = "_fastloop" + (sysconfig.get_config_var("SHLIB_SUFFIX") or ".so")
+#: Definitions Pinocchio's CMake config adds for its Boost.Variant joint collection.
+DEFINES = (
+    "BOOST_MPL_LIMIT_LIST_SIZE=30",
+    "BOOST_MPL_LIMIT_VECTOR_SIZE=30",
+    "BOOST_MPL_CFG_NO_PREPROCESSED_HEADERS",
+    "NDEBUG",
+)
+
+
+class NativeBuildError(RuntimeError):
+    """The native library could not be built (the message says why)."""
+
+
+def source_hash(source: Path = SOURCE) -> str:
+    """First 16 hex digits of the SHA-256 of the source: stamps a build to its source."""
+    return hashlib.sha256(source.read_bytes()).hexdigest()[:16]
+
+
+def _prefixes(search: list[str]) -> list[Path]:
+    found = []
+    for entry in search:
+        prefix = Path(entry) / "cmeel.prefix"
+        if prefix.is_dir() and prefix not in found:
+            found.append(prefix)
+    return found
+
+
+def include_dirs(search: list[str] | None = None) -> list[Path]:
+    """Include directories of Pinocchio (with Boost) and Eigen on ``search`` (sys.path).
+
+    Raises:
+        NativeBuildError: A header tree is missing.
+    """
+    prefixes = _prefixes(search if search is not None else list(sys.path))
+    pinocchio = [p / "include" for p in prefixes if (p / "include/pinocchio/multibody.hpp").is_file()]
+    eigen = [p / "include/eigen3" for p in prefixes if (p / "include/eigen3/Eigen/Core").is_file()]
+    if not pinocchio:
+        raise NativeBuildError(
+            "Pinocchio's C++ headers were not found (the `pin` wheel's cmeel.prefix/include)"
+        )
+    if not eigen:
+        raise NativeBuildError(
+            "Eigen's headers were not found (install the `cmeel-eigen` wheel)"
+        )
+    return [pinocchio[0], eigen[0]]
+
+
+def compiler() -> str:
+    """The C++ compiler: ``$CXX``, else ``c++`` or ``g++`` on PATH."""
+    for candidate in (os.environ.get("CXX"), "c++", "g++", "clang++"):
+        if candidate and shutil.which(candidate):
+            return candidate
+    raise NativeBuildError("no C++ compiler found (set CXX, or install g++)")
+
+
+def build(output: Path, search: list[str] | None = None, verbose: bool = False) -> Path:
+    """Compile the library to ``output`` (atomically: a failed build leaves no file).
+
+    Args:
+        output: Path of the shared library to write.
+        search: Directories to look for the headers in (default ``sys.path``).
+        verbose: Print the compiler command.
+
+    Returns:
+        ``output``.
+
+    Raises:
+        NativeBuildError: No compiler, missing headers, or a compiler error (its output is
+            in the message).
+    """
+    cxx = compiler()
+    includes = include_dirs(search)
+    output = Path(output)
+    output.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp_name = tempfile.mkstemp(prefix=output.name + ".", suffix=".tmp", dir=output.parent)
+    os.close(fd)
+    command = [
+        cxx, "-O2", "-std=c++17", "-fPIC", "-shared", "-fvisibility=hidden",
+        *(f"-D{d}" for d in DEFINES),
+        f'-DPINHOP_SOURCE_HASH="{source_hash()}"',
+        *(f"-I{p}" for p in includes),
+        str(SOURCE), "-o", tmp_name,
+    ]
+    if verbose:
+        print(" ".join(command), file=sys.stderr)
+    try:
+        done = subprocess.run(command, capture_output=True, text=True, check=False)
+        if done.returncode != 0:
+            tail = "\n".join((done.stderr or done.stdout).splitlines()[-30:])
+            raise NativeBuildError(f"{cxx} failed (exit {done.returncode}):\n{tail}")
+        os.replace(tmp_name, output)
+    finally:
+        if os.path.exists(tmp_name):
+            os.unlink(tmp_name)
+    return output
+
+
+def main() -> int:
+    """Rebuild the library next to its source (for a source checkout)."""
+    target = SOURCE.with_name(LIBRARY_NAME)
+    try:
+        build(target, verbose=True)
+    except NativeBuildError as exc:
+        print(f"pinhop native build failed: {exc}", file=sys.stderr)
+        return 1
+    print(f"built {target}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
