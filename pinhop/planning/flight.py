@@ -36,7 +36,6 @@ from __future__ import annotations
 
 import math
 import numbers
-from collections.abc import Callable
 from dataclasses import dataclass
 from functools import cached_property, lru_cache
 from typing import NamedTuple
@@ -431,8 +430,9 @@ class FlightBoundary:
 
 def _as_time_array(t: float | np.ndarray, duration: float) -> np.ndarray:
     arr = np.asarray(t, dtype=float)
-    if not np.all(np.isfinite(arr)) or np.any(arr < -1e-12 * duration) or np.any(
-        arr > duration * (1.0 + 1e-12)
+    # min and max propagate NaN and reach +-inf, so two reductions check all three conditions
+    if arr.size and not (
+        arr.min() >= -1e-12 * duration and arr.max() <= duration * (1.0 + 1e-12)
     ):
         raise ConfigurationError(f"flight times must lie in [0, T_fl = {duration:.6g} s]")
     return arr
@@ -514,63 +514,81 @@ class FlightPlan:
         return plan
 
     # -- trajectories --------------------------------------------------------------------
+    #
+    # The public methods check ``t`` once and call the unchecked evaluators below. Results on
+    # the last time array seen are memoised per plan: the controller asks for the angles,
+    # their derivatives, theta3 and the foot on one grid, and the foot needs the angles and
+    # theta3 (a 24-node quadrature per time) again. Callers get copies of memoised arrays.
 
-    def joint_angles(
-        self, t: float | np.ndarray, derivative: int = 0
+    def _memo(self, t: np.ndarray) -> dict[tuple[str, int], object]:
+        """The memo of results on ``t`` (a checked float array), emptied when ``t`` changes."""
+        key = (t.shape, t.tobytes())
+        entry = self.__dict__.get("_evaluation_memo")
+        if entry is None or entry[0] != key:
+            entry = (key, {})
+            self.__dict__["_evaluation_memo"] = entry
+        return entry[1]
+
+    def _corrected_angles(
+        self, t: np.ndarray, derivative: int
     ) -> tuple[np.ndarray, np.ndarray]:
-        """Corrected steer functions (zeta12, zeta23) of eqs. (20)-(21), or their derivatives.
-
-        Args:
-            t: Time(s) in [0, T_fl] [s].
-            derivative: 0, 1 or 2 [rad, rad/s, rad/s^2].
-        """
-        t = _as_time_array(t, self.T_fl)
+        """Eqs. (20)-(21) at checked times ``t``, not memoised."""
         f = correction_profile(t, self.T_fl, self.t_star, derivative)
         return (
             np.asarray(self.theta12_polynomial.evaluate(t, derivative) + self.K12 * f),
             np.asarray(self.theta23_polynomial.evaluate(t, derivative) + self.K23 * f),
         )
 
-    def theta3(self, t: float | np.ndarray, derivative: int = 0) -> np.ndarray:
-        """Body angle theta3 along the plan, eqs. (16)-(17), or its first two derivatives.
+    def _angles_on(
+        self, t: np.ndarray, memo: dict, derivative: int
+    ) -> tuple[np.ndarray, np.ndarray]:
+        key = ("angles", derivative)
+        out = memo.get(key)
+        if out is None:
+            out = memo[key] = self._corrected_angles(t, derivative)
+        return out  # type: ignore[return-value]
 
-        The angle integrates eq. (16) from 0 to each t with a 24-node Gauss-Legendre rule
-        (about 1e-13 rad on section 4.1-like flights); the rate is eq. (16) itself and the
-        acceleration its exact time derivative.
-
-        Args:
-            t: Time(s) in [0, T_fl] [s].
-            derivative: 0, 1 or 2 [rad, rad/s, rad/s^2].
-        """
-        t = _as_time_array(t, self.T_fl)
+    def _theta3_on(self, t: np.ndarray, memo: dict, derivative: int) -> np.ndarray:
+        key = ("theta3", derivative)
+        out = memo.get(key)
+        if out is not None:
+            return out  # type: ignore[return-value]
         if derivative == 0:
             tq = t[..., None] * _DENSE_NODES
-            return self.takeoff_shape.theta3 + t * (self.theta3(tq, 1) @ _DENSE_WEIGHTS)
-        z12, z23 = self.joint_angles(t)
-        zd12, zd23 = self.joint_angles(t, 1)
-        rate = np.asarray(
-            analytic.theta3_rate(self.params, self.mu_G, z12, z23, zd12, zd23)  # eq. (16)
-        )
-        if derivative == 1:
-            return rate
-        if derivative != 2:
+            z12, z23 = self._corrected_angles(tq, 0)
+            zd12, zd23 = self._corrected_angles(tq, 1)
+            rate = np.asarray(
+                analytic.theta3_rate(self.params, self.mu_G, z12, z23, zd12, zd23)  # eq. (16)
+            )
+            out = self.takeoff_shape.theta3 + t * (rate @ _DENSE_WEIGHTS)
+        elif derivative == 1:
+            z12, z23 = self._angles_on(t, memo, 0)
+            zd12, zd23 = self._angles_on(t, memo, 1)
+            out = np.asarray(
+                analytic.theta3_rate(self.params, self.mu_G, z12, z23, zd12, zd23)  # eq. (16)
+            )
+        elif derivative == 2:
+            z12, z23 = self._angles_on(t, memo, 0)
+            zd12, zd23 = self._angles_on(t, memo, 1)
+            rate = self._theta3_on(t, memo, 1)
+            zdd12, zdd23 = self._angles_on(t, memo, 2)
+            a3, a23, a12 = analytic.momentum_coefficients(self.params, z12, z23)
+            (g3a, g3b), (g23a, g23b), (g12a, g12b) = analytic.momentum_coefficient_gradients(
+                self.params, z12, z23
+            )
+            a3dot = g3a * zd12 + g3b * zd23
+            a23dot = g23a * zd12 + g23b * zd23
+            a12dot = g12a * zd12 + g12b * zd23
+            # d/dt of eq. (16) with mu_G constant (eq. 6)
+            out = np.asarray(
+                (a23 * zdd23 + a12 * zdd12 + a23dot * zd23 + a12dot * zd12 - a3dot * rate) / a3
+            )
+        else:
             raise ValueError(f"derivative must be 0, 1 or 2, got {derivative}")
-        zdd12, zdd23 = self.joint_angles(t, 2)
-        a3, a23, a12 = analytic.momentum_coefficients(self.params, z12, z23)
-        (g3a, g3b), (g23a, g23b), (g12a, g12b) = analytic.momentum_coefficient_gradients(
-            self.params, z12, z23
-        )
-        a3dot = g3a * zd12 + g3b * zd23
-        a23dot = g23a * zd12 + g23b * zd23
-        a12dot = g12a * zd12 + g12b * zd23
-        # d/dt of eq. (16) with mu_G constant (eq. 6)
-        return np.asarray(
-            (a23 * zdd23 + a12 * zdd12 + a23dot * zd23 + a12dot * zd12 - a3dot * rate) / a3
-        )
+        memo[key] = out
+        return out
 
-    def cog(self, t: float | np.ndarray, derivative: int = 0) -> tuple[np.ndarray, np.ndarray]:
-        """Global COG (X_G, Y_G) on its parabola, eqs. (10)-(11), or its derivatives (7)-(8)."""
-        t = _as_time_array(t, self.T_fl)
+    def _cog_on(self, t: np.ndarray, derivative: int) -> tuple[np.ndarray, np.ndarray]:
         g = self.params.gravity
         nu = self.objective.velocity
         if derivative == 0:
@@ -584,52 +602,94 @@ class FlightPlan:
             return np.zeros_like(t), np.full_like(t, -g)
         raise ValueError(f"derivative must be 0, 1 or 2, got {derivative}")
 
-    def foot(self, t: float | np.ndarray, derivative: int = 0) -> tuple[np.ndarray, np.ndarray]:
-        """Foot point F (X_F, Y_F) along the plan (G minus eqs. (1)-(2)), or its derivatives."""
-        t = _as_time_array(t, self.T_fl)
-        z12, z23 = self.joint_angles(t)
-        th3 = self.theta3(t)
-        gx, gy = self.cog(t, derivative)
+    def _foot_on(
+        self, t: np.ndarray, memo: dict, derivative: int
+    ) -> tuple[np.ndarray, np.ndarray]:
+        key = ("foot", derivative)
+        out = memo.get(key)
+        if out is not None:
+            return out  # type: ignore[return-value]
+        z12, z23 = self._angles_on(t, memo, 0)
+        th3 = self._theta3_on(t, memo, 0)
+        gx, gy = self._cog_on(t, derivative)
         if derivative == 0:
             dx, dy = analytic.cog_offset(self.params, z12, z23, th3)
         else:
-            zd12, zd23 = self.joint_angles(t, 1)
-            th3d = self.theta3(t, 1)
+            zd12, zd23 = self._angles_on(t, memo, 1)
+            th3d = self._theta3_on(t, memo, 1)
             if derivative == 1:
                 dx, dy = analytic.cog_velocity(
                     self.params, z12, z23, th3, 0.0, 0.0, zd12, zd23, th3d
                 )
             else:
-                zdd12, zdd23 = self.joint_angles(t, 2)
+                zdd12, zdd23 = self._angles_on(t, memo, 2)
                 dx, dy = analytic.cog_acceleration(
                     self.params, z12, z23, th3, zd12, zd23, th3d, 0.0, 0.0, zdd12, zdd23,
-                    self.theta3(t, 2),
+                    self._theta3_on(t, memo, 2),
                 )
-        return np.asarray(gx - dx), np.asarray(gy - dy)
+        out = memo[key] = (np.asarray(gx - dx), np.asarray(gy - dy))
+        return out
+
+    def joint_angles(
+        self, t: float | np.ndarray, derivative: int = 0
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Corrected steer functions (zeta12, zeta23) of eqs. (20)-(21), or their derivatives.
+
+        Args:
+            t: Time(s) in [0, T_fl] [s].
+            derivative: 0, 1 or 2 [rad, rad/s, rad/s^2].
+        """
+        t = _as_time_array(t, self.T_fl)
+        z12, z23 = self._angles_on(t, self._memo(t), derivative)
+        return z12.copy(), z23.copy()
+
+    def theta3(self, t: float | np.ndarray, derivative: int = 0) -> np.ndarray:
+        """Body angle theta3 along the plan, eqs. (16)-(17), or its first two derivatives.
+
+        The angle integrates eq. (16) from 0 to each t with a 24-node Gauss-Legendre rule
+        (about 1e-13 rad on section 4.1-like flights); the rate is eq. (16) itself and the
+        acceleration its exact time derivative.
+
+        Args:
+            t: Time(s) in [0, T_fl] [s].
+            derivative: 0, 1 or 2 [rad, rad/s, rad/s^2].
+        """
+        t = _as_time_array(t, self.T_fl)
+        return self._theta3_on(t, self._memo(t), derivative).copy()
+
+    def cog(self, t: float | np.ndarray, derivative: int = 0) -> tuple[np.ndarray, np.ndarray]:
+        """Global COG (X_G, Y_G) on its parabola, eqs. (10)-(11), or its derivatives (7)-(8)."""
+        return self._cog_on(_as_time_array(t, self.T_fl), derivative)
+
+    def foot(self, t: float | np.ndarray, derivative: int = 0) -> tuple[np.ndarray, np.ndarray]:
+        """Foot point F (X_F, Y_F) along the plan (G minus eqs. (1)-(2)), or its derivatives."""
+        t = _as_time_array(t, self.T_fl)
+        x, y = self._foot_on(t, self._memo(t), derivative)
+        return x.copy(), y.copy()
 
     # -- boundary states -----------------------------------------------------------------
 
     def _boundary(self, time: float) -> FlightBoundary:
         t = np.array([time])
+        memo: dict = {}  # private: leaves the memo of the caller's grid in place
 
-        def at(fn: Callable[[np.ndarray, int], tuple[np.ndarray, np.ndarray]], d: int) -> tuple[
-            float, float
-        ]:
-            x, y = fn(t, d)
-            return float(x[0]), float(y[0])
+        def pair(xy: tuple[np.ndarray, np.ndarray]) -> tuple[float, float]:
+            return float(xy[0][0]), float(xy[1][0])
 
-        (p12, p23), (v12, v23), (a12, a23) = (at(self.joint_angles, d) for d in (0, 1, 2))
-        th3 = [float(self.theta3(t, d)[0]) for d in (0, 1, 2)]
+        (p12, p23), (v12, v23), (a12, a23) = (
+            pair(self._angles_on(t, memo, d)) for d in (0, 1, 2)
+        )
+        th3 = [float(self._theta3_on(t, memo, d)[0]) for d in (0, 1, 2)]
         return FlightBoundary(
             time=time,
             theta12=BoundaryState(p12, v12, a12),
             theta23=BoundaryState(p23, v23, a23),
             theta3=BoundaryState(th3[0], th3[1], th3[2]),
-            foot_position=at(self.foot, 0),
-            foot_velocity=at(self.foot, 1),
-            foot_acceleration=at(self.foot, 2),
-            cog_position=at(self.cog, 0),
-            cog_velocity=at(self.cog, 1),
+            foot_position=pair(self._foot_on(t, memo, 0)),
+            foot_velocity=pair(self._foot_on(t, memo, 1)),
+            foot_acceleration=pair(self._foot_on(t, memo, 2)),
+            cog_position=pair(self._cog_on(t, 0)),
+            cog_velocity=pair(self._cog_on(t, 1)),
         )
 
     @cached_property

@@ -534,6 +534,73 @@ def test_times_outside_the_flight(converged_plan):
         converged_plan.theta3(converged_plan.T_fl + 0.01)
     with pytest.raises(ConfigurationError):
         converged_plan.foot(np.array([-0.1, 0.0]))
+    for bad in (math.nan, math.inf, -math.inf):
+        for method in (converged_plan.joint_angles, converged_plan.theta3, converged_plan.foot,
+                       converged_plan.cog):
+            with pytest.raises(ConfigurationError, match=r"\[0, T_fl"):
+                method(np.array([0.0, bad]))
+
+
+def _evaluations(plan, t):
+    """Every trajectory method at every order on ``t``, in a fixed order."""
+    out = []
+    for d in (0, 1, 2):
+        out.extend(plan.joint_angles(t, d))
+        out.append(plan.theta3(t, d))
+        out.extend(plan.foot(t, d))
+        out.extend(plan.cog(t, d))
+    return out
+
+
+def test_repeated_evaluations_equal_fresh_ones(robot):
+    """Results memoised on one grid equal those of a plan that never saw the grid.
+
+    Each reference value comes from a new plan object (no memo) asked for that one value;
+    the memoised plan is asked in another order, across grid changes, after its previous
+    answers were overwritten in place, and with non-contiguous input.
+    """
+    def fresh():
+        return plan_flight(robot, PAPER_OBJECTIVE, PAPER_TAKEOFF, PAPER_TOUCHDOWN)
+
+    t = np.linspace(0.0, fresh().T_fl, 37)
+    calls = [(name, d) for d in (0, 1, 2) for name in ("joint_angles", "theta3", "foot", "cog")]
+    reference = []
+    for name, d in calls:
+        value = getattr(fresh(), name)(t, d)
+        reference.extend(value if isinstance(value, tuple) else [value])
+
+    plan = fresh()
+    for name, d in reversed(calls):  # the foot first: it fills the memo with its inputs
+        getattr(plan, name)(t, d)
+    for value in _evaluations(plan, t):
+        value[...] = np.nan  # a caller writing into a result must not reach the memo
+
+    def check(times, label):
+        for k, (got, want) in enumerate(zip(_evaluations(plan, times), reference, strict=True)):
+            np.testing.assert_array_equal(got, want, err_msg=f"{label}: evaluation {k}")
+
+    check(t, "memoised")
+    plan.theta3(t[::2], 1)  # another grid replaces the memo
+    plan.takeoff  # noqa: B018  boundary states use their own
+    check(np.stack([t, t]).T[:, 0], "after a grid change, non-contiguous times")
+
+
+def test_boundary_states_equal_the_trajectories_at_the_ends(converged_plan):
+    plan = converged_plan
+    for boundary, time in ((plan.takeoff, 0.0), (plan.touchdown, plan.T_fl)):
+        t = np.array([time])
+        assert boundary.time == time
+        for d, field in enumerate(("position", "velocity", "acceleration")):
+            z12, z23 = plan.joint_angles(t, d)
+            assert getattr(boundary.theta12, field) == z12[0], field
+            assert getattr(boundary.theta23, field) == z23[0], field
+            assert getattr(boundary.theta3, field) == plan.theta3(t, d)[0], field
+        for d, name in enumerate(("foot_position", "foot_velocity", "foot_acceleration")):
+            x, y = plan.foot(t, d)
+            assert getattr(boundary, name) == (x[0], y[0]), name
+        for d, name in enumerate(("cog_position", "cog_velocity")):
+            x, y = plan.cog(t, d)
+            assert getattr(boundary, name) == (x[0], y[0]), name
 
 
 def test_wrong_types():
