@@ -519,6 +519,8 @@ class FlightPlan:
     # the last time array seen are memoised per plan: the controller asks for the angles,
     # their derivatives, theta3 and the foot on one grid, and the foot needs the angles and
     # theta3 (a 24-node quadrature per time) again. Callers get copies of memoised arrays.
+    # The evaluators also take one Python float (boundary states): the same arithmetic as on
+    # an array of one time, without numpy's per-operation cost on 0-d arrays.
 
     def _memo(self, t: np.ndarray) -> dict[tuple[str, int], object]:
         """The memo of results on ``t`` (a checked float array), emptied when ``t`` changes."""
@@ -530,17 +532,17 @@ class FlightPlan:
         return entry[1]
 
     def _corrected_angles(
-        self, t: np.ndarray, derivative: int
+        self, t: np.ndarray | float, derivative: int
     ) -> tuple[np.ndarray, np.ndarray]:
         """Eqs. (20)-(21) at checked times ``t``, not memoised."""
         f = correction_profile(t, self.T_fl, self.t_star, derivative)
         return (
-            np.asarray(self.theta12_polynomial.evaluate(t, derivative) + self.K12 * f),
-            np.asarray(self.theta23_polynomial.evaluate(t, derivative) + self.K23 * f),
+            self.theta12_polynomial.evaluate(t, derivative) + self.K12 * f,  # type: ignore[return-value]
+            self.theta23_polynomial.evaluate(t, derivative) + self.K23 * f,
         )
 
     def _angles_on(
-        self, t: np.ndarray, memo: dict, derivative: int
+        self, t: np.ndarray | float, memo: dict, derivative: int
     ) -> tuple[np.ndarray, np.ndarray]:
         key = ("angles", derivative)
         out = memo.get(key)
@@ -548,25 +550,24 @@ class FlightPlan:
             out = memo[key] = self._corrected_angles(t, derivative)
         return out  # type: ignore[return-value]
 
-    def _theta3_on(self, t: np.ndarray, memo: dict, derivative: int) -> np.ndarray:
+    def _theta3_on(self, t: np.ndarray | float, memo: dict, derivative: int) -> np.ndarray:
         key = ("theta3", derivative)
         out = memo.get(key)
         if out is not None:
             return out  # type: ignore[return-value]
         if derivative == 0:
-            tq = t[..., None] * _DENSE_NODES
+            one = not isinstance(t, np.ndarray)
+            # one time (a boundary state): the nodes laid out as for an array of one time
+            tq = (np.array([[t]]) if one else t[..., None]) * _DENSE_NODES
             z12, z23 = self._corrected_angles(tq, 0)
             zd12, zd23 = self._corrected_angles(tq, 1)
-            rate = np.asarray(
-                analytic.theta3_rate(self.params, self.mu_G, z12, z23, zd12, zd23)  # eq. (16)
-            )
-            out = self.takeoff_shape.theta3 + t * (rate @ _DENSE_WEIGHTS)
+            rate = analytic.theta3_rate(self.params, self.mu_G, z12, z23, zd12, zd23)  # eq. (16)
+            integral = rate @ _DENSE_WEIGHTS
+            out = self.takeoff_shape.theta3 + t * (integral[0] if one else integral)
         elif derivative == 1:
             z12, z23 = self._angles_on(t, memo, 0)
             zd12, zd23 = self._angles_on(t, memo, 1)
-            out = np.asarray(
-                analytic.theta3_rate(self.params, self.mu_G, z12, z23, zd12, zd23)  # eq. (16)
-            )
+            out = analytic.theta3_rate(self.params, self.mu_G, z12, z23, zd12, zd23)  # eq. (16)
         elif derivative == 2:
             z12, z23 = self._angles_on(t, memo, 0)
             zd12, zd23 = self._angles_on(t, memo, 1)
@@ -580,15 +581,13 @@ class FlightPlan:
             a23dot = g23a * zd12 + g23b * zd23
             a12dot = g12a * zd12 + g12b * zd23
             # d/dt of eq. (16) with mu_G constant (eq. 6)
-            out = np.asarray(
-                (a23 * zdd23 + a12 * zdd12 + a23dot * zd23 + a12dot * zd12 - a3dot * rate) / a3
-            )
+            out = (a23 * zdd23 + a12 * zdd12 + a23dot * zd23 + a12dot * zd12 - a3dot * rate) / a3
         else:
             raise ValueError(f"derivative must be 0, 1 or 2, got {derivative}")
         memo[key] = out
         return out
 
-    def _cog_on(self, t: np.ndarray, derivative: int) -> tuple[np.ndarray, np.ndarray]:
+    def _cog_on(self, t: np.ndarray | float, derivative: int) -> tuple[np.ndarray, np.ndarray]:
         g = self.params.gravity
         nu = self.objective.velocity
         if derivative == 0:
@@ -596,6 +595,8 @@ class FlightPlan:
                 self.cog_takeoff[0] + nu * t,
                 self.cog_takeoff[1] + self.Ydot_G_to * t - 0.5 * g * t * t,
             )
+        if not isinstance(t, np.ndarray) and derivative in (1, 2):
+            return (nu, self.Ydot_G_to - g * t) if derivative == 1 else (0.0, -g)
         if derivative == 1:
             return np.full_like(t, nu), self.Ydot_G_to - g * t
         if derivative == 2:
@@ -603,7 +604,7 @@ class FlightPlan:
         raise ValueError(f"derivative must be 0, 1 or 2, got {derivative}")
 
     def _foot_on(
-        self, t: np.ndarray, memo: dict, derivative: int
+        self, t: np.ndarray | float, memo: dict, derivative: int
     ) -> tuple[np.ndarray, np.ndarray]:
         key = ("foot", derivative)
         out = memo.get(key)
@@ -627,7 +628,7 @@ class FlightPlan:
                     self.params, z12, z23, th3, zd12, zd23, th3d, 0.0, 0.0, zdd12, zdd23,
                     self._theta3_on(t, memo, 2),
                 )
-        out = memo[key] = (np.asarray(gx - dx), np.asarray(gy - dy))
+        out = memo[key] = (gx - dx, gy - dy)
         return out
 
     def joint_angles(
@@ -641,7 +642,7 @@ class FlightPlan:
         """
         t = _as_time_array(t, self.T_fl)
         z12, z23 = self._angles_on(t, self._memo(t), derivative)
-        return z12.copy(), z23.copy()
+        return np.array(z12), np.array(z23)
 
     def theta3(self, t: float | np.ndarray, derivative: int = 0) -> np.ndarray:
         """Body angle theta3 along the plan, eqs. (16)-(17), or its first two derivatives.
@@ -655,7 +656,10 @@ class FlightPlan:
             derivative: 0, 1 or 2 [rad, rad/s, rad/s^2].
         """
         t = _as_time_array(t, self.T_fl)
-        return self._theta3_on(t, self._memo(t), derivative).copy()
+        out = self._theta3_on(t, self._memo(t), derivative)
+        if derivative == 0 and not isinstance(out, np.ndarray):
+            return out  # a numpy scalar for one time given as a number
+        return np.array(out)
 
     def cog(self, t: float | np.ndarray, derivative: int = 0) -> tuple[np.ndarray, np.ndarray]:
         """Global COG (X_G, Y_G) on its parabola, eqs. (10)-(11), or its derivatives (7)-(8)."""
@@ -665,21 +669,23 @@ class FlightPlan:
         """Foot point F (X_F, Y_F) along the plan (G minus eqs. (1)-(2)), or its derivatives."""
         t = _as_time_array(t, self.T_fl)
         x, y = self._foot_on(t, self._memo(t), derivative)
-        return x.copy(), y.copy()
+        return np.array(x), np.array(y)
 
     # -- boundary states -----------------------------------------------------------------
 
     def _boundary(self, time: float) -> FlightBoundary:
-        t = np.array([time])
+        # The evaluators on a Python float: the same arithmetic as on an array of one time,
+        # without numpy's per-operation overhead (except for the 24 quadrature nodes).
+        t = float(time)
         memo: dict = {}  # private: leaves the memo of the caller's grid in place
 
         def pair(xy: tuple[np.ndarray, np.ndarray]) -> tuple[float, float]:
-            return float(xy[0][0]), float(xy[1][0])
+            return float(xy[0]), float(xy[1])
 
         (p12, p23), (v12, v23), (a12, a23) = (
             pair(self._angles_on(t, memo, d)) for d in (0, 1, 2)
         )
-        th3 = [float(self._theta3_on(t, memo, d)[0]) for d in (0, 1, 2)]
+        th3 = [float(self._theta3_on(t, memo, d)) for d in (0, 1, 2)]
         return FlightBoundary(
             time=time,
             theta12=BoundaryState(p12, v12, a12),
