@@ -48,7 +48,7 @@ from pinhop.model import analytic
 from pinhop.model.coordinates import Shape, paper_to_a, paper_to_q, paper_to_v
 from pinhop.model.robot import Robot, RobotParameters
 from pinhop.planning.polynomials import BoundaryState, QuinticPolynomial
-from pinhop.planning.pullup import correction_profile, pullup_gains
+from pinhop.planning.pullup import _correction_profiles, correction_profile, pullup_gains
 
 # ---------------------------------------------------------------------------------------------
 # Quadrature and evaluation grids (normalised time s = t / T_fl in [0, 1]), built once.
@@ -532,14 +532,17 @@ class FlightPlan:
         return entry[1]
 
     def _corrected_angles(
-        self, t: np.ndarray | float, derivative: int
-    ) -> tuple[np.ndarray, np.ndarray]:
-        """Eqs. (20)-(21) at checked times ``t``, not memoised."""
-        f = correction_profile(t, self.T_fl, self.t_star, derivative)
-        return (
-            self.theta12_polynomial.evaluate(t, derivative) + self.K12 * f,  # type: ignore[return-value]
-            self.theta23_polynomial.evaluate(t, derivative) + self.K23 * f,
-        )
+        self, t: np.ndarray | float, derivatives: tuple[int, ...]
+    ) -> list[tuple[np.ndarray, np.ndarray]]:
+        """Eqs. (20)-(21) at checked times ``t`` for each order in ``derivatives``, not memoised."""
+        profiles = _correction_profiles(t, self.T_fl, self.t_star, derivatives)
+        knee = self.theta12_polynomial._evaluate_orders(t, derivatives)
+        hip = self.theta23_polynomial._evaluate_orders(t, derivatives)
+        K12, K23 = self.K12, self.K23
+        return [
+            (x12 + K12 * f, x23 + K23 * f)  # type: ignore[misc]
+            for x12, x23, f in zip(knee, hip, profiles, strict=True)
+        ]
 
     def _angles_on(
         self, t: np.ndarray | float, memo: dict, derivative: int
@@ -547,7 +550,7 @@ class FlightPlan:
         key = ("angles", derivative)
         out = memo.get(key)
         if out is None:
-            out = memo[key] = self._corrected_angles(t, derivative)
+            out = memo[key] = self._corrected_angles(t, (derivative,))[0]
         return out  # type: ignore[return-value]
 
     def _theta3_on(self, t: np.ndarray | float, memo: dict, derivative: int) -> np.ndarray:
@@ -559,8 +562,7 @@ class FlightPlan:
             one = not isinstance(t, np.ndarray)
             # one time (a boundary state): the nodes laid out as for an array of one time
             tq = (np.array([[t]]) if one else t[..., None]) * _DENSE_NODES
-            z12, z23 = self._corrected_angles(tq, 0)
-            zd12, zd23 = self._corrected_angles(tq, 1)
+            (z12, z23), (zd12, zd23) = self._corrected_angles(tq, (0, 1))
             rate = analytic.theta3_rate(self.params, self.mu_G, z12, z23, zd12, zd23)  # eq. (16)
             integral = rate @ _DENSE_WEIGHTS
             out = self.takeoff_shape.theta3 + t * (integral[0] if one else integral)

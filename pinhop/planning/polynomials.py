@@ -61,9 +61,21 @@ class QuinticPolynomial:
 
     def evaluate(self, t: float | np.ndarray, derivative: int = 0) -> float | np.ndarray:
         """Value (``derivative = 0``), rate (1) or second derivative (2) at time(s) ``t``."""
-        c0, c1, c2, c3, c4, c5 = self.coefficients
         T = self.duration
         s = np.asarray(t, dtype=float) / T if not isinstance(t, float) else t / T
+        return self._at_normalised(s, derivative)
+
+    def _evaluate_orders(
+        self, t: float | np.ndarray, derivatives: tuple[int, ...]
+    ) -> list[float | np.ndarray]:
+        """``[evaluate(t, d) for d in derivatives]``, normalising the time once."""
+        T = self.duration
+        s = np.asarray(t, dtype=float) / T if not isinstance(t, float) else t / T
+        return [self._at_normalised(s, d) for d in derivatives]
+
+    def _at_normalised(self, s: float | np.ndarray, derivative: int) -> float | np.ndarray:
+        c0, c1, c2, c3, c4, c5 = self.coefficients
+        T = self.duration
         if derivative == 0:
             out = c0 + s * (c1 + s * (c2 + s * (c3 + s * (c4 + s * c5))))
         elif derivative == 1:

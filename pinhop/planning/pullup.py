@@ -48,6 +48,13 @@ def correction_profile(
     Returns:
         f, f' or f'' at ``t``, same shape as ``t``.
     """
+    return _correction_profiles(t, duration, t_star, (derivative,))[0]
+
+
+def _correction_profiles(
+    t: float | np.ndarray, duration: float, t_star: float, derivatives: tuple[int, ...]
+) -> list[float | np.ndarray]:
+    """``[correction_profile(t, duration, t_star, d) for d in derivatives]``, sharing powers."""
     T = duration
     ts = t_star
     kappa = 1.0 / ts - 1.0 / (T - ts)
@@ -55,16 +62,25 @@ def correction_profile(
     t = np.asarray(t, dtype=float) if not isinstance(t, float) else t
     p = t * (T - t)  # u = p^3 * scale
     lin = 1.0 - 3.0 * (t - ts) * kappa
-    if derivative == 0:
-        return lin * p**3 * scale
-    dp = T - 2.0 * t
-    du = 3.0 * p**2 * dp * scale
-    if derivative == 1:
-        return -3.0 * kappa * p**3 * scale + lin * du
-    if derivative == 2:
-        ddu = (6.0 * p * dp**2 - 6.0 * p**2) * scale
-        return -6.0 * kappa * du + lin * ddu
-    raise ValueError(f"derivative must be 0, 1 or 2, got {derivative}")
+    out: list[float | np.ndarray] = []
+    p3 = dp = du = None
+    for derivative in derivatives:
+        if derivative not in (0, 1, 2):
+            raise ValueError(f"derivative must be 0, 1 or 2, got {derivative}")
+        if derivative < 2 and p3 is None:
+            p3 = p**3
+        if derivative == 0:
+            out.append(lin * p3 * scale)
+            continue
+        if du is None:
+            dp = T - 2.0 * t
+            du = 3.0 * p**2 * dp * scale
+        if derivative == 1:
+            out.append(-3.0 * kappa * p3 * scale + lin * du)
+        else:
+            ddu = (6.0 * p * dp**2 - 6.0 * p**2) * scale
+            out.append(-6.0 * kappa * du + lin * ddu)
+    return out
 
 
 class PullUpCandidate(NamedTuple):

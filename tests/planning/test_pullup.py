@@ -17,7 +17,12 @@ from pinhop.planning.flight import (
     FlightSettings,
     plan_flight,
 )
-from pinhop.planning.pullup import correction_profile, pullup_candidates, pullup_gains
+from pinhop.planning.pullup import (
+    _correction_profiles,
+    correction_profile,
+    pullup_candidates,
+    pullup_gains,
+)
 
 
 @pytest.mark.parametrize("duration, fraction", [(0.2, 0.5), (0.2, 0.3), (0.35, 0.62), (1.0, 0.8)])
@@ -152,3 +157,17 @@ def test_no_knee_preserving_solution_raises():
 def test_static_lower_leg_raises():
     with pytest.raises(InfeasibleHopError, match="B1 = 0"):
         pullup_gains(0.3336, 0.2389, 0.5, 0.0, 1.3, 1.6, 0.5, 0.2, 1.0)
+
+
+def test_orders_evaluated_together_equal_each_alone():
+    """The shared-power evaluation gives each order exactly, in any order and repetition."""
+    T, ts = 0.2, 0.07
+    t = np.linspace(0.0, T, 23)
+    for orders in ((0, 1), (1, 0), (2, 0, 1), (1, 1)):
+        together = _correction_profiles(t, T, ts, orders)
+        for d, got in zip(orders, together, strict=True):
+            np.testing.assert_array_equal(got, correction_profile(t, T, ts, d), err_msg=str(orders))
+        assert _correction_profiles(0.05, T, ts, orders)[0] == correction_profile(0.05, T, ts,
+                                                                                orders[0])
+    with pytest.raises(ValueError):
+        _correction_profiles(t, T, ts, (0, 3))
