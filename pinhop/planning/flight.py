@@ -558,7 +558,9 @@ class FlightPlan:
         out = memo.get(key)
         if out is not None:
             return out  # type: ignore[return-value]
-        if derivative == 0:
+        if derivative == 0 and not isinstance(t, np.ndarray) and t == 0.0:
+            out = self.takeoff_shape.theta3  # the integral from 0 to 0 (take-off state)
+        elif derivative == 0:
             one = not isinstance(t, np.ndarray)
             # one time (a boundary state): the nodes laid out as for an array of one time
             tq = (np.array([[t]]) if one else t[..., None]) * _DENSE_NODES
