@@ -17,6 +17,9 @@ from pathlib import Path
 
 import pinocchio as pin
 
+from pinhop.sim import native
+from pinhop.sim.native.build import LIBRARY_NAME
+
 WHEEL_URDF = "pinhop/data/planar_hopper.urdf"
 
 # Runs inside the installed copy; prints what it found as JSON for the parent to compare.
@@ -35,6 +38,8 @@ _PROBE = textwrap.dedent(
         "nv": model.nv,
         "joints": [str(name) for name in model.names],
         "mass": sum(inertia.mass for inertia in model.inertias),
+        "native": __import__("pinhop.sim.native").sim.native.unavailable_reason(),
+        "native_file": __import__("pinhop.sim.native").sim.native.__file__,
     }))
     """
 )
@@ -58,7 +63,14 @@ def test_wheel_ships_urdf_and_installed_copy_loads_it(repo_root: Path, tmp_path:
     elsewhere.mkdir()
 
     pip = [sys.executable, "-m", "pip"]
-    _run([*pip, "wheel", "--no-deps", "-w", str(wheel_dir), str(repo_root)])
+    env = dict(os.environ)
+    built = repo_root / "pinhop" / "sim" / "native" / LIBRARY_NAME
+    if native.available():
+        # the checkout's library is of this very source: the wheel takes a copy instead of
+        # compiling it again (a minute); `make install` compiles it in CI
+        env["PINHOP_NATIVE_PREBUILT"] = str(built)
+        env["PINHOP_REQUIRE_NATIVE"] = "1"
+    _run([*pip, "wheel", "--no-deps", "-w", str(wheel_dir), str(repo_root)], env=env)
     wheels = sorted(wheel_dir.glob("pinhop-*.whl"))
     assert len(wheels) == 1, f"expected one pinhop wheel, found {wheels}"
 
@@ -67,6 +79,10 @@ def test_wheel_ships_urdf_and_installed_copy_loads_it(repo_root: Path, tmp_path:
         names = wheel.namelist()
         assert WHEEL_URDF in names, f"{WHEEL_URDF} missing from wheel; it holds {names}"
         assert "pinhop/paths.py" in names, f"pinhop/paths.py missing from wheel; it holds {names}"
+        library = f"pinhop/sim/native/{LIBRARY_NAME}"
+        if native.available():
+            assert library in names, f"{library} missing from the wheel"
+            assert not wheels[0].name.endswith("-none-any.whl"), "a wheel with a library is tagged pure"
         assert wheel.read(WHEEL_URDF) == source_urdf.read_bytes(), (
             "the URDF in the wheel differs from urdf/planar_hopper.urdf"
         )
@@ -96,3 +112,7 @@ def test_wheel_ships_urdf_and_installed_copy_loads_it(repo_root: Path, tmp_path:
     assert abs(found["mass"] - source_mass) <= 1e-12, (
         f"installed mass {found['mass']} != source mass {source_mass}"
     )
+    if native.available():
+        # the wheel's compiled backend loads from the install (not from the checkout)
+        assert found["native"] is None, found["native"]
+        assert found["native_file"].startswith(str(target)), found["native_file"]

@@ -45,6 +45,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument(
         "--no-viz", action="store_true", help="write only log.npz and summary.json"
     )
+    parser.add_argument(
+        "--backend", choices=("auto", "native", "python"), default="auto",
+        help="simulation backend (default auto: the compiled one when built)",
+    )
     parser.add_argument("--json", action="store_true", help="print the summary as JSON")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
     parser.set_defaults(func=run)
@@ -81,7 +85,9 @@ def run(args: argparse.Namespace) -> int:
         args.out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise ConfigurationError(f"--out {args.out}: cannot create the folder: {exc}") from exc
-    result = run_experiment(config, progress=False if args.quiet else None)
+    result = run_experiment(
+        config, progress=False if args.quiet else None, backend=args.backend
+    )
     try:
         written = write_outputs(result, args.out, plugins=not args.no_viz)
     except OSError as exc:

@@ -570,12 +570,17 @@ class HoldPostureController:
     def reset(self, observation: Observation) -> None:
         """Nothing to reset: the controller has no state."""
 
+    def schedule(self, observation: Observation) -> CommandSchedule:
+        """The posture held from ``observation.time`` on, for as long as the run lasts."""
+        command = JointCommand(q_ref=self.posture, kp=self.kp, kd=self.kd)  # validates
+        window = None
+        if self.foot_length is not None:
+            window = (-self.foot_length[1], self.foot_length[0])
+        return CommandSchedule(
+            observation.time, ReferenceTable.constant(command.q_ref), command.kp, command.kd,
+            window,
+        )
+
     def command(self, observation: Observation) -> JointCommand:
         """PD about :attr:`posture`, ankle torque bounded by the ZMP condition."""
-        bounds = None
-        if self.foot_length is not None:
-            r_y = max(float(observation.contact.force[1]), 0.0)
-            bounds = (-self.foot_length[1] * r_y, self.foot_length[0] * r_y)
-        return JointCommand(
-            q_ref=self.posture, kp=self.kp, kd=self.kd, ankle_torque_bounds=bounds
-        )
+        return self.schedule(observation).command(observation)

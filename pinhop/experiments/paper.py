@@ -236,6 +236,7 @@ class ExperimentResult:
             "failure": None
             if failure is None
             else {"time": failure.time, "kind": failure.kind, "reason": failure.reason},
+            "backend": self.simulation.log.meta.get("backend"),
             "simulated_time": self.simulation.simulated_time,
             "wall_time": self.simulation.wall_time,
             "realtime_factor": self.simulation.realtime_factor,
@@ -392,7 +393,10 @@ def planned_arrays(log: SimulationLog, records: tuple[HopRecord, ...]) -> dict[s
 
 
 def run_experiment(
-    config: ExperimentConfig, robot: Robot | None = None, progress: bool | None = None
+    config: ExperimentConfig,
+    robot: Robot | None = None,
+    progress: bool | None = None,
+    backend: str = "auto",
 ) -> ExperimentResult:
     """Run ``config`` closed loop and measure every hop.
 
@@ -404,6 +408,8 @@ def run_experiment(
         config: The experiment.
         robot: The robot; default :func:`load_robot`.
         progress: Show a progress bar (None: automatic).
+        backend: Simulation backend, ``"auto"``, ``"native"`` or ``"python"``
+            (:class:`~pinhop.sim.simulator.Simulator`).
 
     Returns:
         The result with its per-hop metrics.
@@ -418,6 +424,7 @@ def run_experiment(
         dt_flight=config.dt_flight,
         dt_stance=config.dt_stance,
         progress=progress,
+        backend=backend,
     )
     estimate = sum(h.objective.step_length / h.objective.velocity for h in config.hops)
     duration = 3.0 * estimate + 1.0

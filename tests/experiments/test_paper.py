@@ -15,6 +15,7 @@ import sys
 
 import numpy as np
 import pytest
+from native_support import require_native
 
 from pinhop.cli import main
 from pinhop.control.hopping import ControllerSettings, TrackingGains
@@ -38,13 +39,20 @@ SUMMARY_HOP_KEYS = {
 }
 
 
-def _run(config: ExperimentConfig):
-    return run_experiment(config, progress=False)
+def _run(config: ExperimentConfig, backend: str = "auto"):
+    return run_experiment(config, progress=False, backend=backend)
 
 
-@pytest.fixture(scope="module")
-def steady():
-    return _run(steady_state(STEADY_HOPS))
+# Both backends must pass the section 4.1 acceptance on their own: they agree to round-off
+# over the first hops (tests/sim/test_native.py), then the closed loop's amplification of
+# round-off lets them part by up to ~1 mm in footholds (measured 0.8 mm after 20 hops).
+@pytest.fixture(scope="module", params=["native", "python"])
+def steady(request):
+    if request.param == "native":
+        require_native()
+    result = _run(steady_state(STEADY_HOPS), request.param)
+    assert result.simulation.log.meta["backend"] == request.param
+    return result
 
 
 @pytest.fixture(scope="module")
@@ -124,7 +132,7 @@ def test_halving_the_step_moves_footholds_less_than_1_mm(steady):
     config = steady_state(HALVED_HOPS)
     halved = _run(dataclasses.replace(
         config, dt_flight=config.dt_flight / 2, dt_stance=config.dt_stance / 2
-    ))
+    ), steady.simulation.log.meta["backend"])
     assert halved.ok, halved.simulation.failure
     full = np.array([r.foothold for r in steady.records[:HALVED_HOPS]])
     half = np.array([r.foothold for r in halved.records[:HALVED_HOPS]])

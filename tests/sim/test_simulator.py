@@ -167,11 +167,36 @@ def test_stop_condition_and_events(robot):
     def stop(observation, events):
         return any(e.kind == TOUCHDOWN for e in events) and observation.time > 0.1
 
-    result = Simulator(robot).run(controller, q0, np.zeros(5), 2.0, stop=stop)
+    # a condition on the time is polled after every step by the python backend only
+    result = Simulator(robot, backend="python").run(controller, q0, np.zeros(5), 2.0, stop=stop)
     assert result.ok and 0.1 < result.log.t[-1] < 0.1 + 1e-3 + 1e-12
     kinds = [e.kind for e in result.events]
     assert kinds[0] == TOUCHDOWN and TAKEOFF not in kinds[:1]
     assert result.log.phase[0] == 0 and result.log.phase[-1] == 1
+
+
+@pytest.mark.parametrize("backend", ["python", "native"])
+def test_a_stop_condition_may_answer_with_the_end_time(robot, backend, native_or_skip):
+    q0 = standing_configuration(robot, height=0.02)
+    controller = posture_controller(robot, q0)
+
+    def stop(observation, events):
+        # polled at the touch-down by both backends: end the run at t = 0.1 s
+        return 0.1 if any(e.kind == TOUCHDOWN for e in events) else False
+
+    sim = Simulator(robot, backend=backend)
+    result = sim.run(controller, q0, np.zeros(5), 2.0, stop=stop)
+    assert result.ok and result.log.meta["backend"] == backend
+    assert result.log.t[-1] == pytest.approx(0.1, abs=1e-12)  # the last step ends on it
+    assert result.events[0].kind == TOUCHDOWN and result.events[0].time < 0.1
+
+
+def test_a_stop_condition_with_a_bad_answer_is_rejected(robot):
+    q0 = standing_configuration(robot, height=0.02)
+    with pytest.raises(ConfigurationError, match="bool or a time"):
+        Simulator(robot).run(
+            posture_controller(robot, q0), q0, np.zeros(5), 0.1, stop=lambda o, e: "soon"
+        )
 
 
 @pytest.mark.parametrize(

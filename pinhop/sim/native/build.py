@@ -95,6 +95,9 @@ def build(output: Path, search: list[str] | None = None, verbose: bool = False) 
         NativeBuildError: No compiler, missing headers, or a compiler error (its output is
             in the message).
     """
+    prebuilt = os.environ.get("PINHOP_NATIVE_PREBUILT")
+    if prebuilt:
+        return _copy_prebuilt(Path(prebuilt), Path(output))
     cxx = compiler()
     includes = include_dirs(search)
     output = Path(output)
@@ -115,6 +118,39 @@ def build(output: Path, search: list[str] | None = None, verbose: bool = False) 
         if done.returncode != 0:
             tail = "\n".join((done.stderr or done.stdout).splitlines()[-30:])
             raise NativeBuildError(f"{cxx} failed (exit {done.returncode}):\n{tail}")
+        os.replace(tmp_name, output)
+    finally:
+        if os.path.exists(tmp_name):
+            os.unlink(tmp_name)
+    return output
+
+
+def _copy_prebuilt(library: Path, output: Path) -> Path:
+    """Copy an already built library of this very source (``PINHOP_NATIVE_PREBUILT``).
+
+    For builds that would otherwise compile the same source again (the packaging test
+    builds a wheel from the checkout): the library must load and carry this source's hash.
+    """
+    import ctypes
+
+    if not library.is_file():
+        raise NativeBuildError(f"PINHOP_NATIVE_PREBUILT={library}: no such file")
+    try:
+        lib = ctypes.CDLL(str(library))
+        lib.ph_source_hash.restype = ctypes.c_char_p
+        built = lib.ph_source_hash().decode()
+    except (OSError, AttributeError) as exc:
+        raise NativeBuildError(f"PINHOP_NATIVE_PREBUILT={library} does not load: {exc}") from exc
+    if built != source_hash():
+        raise NativeBuildError(
+            f"PINHOP_NATIVE_PREBUILT={library} was built from source {built}, not "
+            f"{source_hash()}"
+        )
+    output.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp_name = tempfile.mkstemp(prefix=output.name + ".", suffix=".tmp", dir=output.parent)
+    os.close(fd)
+    try:
+        shutil.copyfile(library, tmp_name)
         os.replace(tmp_name, output)
     finally:
         if os.path.exists(tmp_name):

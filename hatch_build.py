@@ -1,0 +1,66 @@
+"""Wheel build hook: compile pinhop's native inner loop (pinhop/sim/native/fastloop.cpp).
+
+Runs inside ``pip install`` (hatchling's custom build hook). The compiler logic lives in
+``pinhop/sim/native/build.py``, loaded by path (pinhop itself is not importable here).
+
+* A regular wheel carries the compiled library and is tagged for this platform.
+* An editable install (``pip install -e .``, what ``make install`` does) writes the library
+  next to its source in the checkout, where the editable package imports it from.
+* Without a C++17 compiler or the headers the build goes on without the library (pinhop
+  then runs its Python backend, ~10x slower) unless ``PINHOP_REQUIRE_NATIVE=1``, which makes
+  it an error (``.ci/run`` sets it).
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import os
+import sys
+import tempfile
+from pathlib import Path
+
+from hatchling.builders.hooks.plugin.interface import BuildHookInterface
+
+
+def _builder(root: Path):  # noqa: ANN202 - a module object
+    path = root / "pinhop" / "sim" / "native" / "build.py"
+    spec = importlib.util.spec_from_file_location("_pinhop_native_build", path)
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+class NativeBuildHook(BuildHookInterface):
+    """Compile the native library into the wheel (or into the checkout when editable)."""
+
+    PLUGIN_NAME = "custom"
+
+    def initialize(self, version: str, build_data: dict) -> None:
+        if self.target_name != "wheel":
+            return
+        root = Path(self.root)
+        builder = _builder(root)
+        required = os.environ.get("PINHOP_REQUIRE_NATIVE", "") not in ("", "0")
+        if version == "editable":
+            target = root / "pinhop" / "sim" / "native" / builder.LIBRARY_NAME
+        else:
+            target = Path(tempfile.mkdtemp(prefix="pinhop-native-")) / builder.LIBRARY_NAME
+        print("pinhop: compiling the native inner loop (about a minute)...", file=sys.stderr)
+        try:
+            builder.build(target)
+        except builder.NativeBuildError as exc:
+            if required:
+                raise
+            print(
+                f"pinhop: WARNING: the native backend was not built ({exc}); pinhop will "
+                "run its Python backend",
+                file=sys.stderr,
+            )
+            return
+        build_data["pure_python"] = False
+        build_data["infer_tag"] = True
+        if version != "editable":
+            build_data["force_include"][str(target)] = (
+                f"pinhop/sim/native/{builder.LIBRARY_NAME}"
+            )

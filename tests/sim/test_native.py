@@ -1,0 +1,235 @@
+"""The compiled backend against the Python one: the same runs, state for state.
+
+fastloop.cpp ports the Python loop operation for operation, so the two backends differ by
+round-off only: numpy/LAPACK against Eigen in the dense solves, and the libpinocchio
+build of the Python bindings against the header-only one compiled here. The tolerances
+below are a few orders of magnitude above the differences measured on these runs, and
+many below any physical effect.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pinocchio as pin
+import pytest
+from simhelpers import posture_controller, standing_configuration
+
+from pinhop.control.hopping import HoppingController
+from pinhop.control.interface import (
+    CommandSchedule,
+    JointCommand,
+    Observation,
+    ReferenceTable,
+    joint_positions,
+)
+from pinhop.errors import ConfigurationError
+from pinhop.experiments.paper import steady_state
+from pinhop.model.robot import load_robot
+from pinhop.sim import native
+from pinhop.sim.ground import GroundParameters
+from pinhop.sim.simulator import FailureCriteria, Simulator
+from pinhop.sim.terrain import StepTerrain
+
+
+class ScheduledConstant:
+    """A constant command (no ankle bounds) as a schedule, for both backends."""
+
+    def __init__(self, command: JointCommand) -> None:
+        self._command = command
+
+    def reset(self, observation: Observation) -> None:
+        pass
+
+    def schedule(self, observation: Observation) -> CommandSchedule:
+        c = self._command
+        n = 2
+        table = ReferenceTable(
+            0.0, 1.0, np.tile(c.q_ref, (n, 1)), np.zeros((n, 3)), np.tile(c.tau_ff, (n, 1))
+        )
+        return CommandSchedule(0.0, table, c.kp, c.kd)
+
+    def command(self, observation: Observation) -> JointCommand:
+        return self.schedule(observation).command(observation)
+
+
+def _tilted_robot(angle: float):
+    robot = load_robot()
+    g = robot.params.gravity
+    robot.model.gravity = pin.Motion(np.array([g * math.sin(angle), -g * math.cos(angle), 0.0]),
+                                     np.zeros(3))
+    return robot
+
+
+def _both(robot, make_controller, q0, v0, duration, stop=None, **options):
+    results = {}
+    for backend in ("python", "native"):
+        sim = Simulator(robot, backend=backend, progress=False, **options)
+        results[backend] = sim.run(make_controller(), q0, v0, duration, stop=stop)
+        assert results[backend].log.meta["backend"] == backend
+    return results["python"], results["native"]
+
+
+def _assert_same_run(a, b, q_tol=1e-9, v_tol=1e-7, force_tol=1e-5):
+    # the same steps, events and outcome
+    assert len(a.log) == len(b.log), (len(a.log), len(b.log))
+    assert a.steps == b.steps
+    assert [e.kind for e in a.events] == [e.kind for e in b.events]
+    np.testing.assert_allclose(
+        [e.time for e in a.events], [e.time for e in b.events], rtol=0, atol=1e-9
+    )
+    assert (a.failure is None) == (b.failure is None)
+    if a.failure is not None:
+        assert a.failure.kind == b.failure.kind
+        assert a.failure.time == pytest.approx(b.failure.time, abs=1e-9)
+    np.testing.assert_allclose(a.log.t, b.log.t, rtol=0, atol=1e-12, err_msg="t")
+    np.testing.assert_array_equal(a.log.phase, b.log.phase, err_msg="phase")
+    np.testing.assert_allclose(a.log.q, b.log.q, rtol=0, atol=q_tol, err_msg="q")
+    np.testing.assert_allclose(a.log.v, b.log.v, rtol=0, atol=v_tol, err_msg="v")
+    # forces and torques: round-off of the ~1e6 N/m ground times the state's
+    np.testing.assert_allclose(a.log.grf, b.log.grf, rtol=0, atol=force_tol, err_msg="grf")
+    np.testing.assert_allclose(a.log.tau, b.log.tau, rtol=0, atol=force_tol, err_msg="tau")
+    np.testing.assert_array_equal(a.log.zmp_valid, b.log.zmp_valid, err_msg="zmp_valid")
+
+
+pytestmark = pytest.mark.usefixtures("native_or_skip")
+
+
+def test_native_aba_is_pinocchios(robot):
+    model = native.NativeModel(robot.model, np.zeros(0), np.zeros(1))
+    data = robot.model.createData()
+    rng = np.random.default_rng(7)
+    for _ in range(50):
+        q = pin.randomConfiguration(robot.model, -np.ones(6), np.ones(6))
+        v, tau, armature = rng.normal(size=5), 10.0 * rng.normal(size=5), rng.uniform(0, 1, 5)
+        m = pin.Model(robot.model)
+        m.armature = armature
+        want = pin.aba(m, m.createData(), q, v, tau)
+        # 1e-10: the same algorithm, two compilations (accelerations of order 1e2)
+        np.testing.assert_allclose(model.aba(q, v, tau, armature), want, rtol=0, atol=1e-10)
+    assert data is not None
+
+
+def test_section_4_1_hops_are_the_same_on_both_backends(robot):
+    config = steady_state(3)
+
+    def make():
+        return HoppingController(robot, list(config.hops), config.controller)
+
+    q0, v0 = make().initial_state()
+
+    def stop(observation, events):
+        return 1.0 if len(events) >= 5 else False
+
+    python, compiled = _both(robot, make, q0, v0, 2.0, stop=stop)
+    assert python.ok and compiled.ok
+    assert len(python.events) >= 5
+    # Measured: q 4e-13, v 2e-11, forces 1e-8 over these hops. The closed loop amplifies
+    # round-off by ~30x per hop (event timing feeds the next plan), so longer runs are
+    # compared by their hop metrics instead (test_paper runs both backends).
+    _assert_same_run(python, compiled)
+
+
+def test_standing_drop_and_settling_agree(robot):
+    q0 = standing_configuration(robot, height=0.02)
+    a, b = _both(robot, lambda: posture_controller(robot, q0), q0, np.zeros(5), 0.6)
+    assert a.ok
+    _assert_same_run(a, b)
+
+
+def test_sliding_with_the_dense_solve_agrees():
+    robot = _tilted_robot(0.1)
+    q0 = standing_configuration(robot, cog_ahead=0.0)
+    ground = GroundParameters(friction=0.05)
+    a, b = _both(
+        robot, lambda: posture_controller(robot, q0), q0, np.zeros(5), 0.3, ground=ground,
+        failure=FailureCriteria(max_slip=None),
+    )
+    assert a.log.foot[-1, 0] - a.log.foot[0, 0] > 0.01  # it did slide
+    _assert_same_run(a, b)
+    strict = Simulator(robot, ground=ground, backend="native").run(
+        posture_controller(robot, q0), q0, np.zeros(5), 0.5
+    )
+    assert strict.failure is not None and strict.failure.kind == "slipped"
+    assert "mm in this stance" in strict.failure.reason
+
+
+def test_failures_are_reported_alike(robot):
+    q0 = standing_configuration(robot)
+    posture = joint_positions(q0)
+    tipping = JointCommand(tau_ff=[40.0, 0.0, 0.0], q_ref=posture, kp=[0.0, 3e3, 3e3], kd=100.0)
+    a, b = _both(robot, lambda: ScheduledConstant(tipping), q0, np.zeros(5), 1.0)
+    assert b.failure is not None and b.failure.kind == "tipped"
+    assert b.failure.reason == a.failure.reason
+    _assert_same_run(a, b)
+    limp = JointCommand()
+    a, b = _both(robot, lambda: ScheduledConstant(limp), q0, np.zeros(5), 5.0)
+    assert b.failure is not None and b.failure.kind == "fell"
+    assert b.failure.reason == a.failure.reason
+    assert b.log.t[-1] == b.failure.time
+    _assert_same_run(a, b)
+
+
+def test_a_riser_strike_is_reported_alike(robot):
+    q0 = standing_configuration(robot, height=0.05)
+    v0 = np.zeros(5)
+    c, s = q0[2], q0[3]
+    v0[:2] = np.array([[c, s], [-s, c]]) @ np.array([0.6, 0.0])
+    terrain = StepTerrain(edges=[0.05], heights=[0.0, 0.02])
+    a, b = _both(robot, lambda: posture_controller(robot, q0), q0, v0, 0.5, terrain=terrain)
+    assert b.failure is not None and b.failure.kind == "riser"
+    assert b.failure.reason == a.failure.reason
+    _assert_same_run(a, b)
+
+
+def test_auto_picks_native_where_it_can(robot):
+    q0 = standing_configuration(robot)
+    sim = Simulator(robot)
+    assert sim.backend_for(posture_controller(robot, q0)) == "native"
+
+    class Plain:
+        def reset(self, observation):
+            pass
+
+        def command(self, observation):
+            return JointCommand()
+
+    assert sim.backend_for(Plain()) == "python"
+    assert Simulator(robot, control_period=1e-3).backend_for(posture_controller(robot, q0)) == (
+        "python"
+    )
+    with pytest.raises(ConfigurationError, match="schedule"):
+        Simulator(robot, backend="native").backend_for(Plain())
+    with pytest.raises(ConfigurationError, match="backend"):
+        Simulator(robot, backend="fortran")
+
+
+def test_a_stale_library_is_refused(monkeypatch):
+    monkeypatch.setattr(native, "source_hash", lambda: "0123456789abcdef")
+    native._load.cache_clear()
+    try:
+        reason = native.unavailable_reason()
+        assert reason is not None and "stale" in reason
+        with pytest.raises(native.NativeUnavailable, match="stale"):
+            native.load()
+    finally:
+        monkeypatch.undo()
+        native._load.cache_clear()
+    assert native.available()
+
+
+def test_an_expired_schedule_is_an_error_not_a_hang(robot):
+    q0 = standing_configuration(robot)
+
+    class Expired(ScheduledConstant):
+        def schedule(self, observation):
+            s = super().schedule(observation)
+            return CommandSchedule(observation.time, s.table, s.kp, s.kd, expires_after=0.0)
+
+    from pinhop.errors import SimulationError
+
+    with pytest.raises(SimulationError, match="already expired"):
+        Simulator(robot, backend="native").run(
+            Expired(JointCommand(q_ref=joint_positions(q0), kp=100.0)), q0, np.zeros(5), 0.1
+        )
