@@ -4,11 +4,14 @@ Runs a controller for N hops (default 20: take-off to the 20th touch-down) on th
 ground with
 
 1. the default simulator (linearly implicit steps at the default dt, contact events
-   located),
-2. the same at half the steps (convergence: how far the footfalls, step lengths and
+   located) on its default backend: the compiled one (``pinhop.sim.native``) when it is
+   built and the controller hands over schedules, else the Python one,
+2. the same on the Python backend (the same steps: the runs agree to round-off over the
+   first hops, then the closed loop amplifies the round-off to a fraction of a millimetre),
+3. the default at half the steps (convergence: how far the footfalls, step lengths and
    flight apexes move),
-3. the naive baseline: fixed-step semi-implicit Euler at dt = 1e-4 s with explicit PD and
-   ground forces, the same controller,
+4. the naive baseline: fixed-step semi-implicit Euler at dt = 1e-4 s with explicit PD and
+   ground forces, the same controller (Python backend),
 
 and prints the real-time factors (simulated seconds per wall second, best of ``--repeat``
 runs), then one JSON object on its last line with at least ``realtime_factor``,
@@ -37,7 +40,13 @@ import pinocchio as pin
 from scipy.integrate import solve_ivp
 from scipy.optimize import brentq
 
-from pinhop.control.interface import Controller, JointCommand, Observation, joint_positions
+from pinhop.control.interface import (
+    CommandSchedule,
+    Controller,
+    JointCommand,
+    Observation,
+    joint_positions,
+)
 from pinhop.model.analytic import cog_offset, momentum_coefficients
 from pinhop.model.coordinates import paper_to_q, paper_to_v
 from pinhop.model.robot import Robot, RobotParameters, load_robot
@@ -267,6 +276,17 @@ class TimedController:
         return command
 
 
+class TimedScheduledController(TimedController):
+    """The proxy of a controller that also hands over schedules (the native backend's)."""
+
+    def schedule(self, observation: Observation) -> CommandSchedule:
+        start = time.perf_counter()
+        schedule = self.inner.schedule(observation)  # type: ignore[attr-defined]
+        self.seconds += time.perf_counter() - start
+        self.calls += 1
+        return schedule
+
+
 #: Controller wall time of each result, by id (filled by :func:`run`).
 CONTROLLER_SECONDS: dict[int, tuple[float, int]] = {}
 
@@ -276,7 +296,8 @@ def run(
 ) -> SimulationResult:
     """Run a registered controller from a take-off up to its ``hops``-th touch-down."""
     controller, q0, v0 = CONTROLLER_FACTORIES[factory](robot, hops)
-    timed = TimedController(controller)
+    scheduled = callable(getattr(controller, "schedule", None))
+    timed = (TimedScheduledController if scheduled else TimedController)(controller)
     simulator = Simulator(robot, progress=False, **simulator_options)  # type: ignore[arg-type]
 
     seen = [0, 0]  # events counted so far, touch-downs among them
@@ -346,6 +367,10 @@ def main(argv: list[str] | None = None) -> int:
     duration = 0.5 * (args.hops + 2)
     name = args.controller
     fast = best_of(args.repeat, lambda: run(robot, name, args.hops, duration))
+    backend = str(fast.log.meta["backend"])
+    python = best_of(
+        args.repeat, lambda: run(robot, name, args.hops, duration, backend="python")
+    )
     half = run(robot, name, args.hops, duration, dt_flight=5e-4, dt_stance=2.5e-4)
     summary: dict[str, object] = {
         "controller": name,
@@ -360,15 +385,25 @@ def main(argv: list[str] | None = None) -> int:
         "simulator_us_per_step": 1e6
         * (fast.wall_time - CONTROLLER_SECONDS[id(fast)][0])
         / max(fast.steps, 1),
+        "backend": backend,
+        "python_realtime_factor": python.realtime_factor,
+        "python_wall_s": python.wall_time,
+        "native_vs_python": compare(fast, python),
         "half_step_change": compare(fast, half),
         "half_step_realtime_factor": half.realtime_factor,
     }
     print(f"controller {name}: {summary['hops']} hops, {fast.simulated_time:.3f} s simulated")
     print(
-        f"implicit (dt 1e-3 flight / 5e-4 stance): {fast.steps} steps, "
+        f"implicit, {backend} backend (dt 1e-3 flight / 5e-4 stance): {fast.steps} steps, "
         f"{fast.wall_time:.3f} s wall, {fast.realtime_factor:.1f}x real time "
-        f"(controller {summary['controller_wall_s']:.3f} s, simulator "
-        f"{summary['simulator_us_per_step']:.1f} us per step)"
+        f"(controller {summary['controller_wall_s']:.3f} s in {summary['controller_calls']} "
+        f"calls, simulator {summary['simulator_us_per_step']:.1f} us per step)"
+    )
+    moved = summary["native_vs_python"]
+    print(
+        f"implicit, python backend: {python.steps} steps, {python.wall_time:.3f} s wall, "
+        f"{python.realtime_factor:.1f}x real time (footfalls differ from the {backend} run by "
+        f"{1e3 * moved['footfall_m']:.3f} mm: round-off amplified by the closed loop)"  # type: ignore[index]
     )
     change = summary["half_step_change"]
     print(
