@@ -37,6 +37,7 @@ class NativeBuildHook(BuildHookInterface):
     PLUGIN_NAME = "custom"
 
     def initialize(self, version: str, build_data: dict) -> None:
+        """Build the library before hatchling collects the wheel's files."""
         if self.target_name != "wheel":
             return
         root = Path(self.root)

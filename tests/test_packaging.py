@@ -82,7 +82,8 @@ def test_wheel_ships_urdf_and_installed_copy_loads_it(repo_root: Path, tmp_path:
         library = f"pinhop/sim/native/{LIBRARY_NAME}"
         if native.available():
             assert library in names, f"{library} missing from the wheel"
-            assert not wheels[0].name.endswith("-none-any.whl"), "a wheel with a library is tagged pure"
+            pure = wheels[0].name.endswith("-none-any.whl")
+            assert not pure, "a wheel with a compiled library is tagged pure"
         assert wheel.read(WHEEL_URDF) == source_urdf.read_bytes(), (
             "the URDF in the wheel differs from urdf/planar_hopper.urdf"
         )

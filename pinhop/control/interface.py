@@ -16,6 +16,12 @@ instead of a bare torque lets a simulator treat the stiff PD terms implicitly, a
 interpolate the references within a control period (``q_ref + v_ref (t - time)``). A backend
 that only takes torques calls :meth:`JointCommand.torque` at every step.
 
+A controller may also hand over its commands for a whole stretch of time as a
+:class:`CommandSchedule` (a :class:`ReferenceTable` of the phase, the gains, the ZMP window
+and an optional :class:`SinkageCompensation`): a :class:`ScheduledController`. A backend
+then evaluates the commands itself at every step and calls back only at contact events and
+when the schedule expires; pinhop's compiled backend (:mod:`pinhop.sim.native`) needs this.
+
 Nothing here depends on pinhop's simulator: :class:`Controller` is a Protocol, and the two
 helpers :func:`joint_positions` and :func:`joint_velocities` are all a foreign loop needs.
 """
@@ -504,7 +510,8 @@ class CommandSchedule:
             lo, hi = _pair("zmp_window", zmp_window)
             if not (math.isfinite(lo) and math.isfinite(hi) and lo <= 0.0 <= hi):
                 raise ConfigurationError(
-                    f"CommandSchedule.zmp_window must be finite with lo <= 0 <= hi, got {zmp_window}"
+                    "CommandSchedule.zmp_window must be finite with lo <= 0 <= hi, "
+                    f"got {zmp_window}"
                 )
             zmp_window = (lo, hi)
         self.start = float(start)

@@ -38,7 +38,7 @@ import math
 import numbers
 from dataclasses import dataclass
 from functools import cached_property, lru_cache
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 from numpy.polynomial import legendre as _leg
@@ -553,20 +553,20 @@ class FlightPlan:
             out = memo[key] = self._corrected_angles(t, (derivative,))[0]
         return out  # type: ignore[return-value]
 
-    def _theta3_on(self, t: np.ndarray | float, memo: dict, derivative: int) -> np.ndarray:
+    def _theta3_on(self, t: np.ndarray | float, memo: dict, derivative: int) -> Any:
         key = ("theta3", derivative)
-        out = memo.get(key)
+        out: Any = memo.get(key)
         if out is not None:
-            return out  # type: ignore[return-value]
+            return out
         if derivative == 0 and not isinstance(t, np.ndarray) and t == 0.0:
             out = self.takeoff_shape.theta3  # the integral from 0 to 0 (take-off state)
         elif derivative == 0:
             one = not isinstance(t, np.ndarray)
             # one time (a boundary state): the nodes laid out as for an array of one time
-            tq = (np.array([[t]]) if one else t[..., None]) * _DENSE_NODES
+            tq = (np.array([[t]]) if one else np.asarray(t)[..., None]) * _DENSE_NODES
             (z12, z23), (zd12, zd23) = self._corrected_angles(tq, (0, 1))
             rate = analytic.theta3_rate(self.params, self.mu_G, z12, z23, zd12, zd23)  # eq. (16)
-            integral = rate @ _DENSE_WEIGHTS
+            integral: Any = rate @ _DENSE_WEIGHTS
             out = self.takeoff_shape.theta3 + t * (integral[0] if one else integral)
         elif derivative == 1:
             z12, z23 = self._angles_on(t, memo, 0)
@@ -591,7 +591,7 @@ class FlightPlan:
         memo[key] = out
         return out
 
-    def _cog_on(self, t: np.ndarray | float, derivative: int) -> tuple[np.ndarray, np.ndarray]:
+    def _cog_on(self, t: np.ndarray | float, derivative: int) -> tuple[Any, Any]:
         g = self.params.gravity
         nu = self.objective.velocity
         if derivative == 0:

@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import math
 from math import asin, atan2, copysign, cos, pi, remainder, sqrt
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -63,7 +63,9 @@ def _correction_profiles(
     p = t * (T - t)  # u = p^3 * scale
     lin = 1.0 - 3.0 * (t - ts) * kappa
     out: list[float | np.ndarray] = []
-    p3 = dp = du = None
+    p3: Any = None
+    dp: Any = None
+    du: Any = None
     for derivative in derivatives:
         if derivative not in (0, 1, 2):
             raise ValueError(f"derivative must be 0, 1 or 2, got {derivative}")

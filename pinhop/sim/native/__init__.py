@@ -21,7 +21,6 @@ from __future__ import annotations
 import ctypes
 import functools
 import math
-from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
@@ -193,7 +192,7 @@ class NativeModel:
         )
         if not handle:
             raise NativeUnavailable("the native library could not build the model")
-        self.handle = ctypes.c_void_p(handle)
+        self.handle: ctypes.c_void_p | None = ctypes.c_void_p(handle)
 
     def __del__(self) -> None:
         handle = getattr(self, "handle", None)

@@ -59,8 +59,12 @@ def include_dirs(search: list[str] | None = None) -> list[Path]:
         NativeBuildError: A header tree is missing.
     """
     prefixes = _prefixes(search if search is not None else list(sys.path))
-    pinocchio = [p / "include" for p in prefixes if (p / "include/pinocchio/multibody.hpp").is_file()]
-    eigen = [p / "include/eigen3" for p in prefixes if (p / "include/eigen3/Eigen/Core").is_file()]
+    pinocchio = [
+        p / "include" for p in prefixes if (p / "include/pinocchio/multibody.hpp").is_file()
+    ]
+    eigen = [
+        p / "include/eigen3" for p in prefixes if (p / "include/eigen3/Eigen/Core").is_file()
+    ]
     if not pinocchio:
         raise NativeBuildError(
             "Pinocchio's C++ headers were not found (the `pin` wheel's cmeel.prefix/include)"
