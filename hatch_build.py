@@ -38,8 +38,8 @@ class NativeBuildHook(BuildHookInterface):
 
     def initialize(self, version: str, build_data: dict) -> None:
         """Build the library before hatchling collects the wheel's files."""
-        if self.target_name != "wheel":
-            return
+        if self.target_name != "wheel" or version == "metadata":
+            return  # pip's metadata pass (prepare_metadata_for_build_*) needs no library
         root = Path(self.root)
         builder = _builder(root)
         required = os.environ.get("PINHOP_REQUIRE_NATIVE", "") not in ("", "0")
