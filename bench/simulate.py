@@ -6,8 +6,7 @@ ground with
 1. the default simulator (linearly implicit steps at the default dt, contact events
    located) on its default backend: the compiled one (``pinhop.sim.native``) when it is
    built and the controller hands over schedules, else the Python one,
-2. the same on the Python backend (the same steps: the runs agree to round-off over the
-   first hops, then the closed loop amplifies the round-off to a fraction of a millimetre),
+2. the same on the Python backend (the same steps: the runs agree to round-off),
 3. the default at half the steps (convergence: how far the footfalls, step lengths and
    flight apexes move),
 4. the naive baseline: fixed-step semi-implicit Euler at dt = 1e-4 s with explicit PD and
@@ -52,7 +51,13 @@ from pinhop.model.coordinates import paper_to_q, paper_to_v
 from pinhop.model.robot import Robot, RobotParameters, load_robot
 from pinhop.planning.polynomials import BoundaryState, QuinticPolynomial
 from pinhop.sim.log import TOUCHDOWN
-from pinhop.sim.simulator import BASELINE_DT, SimulationResult, Simulator
+from pinhop.sim.simulator import (
+    BASELINE_DT,
+    DEFAULT_DT_FLIGHT,
+    DEFAULT_DT_STANCE,
+    SimulationResult,
+    Simulator,
+)
 
 
 @dataclass
@@ -371,7 +376,10 @@ def main(argv: list[str] | None = None) -> int:
     python = best_of(
         args.repeat, lambda: run(robot, name, args.hops, duration, backend="python")
     )
-    half = run(robot, name, args.hops, duration, dt_flight=5e-4, dt_stance=2.5e-4)
+    half = run(
+        robot, name, args.hops, duration, dt_flight=DEFAULT_DT_FLIGHT / 2,
+        dt_stance=DEFAULT_DT_STANCE / 2,
+    )
     summary: dict[str, object] = {
         "controller": name,
         "hops": len(footfalls(fast)),
@@ -394,7 +402,8 @@ def main(argv: list[str] | None = None) -> int:
     }
     print(f"controller {name}: {summary['hops']} hops, {fast.simulated_time:.3f} s simulated")
     print(
-        f"implicit, {backend} backend (dt 1e-3 flight / 5e-4 stance): {fast.steps} steps, "
+        f"implicit, {backend} backend (dt {DEFAULT_DT_FLIGHT:g} flight / "
+        f"{DEFAULT_DT_STANCE:g} stance): {fast.steps} steps, "
         f"{fast.wall_time:.3f} s wall, {fast.realtime_factor:.1f}x real time "
         f"(controller {summary['controller_wall_s']:.3f} s in {summary['controller_calls']} "
         f"calls, simulator {summary['simulator_us_per_step']:.1f} us per step)"
@@ -403,7 +412,7 @@ def main(argv: list[str] | None = None) -> int:
     print(
         f"implicit, python backend: {python.steps} steps, {python.wall_time:.3f} s wall, "
         f"{python.realtime_factor:.1f}x real time (footfalls differ from the {backend} run by "
-        f"{1e3 * moved['footfall_m']:.3f} mm: round-off amplified by the closed loop)"  # type: ignore[index]
+        f"{1e3 * moved['footfall_m']:.2g} mm)"  # type: ignore[index]
     )
     change = summary["half_step_change"]
     print(

@@ -469,24 +469,30 @@ class HoppingController:
         """
         if self._refs is None and not self.done:
             self.reset(observation)
-        t = observation.time - self._phase_start
+        # Phase ends as absolute times, the very numbers the schedules expire at: a backend
+        # that ends a step there sees the switch at once (not one step later).
+        time = observation.time
         if self.phase == FLIGHT:
             plan = self.records[-1].flight
-            earliest = self.settings.min_flight_fraction * plan.T_fl
+            earliest = self._phase_start + self.settings.min_flight_fraction * plan.T_fl
             if observation.contact.in_contact:
-                if t >= earliest:
+                if time >= earliest:
                     self._touchdown(observation)
                 else:
                     # a contact this early is not the touch-down: the flight references go
                     # on, and the touch-down is taken at ``earliest`` if the foot is still down
                     return self._schedule_for(True, earliest)
-        elif not self.done and self._refs is not None and t >= self._refs.duration:
+        elif (
+            not self.done
+            and self._refs is not None
+            and time >= self._phase_start + self._refs.duration
+        ):
             assert self._next_flight is not None
             assert self._next_spec is not None
             self._start_flight(self._next_flight, self._next_spec, observation.time)
         return self._schedule_for(False, math.inf)
 
-    def _schedule_for(self, early_contact: bool, expires_after: float) -> CommandSchedule:
+    def _schedule_for(self, early_contact: bool, expires_at: float) -> CommandSchedule:
         key = (self._phase_key, early_contact)
         cached = self._schedule
         if cached is not None and cached[0] == key:
@@ -501,7 +507,7 @@ class HoppingController:
             assert self._refs is not None
             schedule = CommandSchedule(
                 self._phase_start, self._refs, self._gain_arrays[0], self._gain_arrays[1],
-                expires_after=expires_after,
+                expires_at=expires_at,
             )
         else:
             assert self._refs is not None
@@ -515,7 +521,7 @@ class HoppingController:
             )
             schedule = CommandSchedule(
                 self._phase_start, self._refs, self._gain_arrays[2], self._gain_arrays[3],
-                self._window, sinkage, expires_after=self._refs.duration,
+                self._window, sinkage, expires_at=self._phase_start + self._refs.duration,
             )
         self._schedule = (key, schedule)
         return schedule

@@ -467,7 +467,7 @@ class CommandSchedule:
     kd`` and the ZMP window (the ankle torque bounds then follow from the observed normal
     force, see :meth:`command`). A :class:`ScheduledController` promises that its
     :meth:`~JointCommand` answers equal the schedule's up to the next touch-down or take-off
-    and while the phase time stays below :attr:`expires_after`. A backend that knows this
+    and before the time :attr:`expires_at`. A backend that knows this
     (pinhop's compiled one) runs the schedule at every integrator step without calling back
     into Python, and asks for a new schedule at each contact event or expiry.
 
@@ -478,11 +478,14 @@ class CommandSchedule:
         kd: Derivative gains [N m s/rad], shape (3,).
         zmp_window: Optional (lo, hi) ZMP window ahead of the ankle [m] (lo <= 0 <= hi).
         sinkage: Optional sinkage compensation.
-        expires_after: Phase time [s] from which the schedule no longer applies (inf: until
-            the next contact event).
+        expires_at: Time [s] from which the schedule no longer applies (inf: until the next
+            contact event). A backend ends an integrator step exactly there, so that the
+            controller's switch (e.g. from the stance references to the next flight's) is not
+            quantised to the step grid; the controller compares ``time >= expires_at`` with
+            this very number.
     """
 
-    __slots__ = ("start", "table", "kp", "kd", "zmp_window", "sinkage", "expires_after",
+    __slots__ = ("start", "table", "kp", "kd", "zmp_window", "sinkage", "expires_at",
                  "_native")
 
     def __init__(
@@ -493,12 +496,12 @@ class CommandSchedule:
         kd: np.ndarray,
         zmp_window: tuple[float, float] | None = None,
         sinkage: SinkageCompensation | None = None,
-        expires_after: float = math.inf,
+        expires_at: float = math.inf,
     ) -> None:
         if not math.isfinite(start):
             raise ConfigurationError(f"CommandSchedule.start must be finite, got {start}")
-        if math.isnan(expires_after):
-            raise ConfigurationError("CommandSchedule.expires_after must not be NaN")
+        if math.isnan(expires_at):
+            raise ConfigurationError("CommandSchedule.expires_at must not be NaN")
         gains = [np.asarray(g, dtype=float) for g in (kp, kd)]
         for name, gain in zip(("kp", "kd"), gains, strict=True):
             if gain.shape != (3,) or not np.isfinite(gain).all() or gain.min() < 0.0:
@@ -519,12 +522,12 @@ class CommandSchedule:
         self.kp, self.kd = gains
         self.zmp_window = zmp_window
         self.sinkage = sinkage
-        self.expires_after = float(expires_after)
+        self.expires_at = float(expires_at)
         self._native: np.ndarray | None = None
 
     def expired(self, time: float) -> bool:
         """True when the schedule no longer applies at ``time`` [s]."""
-        return time - self.start >= self.expires_after
+        return time >= self.expires_at
 
     def command(self, observation: Observation) -> JointCommand:
         """The command for ``observation`` (see the class doc)."""

@@ -98,9 +98,9 @@ from pinhop.sim.log import (
 from pinhop.sim.terrain import FlatTerrain, Terrain
 
 #: Default step in flight [s]: the implicit PD keeps it stable; see bench/simulate.py.
-DEFAULT_DT_FLIGHT = 1.0e-3
+DEFAULT_DT_FLIGHT = 5.0e-4
 #: Default step in stance [s] (the ground's omega ~ 290 rad/s wants omega dt well below 1).
-DEFAULT_DT_STANCE = 5.0e-4
+DEFAULT_DT_STANCE = 2.5e-4
 #: Step of the naive baseline [s].
 BASELINE_DT = 1.0e-4
 #: Period of the controller [s]; None: at every integrator step.
@@ -556,7 +556,38 @@ class _Run:
             and self._event_value(kind, foot, velocity) > 0.0
         ]
 
+    def _commands(
+        self, controller: Controller
+    ) -> Callable[[Observation], tuple[JointCommand, float]]:
+        """``observation -> (command, expiry time)`` for a controller.
+
+        A :class:`~pinhop.control.interface.ScheduledController` answers through its
+        schedule (the same command), whose expiry the steps then end on; another controller
+        never expires.
+        """
+        schedule = getattr(controller, "schedule", None)
+        if not callable(schedule):
+            command = controller.command
+            return lambda observation: (command(observation), math.inf)
+
+        def ask(observation: Observation) -> tuple[JointCommand, float]:
+            current = schedule(observation)
+            if current.expires_at <= observation.time:
+                raise SimulationError(
+                    "the controller returned a schedule that has already expired "
+                    f"(at {current.expires_at:.6f} s, now {observation.time:.6f} s)"
+                )
+            return current.command(observation), current.expires_at
+
+        return ask
+
     def advance(self, command: JointCommand, actuators: ActuatorLaw, t_end: float) -> None:
+        """One step up to ``t_end`` at most, ending exactly on it when it reaches it."""
+        self._advance(command, actuators, t_end)
+        if abs(self.t - t_end) <= EVENT_TOLERANCE:
+            self.t = t_end  # t + (t_end - t) may miss t_end by an ulp; instants are exact
+
+    def _advance(self, command: JointCommand, actuators: ActuatorLaw, t_end: float) -> None:
         """One step from the current state, split at a contact event if one occurs.
 
         A touch-down or take-off ends the step there (the controller sees the event). An
@@ -693,10 +724,10 @@ class _Run:
         shown = self.t
         observation = self.observe()
         self.controller.reset(observation)
-        controller_command = self.controller.command
         period = self.sim.control_period
         events = self.recorder.events
-        command = controller_command(observation)
+        controller_command = self._commands(self.controller)
+        command, expires_at = controller_command(observation)
         self.command_time, seen, due_at = self.t, len(events), self.t + (period or 0.0)
         while True:
             actuators = self.actuator_law(command, self.t - self.command_time)
@@ -711,16 +742,24 @@ class _Run:
                     break
             if self.t >= t_end - EVENT_TOLERANCE:
                 break
-            # A fixed control period: steps end on the control instants.
-            horizon = min(t_end, due_at) if period is not None else t_end
+            # A fixed control period: steps end on the control instants; and on the instant
+            # the controller's schedule expires (its phase switch).
+            horizon = min(t_end, due_at, expires_at) if period is not None else min(
+                t_end, expires_at
+            )
             self.advance(command, actuators, horizon)
-            due = period is None or self.t >= due_at - EVENT_TOLERANCE or len(events) != seen
+            due = (
+                period is None
+                or self.t >= due_at - EVENT_TOLERANCE
+                or self.t >= expires_at
+                or len(events) != seen
+            )
             if due or stop is not None:
                 observation = self.observe()
             if due:
                 # Every control instant, and at once after a touch-down or take-off.
                 try:
-                    command = controller_command(observation)
+                    command, expires_at = controller_command(observation)
                 except PinhopError as exc:
                     # e.g. the next hop cannot be planned from where the robot landed: stop
                     # with a report and keep the log, as for a physical failure

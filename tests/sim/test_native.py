@@ -225,7 +225,7 @@ def test_an_expired_schedule_is_an_error_not_a_hang(robot):
     class Expired(ScheduledConstant):
         def schedule(self, observation):
             s = super().schedule(observation)
-            return CommandSchedule(observation.time, s.table, s.kp, s.kd, expires_after=0.0)
+            return CommandSchedule(observation.time, s.table, s.kp, s.kd, expires_at=observation.time)
 
     from pinhop.errors import SimulationError
 

@@ -28,7 +28,7 @@ import pinocchio as pin
 from pinhop.errors import ConfigurationError, PinhopError
 from pinhop.sim.native.build import LIBRARY_NAME, SOURCE, source_hash
 
-ABI_VERSION = 1
+ABI_VERSION = 2
 
 # Layouts, mirrored from fastloop.cpp (ph_layout checks the sizes).
 S_T, S_Q, S_V, S_MODE, S_ANCHOR, S_SLIP, S_STEP_START_X = 0, 1, 7, 12, 13, 15, 16
@@ -237,7 +237,7 @@ def schedule_header(schedule: object) -> np.ndarray:
         header[SC_HAS_SINK] = 1.0
         header[SC_FX], header[SC_FY] = sinkage.foothold
         header[SC_LEVER_A], header[SC_LEVER_B] = sinkage.lever_a, sinkage.lever_b
-    header[SC_VALID_UNTIL] = schedule.expires_after  # type: ignore[attr-defined]
+    header[SC_VALID_UNTIL] = schedule.expires_at  # type: ignore[attr-defined]
     schedule._native = header  # type: ignore[attr-defined]
     return header
 

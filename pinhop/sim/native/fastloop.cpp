@@ -37,7 +37,7 @@
 
 namespace {
 
-constexpr int kAbiVersion = 1;
+constexpr int kAbiVersion = 2;
 
 // ---- layouts (mirrored in native.py) -------------------------------------------------
 // state
@@ -57,7 +57,7 @@ enum {
 enum {
   SC_START = 0, SC_STEP, SC_DURATION, SC_N, SC_KP /* 3 */, SC_KD = SC_KP + 3,
   SC_HAS_WINDOW = SC_KD + 3, SC_WLO, SC_WHI, SC_HAS_SINK, SC_FX, SC_FY, SC_LEVER_A,
-  SC_LEVER_B, SC_VALID_UNTIL /* phase time */, SC_SIZE
+  SC_LEVER_B, SC_VALID_UNTIL /* absolute time */, SC_SIZE
 };
 // return codes
 enum { R_END = 0, R_EVENT = 1, R_EXPIRED = 2, R_FAILED = 3, R_BUFFER = 4, R_RECORDED = 5,
@@ -732,8 +732,8 @@ PH_API int ph_run(void* handle, double* state, const double* schedule, const dou
   bool first = true;
   try {
     while (true) {
-      // the same test as the controller's (phase time reaching the schedule's end)
-      if (s.t - schedule[SC_START] >= limit) {
+      // the same test as the controller's (the time reaching the schedule's end)
+      if (s.t >= limit) {
         if (first) {
           s.error = "the controller returned a schedule that has already expired";
           code = R_ERROR;
@@ -767,7 +767,10 @@ PH_API int ph_run(void* handle, double* state, const double* schedule, const dou
       if (failure) { *failure_out = failure; code = R_FAILED; break; }
       if (record_only) { code = R_RECORDED; break; }
       if (s.t >= t_end - tol) { code = R_END; break; }
-      if (!s.step_once(cmd, law, t_end, command_time)) { code = R_ERROR; break; }
+      // steps end on the schedule's expiry, so the controller's switch is not quantised
+      double horizon = std::min(t_end, limit);
+      if (!s.step_once(cmd, law, horizon, command_time)) { code = R_ERROR; break; }
+      if (std::fabs(s.t - horizon) <= tol) s.t = horizon;
       if (s.event_kind != -1) { code = R_EVENT; break; }
     }
   } catch (const std::exception& exc) {
