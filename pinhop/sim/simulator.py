@@ -10,13 +10,15 @@ terrain of :mod:`pinhop.sim.terrain`. The flight's COG parabola and angular mome
 kept exact (:class:`~pinhop.sim.integrator.FlightInvariants`). Each step is logged
 (:mod:`pinhop.sim.log`).
 
-Step sizes: the defaults (1e-3 s in flight, 5e-4 s in stance) were chosen by measurement
-with bench/simulate.py on the 20-hop section 4.1 run: halving them moves the footholds by
-at most 1.7 mm (accumulated over the 20 hops), each step length by at most 0.7 mm and the
-flight apexes by 0.24 mm; against a reference 8x finer, 1.8, 0.54 and 0.4 mm. A 2e-3 s
-flight step moves the first foothold by 11 mm: the planned touch-down is tangential, so
-the touch-down time amplifies sub-millimetre errors of the foot height. The cost is about
-30-40 us of simulator time per step, plus the controller.
+Step sizes: the defaults (5e-4 s in flight, 2.5e-4 s in stance) were chosen by measurement
+on the section 4.1 run: halving them moves the first footholds by at most 0.24 mm, and they
+lie within 0.31 mm of a run 8x finer (1e-3 / 5e-4 s: 0.96 and 0.71 mm). A 2e-3 s flight step
+moves the first foothold by 11 mm: the planned touch-down is tangential, so the touch-down
+time amplifies sub-millimetre errors of the foot height. Steps also end on the instants a
+:class:`~pinhop.control.interface.ScheduledController`'s schedule expires (the switch from a
+stance to the next flight), so that switch is not quantised to the step grid (quantised, it
+made the closed loop amplify round-off ~30x per hop). The Python loop costs about 35 us per
+step plus the controller; the compiled backend (:mod:`pinhop.sim.native`) about 2 us.
 
 Contact and the massless foot
 -----------------------------

@@ -43,9 +43,8 @@ def _run(config: ExperimentConfig, backend: str = "auto"):
     return run_experiment(config, progress=False, backend=backend)
 
 
-# Both backends must pass the section 4.1 acceptance on their own: they agree to round-off
-# over the first hops (tests/sim/test_native.py), then the closed loop's amplification of
-# round-off lets them part by up to ~1 mm in footholds (measured 0.8 mm after 20 hops).
+# Both backends must pass the section 4.1 acceptance on their own (they agree to round-off,
+# tests/sim/test_native.py, so this guards the selection and the Python reference path).
 @pytest.fixture(scope="module", params=["native", "python"])
 def steady(request):
     if request.param == "native":

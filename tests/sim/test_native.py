@@ -112,7 +112,7 @@ def test_native_aba_is_pinocchios(robot):
 
 
 def test_section_4_1_hops_are_the_same_on_both_backends(robot):
-    config = steady_state(3)
+    config = steady_state(20)
 
     def make():
         return HoppingController(robot, list(config.hops), config.controller)
@@ -120,14 +120,14 @@ def test_section_4_1_hops_are_the_same_on_both_backends(robot):
     q0, v0 = make().initial_state()
 
     def stop(observation, events):
-        return 1.0 if len(events) >= 5 else False
+        return 8.0 if len(events) >= 40 else False  # 20 flights, then stop at 8 s
 
-    python, compiled = _both(robot, make, q0, v0, 2.0, stop=stop)
+    python, compiled = _both(robot, make, q0, v0, 9.0, stop=stop)
     assert python.ok and compiled.ok
-    assert len(python.events) >= 5
-    # Measured: q 4e-13, v 2e-11, forces 1e-8 over these hops. The closed loop amplifies
-    # round-off by ~30x per hop (event timing feeds the next plan), so longer runs are
-    # compared by their hop metrics instead (test_paper runs both backends).
+    assert len(python.events) >= 40
+    # Measured over the 20 hops: q 2e-13 m, footholds 1.4e-13 m. The closed loop does not
+    # amplify round-off (the steps end on the controller's phase switch, so the hop-to-hop
+    # map is smooth and contracting), so a whole run agrees, not only its first hops.
     _assert_same_run(python, compiled)
 
 
