@@ -1,4 +1,4 @@
-"""``pinhop info``: print the robot's parameters as read from the URDF."""
+"""``pinhop info``: the robot's parameters as read from the URDF, and the simulation backend."""
 
 from __future__ import annotations
 
@@ -7,6 +7,7 @@ import json
 from dataclasses import asdict
 
 from pinhop.model.robot import load_robot
+from pinhop.sim import native
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -20,8 +21,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     """Load the robot and print its parameters."""
     robot = load_robot(args.urdf)
+    reason = native.unavailable_reason()
     if args.json:
-        print(json.dumps({"urdf": str(robot.urdf), **asdict(robot.params)}))
+        print(json.dumps({
+            "urdf": str(robot.urdf), **asdict(robot.params),
+            "native_backend": reason is None, "native_backend_reason": reason,
+        }))
     else:
         print(robot)
+        print("native backend: " + ("available" if reason is None else f"unavailable ({reason})"))
     return 0
