@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import importlib.util
 import os
+import shutil
 import sys
 import tempfile
 from pathlib import Path
@@ -38,15 +39,16 @@ class NativeBuildHook(BuildHookInterface):
 
     def initialize(self, version: str, build_data: dict) -> None:
         """Build the library before hatchling collects the wheel's files."""
-        if self.target_name != "wheel" or version == "metadata":
-            return  # pip's metadata pass (prepare_metadata_for_build_*) needs no library
+        if self.target_name != "wheel":
+            return
         root = Path(self.root)
         builder = _builder(root)
         required = os.environ.get("PINHOP_REQUIRE_NATIVE", "") not in ("", "0")
         if version == "editable":
             target = root / "pinhop" / "sim" / "native" / builder.LIBRARY_NAME
         else:
-            target = Path(tempfile.mkdtemp(prefix="pinhop-native-")) / builder.LIBRARY_NAME
+            self._tmp = tempfile.mkdtemp(prefix="pinhop-native-")
+            target = Path(self._tmp) / builder.LIBRARY_NAME
         print("pinhop: compiling the native inner loop (about a minute)...", file=sys.stderr)
         try:
             builder.build(target)
@@ -65,3 +67,9 @@ class NativeBuildHook(BuildHookInterface):
             build_data["force_include"][str(target)] = (
                 f"pinhop/sim/native/{builder.LIBRARY_NAME}"
             )
+
+    def finalize(self, version: str, build_data: dict, artifact_path: str) -> None:
+        """Remove the temporary build directory once the wheel holds the library."""
+        tmp = getattr(self, "_tmp", None)
+        if tmp is not None:
+            shutil.rmtree(tmp, ignore_errors=True)

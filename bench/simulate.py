@@ -57,6 +57,7 @@ from pinhop.sim.simulator import (
     DEFAULT_DT_STANCE,
     SimulationResult,
     Simulator,
+    event_driven,
 )
 
 
@@ -307,8 +308,9 @@ def run(
 
     seen = [0, 0]  # events counted so far, touch-downs among them
 
+    @event_driven
     def stop(observation: Observation, events: object) -> bool:
-        # called after every step: count the new events only
+        # counts the new events only (so the native backend may poll it at events)
         if len(events) != seen[0]:  # type: ignore[arg-type]
             new = events[seen[0]:]  # type: ignore[index]
             seen[1] += sum(1 for e in new if e.kind == TOUCHDOWN)

@@ -18,6 +18,6 @@ def require_native() -> None:
     reason = native.unavailable_reason()
     if reason is None:
         return
-    if os.environ.get("CI"):
+    if os.environ.get("CI") or os.environ.get("PINHOP_REQUIRE_NATIVE", "") not in ("", "0"):
         pytest.fail(f"the native backend is required in CI: {reason}")
     pytest.skip(reason)

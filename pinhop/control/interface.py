@@ -487,6 +487,14 @@ class CommandSchedule:
 
     __slots__ = ("start", "table", "kp", "kd", "zmp_window", "sinkage", "expires_at",
                  "_native")
+    start: float
+    table: ReferenceTable
+    kp: np.ndarray
+    kd: np.ndarray
+    zmp_window: tuple[float, float] | None
+    sinkage: SinkageCompensation | None
+    expires_at: float
+    _native: np.ndarray | None
 
     def __init__(
         self,
@@ -517,13 +525,17 @@ class CommandSchedule:
                     f"got {zmp_window}"
                 )
             zmp_window = (lo, hi)
-        self.start = float(start)
-        self.table = table
-        self.kp, self.kd = gains
-        self.zmp_window = zmp_window
-        self.sinkage = sinkage
-        self.expires_at = float(expires_at)
-        self._native: np.ndarray | None = None
+        # immutable once built (a backend may cache what it derives from a schedule)
+        for name, value in (
+            ("start", float(start)), ("table", table), ("kp", gains[0]), ("kd", gains[1]),
+            ("zmp_window", zmp_window), ("sinkage", sinkage),
+            ("expires_at", float(expires_at)), ("_native", None),
+        ):
+            object.__setattr__(self, name, value)
+
+    def __setattr__(self, name: str, value: object) -> None:
+        """Refuse: a schedule is immutable (build a new one instead)."""
+        raise AttributeError(f"CommandSchedule is immutable: cannot set {name!r}")
 
     def expired(self, time: float) -> bool:
         """True when the schedule no longer applies at ``time`` [s]."""

@@ -27,7 +27,13 @@ from pinhop.planning.limits import DEFAULT_FRICTION
 from pinhop.planning.sequence import HopSpec
 from pinhop.sim.ground import GroundParameters
 from pinhop.sim.log import TAKEOFF, TOUCHDOWN, SimulationLog
-from pinhop.sim.simulator import DEFAULT_DT_FLIGHT, DEFAULT_DT_STANCE, SimulationResult, Simulator
+from pinhop.sim.simulator import (
+    DEFAULT_DT_FLIGHT,
+    DEFAULT_DT_STANCE,
+    SimulationResult,
+    Simulator,
+    event_driven,
+)
 from pinhop.sim.terrain import FlatTerrain, Terrain
 
 #: Duration after a touch-down excluded from the friction margin [s]: the foot lands with
@@ -430,6 +436,7 @@ def run_experiment(
     duration = 3.0 * estimate + 1.0
     settle = 0.02  # s of stance logged after the last touch-down, for its footfall
 
+    @event_driven
     def stop(observation: object, events: object) -> float | bool:
         # once the last flight has landed: end the run ``settle`` after its touch-down
         record = controller.records[-1] if controller.records else None

@@ -59,9 +59,11 @@ into a :class:`~pinhop.errors.SimulationError`.
 from __future__ import annotations
 
 import ctypes
+import functools
 import math
 import sys
 import time as _time
+import warnings
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass
 from typing import Any
@@ -337,12 +339,16 @@ class Simulator:
             raise ConfigurationError(
                 f"duration must be a positive number of seconds, got {duration}"
             )
-        runner = _NativeRun if self.backend_for(controller) == "native" else _Run
+        runner = _NativeRun if self.backend_for(controller, stop) == "native" else _Run
         run = runner(self, controller, np.array(q0, dtype=float), np.array(v0, dtype=float), t0)
         return run.execute(t0 + duration, stop)
 
-    def backend_for(self, controller: Controller) -> str:
+    def backend_for(self, controller: Controller, stop: StopCondition | None = None) -> str:
         """The backend :meth:`run` uses for ``controller``: ``"python"`` or ``"native"``.
+
+        ``"auto"`` takes the native backend only when it can run the setup, the library is
+        built, and ``stop`` is None or marked :func:`event_driven` (the native backend polls
+        it at contact events and controller calls only).
 
         Raises:
             ConfigurationError: ``backend="native"`` was asked for but cannot run this setup.
@@ -356,22 +362,33 @@ class Simulator:
             native.check_supported(self, controller)
             native.load()
             return "native"
+        if stop is not None and not getattr(stop, EVENT_DRIVEN, False):
+            return "python"
         try:
             native.check_supported(self, controller)
         except ConfigurationError:
             return "python"
-        return "native" if native.available() else "python"
+        if native.available():
+            return "native"
+        _warn_python_fallback(native.unavailable_reason() or "")
+        return "python"
 
     def native_model(self) -> Any:
-        """The compiled model of this simulator (built on first use)."""
-        if self._native_model is None:
-            from pinhop.sim import native
+        """The compiled model of this simulator's robot and terrain.
 
-            profile = native.terrain_profile(self.ground.terrain)
-            if profile is None:
-                raise ConfigurationError("the native backend needs a flat or step terrain")
-            self._native_model = native.NativeModel(self.robot.model, *profile)
-        return self._native_model
+        Rebuilt whenever the robot's model (gravity, inertias, placements) or the terrain
+        changed since the last run.
+        """
+        from pinhop.sim import native
+
+        profile = native.terrain_profile(self.ground.terrain)
+        if profile is None:
+            raise ConfigurationError("the native backend needs a flat or step terrain")
+        key = native.model_key(self.robot.model, *profile)
+        cached = self._native_model
+        if cached is None or cached[0] != key:
+            self._native_model = (key, native.NativeModel(self.robot.model, *profile))
+        return self._native_model[1]
 
 
 class _Run:
@@ -571,14 +588,17 @@ class _Run:
         if not callable(schedule):
             command = controller.command
             return lambda observation: (command(observation), math.inf)
+        events = self.recorder.events
+        held: list[Any] = [None, -1]  # the schedule, and the event count it was asked at
 
         def ask(observation: Observation) -> tuple[JointCommand, float]:
-            current = schedule(observation)
-            if current.expires_at <= observation.time:
-                raise SimulationError(
-                    "the controller returned a schedule that has already expired "
-                    f"(at {current.expires_at:.6f} s, now {observation.time:.6f} s)"
-                )
+            # As the native backend does: a new schedule at each contact event and expiry,
+            # the held one in between.
+            current = held[0]
+            if current is None or held[1] != len(events) or observation.time >= current.expires_at:
+                current = schedule(observation)
+                _check_schedule(current, observation.time)
+                held[0], held[1] = current, len(events)
             return current.command(observation), current.expires_at
 
         return ask
@@ -795,6 +815,40 @@ class _Run:
         return SimulationResult(log, self.failure, wall, self.steps)
 
 
+#: Attribute that marks a stop condition as depending on events only (see event_driven).
+EVENT_DRIVEN = "pinhop_event_driven"
+
+
+def event_driven(stop: StopCondition) -> StopCondition:
+    """Mark ``stop`` as a condition that can only change at contact events.
+
+    The native backend polls a stop condition where it calls the controller (the start,
+    each touch-down and take-off, each schedule expiry), not after every step; a condition
+    on the time alone can still be exact by answering with the end time. ``backend="auto"``
+    runs native only with an unmarked stop condition's absence or a marked one.
+    """
+    setattr(stop, EVENT_DRIVEN, True)
+    return stop
+
+
+@functools.cache
+def _warn_python_fallback(reason: str) -> None:
+    warnings.warn(
+        f"pinhop runs the Python simulation backend (about 10x slower): {reason}",
+        RuntimeWarning,
+        stacklevel=4,
+    )
+
+
+def _check_schedule(schedule: Any, time: float) -> None:
+    """Raise :class:`SimulationError` for a schedule that has expired at ``time``."""
+    if schedule.expires_at <= time:
+        raise SimulationError(
+            "the controller returned a schedule that has already expired "
+            f"(at {schedule.expires_at:.6f} s, now {time:.6f} s)"
+        )
+
+
 def _stop_verdict(verdict: object, t_end: float) -> tuple[bool, float]:
     """``(stop now, end time)`` from a stop condition's answer (bool, None or a time)."""
     if verdict is None or isinstance(verdict, bool | np.bool_):
@@ -821,11 +875,17 @@ class _NativeRun(_Run):
 
     def execute(self, t_end: float, stop: StopCondition | None) -> SimulationResult:
         """Run until ``t_end``, ``stop`` or a failure."""
+        sim = self.sim
+        model = sim.native_model()
+        # the library keeps the run's state in the model: one run at a time per model
+        with model.lock:
+            return self._execute(model, t_end, stop)
+
+    def _execute(self, model: Any, t_end: float, stop: StopCondition | None) -> SimulationResult:
         from pinhop.sim import native as N
 
         start = _time.perf_counter()
         sim = self.sim
-        model = sim.native_model()
         lib, handle = model.lib, model.handle
         integrator = self.integrator
         assert isinstance(integrator, LinearlyImplicitIntegrator)
@@ -857,6 +917,7 @@ class _NativeRun(_Run):
         observation = self.observe()
         self.controller.reset(observation)
         schedule = self.controller.schedule(observation)  # type: ignore[attr-defined]
+        _check_schedule(schedule, self.t)
         record_only = False
         end = t_end
         if stop is not None:
@@ -871,9 +932,7 @@ class _NativeRun(_Run):
             code = lib.ph_run(
                 handle, N._dptr(state), N._dptr(header), N._dptr(schedule.table.rows),
                 end, int(record_only),
-                *(N._ptr(buffers[name]) for name in (
-                    "t", "q", "v", "tau", "phase", "foot", "grf", "zmp", "zmp_valid"
-                )),
+                *N.log_pointers(buffers),
                 recorder._capacity, ctypes.byref(failure_code),
             )
             recorder._size = int(state[N.S_LOG_SIZE])
@@ -905,6 +964,7 @@ class _NativeRun(_Run):
             observation = self.observe()
             try:
                 schedule = self.controller.schedule(observation)  # type: ignore[attr-defined]
+                _check_schedule(schedule, self.t)
             except PinhopError as exc:
                 self.failure = FailureReport(
                     self.t, "controller", f"the controller gave up: {exc}"

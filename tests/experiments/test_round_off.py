@@ -13,12 +13,13 @@ import numpy as np
 from pinhop.control.hopping import HoppingController
 from pinhop.experiments.paper import steady_state
 from pinhop.model.robot import load_robot
-from pinhop.sim.simulator import Simulator
+from pinhop.sim.simulator import Simulator, event_driven
 
 HOPS = 20
 
 
 def _footholds(robot, controller, q0, v0):
+    @event_driven
     def stop(observation, events):
         done = sum(1 for e in events if e.kind == 0) >= HOPS
         return observation.time + 0.02 if done else False

@@ -29,7 +29,7 @@ from pinhop.experiments.paper import steady_state
 from pinhop.model.robot import load_robot
 from pinhop.sim import native
 from pinhop.sim.ground import GroundParameters
-from pinhop.sim.simulator import FailureCriteria, Simulator
+from pinhop.sim.simulator import FailureCriteria, Simulator, event_driven
 from pinhop.sim.terrain import StepTerrain
 
 
@@ -119,6 +119,7 @@ def test_section_4_1_hops_are_the_same_on_both_backends(robot):
 
     q0, v0 = make().initial_state()
 
+    @event_driven
     def stop(observation, events):
         return 8.0 if len(events) >= 40 else False  # 20 flights, then stop at 8 s
 
@@ -225,7 +226,8 @@ def test_an_expired_schedule_is_an_error_not_a_hang(robot):
     class Expired(ScheduledConstant):
         def schedule(self, observation):
             s = super().schedule(observation)
-            return CommandSchedule(observation.time, s.table, s.kp, s.kd, expires_at=observation.time)
+            now = observation.time
+            return CommandSchedule(now, s.table, s.kp, s.kd, expires_at=now)
 
     from pinhop.errors import SimulationError
 
@@ -233,3 +235,81 @@ def test_an_expired_schedule_is_an_error_not_a_hang(robot):
         Simulator(robot, backend="native").run(
             Expired(JointCommand(q_ref=joint_positions(q0), kp=100.0)), q0, np.zeros(5), 0.1
         )
+
+
+class PeriodicSchedules(ScheduledConstant):
+    """A constant posture whose every schedule expires 1.3 ms after it was asked for."""
+
+    def schedule(self, observation):
+        s = super().schedule(observation)
+        return CommandSchedule(
+            observation.time, s.table, s.kp, s.kd, expires_at=observation.time + 1.3e-3
+        )
+
+
+def test_schedules_are_held_until_they_expire_on_both_backends(robot):
+    # the python backend asks again only at expiries and events, as the native one does,
+    # so both step on the same grid (ends on every expiry)
+    q0 = standing_configuration(robot, height=0.005)
+    command = JointCommand(q_ref=joint_positions(q0), kp=3000.0, kd=100.0)
+    a, b = _both(robot, lambda: PeriodicSchedules(command), q0, np.zeros(5), 0.1)
+    _assert_same_run(a, b)
+    t = b.log.t
+    assert np.min(np.abs(t - 0.0013)) < 1e-12 and np.min(np.abs(t - 0.0026)) < 1e-12
+
+
+def test_an_expired_schedule_mid_run_is_a_controller_failure_on_both_backends(robot):
+    q0 = standing_configuration(robot)
+
+    class ExpiresLater(ScheduledConstant):
+        calls = 0
+
+        def schedule(self, observation):
+            s = super().schedule(observation)
+            self.calls += 1
+            at = observation.time + 0.01 if self.calls == 1 else observation.time
+            return CommandSchedule(observation.time, s.table, s.kp, s.kd, expires_at=at)
+
+    command = JointCommand(q_ref=joint_positions(q0), kp=3000.0, kd=100.0)
+    a, b = _both(robot, lambda: ExpiresLater(command), q0, np.zeros(5), 0.1)
+    for result in (a, b):
+        assert result.failure is not None and result.failure.kind == "controller"
+        assert "already expired" in result.failure.reason
+        assert result.failure.time == pytest.approx(0.01, abs=1e-12)
+    _assert_same_run(a, b)
+
+
+def test_a_schedule_is_immutable(robot):
+    q0 = standing_configuration(robot)
+    schedule = posture_controller(robot, q0).schedule(
+        Observation(0.0, q0, np.zeros(5), None)  # type: ignore[arg-type]
+    )
+    with pytest.raises(AttributeError, match="immutable"):
+        schedule.expires_at = 1.0
+
+
+def test_auto_runs_python_for_a_stop_condition_polled_at_every_step(robot):
+    q0 = standing_configuration(robot, height=0.02)
+    sim = Simulator(robot)
+    controller = posture_controller(robot, q0)
+
+    def every_step(observation, events):
+        return observation.time > 0.05
+
+    assert sim.backend_for(controller, every_step) == "python"
+    assert sim.backend_for(controller, event_driven(lambda o, e: False)) == "native"
+    result = sim.run(controller, q0, np.zeros(5), 1.0, stop=every_step)
+    assert result.log.meta["backend"] == "python" and result.log.t[-1] < 0.051
+
+
+def test_the_compiled_model_follows_a_terrain_change(robot):
+    q0 = standing_configuration(robot, height=0.1)
+    results = {}
+    for backend in ("python", "native"):
+        sim = Simulator(robot, backend=backend)
+        sim.run(posture_controller(robot, q0), q0, np.zeros(5), 0.05)  # on flat ground
+        sim.ground.terrain = StepTerrain(edges=[-0.5], heights=[0.0, 0.1])
+        results[backend] = sim.run(posture_controller(robot, q0), q0, np.zeros(5), 0.3)
+    weight = robot.params.total_mass * robot.params.gravity
+    np.testing.assert_allclose(results["native"].log.grf[-1, 1], weight, rtol=1e-3)
+    _assert_same_run(results["python"], results["native"])

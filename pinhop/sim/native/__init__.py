@@ -21,6 +21,7 @@ from __future__ import annotations
 import ctypes
 import functools
 import math
+import threading
 
 import numpy as np
 import pinocchio as pin
@@ -130,12 +131,36 @@ def unavailable_reason() -> str | None:
     return lib if isinstance(lib, str) else None
 
 
-def _ptr(array: np.ndarray) -> ctypes.c_void_p:
+_LOG_DTYPES = {"phase": np.int8, "zmp_valid": np.bool_}
+
+
+def _ptr(array: np.ndarray, dtype: type = np.float64) -> ctypes.c_void_p:
+    """A pointer to ``array``'s data, which must be C-contiguous of ``dtype``."""
+    if array.dtype != dtype or not array.flags.c_contiguous:
+        raise TypeError(f"native: expected a C-contiguous {np.dtype(dtype)} array, got "
+                        f"{array.dtype} (contiguous: {array.flags.c_contiguous})")
     return ctypes.c_void_p(array.ctypes.data)
 
 
 def _dptr(array: np.ndarray) -> ctypes._Pointer:  # type: ignore[type-arg]
-    return array.ctypes.data_as(_double_p)
+    """A ``double*`` to ``array``'s data (C-contiguous float64, checked)."""
+    return ctypes.cast(_ptr(array), _double_p)
+
+
+def log_pointers(buffers: dict[str, np.ndarray]) -> list[ctypes.c_void_p]:
+    """Pointers to a LogRecorder's buffers in ph_run's order (dtypes checked)."""
+    names = ("t", "q", "v", "tau", "phase", "foot", "grf", "zmp", "zmp_valid")
+    return [_ptr(buffers[name], _LOG_DTYPES.get(name, np.float64)) for name in names]
+
+
+def model_key(model: pin.Model, edges: np.ndarray, heights: np.ndarray) -> tuple:
+    """What a :class:`NativeModel` is built from: rebuild when it changes."""
+    parts = [np.asarray(model.gravity.linear, dtype=float), edges, heights]
+    for j in range(1, model.njoints):
+        parts.append(model.jointPlacements[j].homogeneous.reshape(-1))
+        inertia = model.inertias[j]
+        parts.append(np.concatenate([[inertia.mass], inertia.lever, inertia.inertia.reshape(-1)]))
+    return tuple(np.concatenate([np.ravel(p) for p in parts]).tolist())
 
 
 def terrain_profile(terrain: object) -> tuple[np.ndarray, np.ndarray] | None:
@@ -193,6 +218,8 @@ class NativeModel:
         if not handle:
             raise NativeUnavailable("the native library could not build the model")
         self.handle: ctypes.c_void_p | None = ctypes.c_void_p(handle)
+        #: Held for the length of a run: the library keeps the run's state in the model.
+        self.lock = threading.Lock()
 
     def __del__(self) -> None:
         handle = getattr(self, "handle", None)
@@ -238,7 +265,7 @@ def schedule_header(schedule: object) -> np.ndarray:
         header[SC_FX], header[SC_FY] = sinkage.foothold
         header[SC_LEVER_A], header[SC_LEVER_B] = sinkage.lever_a, sinkage.lever_b
     header[SC_VALID_UNTIL] = schedule.expires_at  # type: ignore[attr-defined]
-    schedule._native = header  # type: ignore[attr-defined]
+    object.__setattr__(schedule, "_native", header)
     return header
 
 

@@ -38,9 +38,16 @@ class NativeBuildError(RuntimeError):
     """The native library could not be built (the message says why)."""
 
 
+#: Compiler flags (besides the includes). No floating-point contraction: the library must
+#: do the Python backend's arithmetic operation for operation (FMA would round differently).
+FLAGS = ("-O2", "-std=c++17", "-fPIC", "-shared", "-fvisibility=hidden", "-ffp-contract=off")
+
+
 def source_hash(source: Path = SOURCE) -> str:
-    """First 16 hex digits of the SHA-256 of the source: stamps a build to its source."""
-    return hashlib.sha256(source.read_bytes()).hexdigest()[:16]
+    """16 hex digits of the SHA-256 of the source and the build flags: stamps a build."""
+    digest = hashlib.sha256(source.read_bytes())
+    digest.update(repr((FLAGS, DEFINES)).encode())
+    return digest.hexdigest()[:16]
 
 
 def _prefixes(search: list[str]) -> list[Path]:
@@ -79,7 +86,8 @@ def include_dirs(search: list[str] | None = None) -> list[Path]:
 def compiler() -> str:
     """The C++ compiler: ``$CXX``, else ``c++`` or ``g++`` on PATH."""
     for candidate in (os.environ.get("CXX"), "c++", "g++", "clang++"):
-        if candidate and shutil.which(candidate):
+        # CXX may carry a launcher or flags ("ccache g++"): its first word must exist
+        if candidate and candidate.split() and shutil.which(candidate.split()[0]):
             return candidate
     raise NativeBuildError("no C++ compiler found (set CXX, or install g++)")
 
@@ -109,7 +117,7 @@ def build(output: Path, search: list[str] | None = None, verbose: bool = False) 
     fd, tmp_name = tempfile.mkstemp(prefix=output.name + ".", suffix=".tmp", dir=output.parent)
     os.close(fd)
     command = [
-        cxx, "-O2", "-std=c++17", "-fPIC", "-shared", "-fvisibility=hidden",
+        *cxx.split(), *FLAGS,
         *(f"-D{d}" for d in DEFINES),
         f'-DPINHOP_SOURCE_HASH="{source_hash()}"',
         *(f"-I{p}" for p in includes),
@@ -118,7 +126,10 @@ def build(output: Path, search: list[str] | None = None, verbose: bool = False) 
     if verbose:
         print(" ".join(command), file=sys.stderr)
     try:
-        done = subprocess.run(command, capture_output=True, text=True, check=False)
+        try:
+            done = subprocess.run(command, capture_output=True, text=True, check=False)
+        except OSError as exc:
+            raise NativeBuildError(f"could not run the compiler {cxx!r}: {exc}") from exc
         if done.returncode != 0:
             tail = "\n".join((done.stderr or done.stdout).splitlines()[-30:])
             raise NativeBuildError(f"{cxx} failed (exit {done.returncode}):\n{tail}")

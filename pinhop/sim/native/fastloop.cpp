@@ -333,7 +333,8 @@ struct Sim {
       for (int j = 0; j < 3; ++j) { cmd.qr[j] = last[j]; cmd.vr[j] = 0.0; cmd.tau[j] = last[9 + j]; }
     } else {
       double s = std::max(tp, 0.0) / step;
-      long i = std::min(static_cast<long>(s), n - 2);
+      // min(int(s), n - 2) of the Python, clamped before the cast (no overflow)
+      long i = s >= static_cast<double>(n - 2) ? n - 2 : static_cast<long>(s);
       double w = s - static_cast<double>(i);
       double w2 = w * w, w3 = w2 * w;
       double h00 = 2 * w3 - 3 * w2 + 1, h10 = w3 - 2 * w2 + w, h01 = -2 * w3 + 3 * w2,
