@@ -398,6 +398,7 @@ def main(argv: list[str] | None = None) -> int:
         "backend": backend,
         "python_realtime_factor": python.realtime_factor,
         "python_wall_s": python.wall_time,
+        "native_vs_python_speedup": python.wall_time / fast.wall_time,
         "native_vs_python": compare(fast, python),
         "half_step_change": compare(fast, half),
         "half_step_realtime_factor": half.realtime_factor,
