@@ -49,7 +49,7 @@ class NativeBuildHook(BuildHookInterface):
         else:
             self._tmp = tempfile.mkdtemp(prefix="pinhop-native-")
             target = Path(self._tmp) / builder.LIBRARY_NAME
-        print("pinhop: compiling the native inner loop (about a minute)...", file=sys.stderr)
+        print("pinhop: compiling the native inner loop (about 30 s)...", file=sys.stderr)
         try:
             builder.build(target)
         except builder.NativeBuildError as exc:

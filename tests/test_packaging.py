@@ -67,7 +67,7 @@ def test_wheel_ships_urdf_and_installed_copy_loads_it(repo_root: Path, tmp_path:
     built = repo_root / "pinhop" / "sim" / "native" / LIBRARY_NAME
     if native.available():
         # the checkout's library is of this very source: the wheel takes a copy instead of
-        # compiling it again (a minute); `make install` compiles it in CI
+        # compiling it again (30 s); `make install` compiles it in CI
         env["PINHOP_NATIVE_PREBUILT"] = str(built)
         env["PINHOP_REQUIRE_NATIVE"] = "1"
     _run([*pip, "wheel", "--no-deps", "-w", str(wheel_dir), str(repo_root)], env=env)

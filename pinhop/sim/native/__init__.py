@@ -29,7 +29,7 @@ import pinocchio as pin
 from pinhop.errors import ConfigurationError, PinhopError
 from pinhop.sim.native.build import LIBRARY_NAME, SOURCE, source_hash
 
-ABI_VERSION = 2
+ABI_VERSION = 3
 
 # Layouts, mirrored from fastloop.cpp (ph_layout checks the sizes).
 S_T, S_Q, S_V, S_MODE, S_ANCHOR, S_SLIP, S_STEP_START_X = 0, 1, 7, 12, 13, 15, 16

@@ -35,9 +35,33 @@
 
 #define PH_API __attribute__((visibility("default")))
 
+namespace pinocchio {
+// The joints this robot uses, instead of Pinocchio's default collection of 25: the
+// Boost.Variant dispatch over 25 types is most of the compile time (about 100 s against
+// 25 s here) and a little of the run time. Pinocchio 4 needs the mimic joint in any
+// collection (its model and data look for mimics).
+template<typename _Scalar, int _Options>
+struct HopperJointCollectionTpl {
+  typedef _Scalar Scalar;
+  static constexpr int Options = _Options;
+  typedef JointModelRevoluteTpl<Scalar, Options, 2> JointModelRZ;
+  typedef JointModelPlanarTpl<Scalar, Options> JointModelPlanar;
+  typedef JointModelMimicTpl<Scalar, Options, ::pinocchio::HopperJointCollectionTpl>
+      JointModelMimic;
+  typedef boost::variant<JointModelRZ, JointModelPlanar, boost::recursive_wrapper<JointModelMimic>>
+      JointModelVariant;
+  typedef JointDataRevoluteTpl<Scalar, Options, 2> JointDataRZ;
+  typedef JointDataPlanarTpl<Scalar, Options> JointDataPlanar;
+  typedef JointDataMimicTpl<Scalar, Options, ::pinocchio::HopperJointCollectionTpl>
+      JointDataMimic;
+  typedef boost::variant<JointDataRZ, JointDataPlanar, boost::recursive_wrapper<JointDataMimic>>
+      JointDataVariant;
+};
+}  // namespace pinocchio
+
 namespace {
 
-constexpr int kAbiVersion = 2;
+constexpr int kAbiVersion = 3;
 
 // ---- layouts (mirrored in native.py) -------------------------------------------------
 // state
@@ -105,15 +129,18 @@ struct Law { double torque[5], kp[5], kd[5], rate[5]; };
 
 using Vec = Eigen::VectorXd;
 
+typedef pinocchio::ModelTpl<double, 0, pinocchio::HopperJointCollectionTpl> Model;
+typedef pinocchio::DataTpl<double, 0, pinocchio::HopperJointCollectionTpl> Data;
+
 struct Sim {
-  pinocchio::Model model;  // armature set per call
-  pinocchio::Data data;
-  pinocchio::Data data_inv;  // FlightInvariants' own data
+  Model model;  // armature set per call
+  Data data;
+  Data data_inv;  // FlightInvariants' own data
   Terrain terrain;
   double cfg[C_SIZE];
   std::string error;
 
-  explicit Sim(const pinocchio::Model& m) : model(m), data(m), data_inv(m) {}
+  explicit Sim(const Model& m) : model(m), data(m), data_inv(m) {}
 
   // ---- ground ------------------------------------------------------------------------
   Frame frame_at(double) const { return Frame{0.0, 1.0, 1.0, 0.0}; }  // flat parts only
@@ -665,7 +692,7 @@ PH_API int ph_layout(int which) {
 PH_API void* ph_new(const int* joints, const double* placements, const double* inertias,
              const double* gravity, const double* edges, int n_edges, const double* heights) {
   try {
-    pinocchio::Model model;
+    Model model;
     for (int j = 0; j < 3; ++j) {
       int parent = joints[2 * j], type = joints[2 * j + 1];
       const double* pl = placements + 12 * j;
