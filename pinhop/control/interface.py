@@ -28,6 +28,7 @@ helpers :func:`joint_positions` and :func:`joint_velocities` are all a foreign l
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -108,6 +109,18 @@ def _pair(name: str, value: object) -> tuple[float, float]:
             f"JointCommand.{name} must be two numbers (lo, hi), got {value!r}"
         ) from exc
     return lo, hi
+
+
+def _zmp_window(owner: str, value: object) -> tuple[float, float] | None:
+    """A validated (lo, hi) ZMP window [m], lo <= 0 <= hi, or None."""
+    if value is None:
+        return None
+    lo, hi = _pair("zmp_window", value)
+    if not (math.isfinite(lo) and math.isfinite(hi) and lo <= 0.0 <= hi):
+        raise ConfigurationError(
+            f"{owner}.zmp_window must be finite with lo <= 0 <= hi [m], got ({lo}, {hi})"
+        )
+    return (lo, hi)
 
 
 def _vector3(name: str, value: Sequence[float] | np.ndarray | float) -> np.ndarray:
@@ -208,15 +221,7 @@ class JointCommand:
         object.__setattr__(self, "kp", stack[3])
         object.__setattr__(self, "kd", stack[4])
         object.__setattr__(self, "ankle_torque_bounds", ankle_torque_bounds)
-        if zmp_window is not None:
-            lo, hi = _pair("zmp_window", zmp_window)
-            if not (math.isfinite(lo) and math.isfinite(hi) and lo <= 0.0 <= hi):
-                raise ConfigurationError(
-                    "JointCommand.zmp_window must be finite with lo <= 0 <= hi [m], "
-                    f"got ({lo}, {hi})"
-                )
-            zmp_window = (lo, hi)
-        object.__setattr__(self, "zmp_window", zmp_window)
+        object.__setattr__(self, "zmp_window", _zmp_window("JointCommand", zmp_window))
 
     @classmethod
     def from_trusted(
@@ -517,14 +522,7 @@ class CommandSchedule:
                     f"CommandSchedule.{name} must be 3 finite gains >= 0, got {gain}"
                 )
             gain.flags.writeable = False
-        if zmp_window is not None:
-            lo, hi = _pair("zmp_window", zmp_window)
-            if not (math.isfinite(lo) and math.isfinite(hi) and lo <= 0.0 <= hi):
-                raise ConfigurationError(
-                    "CommandSchedule.zmp_window must be finite with lo <= 0 <= hi, "
-                    f"got {zmp_window}"
-                )
-            zmp_window = (lo, hi)
+        zmp_window = _zmp_window("CommandSchedule", zmp_window)
         # immutable once built (a backend may cache what it derives from a schedule)
         for name, value in (
             ("start", float(start)), ("table", table), ("kp", gains[0]), ("kd", gains[1]),
@@ -593,14 +591,18 @@ class HoldPostureController:
         """Nothing to reset: the controller has no state."""
 
     def schedule(self, observation: Observation) -> CommandSchedule:
-        """The posture held from ``observation.time`` on, for as long as the run lasts."""
+        """The posture held for as long as the run lasts (one schedule, built once)."""
+        return self._schedule
+
+    @functools.cached_property
+    def _schedule(self) -> CommandSchedule:
         command = JointCommand(q_ref=self.posture, kp=self.kp, kd=self.kd)  # validates
         window = None
         if self.foot_length is not None:
             window = (-self.foot_length[1], self.foot_length[0])
+        # a constant table: its start time does not matter
         return CommandSchedule(
-            observation.time, ReferenceTable.constant(command.q_ref), command.kp, command.kd,
-            window,
+            0.0, ReferenceTable.constant(command.q_ref), command.kp, command.kd, window
         )
 
     def command(self, observation: Observation) -> JointCommand:

@@ -595,7 +595,7 @@ class _Run:
             # As the native backend does: a new schedule at each contact event and expiry,
             # the held one in between.
             current = held[0]
-            if current is None or held[1] != len(events) or observation.time >= current.expires_at:
+            if current is None or held[1] != len(events) or current.expired(observation.time):
                 current = schedule(observation)
                 _check_schedule(current, observation.time)
                 held[0], held[1] = current, len(events)
@@ -842,7 +842,7 @@ def _warn_python_fallback(reason: str) -> None:
 
 def _check_schedule(schedule: Any, time: float) -> None:
     """Raise :class:`SimulationError` for a schedule that has expired at ``time``."""
-    if schedule.expires_at <= time:
+    if schedule.expired(time):
         raise SimulationError(
             "the controller returned a schedule that has already expired "
             f"(at {schedule.expires_at:.6f} s, now {time:.6f} s)"
