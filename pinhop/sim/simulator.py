@@ -447,6 +447,14 @@ class _Run:
             info = ContactInfo(False, self.foot, _NO_FORCE, None)
         return Observation(self.t, q, v, info)
 
+    def progress_bar(self, t_end: float) -> Any:
+        """A tqdm bar over the simulated time (shown for runs of 5 s or more on a terminal)."""
+        duration = t_end - self.t
+        show = self.sim.progress
+        if show is None:
+            show = duration >= 5.0 and sys.stderr.isatty()
+        return tqdm(total=duration, unit="s", disable=not show, desc="simulating", leave=False)
+
     def actuator_law(self, command: JointCommand, elapsed: float = 0.0) -> ActuatorLaw:
         """Generalized torques and gains of a command at the current state.
 
@@ -467,20 +475,15 @@ class _Run:
         hip = ff_h + kp_h * (qr_h - hip_q) + kd_h * r_hip
         if self.mode == FLIGHT:
             # The massless foot: the ankle torque has nothing to act on in flight.
-            # (one array, four views: a numpy allocation costs more than the arithmetic)
-            law = np.array([
-                0.0, 0.0, 0.0, knee, hip,
-                0.0, 0.0, 0.0, kp_k, kp_h,
-                0.0, 0.0, 0.0, kd_k, kd_h,
-                0.0, 0.0, r_ankle, r_knee, r_hip,
-            ])
-            return ActuatorLaw(law[0:5], law[5:10], law[10:15], law[15:20])
-        raw = ff_a + kp_a * wrap_angle(qr_a - math.atan2(s1, c1)) + kd_a * r_ankle
-        normal = float(self.contact.force[1]) if self.contact is not None else 0.0
-        ankle = command.clip_ankle(raw, normal)
-        if ankle != raw:
-            # Clipped, the ankle torque is a constant: no PD terms in the implicit solve.
-            kp_a = kd_a = 0.0
+            ankle = kp_a = kd_a = 0.0
+        else:
+            raw = ff_a + kp_a * wrap_angle(qr_a - math.atan2(s1, c1)) + kd_a * r_ankle
+            normal = float(self.contact.force[1]) if self.contact is not None else 0.0
+            ankle = command.clip_ankle(raw, normal)
+            if ankle != raw:
+                # Clipped, the ankle torque is a constant: no PD terms in the implicit solve.
+                kp_a = kd_a = 0.0
+        # one array, four views: a numpy allocation costs more than the arithmetic
         law = np.array([
             0.0, 0.0, ankle, knee, hip,
             0.0, 0.0, kp_a, kp_k, kp_h,
@@ -738,11 +741,7 @@ class _Run:
     def execute(self, t_end: float, stop: StopCondition | None) -> SimulationResult:
         """Run until ``t_end``, ``stop`` or a failure."""
         start = _time.perf_counter()
-        duration = t_end - self.t
-        show = self.sim.progress
-        if show is None:
-            show = duration >= 5.0 and sys.stderr.isatty()
-        bar = tqdm(total=duration, unit="s", disable=not show, desc="simulating", leave=False)
+        bar = self.progress_bar(t_end)
         shown = self.t
         observation = self.observe()
         self.controller.reset(observation)
@@ -766,9 +765,7 @@ class _Run:
                 break
             # A fixed control period: steps end on the control instants; and on the instant
             # the controller's schedule expires (its phase switch).
-            horizon = min(t_end, due_at, expires_at) if period is not None else min(
-                t_end, expires_at
-            )
+            horizon = min(t_end, expires_at, due_at if period is not None else math.inf)
             self.advance(command, actuators, horizon)
             due = (
                 period is None
@@ -907,11 +904,7 @@ class _NativeRun(_Run):
             state[N.S_INV_COM0 : N.S_INV_COM0 + 2] = invariants._com0
             state[N.S_INV_VCOM0 : N.S_INV_VCOM0 + 2] = invariants._vcom0
             state[N.S_INV_MU] = invariants._mu
-        duration = t_end - self.t
-        show = sim.progress
-        if show is None:
-            show = duration >= 5.0 and sys.stderr.isatty()
-        bar = tqdm(total=duration, unit="s", disable=not show, desc="simulating", leave=False)
+        bar = self.progress_bar(t_end)
         shown = self.t
         events = self.recorder.events
         observation = self.observe()

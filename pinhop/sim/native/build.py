@@ -13,6 +13,7 @@ is installed): standard library only.
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import os
 import shutil
@@ -20,6 +21,7 @@ import subprocess
 import sys
 import sysconfig
 import tempfile
+from collections.abc import Iterator
 from pathlib import Path
 
 SOURCE = Path(__file__).with_name("fastloop.cpp")
@@ -112,20 +114,16 @@ def build(output: Path, search: list[str] | None = None, verbose: bool = False) 
         return _copy_prebuilt(Path(prebuilt), Path(output))
     cxx = compiler()
     includes = include_dirs(search)
-    output = Path(output)
-    output.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp_name = tempfile.mkstemp(prefix=output.name + ".", suffix=".tmp", dir=output.parent)
-    os.close(fd)
-    command = [
-        *cxx.split(), *FLAGS,
-        *(f"-D{d}" for d in DEFINES),
-        f'-DPINHOP_SOURCE_HASH="{source_hash()}"',
-        *(f"-I{p}" for p in includes),
-        str(SOURCE), "-o", tmp_name,
-    ]
-    if verbose:
-        print(" ".join(command), file=sys.stderr)
-    try:
+    with _atomic_output(Path(output)) as tmp_name:
+        command = [
+            *cxx.split(), *FLAGS,
+            *(f"-D{d}" for d in DEFINES),
+            f'-DPINHOP_SOURCE_HASH="{source_hash()}"',
+            *(f"-I{p}" for p in includes),
+            str(SOURCE), "-o", tmp_name,
+        ]
+        if verbose:
+            print(" ".join(command), file=sys.stderr)
         try:
             done = subprocess.run(command, capture_output=True, text=True, check=False)
         except OSError as exc:
@@ -133,11 +131,25 @@ def build(output: Path, search: list[str] | None = None, verbose: bool = False) 
         if done.returncode != 0:
             tail = "\n".join((done.stderr or done.stdout).splitlines()[-30:])
             raise NativeBuildError(f"{cxx} failed (exit {done.returncode}):\n{tail}")
+    return Path(output)
+
+
+@contextlib.contextmanager
+def _atomic_output(output: Path) -> Iterator[str]:
+    """A temporary path next to ``output``, renamed onto it when the block succeeds.
+
+    (pinhop.atomic does the same for the package's outputs; this module must not import
+    pinhop, see the module doc.)
+    """
+    output.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp_name = tempfile.mkstemp(prefix=output.name + ".", suffix=".tmp", dir=output.parent)
+    os.close(fd)
+    try:
+        yield tmp_name
         os.replace(tmp_name, output)
     finally:
         if os.path.exists(tmp_name):
             os.unlink(tmp_name)
-    return output
 
 
 def _copy_prebuilt(library: Path, output: Path) -> Path:
@@ -161,15 +173,8 @@ def _copy_prebuilt(library: Path, output: Path) -> Path:
             f"PINHOP_NATIVE_PREBUILT={library} was built from source {built}, not "
             f"{source_hash()}"
         )
-    output.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp_name = tempfile.mkstemp(prefix=output.name + ".", suffix=".tmp", dir=output.parent)
-    os.close(fd)
-    try:
+    with _atomic_output(output) as tmp_name:
         shutil.copyfile(library, tmp_name)
-        os.replace(tmp_name, output)
-    finally:
-        if os.path.exists(tmp_name):
-            os.unlink(tmp_name)
     return output
 
 

@@ -409,28 +409,20 @@ struct Sim {
     double r_ankle = vr_a - ankle_v, r_knee = vr_k - knee_v, r_hip = vr_h - hip_v;
     double knee = ff_k + kp_k * (qr_k - knee_q) + kd_k * r_knee;
     double hip = ff_h + kp_h * (qr_h - hip_q) + kd_h * r_hip;
-    Law law;
+    double ankle = 0.0;
     if (mode == FLIGHT) {
-      double tq[5] = {0, 0, 0, knee, hip}, kp[5] = {0, 0, 0, kp_k, kp_h},
-             kd[5] = {0, 0, 0, kd_k, kd_h}, rt[5] = {0, 0, r_ankle, r_knee, r_hip};
-      std::memcpy(law.torque, tq, sizeof tq); std::memcpy(law.kp, kp, sizeof kp);
-      std::memcpy(law.kd, kd, sizeof kd); std::memcpy(law.rate, rt, sizeof rt);
-      return law;
+      kp_a = 0.0; kd_a = 0.0;  // the massless foot: no ankle torque in flight
+    } else {
+      double raw = ff_a + kp_a * wrap_angle(qr_a - std::atan2(s1, c1)) + kd_a * r_ankle;
+      ankle = raw;
+      if (cmd.window) {
+        double r_y = std::max(has_contact ? contact.fy : 0.0, 0.0);
+        ankle = std::min(std::max(raw, cmd.wlo * r_y), cmd.whi * r_y);
+      }
+      if (ankle != raw) { kp_a = 0.0; kd_a = 0.0; }  // clipped: a constant torque
     }
-    double raw = ff_a + kp_a * wrap_angle(qr_a - std::atan2(s1, c1)) + kd_a * r_ankle;
-    double normal = has_contact ? contact.fy : 0.0;
-    double ankle = raw;
-    if (cmd.window) {
-      double r_y = std::max(normal, 0.0);
-      double lo = cmd.wlo * r_y, hi = cmd.whi * r_y;
-      ankle = std::min(std::max(raw, lo), hi);
-    }
-    if (ankle != raw) { kp_a = 0.0; kd_a = 0.0; }
-    double tq[5] = {0, 0, ankle, knee, hip}, kp[5] = {0, 0, kp_a, kp_k, kp_h},
-           kd[5] = {0, 0, kd_a, kd_k, kd_h}, rt[5] = {0, 0, r_ankle, r_knee, r_hip};
-    std::memcpy(law.torque, tq, sizeof tq); std::memcpy(law.kp, kp, sizeof kp);
-    std::memcpy(law.kd, kd, sizeof kd); std::memcpy(law.rate, rt, sizeof rt);
-    return law;
+    return Law{{0, 0, ankle, knee, hip}, {0, 0, kp_a, kp_k, kp_h}, {0, 0, kd_a, kd_k, kd_h},
+               {0, 0, r_ankle, r_knee, r_hip}};
   }
 
   // returns a failure code (0: none); codes mirror native.py's FAILURES
