@@ -15,7 +15,8 @@ from pinhop.control.interface import (
 )
 from pinhop.model.analytic import cog_offset
 from pinhop.model.coordinates import paper_to_q
-from pinhop.model.robot import Robot
+from pinhop.model.robot import Robot, load_robot
+from pinhop.sim.terrain import StepTerrain
 
 
 def standing_configuration(
@@ -50,3 +51,22 @@ class ConstantController:
 
     def command(self, observation: Observation) -> JointCommand:
         return self._command
+
+
+def tilted_robot(tilt_g: float) -> Robot:
+    """The robot with gravity tilted forward: standing on flat ground loads the foot
+    tangentially by M g sin(tilt), like standing on a slope."""
+    robot = load_robot()
+    g = robot.params.gravity
+    robot.model.gravity.linear = np.array([g * math.sin(tilt_g), -g * math.cos(tilt_g), 0.0])
+    return robot
+
+
+def riser_approach(robot: Robot) -> tuple[np.ndarray, np.ndarray, StepTerrain]:
+    """``(q0, v0, terrain)``: standing 5 cm up, moving forward at 0.6 m/s, so that the foot
+    meets the riser of a 2 cm step at x = 0.05 m below its top."""
+    q0 = standing_configuration(robot, height=0.05)
+    v0 = np.zeros(5)
+    c, s = q0[2], q0[3]
+    v0[:2] = np.array([[c, s], [-s, c]]) @ np.array([0.6, 0.0])
+    return q0, v0, StepTerrain(edges=[0.05], heights=[0.0, 0.02])

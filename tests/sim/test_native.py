@@ -9,12 +9,10 @@ many below any physical effect.
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 import pinocchio as pin
 import pytest
-from simhelpers import posture_controller, standing_configuration
+from simhelpers import posture_controller, riser_approach, standing_configuration, tilted_robot
 
 from pinhop.control.hopping import HoppingController
 from pinhop.control.interface import (
@@ -26,7 +24,6 @@ from pinhop.control.interface import (
 )
 from pinhop.errors import ConfigurationError
 from pinhop.experiments.paper import steady_state
-from pinhop.model.robot import load_robot
 from pinhop.sim import native
 from pinhop.sim.ground import GroundParameters
 from pinhop.sim.simulator import FailureCriteria, Simulator, event_driven
@@ -52,14 +49,6 @@ class ScheduledConstant:
 
     def command(self, observation: Observation) -> JointCommand:
         return self.schedule(observation).command(observation)
-
-
-def _tilted_robot(angle: float):
-    robot = load_robot()
-    g = robot.params.gravity
-    robot.model.gravity = pin.Motion(np.array([g * math.sin(angle), -g * math.cos(angle), 0.0]),
-                                     np.zeros(3))
-    return robot
 
 
 def _both(robot, make_controller, q0, v0, duration, stop=None, **options):
@@ -140,7 +129,7 @@ def test_standing_drop_and_settling_agree(robot):
 
 
 def test_sliding_with_the_dense_solve_agrees():
-    robot = _tilted_robot(0.1)
+    robot = tilted_robot(0.1)
     q0 = standing_configuration(robot, cog_ahead=0.0)
     ground = GroundParameters(friction=0.05)
     a, b = _both(
@@ -173,11 +162,7 @@ def test_failures_are_reported_alike(robot):
 
 
 def test_a_riser_strike_is_reported_alike(robot):
-    q0 = standing_configuration(robot, height=0.05)
-    v0 = np.zeros(5)
-    c, s = q0[2], q0[3]
-    v0[:2] = np.array([[c, s], [-s, c]]) @ np.array([0.6, 0.0])
-    terrain = StepTerrain(edges=[0.05], heights=[0.0, 0.02])
+    q0, v0, terrain = riser_approach(robot)
     a, b = _both(robot, lambda: posture_controller(robot, q0), q0, v0, 0.5, terrain=terrain)
     assert b.failure is not None and b.failure.kind == "riser"
     assert b.failure.reason == a.failure.reason

@@ -2,11 +2,16 @@ import math
 
 import numpy as np
 import pytest
-from simhelpers import ConstantController, posture_controller, standing_configuration
+from simhelpers import (
+    ConstantController,
+    posture_controller,
+    riser_approach,
+    standing_configuration,
+    tilted_robot,
+)
 
 from pinhop.control.interface import JointCommand, joint_positions
 from pinhop.errors import ConfigurationError, SimulationError
-from pinhop.model.robot import load_robot
 from pinhop.sim.ground import GroundParameters
 from pinhop.sim.log import TAKEOFF, TOUCHDOWN
 from pinhop.sim.simulator import FailureCriteria, Simulator
@@ -73,17 +78,8 @@ def test_halving_the_step_changes_a_drop_little(robot):
     np.testing.assert_allclose(finals[0], finals[1], atol=2e-4)
 
 
-def _tilted_robot(tilt_g):
-    """The robot with gravity tilted forward: standing on flat ground loads the foot
-    tangentially by M g sin(tilt), like standing on a slope."""
-    robot = load_robot()
-    g = robot.params.gravity
-    robot.model.gravity.linear = np.array([g * math.sin(tilt_g), -g * math.cos(tilt_g), 0.0])
-    return robot
-
-
 def test_stick_holds_without_creep_below_the_friction_cap():
-    robot = _tilted_robot(0.1)  # tangential load 0.1 M g < mu f_n = 0.8 M g
+    robot = tilted_robot(0.1)  # tangential load 0.1 M g < mu f_n = 0.8 M g
     q0 = standing_configuration(robot, cog_ahead=0.0)
     result = Simulator(robot).run(posture_controller(robot, q0), q0, np.zeros(5), 4.0)
     assert result.ok, result.failure
@@ -99,7 +95,7 @@ def test_stick_holds_without_creep_below_the_friction_cap():
 
 
 def test_slides_above_the_friction_cap_and_reports_it():
-    robot = _tilted_robot(0.1)  # tangential load 0.1 M g > mu f_n = 0.05 M g
+    robot = tilted_robot(0.1)  # tangential load 0.1 M g > mu f_n = 0.05 M g
     q0 = standing_configuration(robot, cog_ahead=0.0)
     ground = GroundParameters(friction=0.05)
     free = Simulator(robot, ground=ground, failure=FailureCriteria(max_slip=None))
@@ -138,12 +134,8 @@ def test_an_ankle_torque_beyond_the_foot_tips_it(robot):
 
 
 def test_landing_against_a_riser_is_a_failure(robot):
-    q0 = standing_configuration(robot, height=0.05)
     # moving forward, the foot meets the riser of a 2 cm step at x = 0.05 m below its top
-    v0 = np.zeros(5)
-    c, s = q0[2], q0[3]
-    v0[:2] = np.array([[c, s], [-s, c]]) @ np.array([0.6, 0.0])
-    terrain = StepTerrain(edges=[0.05], heights=[0.0, 0.02])
+    q0, v0, terrain = riser_approach(robot)
     result = Simulator(robot, terrain=terrain).run(posture_controller(robot, q0), q0, v0, 0.5)
     assert result.failure is not None and result.failure.kind == "riser", result.failure
 
