@@ -78,12 +78,12 @@ from pinhop.planning.sequence import HopSpec
 #: Section 4.1's hop (the same spec as ``pinhop.experiments.paper.PAPER_HOP``).
 PAPER_HOP = HopSpec(objective=PAPER_OBJECTIVE, takeoff=PAPER_TAKEOFF, touchdown=PAPER_TOUCHDOWN)
 #: Foot mass as a fraction of the robot's (links 1-3) [-]; the controller does not know it.
-FOOT_MASS_FRACTION = 0.015
+FOOT_MASS_FRACTION = 0.01
 #: Radius of the toe and heel contact spheres [m]; their lowest points lie on the sole,
 #: the line through the ankle F along the foot, so F is at ground level in stance.
 CONTACT_RADIUS = 0.005
 #: Bandwidth of the adapter's foot servo in flight [rad/s] (critically damped).
-FOOT_SERVO_BANDWIDTH = 150.0
+FOOT_SERVO_BANDWIDTH = 1000.0
 #: Integrator step [s].
 TIMESTEP = 2e-4
 #: Lowest COG height [m] before the run counts as a fall.
@@ -122,14 +122,30 @@ def _numbers(values: object) -> str:
     return " ".join(f"{float(x):.12g}" for x in values)  # type: ignore[attr-defined]
 
 
-def _inertial(model: pin.Model, joint_id: int, mass: float | None = None) -> str:
-    """An MJCF <inertial> from the Pinocchio inertia of ``joint_id``'s body."""
+def _inertial(model: pin.Model, joint_id: int, point_mass_at_origin: float = 0.0) -> str:
+    """An MJCF <inertial> from the Pinocchio inertia of ``joint_id``'s body.
+
+    With ``point_mass_at_origin`` > 0, that much mass is taken out at the body's origin (the
+    joint): the rest, plus a point of that mass at the origin, is the Pinocchio body exactly
+    (mass, COM and rotational inertia about any axis).
+    """
     inertia = model.inertias[joint_id]
-    tensor = np.asarray(inertia.inertia)
+    mass, lever = float(inertia.mass), np.asarray(inertia.lever, dtype=float)
+    tensor = np.asarray(inertia.inertia, dtype=float)
+    if point_mass_at_origin > 0.0:
+        # about the origin: I_O = I_G + m (|c|^2 E - c c^T); a point at O adds nothing there
+        about_origin = tensor + mass * (lever @ lever * np.eye(3) - np.outer(lever, lever))
+        mass = mass - point_mass_at_origin
+        lever = lever * (mass + point_mass_at_origin) / mass
+        tensor = about_origin - mass * (lever @ lever * np.eye(3) - np.outer(lever, lever))
+        if mass <= 0.0 or np.linalg.eigvalsh(tensor).min() <= 0.0:
+            raise ValueError(
+                f"a foot of {point_mass_at_origin:.4g} kg cannot be taken out of the lower leg "
+                "(its remaining inertia would not be positive): choose a lighter foot"
+            )
     full = (tensor[0, 0], tensor[1, 1], tensor[2, 2], tensor[0, 1], tensor[0, 2], tensor[1, 2])
-    m = float(inertia.mass) if mass is None else mass
     return (
-        f'<inertial pos="{_numbers(inertia.lever)}" mass="{m:.12g}" '
+        f'<inertial pos="{_numbers(lever)}" mass="{mass:.12g}" '
         f'fullinertia="{_numbers(full)}"/>'
     )
 
@@ -139,6 +155,7 @@ def build_mjcf(
     contact: ContactSetting,
     foot_mass_fraction: float = FOOT_MASS_FRACTION,
     timestep: float = TIMESTEP,
+    foot_from_lower_leg: bool = True,
 ) -> str:
     """The MJCF text of the planar hopper with a massful foot.
 
@@ -147,6 +164,9 @@ def build_mjcf(
         contact: Contact parameters of the toe and heel spheres and the floor.
         foot_mass_fraction: Foot mass over the mass of links 1-3 [-], > 0.
         timestep: Integrator step [s].
+        foot_from_lower_leg: Take the foot's mass out of the lower leg, as if it sat at the
+            ankle F, so that the lower leg and foot weigh what Table I's link 1 weighs (the
+            robot's mass stays the model's); False adds the foot to the robot.
 
     Returns:
         The model as MJCF XML.
@@ -185,7 +205,7 @@ def build_mjcf(
       <joint name="root_x" type="slide" axis="1 0 0"/>
       <joint name="root_y" type="slide" axis="0 1 0"/>
       <joint name="theta1" type="hinge" axis="0 0 1"/>
-      {_inertial(model, 1)}
+      {_inertial(model, 1, foot_mass if foot_from_lower_leg else 0.0)}
       <body name="foot" euler="0 0 {-math.pi / 2:.17g}">
         <joint name="ankle" type="hinge" axis="0 0 1"/>
         <inertial pos="{(l_f1 - l_f2) / 2:.12g} 0 0" mass="{foot_mass:.12g}"
@@ -258,6 +278,7 @@ class MujocoHopper:
         contact: Contact setting.
         foot_mass_fraction: Foot mass over the robot's [-].
         timestep: Integrator step [s].
+        foot_from_lower_leg: See :func:`build_mjcf`.
     """
 
     def __init__(
@@ -266,8 +287,9 @@ class MujocoHopper:
         contact: ContactSetting,
         foot_mass_fraction: float = FOOT_MASS_FRACTION,
         timestep: float = TIMESTEP,
+        foot_from_lower_leg: bool = True,
     ) -> None:
-        self.xml = build_mjcf(robot, contact, foot_mass_fraction, timestep)
+        self.xml = build_mjcf(robot, contact, foot_mass_fraction, timestep, foot_from_lower_leg)
         self.model = mujoco.MjModel.from_xml_string(self.xml)
         self.data = mujoco.MjData(self.model)
         m = self.model
@@ -375,6 +397,7 @@ def run_mujoco(
     robot: Robot | None = None,
     foot_mass_fraction: float = FOOT_MASS_FRACTION,
     timestep: float = TIMESTEP,
+    foot_from_lower_leg: bool = True,
 ) -> MujocoRunResult:
     """Run ``hops`` hops of section 4.1 in MuJoCo with the unchanged HoppingController.
 
@@ -384,6 +407,7 @@ def run_mujoco(
         robot: pinhop's robot; default :func:`pinhop.model.robot.load_robot`.
         foot_mass_fraction: Foot mass over the robot's [-].
         timestep: Integrator step [s].
+        foot_from_lower_leg: See :func:`build_mjcf`.
 
     Returns:
         Footholds, touch-down times, body angles, and the failure if any.
@@ -391,7 +415,7 @@ def run_mujoco(
     setting = CONTACTS[contact] if isinstance(contact, str) else contact
     robot = robot if robot is not None else load_robot()
     controller = HoppingController(robot, [PAPER_HOP] * hops)
-    sim = MujocoHopper(robot, setting, foot_mass_fraction, timestep)
+    sim = MujocoHopper(robot, setting, foot_mass_fraction, timestep, foot_from_lower_leg)
     m, d = sim.model, sim.data
     q0, v0 = controller.initial_state()
     sim.set_state(q0, v0)
@@ -463,15 +487,28 @@ def main(argv: list[str] | None = None) -> int:
         "--contact", choices=(*CONTACTS, "both"), default="both", help="contact setting"
     )
     parser.add_argument("--hops", type=int, default=20, help="number of flights (default 20)")
+    parser.add_argument(
+        "--foot-mass", type=float, default=FOOT_MASS_FRACTION,
+        help=f"foot mass over the robot's (default {FOOT_MASS_FRACTION})",
+    )
+    parser.add_argument(
+        "--add-foot-mass", action="store_true",
+        help="add the foot to the robot instead of taking its mass out of the lower leg",
+    )
     parser.add_argument("--json", action="store_true", help="also print one JSON line")
     args = parser.parse_args(argv)
     if args.hops < 1:
         parser.error("--hops must be >= 1")
+    if not 0.0 < args.foot_mass < 0.2:
+        parser.error("--foot-mass must be in (0, 0.2)")
     names = list(CONTACTS) if args.contact == "both" else [args.contact]
     summary = {}
     status = 0
     for name in names:
-        result = run_mujoco(name, args.hops)
+        result = run_mujoco(
+            name, args.hops, foot_mass_fraction=args.foot_mass,
+            foot_from_lower_leg=not args.add_foot_mass,
+        )
         print(f"== MuJoCo {mujoco.__version__}, {name} contact")
         for k, (step, th3) in enumerate(
             zip(result.step_lengths, result.theta3_touchdown, strict=False)
