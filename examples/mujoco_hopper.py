@@ -84,6 +84,8 @@ FOOT_MASS_FRACTION = 0.01
 CONTACT_RADIUS = 0.005
 #: Bandwidth of the adapter's foot servo in flight [rad/s] (critically damped).
 FOOT_SERVO_BANDWIDTH = 1000.0
+#: Time over which the foot servo brings a foot that lifted off tilted back to level [s].
+FOOT_LEVELLING_TIME = 0.05
 #: Integrator step [s].
 TIMESTEP = 2e-4
 #: Lowest COG height [m] before the run counts as a fall.
@@ -306,8 +308,11 @@ class MujocoHopper:
         foot = m.body("foot").id
         lever = float(np.linalg.norm(m.body_ipos[foot]))
         inertia = float(m.body_inertia[foot][2]) + float(m.body_mass[foot]) * lever**2
+        self.foot_inertia = inertia
         self.foot_kp = inertia * FOOT_SERVO_BANDWIDTH**2
         self.foot_kd = 2.0 * inertia * FOOT_SERVO_BANDWIDTH
+        # the levelling reference: a quintic from the foot's state at lift-off to level
+        self._levelling: tuple[float, float, float] = (0.0, 0.0, 0.0)  # t0, angle0, rate0
         self.reaction = np.zeros(2)  # ground reaction on the foot (world x, y), last solve
         self._force = np.zeros(6)
 
@@ -354,6 +359,41 @@ class MujocoHopper:
         angle = d.qpos[i["theta1"]] - math.pi / 2 + d.qpos[i["ankle"]]
         rate = d.qvel[j["theta1"]] + d.qvel[j["ankle"]]
         return float(angle), float(rate)
+
+    def lift_off(self) -> None:
+        """Start levelling the foot from its current angle and rate (at each lift-off)."""
+        angle, rate = self.foot_angle()
+        self._levelling = (float(self.data.time), angle, rate)
+
+    def foot_servo_torque(self) -> float:
+        """The ankle motor's torque that keeps the flying foot level [N m].
+
+        A critically damped PD on the foot's absolute angle about a reference that brings
+        the foot from its state at lift-off to level (0 rad, at rest) in
+        :data:`FOOT_LEVELLING_TIME` along a quintic, plus the reference's inertial torque:
+        a step to level at lift-off would kick the leg (the kp of a 1000 rad/s servo
+        turns a 2 degree tilt into 24 N m).
+        """
+        t0, angle0, rate0 = self._levelling
+        duration = FOOT_LEVELLING_TIME
+        s = min(max((float(self.data.time) - t0) / duration, 0.0), 1.0)
+        # quintic with value angle0, slope rate0 at s = 0 and value, slope, curvature 0 at 1
+        # (zero curvature at 0 too): p(s) = angle0 h0(s) + rate0 duration h1(s)
+        h0 = 1 - 10 * s**3 + 15 * s**4 - 6 * s**5
+        h1 = s - 6 * s**3 + 8 * s**4 - 3 * s**5
+        dh0 = -30 * s**2 + 60 * s**3 - 30 * s**4
+        dh1 = 1 - 18 * s**2 + 32 * s**3 - 15 * s**4
+        ddh0 = -60 * s + 180 * s**2 - 120 * s**3
+        ddh1 = -36 * s + 96 * s**2 - 60 * s**3
+        ref = angle0 * h0 + rate0 * duration * h1
+        ref_rate = angle0 * dh0 / duration + rate0 * dh1
+        ref_acc = angle0 * ddh0 / duration**2 + rate0 * ddh1 / duration
+        angle, rate = self.foot_angle()
+        return (
+            self.foot_kp * (ref - angle)
+            + self.foot_kd * (ref_rate - rate)
+            + self.foot_inertia * ref_acc
+        )
 
     def in_contact(self) -> bool:
         """True while a toe or heel sphere touches the floor (after the collision pass)."""
@@ -438,6 +478,7 @@ def run_mujoco(
             result.theta3_touchdown.append(math.atan2(q[3], q[2]) + q[4] + q[5])
         if not touching and was_in_contact:
             airborne_since = float(d.time)
+            sim.lift_off()
         was_in_contact = touching
         try:
             command = controller.command(observation)
@@ -459,8 +500,7 @@ def run_mujoco(
         else:
             # the foot in flight: the adapter's servo keeps it level
             ankle_torque = 0.0
-            angle, rate = sim.foot_angle()
-            d.ctrl[ankle] = -sim.foot_kp * angle - sim.foot_kd * rate
+            d.ctrl[ankle] = sim.foot_servo_torque()
         d.ctrl[knee], d.ctrl[hip] = tau[1], tau[2]
         mujoco.mj_step2(m, d)  # forces, constraint solve, integration
         result.steps += 1
