@@ -87,7 +87,7 @@ FOOT_SERVO_BANDWIDTH = 1000.0
 #: Time over which the foot servo brings a foot that lifted off tilted back to level [s].
 FOOT_LEVELLING_TIME = 0.05
 #: Integrator step [s].
-TIMESTEP = 2e-4
+TIMESTEP = 1e-4
 #: Lowest COG height [m] before the run counts as a fall.
 MIN_COG_HEIGHT = 0.3
 
@@ -303,6 +303,7 @@ class MujocoHopper:
             name: int(m.jnt_dofadr[m.joint(name).id]) for name in self._qpos
         }
         self._foot_geoms = {m.geom("toe").id, m.geom("heel").id}
+        self._root_body = m.body("lower_leg").id
         self._actuators = [m.actuator(name).id for name in ("ankle", "knee", "hip")]
         # critically damped servo of the foot's absolute angle, about the ankle hinge
         foot = m.body("foot").id
@@ -397,26 +398,21 @@ class MujocoHopper:
 
     def in_contact(self) -> bool:
         """True while a toe or heel sphere touches the floor (after the collision pass)."""
-        d = self.data
-        return any(
-            int(d.contact.geom[k][0]) in self._foot_geoms
-            or int(d.contact.geom[k][1]) in self._foot_geoms
-            for k in range(d.ncon)
-        )
+        # only the floor and the two foot spheres collide (contype/conaffinity), so every
+        # contact MuJoCo reports is a foot contact
+        return self.data.ncon > 0
 
     def measure_reaction(self) -> None:
         """Store the ground reaction on the foot, world (x, y) [N], of the last solve."""
         d, total = self.data, np.zeros(3)
         for k in range(d.ncon):
-            geom1, geom2 = int(d.contact.geom[k][0]), int(d.contact.geom[k][1])
-            if geom1 not in self._foot_geoms and geom2 not in self._foot_geoms:
-                continue
+            contact = d.contact[k]
             mujoco.mj_contactForce(self.model, d, k, self._force)
             # contact frame rows: normal first, pointing from geom1 to geom2; the force is
             # the one geom1 exerts on geom2
-            world = d.contact.frame[k].reshape(3, 3).T @ self._force[:3]
-            total += world if geom2 in self._foot_geoms else -world
-        self.reaction = total[:2].copy()
+            world = contact.frame.reshape(3, 3).T @ self._force[:3]
+            total += world if int(contact.geom[1]) in self._foot_geoms else -world
+        self.reaction = total[:2]
 
     def observe(self, in_contact: bool, ankle_torque: float) -> Observation:
         """The controller's observation of the current state."""
@@ -428,7 +424,7 @@ class MujocoHopper:
 
     def cog(self) -> np.ndarray:
         """World COG of the whole MuJoCo robot (foot included) [m]."""
-        return np.asarray(self.data.subtree_com[self.model.body("lower_leg").id][:2])
+        return np.asarray(self.data.subtree_com[self._root_body][:2])
 
 
 def run_mujoco(

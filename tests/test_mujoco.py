@@ -1,0 +1,195 @@
+"""The unchanged hopping controller hops section 4.1 in MuJoCo (``examples/mujoco_hopper.py``).
+
+The second engine of the controller interface: MuJoCo's own contact solver, a foot with mass
+on an ankle hinge, toe and heel contact spheres, on MuJoCo's default contact and on a stiff
+one. Needs the ``mujoco`` extra: without it these tests skip on a developer's machine and
+fail under CI (``make install`` installs the extra, so CI always runs them).
+"""
+
+from __future__ import annotations
+
+import importlib
+import importlib.util
+import json
+import math
+import os
+import subprocess
+import sys
+from pathlib import Path
+from types import ModuleType
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+REPO_ROOT = Path(__file__).resolve().parent.parent
+EXAMPLE = REPO_ROOT / "examples" / "mujoco_hopper.py"
+HOPS = 20
+OBJECTIVE_STEP = 0.4
+
+
+def _require(module: str = "mujoco") -> ModuleType:
+    """Import ``module``; without it, fail under CI (it must be installed), else skip."""
+    try:
+        return importlib.import_module(module)
+    except ImportError as exc:
+        message = f"{module} is not installed ({exc}); pip install -e '.[mujoco]'"
+        if os.environ.get("CI"):
+            pytest.fail(message + "; CI must install the extra (make install does)")
+        pytest.skip(message)
+
+
+def test_missing_mujoco_fails_in_ci_and_skips_elsewhere(monkeypatch):
+    monkeypatch.setenv("CI", "true")
+    with pytest.raises(pytest.fail.Exception, match="not installed"):
+        _require("pinhop_no_such_engine")
+    monkeypatch.delenv("CI")
+    with pytest.raises(pytest.skip.Exception):
+        _require("pinhop_no_such_engine")
+
+
+@pytest.fixture(scope="module")
+def example() -> ModuleType:
+    _require()
+    spec = importlib.util.spec_from_file_location("mujoco_hopper", EXAMPLE)
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module  # dataclasses look their module up while being built
+    spec.loader.exec_module(module)
+    return module
+
+
+@pytest.fixture(scope="module", params=["default", "stiff"])
+def run(request, example):
+    return example.run_mujoco(request.param, HOPS)
+
+
+def test_the_example_hops_section_4_1(example):
+    from pinhop.control.hopping import ControllerSettings
+    from pinhop.experiments.paper import PAPER_HOP, steady_state
+
+    # the example runs section 4.1's hop with the controller's default settings, which is
+    # what `pinhop run steady` runs
+    assert example.PAPER_HOP == PAPER_HOP
+    assert steady_state(HOPS).controller == ControllerSettings()
+
+
+def test_mjcf_model_is_the_pinhop_robot_with_a_massful_foot(example):
+    """MuJoCo's robot equals Pinocchio's but for the foot's COM offset along the level foot.
+
+    The foot's mass is taken out of the lower leg as if it sat at the ankle F, so with the
+    foot level the whole MuJoCo robot has Pinocchio's mass and momentum, and its COG lies
+    ``m_F d / M`` ahead of Pinocchio's (d the foot's COM ahead of F), at any configuration.
+    """
+    import mujoco
+
+    from pinhop.model.robot import load_robot
+
+    robot = load_robot()
+    sim = example.MujocoHopper(robot, example.CONTACTS["stiff"])
+    data = robot.create_data()
+    total = pin.computeTotalMass(robot.model)
+    foot = sim.model.body("foot").id
+    foot_mass = float(sim.model.body_mass[foot])
+    offset = float(sim.model.body_ipos[foot][0])
+    assert foot_mass == pytest.approx(example.FOOT_MASS_FRACTION * total, rel=1e-12)
+    assert float(np.sum(sim.model.body_mass)) == pytest.approx(total, rel=1e-12)
+    rng = np.random.default_rng(42)
+    for _ in range(5):
+        q = pin.randomConfiguration(
+            robot.model, -np.ones(robot.model.nq), np.ones(robot.model.nq)
+        )
+        q[2:4] /= np.linalg.norm(q[2:4])
+        v = rng.normal(size=robot.model.nv)
+        sim.set_state(q, v)
+        q_back, v_back = sim.pinocchio_state()
+        np.testing.assert_allclose(q_back, q, atol=1e-14, err_msg="q round trip")
+        np.testing.assert_allclose(v_back, v, atol=1e-14, err_msg="v round trip")
+        pin.centerOfMass(robot.model, data, q, v)
+        expected = data.com[0][:2] + np.array([foot_mass * offset / total, 0.0])
+        np.testing.assert_allclose(sim.cog(), expected, atol=1e-12, err_msg="COG")
+        mujoco.mj_subtreeVel(sim.model, sim.data)
+        momentum = total * np.asarray(sim.data.subtree_linvel[1][:2])
+        np.testing.assert_allclose(
+            momentum, total * data.vcom[0][:2], atol=1e-11, err_msg="linear momentum"
+        )
+
+
+def test_mujoco_completes_20_hops(run):
+    assert run.failure is None, run.failure
+    # one touch-down per flight: a foot that bounced would add touch-downs
+    assert len(run.footholds) == HOPS
+    assert len(run.step_lengths) == HOPS
+
+
+def test_mujoco_steps_within_5_mm_after_the_first(run):
+    # Issue 13's acceptance (section 4.1, the controller keeping pinhop's nominal model):
+    # 5 mm, as pinhop's own simulator is held to in tests/experiments/test_paper.py. The
+    # first step is left out: the robot starts at the planned take-off, and the first
+    # flight lands before the foothold loop has measured anything of this engine. A
+    # controller that lost the hop misses by centimetres (or falls).
+    steps = np.array(run.step_lengths)
+    errors = 1e3 * (steps[1:] - OBJECTIVE_STEP)
+    worst = int(np.argmax(np.abs(errors)))
+    assert np.abs(errors).max() < 5.0, (
+        f"{run.contact} contact: step {worst + 1} is {errors[worst]:+.3f} mm off; all: "
+        f"{np.round(errors, 3).tolist()}"
+    )
+
+
+def test_mujoco_last_10_steps_within_half_a_millimetre(run):
+    # Issue 13's acceptance: once the foothold loop has settled (it removes a constant
+    # bias by ~70 % per hop), the last 10 steps within 0.5 mm of 0.4 m. What remains is the
+    # engine's hop-to-hop variation (on the default contact, the foot's creep in stance).
+    steps = np.array(run.step_lengths)
+    errors = 1e3 * (steps[-10:] - OBJECTIVE_STEP)
+    assert np.abs(errors).max() < 0.5, (
+        f"{run.contact} contact: last 10 steps off by {np.round(errors, 3).tolist()} mm"
+    )
+
+
+def test_mujoco_foot_stays_flat_and_the_body_upright(run):
+    # The foot stands flat in stance (the controller's ZMP truncation keeps the centre of
+    # pressure between heel and toe; a tipping foot would turn by tens of degrees), and the
+    # body meets each touch-down near its planned 80 deg (pinhop's own ground: within
+    # 0.5 deg). The soft default contact lets the foot rock and the body lose 2-3 deg.
+    limit_tilt, limit_theta3 = (3.0, 4.0) if run.contact == "default" else (0.5, 0.5)
+    assert math.degrees(run.max_foot_tilt) < limit_tilt
+    for k, theta3 in enumerate(run.theta3_touchdown):
+        assert abs(math.degrees(theta3) - 80.0) < limit_theta3, f"hop {k}: {theta3}"
+
+
+# Runs the example as a script and lists the pinhop modules it loaded.
+_WRAPPER = """
+import runpy, sys
+path = sys.argv[1]
+sys.argv = [path, "--contact", "stiff", "--hops", "2", "--json"]
+code = 0
+try:
+    runpy.run_path(path, run_name="__main__")
+except SystemExit as exc:
+    code = exc.code
+print("MODULES " + " ".join(sorted(m for m in sys.modules if m.startswith("pinhop"))))
+sys.exit(code)
+"""
+
+
+def test_the_script_prints_steps_and_never_imports_the_simulator(example):
+    proc = subprocess.run(
+        [sys.executable, "-c", _WRAPPER, str(EXAMPLE)],
+        capture_output=True,
+        text=True,
+        cwd=REPO_ROOT,
+        timeout=300,
+    )
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    lines = proc.stdout.strip().splitlines()
+    modules = lines[-1].split()[1:]
+    summary = json.loads(lines[-2])["stiff"]
+    assert summary["failure"] is None
+    printed = [line for line in lines if line.startswith("hop ")]
+    assert len(printed) == len(summary["step_lengths"]) == 2
+    for line, step in zip(printed, summary["step_lengths"], strict=True):
+        assert f"{1e3 * step:8.3f} mm" in line
+    assert "pinhop.control.hopping" in modules
+    assert not [m for m in modules if m.startswith("pinhop.sim")], modules
