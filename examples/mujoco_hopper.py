@@ -37,14 +37,18 @@ The adapter (:class:`MujocoHopper`), i.e. what the interface needed on this engi
   contact force acted) and ends the stance at its own planned take-off time; the adapter
   only switches the ankle between the foot servo (no contact) and the commanded torque
   (contact).
-* **Control.** The command is evaluated at every MuJoCo step (0.2 ms), as a servo drive
-  would; knee and hip torques saturate at the URDF efforts.
+* **Control.** The command is evaluated at every MuJoCo step, as a servo drive would;
+  knee and hip torques saturate at the URDF efforts.
 
 Two contact settings (:data:`CONTACTS`): ``default``, MuJoCo's own soft contact (solref
 (0.02, 1), solimp (0.9, 0.95, 0.001), pyramidal cone, friction 1); and ``stiff``, solref
 (0.002, 1), solimp (0.95, 0.99, 0.001), elliptic cone. Both use the implicitfast integrator
-at a 0.2 ms step (MuJoCo's default 2 ms step is far too coarse for servo gains of
-1500 N m/rad with PD damping on links of 0.01 kg m^2).
+at a 0.1 ms step (:data:`TIMESTEP`). MuJoCo's default 2 ms step is far too coarse for servo
+gains of 1500 N m/rad on links of 0.01 kg m^2; and the hop-to-hop scatter of the steps
+shrinks with the step (the touch-down is found on the step grid while the foot moves at up
+to 0.9 m/s, and the soft contact is discretised with it): the default contact's last 10
+steps scatter by 0.98 mm at 0.25 ms, 0.69 mm at 0.2 ms, 0.41 mm at 0.1 ms, 0.18 mm at
+0.05 ms.
 
 Run it: ``python examples/mujoco_hopper.py [--contact default|stiff|both] [--hops 20]
 [--json]``. Headless; prints the step lengths between successive touch-down footholds.
@@ -251,6 +255,8 @@ class MujocoRunResult:
         takeoff_foot: Ankle position at the first take-off [m].
         max_foot_tilt: Largest |foot angle| in stance [rad] (0: flat on the ground).
         max_sinkage: Deepest ankle position below the ground in stance [m].
+        slides: How far the ankle moved along the ground from each touch-down to the
+            following lift-off [m] (MuJoCo's soft friction lets a loaded foot creep).
         steps: MuJoCo steps taken.
         failure: Why the run stopped early, None if it completed.
     """
@@ -262,6 +268,7 @@ class MujocoRunResult:
     takeoff_foot: tuple[float, float] = (0.0, 0.0)
     max_foot_tilt: float = 0.0
     max_sinkage: float = 0.0
+    slides: list[float] = field(default_factory=list)
     steps: int = 0
     failure: str | None = None
 
@@ -475,6 +482,8 @@ def run_mujoco(
         if not touching and was_in_contact:
             airborne_since = float(d.time)
             sim.lift_off()
+            if result.footholds:
+                result.slides.append(float(observation.q[0]) - result.footholds[-1][0])
         was_in_contact = touching
         try:
             command = controller.command(observation)
@@ -553,9 +562,11 @@ def main(argv: list[str] | None = None) -> int:
                 f"hop {k}: step length {1e3 * step:8.3f} mm, "
                 f"theta3 at touch-down {math.degrees(th3):7.3f} deg"
             )
+        slides = 1e3 * np.array(result.slides or [0.0])
         print(
             f"foot tilt in stance <= {math.degrees(result.max_foot_tilt):.3f} deg, "
-            f"ankle below the ground <= {1e3 * result.max_sinkage:.3f} mm"
+            f"ankle below the ground <= {1e3 * result.max_sinkage:.3f} mm, "
+            f"foot moved in stance {slides.min():+.3f} to {slides.max():+.3f} mm"
         )
         if result.failure is not None:
             print(f"FAILED: {result.failure}")
@@ -566,6 +577,7 @@ def main(argv: list[str] | None = None) -> int:
             "touchdown_times": result.touchdown_times,
             "max_foot_tilt": result.max_foot_tilt,
             "max_sinkage": result.max_sinkage,
+            "slides": result.slides,
             "failure": result.failure,
         }
     if args.json:
