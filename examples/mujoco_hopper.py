@@ -3,8 +3,9 @@
 The robot is built here as an MJCF model from the parameters pinhop loads from its URDF
 (link lengths, masses, COM positions and inertias, the foot's toe and heel lengths, the
 actuator efforts), with what pinhop's own model leaves out: a **foot that has mass** (by
-default 1.5 % of the robot's, a uniform bar from the heel to the toe, on an ankle hinge)
-touching the ground through **two contacts, a toe and a heel sphere**. The controller is
+default 1 % of the robot's, a uniform bar from the heel to the toe, on an ankle hinge, its
+mass taken out of the lower leg as if it sat at the ankle, see :func:`build_mjcf`) touching
+the ground through **two contacts, a toe and a heel sphere**. The controller is
 :class:`pinhop.control.hopping.HoppingController` with section 4.1's hops and its default
 settings, keeping pinhop's nominal (massless-foot) model; it sees MuJoCo only through
 :class:`~pinhop.control.interface.Observation` in and
@@ -27,7 +28,8 @@ The adapter (:class:`MujocoHopper`), i.e. what the interface needed on this engi
   torque in flight, and its plan assumes the foot lands flat. A foot with mass on a limp
   ankle would swing about its hinge as the leg moves, so in flight the adapter holds the
   foot level (absolute angle 0, the flat ground's slope) with a stiff PD servo of its
-  own (:data:`FOOT_SERVO_BANDWIDTH`); its small reaction on the leg is a disturbance the
+  own (:data:`FOOT_SERVO_BANDWIDTH`; from each lift-off it eases the foot to level over
+  :data:`FOOT_LEVELLING_TIME`); its small reaction on the leg is a disturbance the
   controller does not model. In stance the ankle takes the controller's torque.
 * **Contact and phases.** The foot is in contact while MuJoCo reports a toe or heel contact
   with the floor (the collision pass of the current state, ``mj_step1``); the ground
@@ -74,7 +76,7 @@ from pinhop.control.interface import (
     joint_positions,
     joint_velocities,
 )
-from pinhop.errors import PinhopError
+from pinhop.errors import ConfigurationError, ModelError, PinhopError
 from pinhop.model.robot import Robot, load_robot
 from pinhop.planning.flight import PAPER_OBJECTIVE, PAPER_TAKEOFF, PAPER_TOUCHDOWN
 from pinhop.planning.sequence import HopSpec
@@ -145,7 +147,7 @@ def _inertial(model: pin.Model, joint_id: int, point_mass_at_origin: float = 0.0
         lever = lever * (mass + point_mass_at_origin) / mass
         tensor = about_origin - mass * (lever @ lever * np.eye(3) - np.outer(lever, lever))
         if mass <= 0.0 or np.linalg.eigvalsh(tensor).min() <= 0.0:
-            raise ValueError(
+            raise ModelError(
                 f"a foot of {point_mass_at_origin:.4g} kg cannot be taken out of the lower leg "
                 "(its remaining inertia would not be positive): choose a lighter foot"
             )
@@ -178,7 +180,9 @@ def build_mjcf(
         The model as MJCF XML.
     """
     if not (math.isfinite(foot_mass_fraction) and 0.0 < foot_mass_fraction < 0.2):
-        raise ValueError(f"foot_mass_fraction must be in (0, 0.2), got {foot_mass_fraction}")
+        raise ConfigurationError(
+            f"foot_mass_fraction must be in (0, 0.2), got {foot_mass_fraction}"
+        )
     params, model = robot.params, robot.model
     l_f1, l_f2 = params.toe_length, params.heel_length
     foot_mass = foot_mass_fraction * params.total_mass
@@ -550,10 +554,13 @@ def main(argv: list[str] | None = None) -> int:
     summary = {}
     status = 0
     for name in names:
-        result = run_mujoco(
-            name, args.hops, foot_mass_fraction=args.foot_mass,
-            foot_from_lower_leg=not args.add_foot_mass,
-        )
+        try:
+            result = run_mujoco(
+                name, args.hops, foot_mass_fraction=args.foot_mass,
+                foot_from_lower_leg=not args.add_foot_mass,
+            )
+        except PinhopError as exc:
+            parser.error(str(exc))
         print(f"== MuJoCo {mujoco.__version__}, {name} contact")
         for k, (step, th3) in enumerate(
             zip(result.step_lengths, result.theta3_touchdown, strict=False)

@@ -115,6 +115,16 @@ def test_mjcf_model_is_the_pinhop_robot_with_a_massful_foot(example):
         )
 
 
+def test_a_foot_too_heavy_for_the_lower_leg_is_refused(example):
+    from pinhop.errors import ModelError
+    from pinhop.model.robot import load_robot
+
+    # 1.5 % of the robot lumped at the ankle would need more than the lower leg's inertia
+    with pytest.raises(ModelError, match="cannot be taken out of the lower leg"):
+        example.build_mjcf(load_robot(), example.CONTACTS["stiff"], 0.015)
+    example.build_mjcf(load_robot(), example.CONTACTS["stiff"], 0.015, foot_from_lower_leg=False)
+
+
 def test_mujoco_completes_20_hops(run):
     assert run.failure is None, run.failure
     # one touch-down per flight: a foot that bounced would add touch-downs
