@@ -256,6 +256,8 @@ class MujocoRunResult:
             flight [m].
         touchdown_times: Time of each touch-down [s].
         theta3_touchdown: Body angle at each touch-down [rad].
+        foot_tilt_touchdown: Foot angle at each touch-down [rad] (0: level; the adapter's
+            servo holds it there in flight).
         takeoff_foot: Ankle position at the first take-off [m].
         max_foot_tilt: Largest |foot angle| in stance [rad] (0: flat on the ground).
         max_sinkage: Deepest ankle position below the ground in stance [m].
@@ -269,6 +271,7 @@ class MujocoRunResult:
     footholds: list[tuple[float, float]] = field(default_factory=list)
     touchdown_times: list[float] = field(default_factory=list)
     theta3_touchdown: list[float] = field(default_factory=list)
+    foot_tilt_touchdown: list[float] = field(default_factory=list)
     takeoff_foot: tuple[float, float] = (0.0, 0.0)
     max_foot_tilt: float = 0.0
     max_sinkage: float = 0.0
@@ -483,6 +486,7 @@ def run_mujoco(
             result.touchdown_times.append(float(d.time))
             q = observation.q
             result.theta3_touchdown.append(math.atan2(q[3], q[2]) + q[4] + q[5])
+            result.foot_tilt_touchdown.append(sim.foot_angle()[0])
         if not touching and was_in_contact:
             airborne_since = float(d.time)
             sim.lift_off()
@@ -581,6 +585,7 @@ def main(argv: list[str] | None = None) -> int:
         summary[name] = {
             "step_lengths": result.step_lengths,
             "theta3_touchdown": result.theta3_touchdown,
+            "foot_tilt_touchdown": result.foot_tilt_touchdown,
             "touchdown_times": result.touchdown_times,
             "max_foot_tilt": result.max_foot_tilt,
             "max_sinkage": result.max_sinkage,

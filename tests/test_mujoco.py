@@ -169,6 +169,16 @@ def test_mujoco_foot_stays_flat_and_the_body_upright(run):
         assert abs(math.degrees(theta3) - 80.0) < limit_theta3, f"hop {k}: {theta3}"
 
 
+def test_mujoco_foot_lands_level(run):
+    # The adapter's servo holds the massful foot level in flight, as the controller's plan
+    # (a massless, flat foot) assumes. 0.25 deg tilts the 0.2 m foot by 0.9 mm from toe to
+    # heel; measured: 0.11 deg (stiff, the landing meets the leg's stop at T_fl), 0.001 deg
+    # later on the default contact. A 150 rad/s servo lagged 0.7 deg toe-down, and the toe
+    # landed 15 ms early and 10 mm long.
+    for k, tilt in enumerate(run.foot_tilt_touchdown):
+        assert abs(math.degrees(tilt)) < 0.25, f"hop {k}: foot tilted {math.degrees(tilt):.3f} deg"
+
+
 # Runs the example as a script and lists the pinhop modules it loaded.
 _WRAPPER = """
 import runpy, sys
