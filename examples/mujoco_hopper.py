@@ -83,7 +83,7 @@ from pinhop.planning.sequence import HopSpec
 
 #: Section 4.1's hop (the same spec as ``pinhop.experiments.paper.PAPER_HOP``).
 PAPER_HOP = HopSpec(objective=PAPER_OBJECTIVE, takeoff=PAPER_TAKEOFF, touchdown=PAPER_TOUCHDOWN)
-#: Foot mass as a fraction of the robot's (links 1-3) [-]; the controller does not know it.
+#: Foot mass as a fraction of the robot's (links 1-3) [-]; by default taken out of the lower leg.
 FOOT_MASS_FRACTION = 0.01
 #: Radius of the toe and heel contact spheres [m]; their lowest points lie on the sole,
 #: the line through the ankle F along the foot, so F is at ground level in stance.
@@ -318,7 +318,7 @@ class MujocoHopper:
         }
         self._foot_geoms = {m.geom("toe").id, m.geom("heel").id}
         self._root_body = m.body("lower_leg").id
-        self._actuators = [m.actuator(name).id for name in ("ankle", "knee", "hip")]
+        self.actuators = [m.actuator(name).id for name in ("ankle", "knee", "hip")]
         # critically damped servo of the foot's absolute angle, about the ankle hinge
         foot = m.body("foot").id
         lever = float(np.linalg.norm(m.body_ipos[foot]))
@@ -470,7 +470,7 @@ def run_mujoco(
     q0, v0 = controller.initial_state()
     sim.set_state(q0, v0)
     result = MujocoRunResult(setting.name, takeoff_foot=(float(q0[0]), float(q0[1])))
-    ankle, knee, hip = sim._actuators
+    ankle, knee, hip = sim.actuators
     t_end = 3.0 * hops * PAPER_OBJECTIVE.step_length / PAPER_OBJECTIVE.velocity + 0.5
     min_flight = 0.05  # s airborne before a contact counts as a new touch-down
     airborne_since = 0.0
