@@ -20,7 +20,13 @@
     perpendicular to the shank (ankle angle 0); in stance pinhop treats the foot as flat on
     the ground. Toe l_F1 = 0.15 m ahead of F, heel l_F2 = 0.05 m behind F.
   * Joint limits and efforts are plausible values for an electric-drive robot of this
-    size; the paper gives none.
+    size; the paper gives none. The simulator saturates the knee and hip drives at them:
+    the torque available in the driving direction falls linearly from `effort` at rest to
+    0 at `velocity` (braking, `effort` at any speed). They are chosen so the paper's runs
+    never saturate: the knee peaks at 299 N m (section 4.1) and 391 N m (4.2, the stance
+    after a touch-down) at up to 15.2 rad/s, the hip at 73 and 79 N m at up to 12.9 rad/s;
+    effort 500 / 150 N m with velocity 30 rad/s leaves a margin of 28 % / 90 % on the
+    torque-speed line (measured on the runs of `pinhop run steady` and `transition`).
 -->
 <robot name="planar_hopper">
   <link name="lower_leg">
@@ -64,7 +70,7 @@
     <child link="upper_leg"/>
     <origin xyz="0.342 0 0" rpy="0 0 0"/>
     <axis xyz="0 0 1"/>
-    <limit lower="-0.1745329252" upper="2.7925268032" effort="150" velocity="30"/>
+    <limit lower="-0.1745329252" upper="2.7925268032" effort="500" velocity="30"/>
   </joint>
   <joint name="hip" type="revolute">
     <parent link="upper_leg"/>

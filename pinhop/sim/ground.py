@@ -19,8 +19,12 @@ and velocity:
   slides (``f_t = -sign(s_dot) mu f_n``) and the anchor is dragged along so that the spring
   stays at the cap.
 
-Defaults (:class:`GroundParameters`): k = 1e6 N/m with damping near critical for the robot's
-mass, ``c = 2 sqrt(k M)`` with M = 11.661 kg (c = 6.83e3 N s/m). The flight planner lands the
+The force law is computed by the compiled step (``pinhop/sim/native/fastloop.cpp``; its
+slow Python oracle is ``tests/sim/oracle/ground.py``); this module holds its parameters.
+
+Defaults (:class:`GroundParameters`): k = 1e6 N/m with damping critical for the mass of the
+robot the simulator carries, ``c = 2 sqrt(k M)`` (the Table I robot's M = 11.661 kg gives
+c = 6.83e3 N s/m), resolved by :meth:`GroundParameters.for_mass`. The flight planner lands the
 foot tangentially (Ydot_F^td = 0), so a soft ground's rebound at take-off delays the next
 touch-down and moves the footfall: an exploration measured 17 mm of step-length error at
 k = 1e5 N/m and 1 mm at 1e6 N/m (damping near critical). The static sinkage at 1e6 N/m is
@@ -32,17 +36,16 @@ tangential deflection stays below mu M g / k_t ~ 0.1 mm.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
-
-import numpy as np
+from dataclasses import dataclass, replace
 
 from pinhop.errors import ConfigurationError
-from pinhop.sim.terrain import FlatTerrain, Terrain, surface_frame
 
-#: Total mass of the Table I robot [kg], used only to document the default damping.
-_ROBOT_MASS = 11.661
 _DEFAULT_STIFFNESS = 1.0e6
-_DEFAULT_DAMPING = 2.0 * math.sqrt(_DEFAULT_STIFFNESS * _ROBOT_MASS)  # critical, ~6.83e3
+
+
+def critical_damping(stiffness: float, mass: float) -> float:
+    """``2 sqrt(k M)`` [N s/m]: the critical damping of a mass ``M`` on a spring ``k``."""
+    return 2.0 * math.sqrt(stiffness * mass)
 
 
 @dataclass(frozen=True)
@@ -51,208 +54,61 @@ class GroundParameters:
 
     Attributes:
         stiffness: Normal stiffness k [N/m].
-        damping: Normal damping c [N s/m]; default critical for M = 11.661 kg on k.
+        damping: Normal damping c [N s/m]; None: critical for the robot's mass on k.
         friction: Coulomb friction coefficient mu [-].
         tangential_stiffness: Stiffness k_t of the stick spring [N/m].
-        tangential_damping: Damping c_t of the stick spring [N s/m].
+        tangential_damping: Damping c_t of the stick spring [N s/m]; None: critical for the
+            robot's mass on k_t.
     """
 
     stiffness: float = _DEFAULT_STIFFNESS
-    damping: float = _DEFAULT_DAMPING
+    damping: float | None = None
     friction: float = 0.8
     tangential_stiffness: float = _DEFAULT_STIFFNESS
-    tangential_damping: float = _DEFAULT_DAMPING
+    tangential_damping: float | None = None
 
     def __post_init__(self) -> None:
         """Reject non-physical values."""
         for name in ("stiffness", "tangential_stiffness"):
             value = getattr(self, name)
-            if not (math.isfinite(value) and value > 0.0):
+            if not (isinstance(value, int | float) and math.isfinite(value) and value > 0.0):
                 raise ConfigurationError(f"GroundParameters.{name} must be > 0, got {value}")
         for name in ("damping", "tangential_damping", "friction"):
             value = getattr(self, name)
-            if not (math.isfinite(value) and value >= 0.0):
+            if value is None and name != "friction":
+                continue
+            if not (isinstance(value, int | float) and math.isfinite(value) and value >= 0.0):
                 raise ConfigurationError(f"GroundParameters.{name} must be >= 0, got {value}")
+
+    @property
+    def resolved(self) -> bool:
+        """True when both dampings are numbers (no default left to resolve)."""
+        return self.damping is not None and self.tangential_damping is not None
+
+    def for_mass(self, mass: float) -> GroundParameters:
+        """These parameters with each unset damping critical for ``mass`` [kg]."""
+        if not (math.isfinite(mass) and mass > 0.0):
+            raise ConfigurationError(f"mass must be > 0, got {mass}")
+        damping = self.damping
+        if damping is None:
+            damping = critical_damping(self.stiffness, mass)
+        tangential = self.tangential_damping
+        if tangential is None:
+            tangential = critical_damping(self.tangential_stiffness, mass)
+        return replace(self, damping=damping, tangential_damping=tangential)
 
     @classmethod
     def critically_damped(
-        cls, stiffness: float, mass: float = _ROBOT_MASS, friction: float = 0.8
+        cls, stiffness: float, mass: float | None = None, friction: float = 0.8
     ) -> GroundParameters:
-        """Ground of stiffness ``k`` with ``c = 2 sqrt(k mass)`` in both directions."""
-        if not (math.isfinite(mass) and mass > 0.0):
-            raise ConfigurationError(f"mass must be > 0, got {mass}")
+        """Ground of stiffness ``k`` with ``c = 2 sqrt(k mass)`` in both directions.
+
+        Args:
+            stiffness: k = k_t [N/m].
+            mass: The mass [kg]; None leaves the damping to the robot the simulator carries.
+            friction: mu [-].
+        """
         if not (math.isfinite(stiffness) and stiffness > 0.0):
             raise ConfigurationError(f"stiffness must be > 0, got {stiffness}")
-        damping = 2.0 * math.sqrt(stiffness * mass)
-        return cls(stiffness, damping, friction, stiffness, damping)
-
-
-@dataclass(frozen=True, slots=True)
-class ContactForce:
-    """The ground force on the foot at one state, with what its linearisation needs.
-
-    Attributes:
-        force: (R_x, R_y) in world axes [N].
-        normal: Normal component f_n [N] (>= 0).
-        tangential: Tangential component f_t along the terrain tangent [N], within the cap.
-        penetration: d [m] (> 0 below the surface).
-        normal_trial: ``k d + c d_dot`` before the unilateral clip [N] (< 0: separating).
-        tangential_trial: Stick-spring force ``-k_t s - c_t s_dot`` before the cap [N].
-        sliding: True when the trial tangential force exceeds the cap ``mu f_n``.
-        frame: Terrain normal and tangent at the foot, (n_x, n_y, t_x, t_y).
-    """
-
-    force: np.ndarray
-    normal: float
-    tangential: float
-    penetration: float
-    normal_trial: float
-    tangential_trial: float
-    sliding: bool
-    frame: tuple[float, float, float, float]
-
-
-@dataclass(frozen=True, slots=True)
-class ContactLinearization:
-    """Ground force linearised about a state, for a linearly implicit step.
-
-    ``F(p + dp, u + du) ~ force - stiffness @ dp - damping @ du`` (world axes).
-
-    Attributes:
-        force: Force at the linearisation point [N], shape (2,).
-        stiffness: ``-dF/dp`` [N/m], shape (2, 2).
-        damping: ``-dF/du`` [N s/m], shape (2, 2).
-    """
-
-    force: np.ndarray
-    stiffness: np.ndarray
-    damping: np.ndarray
-
-
-class GroundModel:
-    """The compliant ground on a terrain: forces and their linearisation.
-
-    Args:
-        parameters: Ground parameters.
-        terrain: Height profile (flat at 0 by default).
-    """
-
-    def __init__(
-        self, parameters: GroundParameters | None = None, terrain: Terrain | None = None
-    ) -> None:
-        self.parameters = parameters if parameters is not None else GroundParameters()
-        self.terrain: Terrain = terrain if terrain is not None else FlatTerrain()
-
-    def clearance(self, foot: np.ndarray) -> float:
-        """Height of the foot above the terrain under it, ``y_F - h(x_F)`` [m]."""
-        return float(foot[1]) - self.terrain.height(float(foot[0]))
-
-    def penetration(self, foot: np.ndarray) -> float:
-        """Distance d of the foot below the local surface line [m] (> 0 when penetrating)."""
-        x = float(foot[0])
-        _, ny, _, _ = surface_frame(self.terrain, x)
-        return (self.terrain.height(x) - float(foot[1])) * ny
-
-    def normal_trial(self, foot: np.ndarray, velocity: np.ndarray) -> float:
-        """``k d + c d_dot`` [N] before the unilateral clip (negative: no force)."""
-        x = float(foot[0])
-        nx, ny, _, _ = surface_frame(self.terrain, x)
-        d = (self.terrain.height(x) - float(foot[1])) * ny
-        d_dot = -(nx * float(velocity[0]) + ny * float(velocity[1]))
-        p = self.parameters
-        return p.stiffness * d + p.damping * d_dot
-
-    def psi(self, foot: np.ndarray, velocity: np.ndarray) -> float:
-        """Contact function ``psi = k d + min(c d_dot, 0)`` [N].
-
-        Continuous in the state and positive exactly while the ground pushes
-        (``d > 0`` and ``k d + c d_dot > 0``): touch-down is psi rising through 0 (at d = 0
-        for a foot coming from above), take-off psi falling through 0.
-        """
-        x = float(foot[0])
-        nx, ny, _, _ = surface_frame(self.terrain, x)
-        d = (self.terrain.height(x) - float(foot[1])) * ny
-        d_dot = -(nx * float(velocity[0]) + ny * float(velocity[1]))
-        p = self.parameters
-        return p.stiffness * d + min(p.damping * d_dot, 0.0)
-
-    def force(self, foot: np.ndarray, velocity: np.ndarray, anchor: np.ndarray) -> ContactForce:
-        """Ground force at a foot state, with the stick spring anchored at ``anchor``.
-
-        Args:
-            foot: Foot position (X_F, Y_F) [m].
-            velocity: Foot velocity [m/s].
-            anchor: Stick point of the tangential spring (world) [m].
-        """
-        p = self.parameters
-        x, y = foot.tolist()
-        frame = surface_frame(self.terrain, x)
-        nx, ny, tx, ty = frame
-        d = (self.terrain.height(x) - y) * ny
-        ux, uy = velocity.tolist()
-        trial = p.stiffness * d - p.damping * (nx * ux + ny * uy)
-        f_n = trial if (d > 0.0 and trial > 0.0) else 0.0
-        ax, ay = anchor.tolist()
-        s = tx * (x - ax) + ty * (y - ay)
-        f_t_trial = -p.tangential_stiffness * s - p.tangential_damping * (tx * ux + ty * uy)
-        cap = p.friction * f_n
-        sliding = abs(f_t_trial) > cap
-        f_t = math.copysign(cap, f_t_trial) if sliding else f_t_trial
-        force = np.array([f_n * nx + f_t * tx, f_n * ny + f_t * ty])
-        return ContactForce(force, f_n, f_t, d, trial, f_t_trial, sliding, frame)
-
-    def linearize(self, contact: ContactForce, slide_sign: float = 0.0) -> ContactLinearization:
-        """The force of :meth:`force` and its derivatives, in stick or in slip.
-
-        Args:
-            contact: The force at the state to linearise about.
-            slide_sign: 0 for stick (tangential spring-damper); +1 or -1 for slip with the
-                friction force ``slide_sign mu f_n`` along the tangent.
-
-        Returns:
-            The linearisation. Its normal force is the unclipped ``k d + c d_dot`` (the
-            caller detects separation from the sign of psi at the end of the step).
-        """
-        p = self.parameters
-        nx, ny, tx, ty = contact.frame
-        f_n = contact.normal_trial
-        if slide_sign == 0.0:
-            f_t = contact.tangential_trial
-            force = np.array([f_n * nx + f_t * tx, f_n * ny + f_t * ty])
-            k, kt, c, ct = p.stiffness, p.tangential_stiffness, p.damping, p.tangential_damping
-            kxy = (k - kt) * nx * ny
-            cxy = (c - ct) * nx * ny
-            stiffness = np.array(
-                [[k * nx * nx + kt * tx * tx, kxy], [kxy, k * ny * ny + kt * ty * ty]]
-            )
-            damping = np.array(
-                [[c * nx * nx + ct * tx * tx, cxy], [cxy, c * ny * ny + ct * ty * ty]]
-            )
-            return ContactLinearization(force, stiffness, damping)
-        ax, ay = nx + slide_sign * p.friction * tx, ny + slide_sign * p.friction * ty
-        return ContactLinearization(
-            np.array([f_n * ax, f_n * ay]),
-            p.stiffness * np.array([[ax * nx, ax * ny], [ay * nx, ay * ny]]),
-            p.damping * np.array([[ax * nx, ax * ny], [ay * nx, ay * ny]]),
-        )
-
-    def dragged_anchor(self, foot: np.ndarray, anchor: np.ndarray, normal: float) -> np.ndarray:
-        """Anchor after a sliding step: moved so that the stick spring sits at its cap.
-
-        Args:
-            foot: Foot position at the end of the step [m].
-            anchor: Anchor before the step [m].
-            normal: Normal force at the end of the step [N].
-
-        Returns:
-            The new anchor; the old one when the spring is within its cap.
-        """
-        p = self.parameters
-        x = float(foot[0])
-        _, _, tx, ty = surface_frame(self.terrain, x)
-        s = tx * (float(foot[0]) - float(anchor[0])) + ty * (float(foot[1]) - float(anchor[1]))
-        s_cap = p.friction * max(normal, 0.0) / p.tangential_stiffness
-        if abs(s) <= s_cap:
-            return anchor
-        shift = s - math.copysign(s_cap, s)
-        return np.array([float(anchor[0]) + shift * tx, float(anchor[1]) + shift * ty])
+        ground = cls(stiffness, None, friction, stiffness, None)
+        return ground if mass is None else ground.for_mass(mass)

@@ -21,6 +21,8 @@ grf            (N, 2)     ground reaction force R on the foot [N]
 zmp            (N,)       ZMP ahead of the ankle, tau_A / R_y [m]; NaN where ``zmp_valid``
                           is False (flight, or R_y = 0)
 zmp_valid      (N,)       bool mask of the rows where ``zmp`` is defined
+saturated      (N, 3)     bool: the drive of (ankle, knee, hip) was at its torque-speed limit
+                          (the ankle's torque is the ground's: always False)
 event_time     (E,)       times of the contact events [s]
 event_kind     (E,)       0 touch-down, 1 take-off
 event_foot     (E, 2)     foot position at the event [m]
@@ -37,6 +39,7 @@ import json
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -45,9 +48,10 @@ from pinhop.atomic import write_npz_atomic
 from pinhop.errors import SimulationError
 from pinhop.model.analytic import angular_momentum, cog_position, cog_velocity
 from pinhop.model.robot import RobotParameters
+from pinhop.sim.native.layout import ENUMS
 
-TOUCHDOWN = 0
-TAKEOFF = 1
+TOUCHDOWN = ENUMS["EVENT_TOUCHDOWN"]
+TAKEOFF = ENUMS["EVENT_TAKEOFF"]
 EVENT_NAMES = {TOUCHDOWN: "touch-down", TAKEOFF: "take-off"}
 
 
@@ -103,8 +107,15 @@ _ROW_FIELDS: dict[str, tuple[int, ...]] = {
     "grf": (2,),
     "zmp": (),
     "zmp_valid": (),
+    "saturated": (3,),
 }
-_DTYPES = {"phase": np.int8, "zmp_valid": np.bool_}
+_DTYPES = {"phase": np.int8, "zmp_valid": np.bool_, "saturated": np.bool_}
+#: Row keys a log file must have (``saturated`` came later: older files get False).
+_REQUIRED = tuple(name for name in _ROW_FIELDS if name != "saturated")
+
+
+def _no_saturation() -> np.ndarray:
+    return np.zeros((0, 3), dtype=np.bool_)
 
 
 @dataclass(frozen=True)
@@ -123,6 +134,7 @@ class SimulationLog:
     grf: np.ndarray
     zmp: np.ndarray
     zmp_valid: np.ndarray
+    saturated: np.ndarray = field(default_factory=_no_saturation)
     events: tuple[ContactEvent, ...] = ()
     failure: FailureReport | None = None
     meta: dict[str, Any] = field(default_factory=dict)
@@ -166,10 +178,11 @@ class SimulationLog:
         if not path.is_file():
             raise SimulationError(f"simulation log not found: {path}")
         with np.load(path, allow_pickle=False) as archive:
-            missing = [k for k in (*_ROW_FIELDS, "event_time", "meta_json") if k not in archive]
+            missing = [k for k in (*_REQUIRED, "event_time", "meta_json") if k not in archive]
             if missing:
                 raise SimulationError(f"{path}: not a pinhop simulation log (missing {missing})")
-            rows = {name: archive[name] for name in _ROW_FIELDS}
+            rows = {name: archive[name] for name in _ROW_FIELDS if name in archive}
+            rows.setdefault("saturated", np.zeros((len(rows["t"]), 3), dtype=np.bool_))
             events = tuple(
                 ContactEvent(float(t), int(k), np.asarray(f))
                 for t, k, f in zip(
@@ -188,32 +201,64 @@ class SimulationLog:
         return cls(**rows, events=events, failure=failure, meta=meta)
 
 
-_RECORDED = ("t", "q", "v", "tau", "phase", "foot", "grf", "zmp", "zmp_valid")
+_RECORDED = ("t", "q", "v", "tau", "phase", "foot", "grf", "zmp", "zmp_valid", "saturated")
+#: A sink takes one chunk of consecutive complete rows under the schema's row keys.
+Sink = Callable[[dict[str, np.ndarray]], None]
 
 
 class LogRecorder:
-    """Growable row buffers for a run; :meth:`finish` makes the :class:`SimulationLog`.
+    """Row buffers for a run; :meth:`finish` makes the :class:`SimulationLog`.
 
-    Only the state, torques and contact are recorded per step; the COG position and
-    velocity and the angular momentum are computed once, vectorised, by :meth:`finish`
-    (eqs. (1)-(3) of :mod:`pinhop.model.analytic`, which agree with Pinocchio's
-    ``centerOfMass`` and ``computeCentroidalMomentum`` to 1e-15).
+    Only the state, torques, contact and saturation are recorded per step; the COG position
+    and velocity and the angular momentum are computed vectorised, per chunk or by
+    :meth:`finish` (eqs. (1)-(3) of :mod:`pinhop.model.analytic`, which agree with
+    Pinocchio's ``centerOfMass`` and ``computeCentroidalMomentum`` to 1e-15).
+
+    Rows come in chunks of ``chunk_rows``: a backend that writes rows itself asks for the
+    room up to the end of the current chunk (:meth:`writable`) and returns control to the
+    recorder there (:meth:`commit`). With a ``sink``, each full chunk is handed to it (a
+    dict of the schema's row keys, ``com``, ``vcom`` and ``mu_G`` included) and forgotten,
+    so memory stays bounded; :meth:`finish` then flushes the rest to the sink and returns a
+    log with empty rows (and the complete events, failure and meta).
 
     Args:
         capacity: Initial number of rows (the buffers double when full).
+        sink: Optional consumer of chunks of rows.
+        chunk_rows: Rows per chunk (>= 1).
     """
 
-    def __init__(self, capacity: int = 4096) -> None:
-        self._size = 0
-        self._capacity = max(int(capacity), 16)
+    def __init__(
+        self, capacity: int = 4096, *, sink: Sink | None = None, chunk_rows: int = 65536
+    ) -> None:
+        if int(chunk_rows) < 1:
+            raise SimulationError(f"LogRecorder chunk_rows must be >= 1, got {chunk_rows}")
+        self.chunk_rows = int(chunk_rows)
+        self.sink = sink
+        self._size = 0  # rows in the buffers
+        self._flushed = 0  # rows handed to the sink
+        capacity = max(int(capacity), 16)
+        if sink is not None:
+            capacity = min(capacity, self.chunk_rows)
+        self._capacity = capacity
         self._buffers: dict[str, np.ndarray] = {
             name: np.zeros((self._capacity, *_ROW_FIELDS[name]), dtype=_DTYPES.get(name, float))
             for name in _RECORDED
         }
         self.events: list[ContactEvent] = []
+        self._params: RobotParameters | None = None
 
     def __len__(self) -> int:
+        """Rows recorded so far (those handed to the sink included)."""
+        return self._flushed + self._size
+
+    @property
+    def buffered(self) -> int:
+        """Rows currently held in the buffers (not yet handed to a sink)."""
         return self._size
+
+    def begin(self, params: RobotParameters) -> None:
+        """The robot of the run (the derived COG rows of a chunk need it)."""
+        self._params = params
 
     def reserve(self, rows: int) -> None:
         """Make room for ``rows`` more rows (the buffers double as often as needed)."""
@@ -228,6 +273,26 @@ class LogRecorder:
             self._buffers[name] = grown
         self._capacity = capacity
 
+    def writable(self) -> tuple[dict[str, np.ndarray], int, int]:
+        """Buffers with room up to the end of the current chunk, for a writer of rows.
+
+        Returns:
+            ``(buffers, start, limit)``: the raw buffers (keys as :data:`_RECORDED`), the
+            buffer row the next row goes to, and the buffer row at which the chunk ends;
+            the writer fills rows ``start .. limit - 1`` and reports with :meth:`commit`.
+        """
+        room = self.chunk_rows - len(self) % self.chunk_rows
+        self.reserve(room)
+        return self._buffers, self._size, self._size + room
+
+    def commit(self, size: int) -> None:
+        """A writer filled the buffer rows up to ``size``; a full chunk goes to the sink."""
+        if not self._size <= size <= self._capacity:
+            raise SimulationError(f"LogRecorder.commit: {size} rows outside the buffers")
+        self._size = int(size)
+        if self.sink is not None and self._size and len(self) % self.chunk_rows == 0:
+            self._flush()
+
     def append(
         self,
         t: float,
@@ -238,6 +303,7 @@ class LogRecorder:
         foot: np.ndarray,
         grf: np.ndarray,
         zmp: float | None,
+        saturated: np.ndarray | None = None,
     ) -> None:
         """Add one row (``zmp`` None where undefined)."""
         if self._size == self._capacity:
@@ -254,15 +320,12 @@ class LogRecorder:
         if zmp is not None:
             b["zmp"][i] = zmp
             b["zmp_valid"][i] = True
-        self._size += 1
+        if saturated is not None:
+            b["saturated"][i] = saturated
+        self.commit(i + 1)
 
-    def finish(
-        self,
-        params: RobotParameters,
-        failure: FailureReport | None = None,
-        meta: dict[str, Any] | None = None,
-    ) -> SimulationLog:
-        """The rows so far as a :class:`SimulationLog` (copies of the buffers)."""
+    def _rows(self, params: RobotParameters) -> dict[str, np.ndarray]:
+        """The buffered rows with the derived COG rows (copies)."""
         rows = {name: buffer[: self._size].copy() for name, buffer in self._buffers.items()}
         rows["zmp"][~rows["zmp_valid"]] = math.nan
         q, v = rows["q"], rows["v"]
@@ -273,11 +336,36 @@ class LogRecorder:
             cog_velocity(params, th12, th23, th3, xd, yd, th12d, th23d, th3d), axis=-1
         )
         mu_g = np.asarray(angular_momentum(params, th12, th23, th12d, th23d, th3d), dtype=float)
+        rows["com"] = com.reshape(-1, 2)
+        rows["vcom"] = vcom.reshape(-1, 2)
+        rows["mu_G"] = mu_g.reshape(-1)
+        return rows
+
+    def _flush(self) -> None:
+        if self._params is None:
+            raise SimulationError("LogRecorder: begin(params) must come before rows reach a sink")
+        assert self.sink is not None
+        self.sink(self._rows(self._params))
+        self._flushed += self._size
+        self._size = 0
+
+    def finish(
+        self,
+        params: RobotParameters,
+        failure: FailureReport | None = None,
+        meta: dict[str, Any] | None = None,
+    ) -> SimulationLog:
+        """The rows so far as a :class:`SimulationLog` (copies of the buffers).
+
+        With a sink, the remaining rows go to it and the log's rows are empty.
+        """
+        self._params = params
+        if self.sink is not None:
+            if self._size:
+                self._flush()
+        rows = self._rows(params)
         return SimulationLog(
             **rows,
-            com=com.reshape(-1, 2),
-            vcom=vcom.reshape(-1, 2),
-            mu_G=mu_g.reshape(-1),
             events=tuple(self.events),
             failure=failure,
             meta=dict(meta or {}),

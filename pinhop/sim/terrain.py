@@ -1,9 +1,12 @@
 """Terrain as a height profile ``y = h(x)`` in the robot's plane.
 
-The ground force acts along the terrain's normal at the foot. The simulator only needs
-:meth:`Terrain.height` and :meth:`Terrain.slope`; :func:`surface_frame` turns the slope into
-the unit normal and tangent. On a :class:`StepTerrain` the risers (vertical faces) are not
-contact surfaces: a foot that reaches one in flight is reported by the simulator as a failure.
+The ground force acts along the terrain's normal at the foot: :meth:`Terrain.height` and
+:meth:`Terrain.slope` describe it, :func:`surface_frame` turns the slope into the unit
+normal and tangent. The compiled step evaluates terrains that describe themselves as a
+piecewise-linear :class:`TerrainProfile` (:meth:`profile`): :class:`FlatTerrain`,
+:class:`StepTerrain` and :class:`PiecewiseLinearTerrain` do. On a :class:`StepTerrain` the
+risers (vertical faces) are not contact surfaces: a foot that reaches one in flight is
+reported by the simulator as a failure.
 """
 
 from __future__ import annotations
@@ -28,6 +31,38 @@ class Terrain(Protocol):
     def slope(self, x: float) -> float:
         """Slope dh/dx [-] at ``x`` (0 on flat parts)."""
         ...
+
+
+@dataclass(frozen=True)
+class TerrainProfile:
+    """A piecewise-linear height profile, what the compiled step evaluates.
+
+    Piece ``i`` covers ``edges[i-1] <= x < edges[i]`` (the right-hand piece at an edge) and
+    is ``h(x) = base[i] + slope[i] (x - ref[i])``.
+
+    Attributes:
+        edges: Abscissae between the pieces [m], strictly increasing (n - 1 values).
+        ref: Reference abscissa of each piece [m] (n).
+        base: Height of each piece at its reference abscissa [m] (n).
+        slope: Slope of each piece [-] (n).
+    """
+
+    edges: tuple[float, ...]
+    ref: tuple[float, ...]
+    base: tuple[float, ...]
+    slope: tuple[float, ...]
+
+    def __post_init__(self) -> None:
+        """Reject an inconsistent profile."""
+        n = len(self.ref)
+        if n < 1 or len(self.edges) != n - 1 or len(self.base) != n or len(self.slope) != n:
+            raise ConfigurationError(
+                f"TerrainProfile needs n >= 1 pieces with n - 1 edges, got {len(self.edges)} "
+                f"edges and {n} pieces"
+            )
+        values = (*self.edges, *self.ref, *self.base, *self.slope)
+        if not all(math.isfinite(v) for v in values):
+            raise ConfigurationError("TerrainProfile values must be finite")
 
 
 def surface_frame(terrain: Terrain, x: float) -> tuple[float, float, float, float]:
@@ -66,6 +101,10 @@ class FlatTerrain:
     def slope(self, x: float) -> float:
         """Zero."""
         return 0.0
+
+    def profile(self) -> TerrainProfile:
+        """One level piece."""
+        return TerrainProfile((), (0.0,), (self.level,), (0.0,))
 
 
 @dataclass(frozen=True)
@@ -111,3 +150,78 @@ class StepTerrain:
     def slope(self, x: float) -> float:
         """Zero: the flat parts are level, the risers are not contact surfaces."""
         return 0.0
+
+    def profile(self) -> TerrainProfile:
+        """One level piece per flat part."""
+        n = len(self.heights)
+        return TerrainProfile(self.edges, (0.0,) * n, self.heights, (0.0,) * n)
+
+
+@dataclass(frozen=True)
+class PiecewiseLinearTerrain:
+    """Ground through the points ``(xs[i], ys[i])``, straight between them.
+
+    Before the first point the ground continues with ``slope_before`` and after the last
+    with ``slope_after`` (0: level). At a point the right-hand piece applies (its slope).
+
+    Attributes:
+        xs: Abscissae of the points [m], strictly increasing (at least one).
+        ys: Heights at the points [m].
+        slope_before: Slope before the first point [-].
+        slope_after: Slope after the last point [-].
+    """
+
+    xs: tuple[float, ...]
+    ys: tuple[float, ...]
+    slope_before: float = 0.0
+    slope_after: float = 0.0
+    _profile: TerrainProfile = field(init=False, repr=False, compare=False)
+
+    def __init__(
+        self,
+        xs: Sequence[float],
+        ys: Sequence[float],
+        slope_before: float = 0.0,
+        slope_after: float = 0.0,
+    ) -> None:
+        """Validate and store the points (raises :class:`ConfigurationError`)."""
+        x = tuple(float(v) for v in xs)
+        y = tuple(float(v) for v in ys)
+        if len(x) < 1 or len(x) != len(y):
+            raise ConfigurationError(
+                f"PiecewiseLinearTerrain needs as many xs as ys (>= 1), got {len(x)} and {len(y)}"
+            )
+        if not all(math.isfinite(v) for v in (*x, *y, slope_before, slope_after)):
+            raise ConfigurationError("PiecewiseLinearTerrain points and slopes must be finite")
+        for left, right in zip(x, x[1:], strict=False):
+            if not right > left:
+                raise ConfigurationError(
+                    f"PiecewiseLinearTerrain xs must increase strictly, got {left} then {right}"
+                )
+        slopes = [float(slope_before)]
+        slopes += [(y[i + 1] - y[i]) / (x[i + 1] - x[i]) for i in range(len(x) - 1)]
+        slopes.append(float(slope_after))
+        ref = (x[0], *x)
+        base = (y[0], *y)
+        object.__setattr__(self, "xs", x)
+        object.__setattr__(self, "ys", y)
+        object.__setattr__(self, "slope_before", float(slope_before))
+        object.__setattr__(self, "slope_after", float(slope_after))
+        object.__setattr__(self, "_profile", TerrainProfile(x, ref, base, tuple(slopes)))
+
+    def _piece(self, x: float) -> int:
+        return bisect.bisect_right(self.xs, x)
+
+    def height(self, x: float) -> float:
+        """Height of the ground at ``x`` [m]."""
+        p = self._profile
+        i = self._piece(x)
+        return p.base[i] + p.slope[i] * (x - p.ref[i])
+
+    def slope(self, x: float) -> float:
+        """Slope of the piece containing ``x`` [-]."""
+        return self._profile.slope[self._piece(x)]
+
+    def profile(self) -> TerrainProfile:
+        """The pieces."""
+        return self._profile

@@ -1,83 +1,152 @@
-"""pinhop's compiled simulation backend: the inner loop of the simulator in C++.
+"""The compiled physics step (``fastloop.cpp``) and its ctypes binding.
 
-The Python backend (:mod:`pinhop.sim.simulator`) spends about 35 us per integrator step in
-Python around Pinocchio calls that cost under 5 us, plus the controller's call at every step.
-This backend runs the very same step (``fastloop.cpp`` ports ``_Run``, the linearly implicit
-integrator, the flight projection, the event location and the ground, operation for
-operation, over Pinocchio's C++ API) and calls back into Python only where something
-discrete happens: at each touch-down and take-off, when the controller's
-:class:`~pinhop.control.interface.CommandSchedule` expires, on a failure and at the end.
-The controller must therefore be a
-:class:`~pinhop.control.interface.ScheduledController`; tests check that both backends
-give the same run to round-off.
+``fastloop.cpp`` is the one implementation of the simulator's continuous dynamics: the
+ground over a piecewise-linear terrain, the linearly implicit step (and the explicit Euler
+baseline), the flight projection, the event location, the actuator law with the drives'
+limits, the failure criteria, and the loop that runs them until something discrete needs
+Python. :mod:`pinhop.sim.backends.compiled` drives it. This module only loads the library,
+checks its boundary against :mod:`pinhop.sim.native.layout` (every field's name, offset,
+type and count, every structure's size, the enums) and wraps its two objects:
+:class:`NativeModel` (Pinocchio's Model and the terrain, immutable) and :class:`NativeRun`
+(one run's Data and state: runs on one model need no lock).
 
 The library is built by ``pip install`` (the build hook compiles ``fastloop.cpp``; see
 :mod:`pinhop.sim.native.build`). :func:`load` returns it, or raises
-:class:`NativeUnavailable` saying why (no compiler at install time, a stale build).
+:class:`NativeUnavailable` saying why (no compiler at install time, a stale build, a
+boundary mismatch).
 """
 
 from __future__ import annotations
 
 import ctypes
 import functools
-import math
-import threading
+from collections.abc import Sequence
 
 import numpy as np
 import pinocchio as pin
 
-from pinhop.errors import ConfigurationError, PinhopError
+from pinhop.errors import PinhopError
+from pinhop.sim.native import layout
 from pinhop.sim.native.build import LIBRARY_NAME, SOURCE, source_hash
 
-ABI_VERSION = 3
-
-# Layouts, mirrored from fastloop.cpp (ph_layout checks the sizes).
-S_T, S_Q, S_V, S_MODE, S_ANCHOR, S_SLIP, S_STEP_START_X = 0, 1, 7, 12, 13, 15, 16
-S_LAST_ZMP, S_INV_T0, S_INV_COM0, S_INV_VCOM0, S_INV_MU, S_STEPS = 17, 18, 19, 21, 23, 24
-S_EVENT_KIND, S_EVENT_T, S_EVENT_FOOT, S_RISER, S_RISER_X, S_RISER_DEPTH = 25, 26, 27, 29, 30, 31
-S_LOG_SIZE, S_SIZE = 32, 33
-(C_DT_FLIGHT, C_DT_STANCE, C_LIFT_OFF, C_EVENT_TOL, C_RISER_DEPTH, C_DIVERGED, C_MIN_COG,
- C_MAX_TILT, C_ZMP_TOL, C_MAX_SLIP, C_MAX_PEN, C_TOE, C_HEEL, C_K, C_C, C_MU, C_KT, C_CT,
- C_PROJECTION, C_FLOOR) = range(20)
-C_MASS, C_GX, C_GY, C_SIZE = C_FLOOR + 5, C_FLOOR + 6, C_FLOOR + 7, C_FLOOR + 8
-(SC_START, SC_STEP, SC_DURATION, SC_N, SC_KP) = range(5)
-SC_KD = SC_KP + 3
-(SC_HAS_WINDOW, SC_WLO, SC_WHI, SC_HAS_SINK, SC_FX, SC_FY, SC_LEVER_A, SC_LEVER_B,
- SC_VALID_UNTIL, SC_SIZE) = range(SC_KD + 3, SC_KD + 13)
-R_END, R_EVENT, R_EXPIRED, R_FAILED, R_BUFFER, R_RECORDED, R_ERROR = 0, 1, 2, 3, 4, 5, -1
-#: Failure codes of ph_run (the messages are built in Python from the state).
-FAILURES = {1: "diverged", 2: "fell", 3: "fell", 4: "penetration", 5: "tipped", 6: "slipped",
-            7: "riser"}
+ABI_VERSION = layout.ABI_VERSION
 
 
 class NativeUnavailable(PinhopError):
-    """The compiled backend cannot be used here (the message says why)."""
+    """The compiled library cannot be used here (the message says why)."""
 
+
+def _structure(name: str) -> type[ctypes.Structure]:
+    fields = []
+    for field, kind, count in layout.STRUCTS[name]:
+        ctype = getattr(ctypes, layout.TYPES[kind][1])
+        fields.append((field, ctype * count if count > 1 else ctype))
+    return type(name, (ctypes.Structure,), {"_fields_": fields})
+
+
+#: ctypes mirrors of the generated structures.
+PhConfig = _structure("PhConfig")
+PhState = _structure("PhState")
+PhSource = _structure("PhSource")
+PhLog = _structure("PhLog")
+STRUCTURES = {"PhConfig": PhConfig, "PhState": PhState, "PhSource": PhSource, "PhLog": PhLog}
 
 _double_p = ctypes.POINTER(ctypes.c_double)
 
 
 def _declare(lib: ctypes.CDLL) -> None:
-    p, i, d, vp = _double_p, ctypes.c_int, ctypes.c_double, ctypes.c_void_p
+    p, i, d, vp, cp = _double_p, ctypes.c_int, ctypes.c_double, ctypes.c_void_p, ctypes.c_char_p
     lib.ph_abi_version.restype = i
-    lib.ph_source_hash.restype = ctypes.c_char_p
-    lib.ph_layout.argtypes = [i]
-    lib.ph_layout.restype = i
-    lib.ph_new.argtypes = [ctypes.POINTER(i), p, p, p, p, i, p]
-    lib.ph_new.restype = vp
-    lib.ph_free.argtypes = [vp]
-    lib.ph_free.restype = None
-    lib.ph_set_config.argtypes = [vp, p]
-    lib.ph_set_config.restype = None
+    lib.ph_source_hash.restype = cp
+    lib.ph_field.argtypes = [i, ctypes.POINTER(cp), ctypes.POINTER(cp),
+                             ctypes.POINTER(ctypes.c_long), ctypes.POINTER(cp),
+                             ctypes.POINTER(i)]
+    lib.ph_field.restype = i
+    lib.ph_struct.argtypes = [i, ctypes.POINTER(cp), ctypes.POINTER(ctypes.c_long)]
+    lib.ph_struct.restype = i
+    lib.ph_enum_check.argtypes = [cp]
+    lib.ph_enum_check.restype = i
+    lib.ph_model_new.argtypes = [ctypes.POINTER(i), p, p, p, i, p, p, p, p]
+    lib.ph_model_new.restype = vp
+    lib.ph_model_free.argtypes = [vp]
+    lib.ph_model_free.restype = None
+    lib.ph_run_new.argtypes = [vp]
+    lib.ph_run_new.restype = vp
+    lib.ph_run_free.argtypes = [vp]
+    lib.ph_run_free.restype = None
+    lib.ph_run_config.argtypes = [vp, ctypes.POINTER(PhConfig)]
+    lib.ph_run_config.restype = None
+    lib.ph_error.argtypes = [vp]
+    lib.ph_error.restype = cp
+    lib.ph_start.argtypes = [vp, ctypes.POINTER(PhState)]
+    lib.ph_start.restype = None
+    lib.ph_run.argtypes = [vp, ctypes.POINTER(PhState), ctypes.POINTER(PhSource),
+                           ctypes.POINTER(PhLog), d]
+    lib.ph_run.restype = i
     lib.ph_aba.argtypes = [vp, p, p, p, p, p]
     lib.ph_aba.restype = None
-    lib.ph_error.argtypes = [vp]
-    lib.ph_error.restype = ctypes.c_char_p
-    lib.ph_run.argtypes = [
-        vp, p, p, p, d, i, vp, vp, vp, vp, vp, vp, vp, vp, vp, ctypes.c_long,
-        ctypes.POINTER(i),
+    lib.ph_ground_force.argtypes = [vp, p, p, p, p]
+    lib.ph_ground_force.restype = None
+    lib.ph_ground_linearize.argtypes = [vp, p, p, p, d, p]
+    lib.ph_ground_linearize.restype = None
+    lib.ph_step.argtypes = [vp, p, p, p, p, d, p, p]
+    lib.ph_step.restype = None
+    lib.ph_project.argtypes = [vp, d, p, p, d, p, p, p, p]
+    lib.ph_project.restype = None
+    lib.ph_locate.argtypes = [vp, ctypes.POINTER(PhState), p, d, i, p]
+    lib.ph_locate.restype = i
+    lib.ph_actuator_law.argtypes = [vp, ctypes.POINTER(PhState), ctypes.POINTER(PhSource), d, p]
+    lib.ph_actuator_law.restype = None
+
+
+def compiled_fields(lib: ctypes.CDLL) -> list[tuple[str, str, int, str, int]]:
+    """The library's field table: ``(structure, field, offset, type, count)`` per field."""
+    out = []
+    index = 0
+    structure, name, kind = ctypes.c_char_p(), ctypes.c_char_p(), ctypes.c_char_p()
+    offset, count = ctypes.c_long(), ctypes.c_int()
+    while lib.ph_field(index, ctypes.byref(structure), ctypes.byref(name), ctypes.byref(offset),
+                       ctypes.byref(kind), ctypes.byref(count)):
+        out.append((structure.value.decode(), name.value.decode(), offset.value,  # type: ignore[union-attr]
+                    kind.value.decode(), count.value))  # type: ignore[union-attr]
+        index += 1
+    return out
+
+
+def expected_fields() -> list[tuple[str, str, int, str, int]]:
+    """The same table from :mod:`layout` through the ctypes structures."""
+    return [
+        (struct, field, getattr(STRUCTURES[struct], field).offset, kind, count)
+        for struct, field, kind, count in layout.describe()
     ]
-    lib.ph_run.restype = i
+
+
+def boundary_mismatch(lib: ctypes.CDLL) -> str | None:
+    """Why the library's boundary differs from :mod:`layout` (None: it matches everywhere)."""
+    built, expected = compiled_fields(lib), expected_fields()
+    for index, (have, want) in enumerate(zip(built, expected, strict=False)):
+        if have != want:
+            return (f"field {index}: the library has {have[0]}.{have[1]} at offset {have[2]} "
+                    f"({have[3]} x {have[4]}), layout.py {want[0]}.{want[1]} at offset {want[2]} "
+                    f"({want[3]} x {want[4]})")
+    if len(built) != len(expected):
+        return f"the library has {len(built)} fields, layout.py {len(expected)}"
+    name, size = ctypes.c_char_p(), ctypes.c_long()
+    index = 0
+    while lib.ph_struct(index, ctypes.byref(name), ctypes.byref(size)):
+        struct = name.value.decode()  # type: ignore[union-attr]
+        if struct not in STRUCTURES or ctypes.sizeof(STRUCTURES[struct]) != size.value:
+            return f"structure {struct}: {size.value} bytes in the library"
+        index += 1
+    if index != len(STRUCTURES):
+        return f"the library has {index} structures, layout.py {len(STRUCTURES)}"
+    for enum in ("R_END", "R_EVENT", "R_EXPIRED", "R_FAILED", "R_BUFFER", "R_RECORDED",
+                 "R_CONTROL", "R_ERROR", "FLIGHT", "LOADED", "UNLOADED", "EVENT_TOUCHDOWN",
+                 "EVENT_TAKEOFF", "FAILURE_RISER", "SOURCE_COMMAND", "INTEGRATOR_EULER"):
+        value = lib.ph_enum_check(enum.encode())
+        if value != layout.ENUMS[enum]:
+            return f"enum {enum} is {value} in the library, {layout.ENUMS[enum]} in layout.py"
+    return None
 
 
 @functools.cache
@@ -90,14 +159,13 @@ def _load() -> ctypes.CDLL | str:
         )
     try:
         lib = ctypes.CDLL(str(path))
+        lib.ph_abi_version.restype = ctypes.c_int
+        version = lib.ph_abi_version()
+        if version != ABI_VERSION:
+            return f"the native library {path} has ABI {version}, expected {ABI_VERSION}"
         _declare(lib)
     except (OSError, AttributeError) as exc:
         return f"the native library {path} does not load: {exc}"
-    if lib.ph_abi_version() != ABI_VERSION:
-        return f"the native library {path} has ABI {lib.ph_abi_version()}, expected {ABI_VERSION}"
-    sizes = (lib.ph_layout(0), lib.ph_layout(1), lib.ph_layout(2))
-    if sizes != (S_SIZE, C_SIZE, SC_SIZE):
-        return f"the native library's layouts {sizes} differ from {(S_SIZE, C_SIZE, SC_SIZE)}"
     built = lib.ph_source_hash().decode()
     if SOURCE.is_file() and built != source_hash():
         return (
@@ -105,6 +173,9 @@ def _load() -> ctypes.CDLL | str:
             f"is now {source_hash()}): reinstall (`make install`) or run "
             "`python -m pinhop.sim.native.build`"
         )
+    mismatch = boundary_mismatch(lib)
+    if mismatch is not None:
+        return f"the native library {path.name} does not match layout.py: {mismatch}"
     return lib
 
 
@@ -112,7 +183,8 @@ def load() -> ctypes.CDLL:
     """The compiled library.
 
     Raises:
-        NativeUnavailable: It was not built, does not load, or is stale.
+        NativeUnavailable: It was not built, does not load, is stale, or its boundary
+            differs from :mod:`pinhop.sim.native.layout`.
     """
     lib = _load()
     if isinstance(lib, str):
@@ -126,36 +198,27 @@ def available() -> bool:
 
 
 def unavailable_reason() -> str | None:
-    """Why the backend is unavailable, None when it is available."""
+    """Why the library is unavailable, None when it is available."""
     lib = _load()
     return lib if isinstance(lib, str) else None
 
 
-_LOG_DTYPES = {"phase": np.int8, "zmp_valid": np.bool_}
+def dptr(array: np.ndarray) -> ctypes._Pointer:  # type: ignore[type-arg]
+    """A ``double*`` to ``array``'s data, which must be C-contiguous float64 (checked)."""
+    return ctypes.cast(address(array, np.float64), _double_p)
 
 
-def _ptr(array: np.ndarray, dtype: type = np.float64) -> ctypes.c_void_p:
-    """A pointer to ``array``'s data, which must be C-contiguous of ``dtype``."""
+def address(array: np.ndarray, dtype: type = np.float64) -> int:
+    """The address of ``array``'s data, which must be C-contiguous of ``dtype`` (checked)."""
     if array.dtype != dtype or not array.flags.c_contiguous:
         raise TypeError(f"native: expected a C-contiguous {np.dtype(dtype)} array, got "
                         f"{array.dtype} (contiguous: {array.flags.c_contiguous})")
-    return ctypes.c_void_p(array.ctypes.data)
+    return int(array.ctypes.data)
 
 
-def _dptr(array: np.ndarray) -> ctypes._Pointer:  # type: ignore[type-arg]
-    """A ``double*`` to ``array``'s data (C-contiguous float64, checked)."""
-    return ctypes.cast(_ptr(array), _double_p)
-
-
-def log_pointers(buffers: dict[str, np.ndarray]) -> list[ctypes.c_void_p]:
-    """Pointers to a LogRecorder's buffers in ph_run's order (dtypes checked)."""
-    names = ("t", "q", "v", "tau", "phase", "foot", "grf", "zmp", "zmp_valid")
-    return [_ptr(buffers[name], _LOG_DTYPES.get(name, np.float64)) for name in names]
-
-
-def model_key(model: pin.Model, edges: np.ndarray, heights: np.ndarray) -> tuple:
+def model_key(model: pin.Model, pieces: Sequence[np.ndarray]) -> tuple:
     """What a :class:`NativeModel` is built from: rebuild when it changes."""
-    parts = [np.asarray(model.gravity.linear, dtype=float), edges, heights]
+    parts = [np.asarray(model.gravity.linear, dtype=float), *pieces]
     for j in range(1, model.njoints):
         parts.append(model.jointPlacements[j].homogeneous.reshape(-1))
         inertia = model.inertias[j]
@@ -163,35 +226,33 @@ def model_key(model: pin.Model, edges: np.ndarray, heights: np.ndarray) -> tuple
     return tuple(np.concatenate([np.ravel(p) for p in parts]).tolist())
 
 
-def terrain_profile(terrain: object) -> tuple[np.ndarray, np.ndarray] | None:
-    """``(edges, heights)`` of a piecewise-flat terrain, None for another kind."""
-    from pinhop.sim.terrain import FlatTerrain, StepTerrain
-
-    if type(terrain) is FlatTerrain:
-        return np.zeros(0), np.array([terrain.level], dtype=float)
-    if type(terrain) is StepTerrain:
-        return np.array(terrain.edges, dtype=float), np.array(terrain.heights, dtype=float)
-    return None
-
-
 class NativeModel:
-    """The robot's dynamics and the ground in the compiled library (one per simulator).
+    """The robot's dynamics and the terrain in the compiled library (immutable).
 
     Args:
         model: The robot's Pinocchio model: a planar root joint and two revolute-Z joints.
-        edges: Terrain riser abscissae [m].
-        heights: Terrain heights [m], one more than ``edges``.
+        edges: Abscissae between the terrain's pieces [m], strictly increasing (n - 1).
+        ref: Reference abscissa of each piece [m] (n).
+        base: Height of each piece at its reference abscissa [m] (n).
+        slope: Slope of each piece [-] (n).
 
     Raises:
         NativeUnavailable: The library is missing, or the model is not of that shape.
     """
 
-    def __init__(self, model: pin.Model, edges: np.ndarray, heights: np.ndarray) -> None:
+    def __init__(
+        self,
+        model: pin.Model,
+        edges: np.ndarray,
+        ref: np.ndarray,
+        base: np.ndarray,
+        slope: np.ndarray,
+    ) -> None:
         self.lib = load()
         kinds = [model.joints[j].shortname() for j in range(1, model.njoints)]
         if kinds != ["JointModelPlanar", "JointModelRZ", "JointModelRZ"]:
             raise NativeUnavailable(
-                f"the native backend supports a planar root and two revolute-Z joints, "
+                f"the compiled step supports a planar root and two revolute-Z joints, "
                 f"got {kinds}"
             )
         joints = np.zeros(6, dtype=np.intc)
@@ -208,108 +269,119 @@ class NativeModel:
             inertias[13 * j + 1 : 13 * j + 4] = inertia.lever
             inertias[13 * j + 4 : 13 * j + 13] = inertia.inertia.reshape(-1)
         gravity = np.array(model.gravity.linear, dtype=float)
-        self._edges = np.ascontiguousarray(edges, dtype=float)
-        self._heights = np.ascontiguousarray(heights, dtype=float)
-        handle = self.lib.ph_new(
-            joints.ctypes.data_as(ctypes.POINTER(ctypes.c_int)), _dptr(placements),
-            _dptr(inertias), _dptr(gravity), _dptr(self._edges), len(self._edges),
-            _dptr(self._heights),
+        arrays = [np.ascontiguousarray(a, dtype=float) for a in (edges, ref, base, slope)]
+        n = len(arrays[1])
+        if n < 1 or len(arrays[0]) != n - 1 or len(arrays[2]) != n or len(arrays[3]) != n:
+            raise NativeUnavailable(f"a terrain profile of {n} pieces needs {n - 1} edges")
+        # a zero-length edge array still needs a valid pointer
+        edges_buffer = arrays[0] if len(arrays[0]) else np.zeros(1)
+        handle = self.lib.ph_model_new(
+            joints.ctypes.data_as(ctypes.POINTER(ctypes.c_int)), dptr(placements),
+            dptr(inertias), dptr(gravity), n, dptr(edges_buffer), dptr(arrays[1]),
+            dptr(arrays[2]), dptr(arrays[3]),
         )
         if not handle:
             raise NativeUnavailable("the native library could not build the model")
-        self.handle: ctypes.c_void_p | None = ctypes.c_void_p(handle)
-        #: Held for the length of a run: the library keeps the run's state in the model.
-        self.lock = threading.Lock()
+        self.handle: int | None = handle
 
     def __del__(self) -> None:
         handle = getattr(self, "handle", None)
         if handle is not None:
-            self.lib.ph_free(handle)
+            self.lib.ph_model_free(handle)
             self.handle = None
+
+
+class NativeRun:
+    """One run on a :class:`NativeModel`: its own Pinocchio Data, settings and state.
+
+    Args:
+        model: The compiled model (kept alive by the run).
+        config: The run's settings.
+    """
+
+    def __init__(self, model: NativeModel, config: ctypes.Structure) -> None:
+        self.model = model
+        self.lib = model.lib
+        handle = self.lib.ph_run_new(model.handle)
+        if not handle:
+            raise NativeUnavailable("the native library could not allocate a run")
+        self.handle: int | None = handle
+        self.config = config
+        self.lib.ph_run_config(handle, ctypes.byref(config))
+
+    def __del__(self) -> None:
+        handle = getattr(self, "handle", None)
+        if handle is not None:
+            self.lib.ph_run_free(handle)
+            self.handle = None
+
+    def error(self) -> str:
+        """The library's last error message for this run."""
+        return self.lib.ph_error(self.handle).decode()
+
+    # -- primitives (the oracle tests call these) -------------------------------------
 
     def aba(
         self, q: np.ndarray, v: np.ndarray, tau: np.ndarray, armature: np.ndarray | None = None
     ) -> np.ndarray:
-        """Pinocchio's ABA through the library (for tests), with an optional armature."""
+        """Pinocchio's ABA through the library, with an optional armature."""
         arrays = [np.ascontiguousarray(a, dtype=float) for a in (q, v, tau)]
         arm = np.zeros(5) if armature is None else np.ascontiguousarray(armature, dtype=float)
         out = np.zeros(5)
-        self.lib.ph_aba(self.handle, *(_dptr(a) for a in arrays), _dptr(arm), _dptr(out))
+        self.lib.ph_aba(self.handle, *(dptr(a) for a in arrays), dptr(arm), dptr(out))
         return out
 
-    def error(self) -> str:
-        """The library's last error message."""
-        return self.lib.ph_error(self.handle).decode()
+    def ground_force(self, foot: np.ndarray, velocity: np.ndarray, anchor: np.ndarray
+                     ) -> np.ndarray:
+        """(fx, fy, normal, tangential, penetration, normal_trial, tangential_trial,
+        sliding, nx, ny, tx, ty) of the ground at a foot state."""
+        out = np.zeros(12)
+        arrays = [np.ascontiguousarray(a, dtype=float) for a in (foot, velocity, anchor)]
+        self.lib.ph_ground_force(self.handle, *(dptr(a) for a in arrays), dptr(out))
+        return out
 
+    def ground_linearize(self, foot: np.ndarray, velocity: np.ndarray, anchor: np.ndarray,
+                         slide_sign: float = 0.0) -> np.ndarray:
+        """(f 2, stiffness 2 x 2, damping 2 x 2) of the ground's linearisation at a state."""
+        out = np.zeros(10)
+        arrays = [np.ascontiguousarray(a, dtype=float) for a in (foot, velocity, anchor)]
+        self.lib.ph_ground_linearize(self.handle, *(dptr(a) for a in arrays), slide_sign,
+                                     dptr(out))
+        return out
 
-def schedule_header(schedule: object) -> np.ndarray:
-    """The (SC_SIZE,) header array of a CommandSchedule (cached on the schedule)."""
-    cached = schedule._native  # type: ignore[attr-defined]
-    if cached is not None:
-        return cached
-    table = schedule.table  # type: ignore[attr-defined]
-    header = np.zeros(SC_SIZE)
-    header[SC_START] = schedule.start  # type: ignore[attr-defined]
-    header[SC_STEP] = table.step
-    header[SC_DURATION] = table.duration
-    header[SC_N] = table.rows.shape[0]
-    header[SC_KP : SC_KP + 3] = schedule.kp  # type: ignore[attr-defined]
-    header[SC_KD : SC_KD + 3] = schedule.kd  # type: ignore[attr-defined]
-    window = schedule.zmp_window  # type: ignore[attr-defined]
-    if window is not None:
-        header[SC_HAS_WINDOW] = 1.0
-        header[SC_WLO], header[SC_WHI] = window
-    sinkage = schedule.sinkage  # type: ignore[attr-defined]
-    if sinkage is not None:
-        header[SC_HAS_SINK] = 1.0
-        header[SC_FX], header[SC_FY] = sinkage.foothold
-        header[SC_LEVER_A], header[SC_LEVER_B] = sinkage.lever_a, sinkage.lever_b
-    header[SC_VALID_UNTIL] = schedule.expires_at  # type: ignore[attr-defined]
-    object.__setattr__(schedule, "_native", header)
-    return header
+    def step(self, q: np.ndarray, v: np.ndarray, law: np.ndarray,
+             linearization: np.ndarray | None, step: float) -> tuple[np.ndarray, np.ndarray]:
+        """One integrator step (law: torque, kp, kd, rate, 5 each)."""
+        q_out, v_out = np.zeros(6), np.zeros(5)
+        arrays = [np.ascontiguousarray(a, dtype=float) for a in (q, v, law)]
+        lin = None if linearization is None else dptr(
+            np.ascontiguousarray(linearization, dtype=float))
+        self.lib.ph_step(self.handle, *(dptr(a) for a in arrays), lin, step, dptr(q_out),
+                         dptr(v_out))
+        return q_out, v_out
 
+    def project(self, t0: float, q0: np.ndarray, v0: np.ndarray, t: float, q: np.ndarray,
+                v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``(q, v)`` at ``t`` projected onto the invariants of the flight from (t0, q0, v0)."""
+        q_out, v_out = np.zeros(6), np.zeros(5)
+        arrays = [np.ascontiguousarray(a, dtype=float) for a in (q0, v0, q, v)]
+        self.lib.ph_project(self.handle, t0, dptr(arrays[0]), dptr(arrays[1]), t,
+                            dptr(arrays[2]), dptr(arrays[3]), dptr(q_out), dptr(v_out))
+        return q_out, v_out
 
-def config_array(sim: object, floor: np.ndarray, mass: float, gravity: np.ndarray) -> np.ndarray:
-    """The (C_SIZE,) configuration array of a Simulator (NaN: a disabled check)."""
-    from pinhop.sim import simulator as S
+    def locate(self, state: ctypes.Structure, law: np.ndarray, step: float, kind: int
+               ) -> float | None:
+        """Step length of the event ``kind`` over a step from ``state`` (None: none)."""
+        root = ctypes.c_double()
+        ok = self.lib.ph_locate(self.handle, ctypes.byref(state),
+                                dptr(np.ascontiguousarray(law, dtype=float)), step, kind,
+                                ctypes.byref(root))
+        return root.value if ok else None
 
-    cfg = np.full(C_SIZE, math.nan)
-    crit = sim.failure_criteria  # type: ignore[attr-defined]
-    params = sim.ground.parameters  # type: ignore[attr-defined]
-    robot = sim.robot.params  # type: ignore[attr-defined]
-    cfg[C_DT_FLIGHT] = sim.dt_flight  # type: ignore[attr-defined]
-    cfg[C_DT_STANCE] = sim.dt_stance  # type: ignore[attr-defined]
-    cfg[C_LIFT_OFF] = sim.lift_off_clearance  # type: ignore[attr-defined]
-    cfg[C_EVENT_TOL] = S.EVENT_TOLERANCE
-    cfg[C_RISER_DEPTH] = S._RISER_DEPTH
-    cfg[C_DIVERGED] = S._DIVERGED_SPEED
-    for index, value in (
-        (C_MIN_COG, crit.min_cog_height), (C_MAX_TILT, crit.max_body_tilt),
-        (C_ZMP_TOL, crit.zmp_tolerance), (C_MAX_SLIP, crit.max_slip),
-        (C_MAX_PEN, crit.max_penetration),
-    ):
-        if value is not None:
-            cfg[index] = value
-    cfg[C_TOE], cfg[C_HEEL] = robot.toe_length, robot.heel_length
-    cfg[C_K], cfg[C_C], cfg[C_MU] = params.stiffness, params.damping, params.friction
-    cfg[C_KT], cfg[C_CT] = params.tangential_stiffness, params.tangential_damping
-    cfg[C_PROJECTION] = 1.0 if sim.flight_projection else 0.0  # type: ignore[attr-defined]
-    cfg[C_FLOOR : C_FLOOR + 5] = floor
-    cfg[C_MASS] = mass
-    cfg[C_GX], cfg[C_GY] = gravity[:2]
-    return cfg
-
-
-def check_supported(sim: object, controller: object) -> None:
-    """Raise :class:`ConfigurationError` when the native backend cannot run this setup."""
-    problems = []
-    if getattr(sim, "integrator_name", None) != "implicit":
-        problems.append("it runs the linearly implicit integrator only")
-    if getattr(sim, "control_period", None) is not None:
-        problems.append("it calls the controller at every step (control_period None)")
-    if terrain_profile(sim.ground.terrain) is None:  # type: ignore[attr-defined]
-        problems.append("it supports FlatTerrain and StepTerrain only")
-    if not callable(getattr(controller, "schedule", None)):
-        problems.append("the controller must provide schedule() (a ScheduledController)")
-    if problems:
-        raise ConfigurationError("backend 'native' cannot run this: " + "; ".join(problems))
+    def actuator_law(self, state: ctypes.Structure, source: ctypes.Structure, elapsed: float
+                     ) -> np.ndarray:
+        """Torque, kp, kd, rate (5 each) and 3 saturation flags of the law at ``state``."""
+        out = np.zeros(23)
+        self.lib.ph_actuator_law(self.handle, ctypes.byref(state), ctypes.byref(source),
+                                 elapsed, dptr(out))
+        return out

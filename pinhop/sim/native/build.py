@@ -25,6 +25,10 @@ from collections.abc import Iterator
 from pathlib import Path
 
 SOURCE = Path(__file__).with_name("fastloop.cpp")
+#: The boundary's one definition, from which the build generates the C++ header.
+LAYOUT = Path(__file__).with_name("layout.py")
+#: Name of the generated header (written to the build directory, never to the checkout).
+HEADER_NAME = "ph_layout.h"
 #: File name of the compiled library, next to the source.
 LIBRARY_NAME = "_fastloop" + (sysconfig.get_config_var("SHLIB_SUFFIX") or ".so")
 #: Definitions Pinocchio's CMake config adds for its Boost.Variant joint collection.
@@ -45,11 +49,30 @@ class NativeBuildError(RuntimeError):
 FLAGS = ("-O2", "-std=c++17", "-fPIC", "-shared", "-fvisibility=hidden", "-ffp-contract=off")
 
 
-def source_hash(source: Path = SOURCE) -> str:
-    """16 hex digits of the SHA-256 of the source and the build flags: stamps a build."""
+def source_hash(source: Path = SOURCE, layout: Path = LAYOUT) -> str:
+    """16 hex digits of the SHA-256 of the source, the layout and the flags: stamps a build."""
     digest = hashlib.sha256(source.read_bytes())
+    digest.update(layout.read_bytes())
     digest.update(repr((FLAGS, DEFINES)).encode())
     return digest.hexdigest()[:16]
+
+
+def _layout_module():  # noqa: ANN202 - a module object
+    """pinhop/sim/native/layout.py, loaded by path (this module must not import pinhop)."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("_pinhop_native_layout", LAYOUT)
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def generate_header(directory: Path) -> Path:
+    """Write the C++ header generated from :mod:`pinhop.sim.native.layout` into ``directory``."""
+    path = Path(directory) / HEADER_NAME
+    path.write_text(_layout_module().header())
+    return path
 
 
 def _prefixes(search: list[str]) -> list[Path]:
@@ -114,11 +137,15 @@ def build(output: Path, search: list[str] | None = None, verbose: bool = False) 
         return _copy_prebuilt(Path(prebuilt), Path(output))
     cxx = compiler()
     includes = include_dirs(search)
-    with _atomic_output(Path(output)) as tmp_name:
+    with _atomic_output(Path(output)) as tmp_name, tempfile.TemporaryDirectory(
+        prefix="pinhop-layout-"
+    ) as generated:
+        generate_header(Path(generated))
         command = [
             *cxx.split(), *FLAGS,
             *(f"-D{d}" for d in DEFINES),
             f'-DPINHOP_SOURCE_HASH="{source_hash()}"',
+            f"-I{generated}",
             *(f"-I{p}" for p in includes),
             str(SOURCE), "-o", tmp_name,
         ]

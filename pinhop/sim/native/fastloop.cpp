@@ -1,19 +1,26 @@
-// pinhop's compiled inner loop: the simulator of pinhop/sim/simulator.py, step for step.
+// pinhop's physics step: the one implementation of the simulator's continuous dynamics.
 //
-// This file is a port of the Python backend (pinhop.sim.simulator._Run with
-// pinhop.sim.integrator.LinearlyImplicitIntegrator, FlightInvariants and locate_root,
-// pinhop.sim.ground.GroundModel, and the tabulated commands of
-// pinhop.control.interface.CommandSchedule). The same arithmetic in the same order: the
-// tests compare both backends state for state. The dynamics are Pinocchio's (aba, crba,
-// nonLinearEffects, ccrba, centerOfMass, integrate) through its C++ API, header-only.
+// What is here: the compliant ground over a piecewise-linear terrain (Kelvin-Voigt normal
+// force, a stick spring capped by Coulomb friction), the linearly implicit step and the
+// explicit (semi-implicit Euler) baseline over Pinocchio's dynamics, the projection of a
+// flight onto its ballistic invariants, the location of contact events inside a step
+// (Illinois), the actuator law (PD + feed-forward with the ZMP window and the drive's
+// torque-speed limit), the failure criteria, and the loop that strings them together
+// until something discrete needs Python (pinhop.sim.backends.compiled): a touch-down or
+// take-off, a schedule's expiry, a held command's control instant, a failure, the end, a
+// full log chunk. The dynamics are Pinocchio's (aba, crba, nonLinearEffects, ccrba,
+// centerOfMass, integrate) through its header-only C++ API.
 //
-// The Python side (pinhop/sim/native.py) owns everything discrete and slow: the controller
-// (one CommandSchedule per phase), the event list, the failure messages. ph_run() steps
-// until something needs it: a touch-down or take-off, the end of the schedule's validity,
-// a failure, the end of the run, or a full log buffer.
+// The boundary (structures, return codes, failure codes, event kinds, modes) comes from
+// ph_layout.h, generated from pinhop/sim/native/layout.py at build time; the loader checks
+// every field of it. The compiled model (PhModel: Pinocchio's Model and the terrain) is
+// immutable once built; each run has its own PhRun (its Data, a scratch copy of the model
+// for the armature, the run's state), so runs on one model need no lock.
 //
-// Plain C ABI over ctypes: arrays of doubles with the layouts of native.py (the indices
-// below are mirrored there; ph_abi_version() guards the pair).
+// A slow Python oracle of every primitive lives in tests/sim/oracle/ (the tests compare
+// them primitive by primitive and over whole runs).
+
+#include "ph_layout.h"
 
 #include <pinocchio/multibody.hpp>
 #include <pinocchio/algorithm/model.hpp>
@@ -61,36 +68,8 @@ struct HopperJointCollectionTpl {
 
 namespace {
 
-constexpr int kAbiVersion = 3;
-
-// ---- layouts (mirrored in native.py) -------------------------------------------------
-// state
-enum {
-  S_T = 0, S_Q = 1, S_V = 7, S_MODE = 12, S_ANCHOR = 13, S_SLIP = 15, S_STEP_START_X = 16,
-  S_LAST_ZMP = 17, S_INV_T0 = 18, S_INV_COM0 = 19, S_INV_VCOM0 = 21, S_INV_MU = 23,
-  S_STEPS = 24, S_EVENT_KIND = 25, S_EVENT_T = 26, S_EVENT_FOOT = 27, S_RISER = 29,
-  S_RISER_X = 30, S_RISER_DEPTH = 31, S_LOG_SIZE = 32, S_SIZE = 33
-};
-// config
-enum {
-  C_DT_FLIGHT = 0, C_DT_STANCE, C_LIFT_OFF, C_EVENT_TOL, C_RISER_DEPTH, C_DIVERGED,
-  C_MIN_COG, C_MAX_TILT, C_ZMP_TOL, C_MAX_SLIP, C_MAX_PEN, C_TOE, C_HEEL, C_K, C_C, C_MU,
-  C_KT, C_CT, C_PROJECTION, C_FLOOR /* 5 */, C_MASS = C_FLOOR + 5, C_GX, C_GY, C_SIZE
-};
-// schedule header
-enum {
-  SC_START = 0, SC_STEP, SC_DURATION, SC_N, SC_KP /* 3 */, SC_KD = SC_KP + 3,
-  SC_HAS_WINDOW = SC_KD + 3, SC_WLO, SC_WHI, SC_HAS_SINK, SC_FX, SC_FY, SC_LEVER_A,
-  SC_LEVER_B, SC_VALID_UNTIL /* absolute time */, SC_SIZE
-};
-// return codes
-enum { R_END = 0, R_EVENT = 1, R_EXPIRED = 2, R_FAILED = 3, R_BUFFER = 4, R_RECORDED = 5,
-       R_ERROR = -1 };
-enum { FLIGHT = 0, LOADED = 1, UNLOADED = 2 };
-enum { EV_NONE = -1, EV_TOUCHDOWN = 0, EV_TAKEOFF = 1, EV_UNLOAD = 2, EV_RELOAD = 3 };
-constexpr int kTouchdownKind = 0, kTakeoffKind = 1;  // pinhop.sim.log TOUCHDOWN, TAKEOFF
-
 const double kPi = 3.14159265358979323846;
+const double kInf = std::numeric_limits<double>::infinity();
 
 // Python's float modulo (the sign of the divisor).
 double py_mod(double a, double b) {
@@ -103,18 +82,25 @@ double py_mod(double a, double b) {
   return m;
 }
 double wrap_angle(double a) { return py_mod(a + kPi, 2.0 * kPi) - kPi; }
+double clamp01(double x) { return std::min(std::max(x, 0.0), 1.0); }
 
+// A piecewise-linear height profile: piece i (between edges[i-1] and edges[i], the
+// right-hand piece at an edge) is h(x) = base[i] + slope[i] (x - ref[i]).
 struct Terrain {
-  std::vector<double> edges, heights;
-  double height(double x) const {
-    auto it = std::upper_bound(edges.begin(), edges.end(), x);  // bisect_right
-    return heights[static_cast<size_t>(it - edges.begin())];
+  std::vector<double> edges, ref, base, slope;
+  size_t piece(double x) const {
+    return static_cast<size_t>(std::upper_bound(edges.begin(), edges.end(), x) - edges.begin());
   }
+  double height(double x) const {
+    size_t i = piece(x);
+    return base[i] + slope[i] * (x - ref[i]);
+  }
+  double slope_at(double x) const { return slope[piece(x)]; }
 };
 
 struct Frame { double nx, ny, tx, ty; };
 
-struct Contact {  // pinhop.sim.ground.ContactForce
+struct Contact {  // the ground force at one state (tests/sim/oracle/ground.py ContactForce)
   double fx = 0, fy = 0, normal = 0, tangential = 0, penetration = 0, normal_trial = 0,
          tangential_trial = 0;
   bool sliding = false;
@@ -123,47 +109,69 @@ struct Contact {  // pinhop.sim.ground.ContactForce
 
 struct Linearization { double f[2]; double k[2][2]; double c[2][2]; };
 
-struct Command { double tau[3], qr[3], vr[3], kp[3], kd[3]; bool window; double wlo, whi; };
+struct Command {
+  double tau[3], qr[3], vr[3], kp[3], kd[3];
+  bool window = false, bounds = false;
+  double wlo = 0, whi = 0, blo = 0, bhi = 0;
+};
 
-struct Law { double torque[5], kp[5], kd[5], rate[5]; };
+struct Law { double torque[5], kp[5], kd[5], rate[5]; bool saturated[3]; };
 
 using Vec = Eigen::VectorXd;
 
 typedef pinocchio::ModelTpl<double, 0, pinocchio::HopperJointCollectionTpl> Model;
 typedef pinocchio::DataTpl<double, 0, pinocchio::HopperJointCollectionTpl> Data;
 
-struct Sim {
-  Model model;  // armature set per call
-  Data data;
-  Data data_inv;  // FlightInvariants' own data
+// The compiled model: immutable once built, shared by any number of runs.
+struct PhModel {
+  Model model;
   Terrain terrain;
-  double cfg[C_SIZE];
+};
+
+// One run: its own Data and scratch model (the armature of the implicit solve), the
+// settings, the state.
+struct PhRun {
+  const PhModel* pm;
+  Model work;  // the model with the step's armature
+  Data data;
+  Data data_inv;  // the flight invariants' own data
+  PhConfig cfg;
   std::string error;
 
-  explicit Sim(const Model& m) : model(m), data(m), data_inv(m) {}
+  explicit PhRun(const PhModel* m) : pm(m), work(m->model), data(work), data_inv(work) {
+    work.armature.setZero();
+    std::memset(&cfg, 0, sizeof cfg);
+  }
+  const Terrain& terrain() const { return pm->terrain; }
 
-  // ---- ground ------------------------------------------------------------------------
-  Frame frame_at(double) const { return Frame{0.0, 1.0, 1.0, 0.0}; }  // flat parts only
+  // ---- ground -----------------------------------------------------------------------
+  Frame frame_at(double x) const {
+    double slope = terrain().slope_at(x);
+    if (slope == 0.0) return Frame{0.0, 1.0, 1.0, 0.0};
+    double norm = std::hypot(1.0, slope);
+    double nx = -slope / norm, ny = 1.0 / norm;
+    return Frame{nx, ny, ny, -nx};
+  }
   double penetration(double x, double y) const {
     Frame f = frame_at(x);
-    return (terrain.height(x) - y) * f.ny;
+    return (terrain().height(x) - y) * f.ny;
   }
   double psi(double x, double y, double ux, double uy) const {
     Frame f = frame_at(x);
-    double d = (terrain.height(x) - y) * f.ny;
+    double d = (terrain().height(x) - y) * f.ny;
     double d_dot = -(f.nx * ux + f.ny * uy);
-    return cfg[C_K] * d + std::min(cfg[C_C] * d_dot, 0.0);
+    return cfg.k * d + std::min(cfg.c * d_dot, 0.0);
   }
   Contact force(double x, double y, double ux, double uy, double ax, double ay) const {
     Contact c;
     Frame f = frame_at(x);
     c.frame = f;
-    double d = (terrain.height(x) - y) * f.ny;
-    double trial = cfg[C_K] * d - cfg[C_C] * (f.nx * ux + f.ny * uy);
+    double d = (terrain().height(x) - y) * f.ny;
+    double trial = cfg.k * d - cfg.c * (f.nx * ux + f.ny * uy);
     double f_n = (d > 0.0 && trial > 0.0) ? trial : 0.0;
     double s = f.tx * (x - ax) + f.ty * (y - ay);
-    double f_t_trial = -cfg[C_KT] * s - cfg[C_CT] * (f.tx * ux + f.ty * uy);
-    double cap = cfg[C_MU] * f_n;
+    double f_t_trial = -cfg.kt * s - cfg.ct * (f.tx * ux + f.ty * uy);
+    double cap = cfg.mu * f_n;
     bool sliding = std::fabs(f_t_trial) > cap;
     double f_t = sliding ? std::copysign(cap, f_t_trial) : f_t_trial;
     c.fx = f_n * f.nx + f_t * f.tx;
@@ -184,7 +192,7 @@ struct Sim {
       double f_t = ct.tangential_trial;
       L.f[0] = f_n * f.nx + f_t * f.tx;
       L.f[1] = f_n * f.ny + f_t * f.ty;
-      double k = cfg[C_K], kt = cfg[C_KT], c = cfg[C_C], c_t = cfg[C_CT];
+      double k = cfg.k, kt = cfg.kt, c = cfg.c, c_t = cfg.ct;
       double kxy = (k - kt) * f.nx * f.ny, cxy = (c - c_t) * f.nx * f.ny;
       L.k[0][0] = k * f.nx * f.nx + kt * f.tx * f.tx; L.k[0][1] = kxy;
       L.k[1][0] = kxy; L.k[1][1] = k * f.ny * f.ny + kt * f.ty * f.ty;
@@ -192,9 +200,9 @@ struct Sim {
       L.c[1][0] = cxy; L.c[1][1] = c * f.ny * f.ny + c_t * f.ty * f.ty;
       return L;
     }
-    double ax = f.nx + slide_sign * cfg[C_MU] * f.tx, ay = f.ny + slide_sign * cfg[C_MU] * f.ty;
+    double ax = f.nx + slide_sign * cfg.mu * f.tx, ay = f.ny + slide_sign * cfg.mu * f.ty;
     L.f[0] = f_n * ax; L.f[1] = f_n * ay;
-    double k = cfg[C_K], c = cfg[C_C];
+    double k = cfg.k, c = cfg.c;
     L.k[0][0] = k * (ax * f.nx); L.k[0][1] = k * (ax * f.ny);
     L.k[1][0] = k * (ay * f.nx); L.k[1][1] = k * (ay * f.ny);
     L.c[0][0] = c * (ax * f.nx); L.c[0][1] = c * (ax * f.ny);
@@ -204,20 +212,22 @@ struct Sim {
   void dragged_anchor(double x, double y, double& ax, double& ay, double normal) const {
     Frame f = frame_at(x);
     double s = f.tx * (x - ax) + f.ty * (y - ay);
-    double s_cap = cfg[C_MU] * std::max(normal, 0.0) / cfg[C_KT];
+    double s_cap = cfg.mu * std::max(normal, 0.0) / cfg.kt;
     if (std::fabs(s) <= s_cap) return;
     double shift = s - std::copysign(s_cap, s);
     ax = ax + shift * f.tx;
     ay = ay + shift * f.ty;
   }
 
-  // ---- integrator (LinearlyImplicitIntegrator) ----------------------------------------
+  // ---- integrators ------------------------------------------------------------------
   Vec iq = Vec::Zero(6), iv = Vec::Zero(5), ikd = Vec::Zero(5), ikp = Vec::Zero(5),
       itau = Vec::Zero(5), ig1 = Vec::Zero(5), tmp = Vec::Zero(5), dv = Vec::Zero(5),
       dq = Vec::Zero(5);
   bool iflight = true, idense = false;
   Eigen::Matrix<double, 5, 5> mass, damping, stiffness;
   Eigen::Matrix<double, 5, 1> f0;
+
+  bool explicit_euler() const { return cfg.integrator == INTEGRATOR_EULER; }
 
   void prepare(const Vec& q, const Vec& v, const Law& law, const Linearization* lin) {
     iq = q; iv = v; idense = false; iflight = (lin == nullptr);
@@ -228,8 +238,9 @@ struct Sim {
     if (lin == nullptr) return;
     double c = q[2], s = q[3];
     double fx = lin->f[0], fy = lin->f[1];
-    itau[0] += c * fx + s * fy;
+    itau[0] += c * fx + s * fy;  // J^T F = R(theta1)^T F on v[0:2]
     itau[1] += c * fy - s * fx;
+    if (explicit_euler()) return;
     if (lin->k[0][1] == 0.0 && lin->k[1][0] == 0.0 && lin->c[0][1] == 0.0 &&
         lin->c[1][0] == 0.0 && lin->k[0][0] == lin->k[1][1] && lin->c[0][0] == lin->c[1][1]) {
       double k_iso = lin->k[0][0], c_iso = lin->c[0][0];
@@ -244,12 +255,12 @@ struct Sim {
     Eigen::Matrix2d k_local = rot.transpose() * K * rot;
     Eigen::Matrix2d c_local = rot.transpose() * C * rot;
     ig1.head<2>() -= k_local * v.head<2>();
-    model.armature.setZero();
-    pinocchio::crba(model, data, q);
+    work.armature.setZero();
+    pinocchio::crba(work, data, q);
     data.M.triangularView<Eigen::StrictlyLower>() =
         data.M.transpose().triangularView<Eigen::StrictlyLower>();
     mass = data.M;
-    const Vec& h = pinocchio::nonLinearEffects(model, data, q, v);
+    const Vec& h = pinocchio::nonLinearEffects(work, data, q, v);
     damping.setZero(); stiffness.setZero();
     for (int i = 0; i < 5; ++i) { damping(i, i) = ikd[i]; stiffness(i, i) = ikp[i]; }
     damping.topLeftCorner<2, 2>() += c_local;
@@ -258,12 +269,21 @@ struct Sim {
     idense = true;
   }
 
-  // theta per DOF times the step (flight), or the step itself (stance)
   void advance(double step, Vec& q_out, Vec& v_out) {
+    if (explicit_euler()) {
+      // the naive baseline: every force explicit, v+ = v + s a, q+ = q (+) s v+
+      work.armature.setZero();
+      const Vec& a = pinocchio::aba(work, data, iq, iv, itau);
+      v_out = iv + step * a;
+      dq = step * v_out;
+      pinocchio::integrate(work, iq, dq, q_out);
+      return;
+    }
+    // theta per DOF times the step (flight), or the step itself (stance)
     double theta[5];
     if (iflight) {
       for (int i = 0; i < 5; ++i) {
-        double ratio = cfg[C_FLOOR + i] / std::max(step * ikd[i], 1e-300);
+        double ratio = cfg.floor[i] / std::max(step * ikd[i], 1e-300);
         theta[i] = (1.0 - std::min(0.5, ratio)) * step;
       }
     } else {
@@ -271,10 +291,10 @@ struct Sim {
     }
     if (!idense) {
       for (int i = 0; i < 5; ++i) {
-        model.armature[i] = theta[i] * (ikd[i] + (0.5 * step) * ikp[i]);
+        work.armature[i] = theta[i] * (ikd[i] + (0.5 * step) * ikp[i]);
         tmp[i] = itau[i] + theta[i] * ig1[i];
       }
-      const Vec& a = pinocchio::aba(model, data, iq, iv, tmp);
+      const Vec& a = pinocchio::aba(work, data, iq, iv, tmp);
       for (int i = 0; i < 5; ++i) dv[i] = step * a[i];
     } else {
       Eigen::Matrix<double, 5, 5> matrix;
@@ -288,27 +308,27 @@ struct Sim {
     }
     v_out = iv + dv;
     for (int i = 0; i < 5; ++i) dq[i] = step * (iv[i] + 0.5 * dv[i]);
-    pinocchio::integrate(model, iq, dq, q_out);
+    pinocchio::integrate(work, iq, dq, q_out);
   }
 
-  // ---- FlightInvariants ---------------------------------------------------------------
+  // ---- flight invariants ------------------------------------------------------------
   double inv_t0 = 0, inv_com0[2] = {0, 0}, inv_vcom0[2] = {0, 0}, inv_mu = 0;
 
-  void inv_start(double t, const Vec& q, const Vec& v) {
-    const auto& ag = pinocchio::ccrba(model, data_inv, q, v);
-    inv_t0 = t;
+  void inv_start(double t0, const Vec& q0, const Vec& v0) {
+    const auto& ag = pinocchio::ccrba(work, data_inv, q0, v0);
+    inv_t0 = t0;
     inv_com0[0] = data_inv.com[0][0]; inv_com0[1] = data_inv.com[0][1];
-    Eigen::Matrix<double, 6, 1> momentum = ag * v;
-    inv_vcom0[0] = momentum[0] / cfg[C_MASS];
-    inv_vcom0[1] = momentum[1] / cfg[C_MASS];
+    Eigen::Matrix<double, 6, 1> momentum = ag * v0;
+    inv_vcom0[0] = momentum[0] / cfg.mass;
+    inv_vcom0[1] = momentum[1] / cfg.mass;
     inv_mu = momentum[5];
   }
-  void inv_project(double t, Vec& q, Vec& v) {
-    double tau = t - inv_t0;
-    const auto& ag = pinocchio::ccrba(model, data_inv, q, v);
+  void inv_project(double at, Vec& qp, Vec& vp) {
+    double tau = at - inv_t0;
+    const auto& ag = pinocchio::ccrba(work, data_inv, qp, vp);
     double px = data_inv.hg.linear()[0], py = data_inv.hg.linear()[1];
     double mu = data_inv.hg.angular()[2];
-    double m = cfg[C_MASS], gx = cfg[C_GX], gy = cfg[C_GY];
+    double m = cfg.mass, gx = cfg.gravity[0], gy = cfg.gravity[1];
     double vx0 = inv_vcom0[0], vy0 = inv_vcom0[1];
     double r0 = m * (vx0 + gx * tau) - px;
     double r1 = m * (vy0 + gy * tau) - py;
@@ -322,12 +342,12 @@ struct Sim {
     double x1 = (a * (r1 * i - f * r2) + r0 * co1 + c * (d * r2 - r1 * g)) / det;
     double x2 = (a * (e * r2 - r1 * h) + b * (r1 * g - d * r2) + r0 * co2) / det;
     double com_x = data_inv.com[0][0], com_y = data_inv.com[0][1];
-    v[0] += x0; v[1] += x1; v[2] += x2;
-    q[0] += inv_com0[0] + (vx0 + 0.5 * gx * tau) * tau - com_x;
-    q[1] += inv_com0[1] + (vy0 + 0.5 * gy * tau) * tau - com_y;
+    vp[0] += x0; vp[1] += x1; vp[2] += x2;
+    qp[0] += inv_com0[0] + (vx0 + 0.5 * gx * tau) * tau - com_x;
+    qp[1] += inv_com0[1] + (vy0 + 0.5 * gy * tau) * tau - com_y;
   }
 
-  // ---- the run (pinhop.sim.simulator._Run) --------------------------------------------
+  // ---- the run's state --------------------------------------------------------------
   double t = 0;
   Vec q = Vec::Zero(6), v = Vec::Zero(5);
   int mode = FLIGHT;
@@ -335,29 +355,32 @@ struct Sim {
   double foot[2] = {0, 0}, vel[2] = {0, 0};
   bool has_contact = false;
   Contact contact;
-  long steps = 0;
-  int event_kind = -1; double event_t = 0, event_foot[2] = {0, 0};
-  bool riser = false; double riser_x = 0, riser_depth = 0;
+  int64_t steps = 0;
+  int event_kind = EVENT_NONE; double event_t = 0, event_foot[2] = {0, 0};
+  int failure = FAILURE_NONE; double failure_value[3] = {0, 0, 0};
+  double command_time = 0, due_at = 0;
+  bool fresh = true, recorded = false;
+  Command cmd;
 
-  static void foot_state(const Vec& q, const Vec& v, double* p, double* u) {
-    double c = q[2], s = q[3];
-    p[0] = q[0]; p[1] = q[1];
-    u[0] = c * v[0] - s * v[1];
-    u[1] = s * v[0] + c * v[1];
+  static void foot_state(const Vec& qs, const Vec& vs, double* p, double* u) {
+    double c = qs[2], s = qs[3];
+    p[0] = qs[0]; p[1] = qs[1];
+    u[0] = c * vs[0] - s * vs[1];
+    u[1] = s * vs[0] + c * vs[1];
   }
 
-  // schedule
-  const double* sc = nullptr;
-  const double* rows = nullptr;
+  // ---- commands ---------------------------------------------------------------------
+  const PhSource* src = nullptr;
 
   Command command_at() const {  // CommandSchedule.command at the current state
-    Command cmd;
-    double tp = t - sc[SC_START];
-    long n = static_cast<long>(sc[SC_N]);
-    double step = sc[SC_STEP];
-    if (tp >= sc[SC_DURATION]) {
+    Command out;
+    const double* rows = static_cast<const double*>(src->rows);
+    double tp = t - src->start;
+    long n = static_cast<long>(src->n);
+    double step = src->step;
+    if (tp >= src->duration) {
       const double* last = rows + 12 * (n - 1);
-      for (int j = 0; j < 3; ++j) { cmd.qr[j] = last[j]; cmd.vr[j] = 0.0; cmd.tau[j] = last[9 + j]; }
+      for (int j = 0; j < 3; ++j) { out.qr[j] = last[j]; out.vr[j] = 0.0; out.tau[j] = last[9 + j]; }
     } else {
       double s = std::max(tp, 0.0) / step;
       // min(int(s), n - 2) of the Python, clamped before the cast (no overflow)
@@ -369,15 +392,15 @@ struct Sim {
       const double* a = rows + 12 * i;
       const double* b = a + 12;
       for (int j = 0; j < 3; ++j) {
-        cmd.qr[j] = h00 * a[j] + h10 * a[3 + j] + h01 * b[j] + h11 * b[3 + j];
-        cmd.vr[j] = u * a[6 + j] + w * b[6 + j];
-        cmd.tau[j] = u * a[9 + j] + w * b[9 + j];
+        out.qr[j] = h00 * a[j] + h10 * a[3 + j] + h01 * b[j] + h11 * b[3 + j];
+        out.vr[j] = u * a[6 + j] + w * b[6 + j];
+        out.tau[j] = u * a[9 + j] + w * b[9 + j];
       }
     }
-    if (sc[SC_HAS_SINK] != 0.0) {
-      double dx = q[0] - sc[SC_FX], dy = q[1] - sc[SC_FY];
-      double a = sc[SC_LEVER_A], b = sc[SC_LEVER_B];
-      double theta1 = cmd.qr[0], theta2 = theta1 + cmd.qr[1];
+    if (src->has_sink) {
+      double dx = q[0] - src->foothold[0], dy = q[1] - src->foothold[1];
+      double a = src->levers[0], b = src->levers[1];
+      double theta1 = out.qr[0], theta2 = theta1 + out.qr[1];
       double s1 = a * std::sin(theta1), c1 = a * std::cos(theta1);
       double s2 = b * std::sin(theta2), c2 = b * std::cos(theta2);
       double j00 = s1, j01 = s1 + s2, j10 = -c1, j11 = -c1 - c2;
@@ -385,24 +408,48 @@ struct Sim {
       if (!(std::fabs(det) < 1e-9)) {
         double d0 = (j11 * -dx - j01 * -dy) / det;
         double d1 = (-j10 * -dx + j00 * -dy) / det;
-        double r0 = cmd.qr[0], r1 = cmd.qr[1], r2 = cmd.qr[2];
-        cmd.qr[0] = r0 + (-d0 - d1); cmd.qr[1] = r1 + d0; cmd.qr[2] = r2 + d1;
+        double r0 = out.qr[0], r1 = out.qr[1], r2 = out.qr[2];
+        out.qr[0] = r0 + (-d0 - d1); out.qr[1] = r1 + d0; out.qr[2] = r2 + d1;
       }
     }
-    for (int j = 0; j < 3; ++j) { cmd.kp[j] = sc[SC_KP + j]; cmd.kd[j] = sc[SC_KD + j]; }
-    cmd.window = sc[SC_HAS_WINDOW] != 0.0;
-    cmd.wlo = sc[SC_WLO]; cmd.whi = sc[SC_WHI];
-    return cmd;
+    for (int j = 0; j < 3; ++j) { out.kp[j] = src->kp[j]; out.kd[j] = src->kd[j]; }
+    out.window = src->has_window != 0;
+    out.wlo = src->window[0]; out.whi = src->window[1];
+    return out;
   }
 
-  Law actuator_law(const Command& cmd, double elapsed) const {
+  Command command_held() const {  // one JointCommand
+    Command out;
+    for (int j = 0; j < 3; ++j) {
+      out.tau[j] = src->tau_ff[j]; out.qr[j] = src->q_ref[j]; out.vr[j] = src->v_ref[j];
+      out.kp[j] = src->kp[j]; out.kd[j] = src->kd[j];
+    }
+    out.window = src->has_window != 0;
+    out.wlo = src->window[0]; out.whi = src->window[1];
+    out.bounds = src->has_bounds != 0;
+    out.blo = src->bounds[0]; out.bhi = src->bounds[1];
+    return out;
+  }
+
+  Command command_now() const {
+    return src->kind == SOURCE_SCHEDULE ? command_at() : command_held();
+  }
+
+  // ---- the actuator law -------------------------------------------------------------
+  // PD + feed-forward with the references interpolated over `elapsed`, the ankle dropped
+  // in flight and clipped to the ZMP window (or bounds) in stance, knee and hip saturated
+  // by the drive's torque-speed line: |tau| <= effort (1 - w / w_max) clamped to [0, 1] in
+  // the driving direction (tau and the joint rate w of one sign), |tau| <= effort when
+  // braking. A clipped or saturated torque is a constant over the step (no PD terms in the
+  // implicit solve).
+  Law actuator_law(const Command& c, double elapsed) const {
     double c1 = q[2], s1 = q[3], knee_q = q[4], hip_q = q[5];
     double ankle_v = v[2], knee_v = v[3], hip_v = v[4];
-    double kp_a = cmd.kp[0], kp_k = cmd.kp[1], kp_h = cmd.kp[2];
-    double kd_a = cmd.kd[0], kd_k = cmd.kd[1], kd_h = cmd.kd[2];
-    double qr_a = cmd.qr[0], qr_k = cmd.qr[1], qr_h = cmd.qr[2];
-    double vr_a = cmd.vr[0], vr_k = cmd.vr[1], vr_h = cmd.vr[2];
-    double ff_a = cmd.tau[0], ff_k = cmd.tau[1], ff_h = cmd.tau[2];
+    double kp_a = c.kp[0], kp_k = c.kp[1], kp_h = c.kp[2];
+    double kd_a = c.kd[0], kd_k = c.kd[1], kd_h = c.kd[2];
+    double qr_a = c.qr[0], qr_k = c.qr[1], qr_h = c.qr[2];
+    double vr_a = c.vr[0], vr_k = c.vr[1], vr_h = c.vr[2];
+    double ff_a = c.tau[0], ff_k = c.tau[1], ff_h = c.tau[2];
     if (elapsed != 0.0) {
       qr_a = qr_a + vr_a * elapsed; qr_k = qr_k + vr_k * elapsed; qr_h = qr_h + vr_h * elapsed;
     }
@@ -415,59 +462,89 @@ struct Sim {
     } else {
       double raw = ff_a + kp_a * wrap_angle(qr_a - std::atan2(s1, c1)) + kd_a * r_ankle;
       ankle = raw;
-      if (cmd.window) {
+      if (c.window) {
         double r_y = std::max(has_contact ? contact.fy : 0.0, 0.0);
-        ankle = std::min(std::max(raw, cmd.wlo * r_y), cmd.whi * r_y);
+        ankle = std::min(std::max(raw, c.wlo * r_y), c.whi * r_y);
+      } else if (c.bounds) {
+        ankle = std::min(std::max(raw, c.blo), c.bhi);
       }
       if (ankle != raw) { kp_a = 0.0; kd_a = 0.0; }  // clipped: a constant torque
     }
-    return Law{{0, 0, ankle, knee, hip}, {0, 0, kp_a, kp_k, kp_h}, {0, 0, kd_a, kd_k, kd_h},
-               {0, 0, r_ankle, r_knee, r_hip}};
+    Law law{{0, 0, ankle, knee, hip}, {0, 0, kp_a, kp_k, kp_h}, {0, 0, kd_a, kd_k, kd_h},
+            {0, 0, r_ankle, r_knee, r_hip}, {false, false, false}};
+    for (int j = 1; j < 3; ++j) {  // knee, hip (the ankle's torque is the ground's)
+      double effort = cfg.effort[j], limit = cfg.speed_limit[j];
+      if (!(effort < kInf)) continue;
+      double w = v[2 + j];
+      double up = 1.0, down = 1.0;
+      if (limit < kInf) { up = clamp01(1.0 - w / limit); down = clamp01(1.0 + w / limit); }
+      double hi = effort * up, lo = -effort * down;
+      double tau = law.torque[2 + j];
+      if (tau > hi || tau < lo) {
+        law.torque[2 + j] = tau > hi ? hi : lo;
+        law.kp[2 + j] = 0.0; law.kd[2 + j] = 0.0;
+        law.saturated[j] = true;
+      }
+    }
+    return law;
   }
 
-  // returns a failure code (0: none); codes mirror native.py's FAILURES
+  // ---- failure criteria: a code, its numbers in failure_value ----------------------
   int check(const double* torque) {
     double q0 = q[0], q1 = q[1], c1 = q[2], s1 = q[3], q4 = q[4], q5 = q[5];
     double speed = 0.0;
     for (int i = 0; i < 5; ++i) speed = std::max(speed, std::fabs(v[i]));
-    if (!(std::isfinite(q0 + q1 + c1 + s1 + q4 + q5) && speed < cfg[C_DIVERGED])) return 1;
-    if (!std::isnan(cfg[C_MIN_COG])) {
-      model.armature.setZero();
-      const auto& com = pinocchio::centerOfMass(model, data, q);
-      double height = com[1] - terrain.height(com[0]);
-      if (height < cfg[C_MIN_COG]) return 2;
+    failure_value[0] = failure_value[1] = failure_value[2] = 0.0;
+    if (!(std::isfinite(q0 + q1 + c1 + s1 + q4 + q5) && speed < cfg.diverged)) {
+      failure_value[0] = speed;
+      return FAILURE_DIVERGED;
     }
-    if (!std::isnan(cfg[C_MAX_TILT])) {
+    if (!std::isnan(cfg.min_cog)) {
+      const auto& com = pinocchio::centerOfMass(work, data, q);
+      double height = com[1] - terrain().height(com[0]);
+      if (height < cfg.min_cog) { failure_value[0] = height; return FAILURE_LOW_COG; }
+    }
+    if (!std::isnan(cfg.max_tilt)) {
       double theta3 = std::atan2(s1, c1) + q4 + q5;
       double tilt = std::fabs(wrap_angle(theta3 - 0.5 * kPi));
-      if (tilt > cfg[C_MAX_TILT]) return 3;
+      if (tilt > cfg.max_tilt) { failure_value[0] = tilt; return FAILURE_TILT; }
     }
-    if (!has_contact) return 0;
+    if (!has_contact) return FAILURE_NONE;
     double depth = contact.penetration, normal = contact.normal;
-    if (!std::isnan(cfg[C_MAX_PEN]) && depth > cfg[C_MAX_PEN]) return 4;
-    if (!std::isnan(cfg[C_ZMP_TOL])) {
-      double tau_a = torque[2], toe = cfg[C_TOE], heel = cfg[C_HEEL], tol = cfg[C_ZMP_TOL];
-      if (tau_a > (toe + tol) * normal + 1e-9 || tau_a < -(heel + tol) * normal - 1e-9) return 5;
+    if (!std::isnan(cfg.max_pen) && depth > cfg.max_pen) {
+      failure_value[0] = depth;
+      return FAILURE_PENETRATION;
     }
-    if (!std::isnan(cfg[C_MAX_SLIP]) && slip > cfg[C_MAX_SLIP]) return 6;
-    return 0;
+    if (!std::isnan(cfg.zmp_tol)) {
+      double tau_a = torque[2], toe = cfg.toe, heel = cfg.heel, tol = cfg.zmp_tol;
+      if (tau_a > (toe + tol) * normal + 1e-9 || tau_a < -(heel + tol) * normal - 1e-9) {
+        failure_value[0] = tau_a; failure_value[1] = normal;
+        return FAILURE_TIPPED;
+      }
+    }
+    if (!std::isnan(cfg.max_slip) && slip > cfg.max_slip) {
+      failure_value[0] = slip;
+      return FAILURE_SLIPPED;
+    }
+    return FAILURE_NONE;
   }
 
+  // ---- events -----------------------------------------------------------------------
   double event_value(int kind, const double* p, const double* u) const {
-    if (kind == EV_TOUCHDOWN) return penetration(p[0], p[1]);
-    if (kind == EV_TAKEOFF) return -penetration(p[0], p[1]) - cfg[C_LIFT_OFF];
-    if (kind == EV_RELOAD) return psi(p[0], p[1], u[0], u[1]);
-    return -psi(p[0], p[1], u[0], u[1]);
+    if (kind == EVENT_TOUCHDOWN) return penetration(p[0], p[1]);
+    if (kind == EVENT_TAKEOFF) return -penetration(p[0], p[1]) - cfg.lift_off;
+    if (kind == EVENT_RELOAD) return psi(p[0], p[1], u[0], u[1]);
+    return -psi(p[0], p[1], u[0], u[1]);  // unload
   }
 
   int pending_events(const double* p, const double* u, bool clip_events, int* out) const {
     int kinds[2], nk = 0, n = 0;
-    if (mode == FLIGHT) { kinds[nk++] = EV_TOUCHDOWN; }
-    else if (mode == LOADED) { kinds[nk++] = EV_UNLOAD; }
-    else { kinds[nk++] = EV_TAKEOFF; kinds[nk++] = EV_RELOAD; }
+    if (mode == FLIGHT) { kinds[nk++] = EVENT_TOUCHDOWN; }
+    else if (mode == LOADED) { kinds[nk++] = EVENT_UNLOAD; }
+    else { kinds[nk++] = EVENT_TAKEOFF; kinds[nk++] = EVENT_RELOAD; }
     for (int j = 0; j < nk; ++j) {
       int kind = kinds[j];
-      bool phase = kind == EV_TOUCHDOWN || kind == EV_TAKEOFF;
+      bool phase = kind == EVENT_TOUCHDOWN || kind == EVENT_TAKEOFF;
       if ((clip_events || phase) && event_value(kind, p, u) > 0.0) out[n++] = kind;
     }
     return n;
@@ -480,10 +557,10 @@ struct Sim {
     if (project) inv_project(t0 + s, qs, vs);
   }
 
-  // locate_root (Illinois); false with error set when there is no sign change
+  // Illinois on the step length; false with error set when there is no sign change
   bool locate(int kind, double upper, double f_lo, double f_hi, double t0, bool project,
               double& root) {
-    double lo = 0.0, hi = upper, tol = cfg[C_EVENT_TOL];
+    double lo = 0.0, hi = upper, tol = cfg.event_tol;
     if (!(std::isfinite(f_lo) && std::isfinite(f_hi)) || f_lo > 0.0 || f_hi <= 0.0) {
       char buf[200];
       std::snprintf(buf, sizeof buf,
@@ -516,35 +593,35 @@ struct Sim {
   }
 
   void change_mode(int ev) {
-    if (ev == EV_UNLOAD) { mode = UNLOADED; return; }
-    if (ev == EV_TAKEOFF) {
+    if (ev == EVENT_UNLOAD) { mode = UNLOADED; return; }
+    if (ev == EVENT_TAKEOFF) {
       mode = FLIGHT; has_contact = false; last_zmp = NAN;
-      event_kind = kTakeoffKind; event_t = t; event_foot[0] = foot[0]; event_foot[1] = foot[1];
-      if (cfg[C_PROJECTION] != 0.0) inv_start(t, q, v);
+      event_kind = EVENT_TAKEOFF; event_t = t; event_foot[0] = foot[0]; event_foot[1] = foot[1];
+      if (cfg.projection) inv_start(t, q, v);
       return;
     }
-    anchor[0] = foot[0]; anchor[1] = foot[1];
+    anchor[0] = foot[0]; anchor[1] = foot[1];  // the stick point: where the foot meets it
     mode = LOADED;
-    if (ev == EV_RELOAD) return;
+    if (ev == EVENT_RELOAD) return;
     double depth = penetration(foot[0], foot[1]);
-    double jump = std::fabs(terrain.height(foot[0]) - terrain.height(step_start_x));
-    if (depth > cfg[C_RISER_DEPTH] && jump > 0.0) {
-      riser = true; riser_x = foot[0]; riser_depth = depth;
+    double jump = std::fabs(terrain().height(foot[0]) - terrain().height(step_start_x));
+    if (!explicit_euler() && depth > cfg.riser_depth && jump > 0.0) {
+      failure = FAILURE_RISER; failure_value[0] = foot[0]; failure_value[1] = depth;
     }
     slip = 0.0;
-    event_kind = kTouchdownKind; event_t = t; event_foot[0] = foot[0]; event_foot[1] = foot[1];
+    event_kind = EVENT_TOUCHDOWN; event_t = t; event_foot[0] = foot[0]; event_foot[1] = foot[1];
   }
 
   Vec q1 = Vec::Zero(6), v1 = Vec::Zero(5);
 
-  // _Run._substep; returns false on an error; used/event out
+  // One step of `step` or up to the first mode change; false on an error.
   bool substep(const Law& law, double step, bool clip_events, double& used, int& event) {
     step_start_x = q[0];
     bool loaded = mode == LOADED && has_contact;
     Linearization lin;
     if (loaded) lin = linearize(contact, 0.0);
     prepare(q, v, law, loaded ? &lin : nullptr);
-    bool project = mode == FLIGHT && cfg[C_PROJECTION] != 0.0;
+    bool project = mode == FLIGHT && cfg.projection;
     double t0 = t;
     adv(step, t0, project, q1, v1);
     double p1[2], u1[2];
@@ -557,6 +634,7 @@ struct Sim {
       end = force(p1[0], p1[1], u1[0], u1[1], anchor[0], anchor[1]);
       have_end = true;
       if (end.sliding) {
+        // stick failed over this step: redo it sliding, the friction at its cap
         double sign = std::copysign(1.0, end.tangential_trial);
         Linearization slide = linearize(contact, sign);
         prepare(q, v, law, &slide);
@@ -575,9 +653,9 @@ struct Sim {
         }
       }
     }
-    event = ne ? events[0] : EV_NONE;
-    if (ne) {
-      double best = std::numeric_limits<double>::infinity();
+    event = ne ? events[0] : EVENT_NONE;
+    if (ne && !explicit_euler()) {
+      double best = kInf;
       double p0[2] = {foot[0], foot[1]}, u0[2] = {vel[0], vel[1]};
       for (int j = 0; j < ne; ++j) {
         int kind = events[j];
@@ -594,7 +672,7 @@ struct Sim {
     q = q1; v = v1;
     foot[0] = p1[0]; foot[1] = p1[1]; vel[0] = u1[0]; vel[1] = u1[1];
     t += step;
-    if (event != EV_NONE) { change_mode(event); have_end = false; }
+    if (event != EVENT_NONE) { change_mode(event); have_end = false; }
     if (mode != FLIGHT) {
       contact = have_end ? end : force(p1[0], p1[1], u1[0], u1[1], anchor[0], anchor[1]);
       has_contact = true;
@@ -603,22 +681,24 @@ struct Sim {
     return true;
   }
 
-  // _Run.advance
-  bool step_once(const Command& cmd, const Law& law, double t_end, double command_time) {
-    double step = std::min(mode == FLIGHT ? cfg[C_DT_FLIGHT] : cfg[C_DT_STANCE], t_end - t);
+  // One step up to t_end at most. A touch-down or take-off ends it there; an unloading or
+  // reloading of the ground splits it once, the rest taken with the other force law.
+  bool step_once(const Command& c, const Law& law, double t_end) {
+    double step = std::min(mode == FLIGHT ? cfg.dt_flight : cfg.dt_stance, t_end - t);
     double used; int event;
     if (!substep(law, step, true, used, event)) return false;
     steps += 1;
-    if (event == EV_NONE || event == EV_TOUCHDOWN || event == EV_TAKEOFF) return true;
+    if (event == EVENT_NONE || event == EVENT_TOUCHDOWN || event == EVENT_TAKEOFF) return true;
     double rest = step - used;
-    if (rest > cfg[C_EVENT_TOL]) {
-      Law law2 = actuator_law(cmd, t - command_time);
+    if (rest > cfg.event_tol) {
+      Law law2 = actuator_law(c, t - command_time);
       if (!substep(law2, rest, false, used, event)) return false;
+      // the rest was not split: settle the force law on the state it ends in
       if (has_contact && contact.penetration > 0.0) {
         if (mode == LOADED && contact.normal_trial < 0.0) {
           mode = UNLOADED;
         } else if (mode == UNLOADED && contact.normal_trial > 0.0) {
-          change_mode(EV_RELOAD);
+          change_mode(EVENT_RELOAD);
           contact = force(foot[0], foot[1], vel[0], vel[1], anchor[0], anchor[1]);
         }
       }
@@ -626,40 +706,169 @@ struct Sim {
     return true;
   }
 
-  void load_state(const double* st) {
-    t = st[S_T];
-    for (int i = 0; i < 6; ++i) q[i] = st[S_Q + i];
-    for (int i = 0; i < 5; ++i) v[i] = st[S_V + i];
-    mode = static_cast<int>(st[S_MODE]);
-    anchor[0] = st[S_ANCHOR]; anchor[1] = st[S_ANCHOR + 1];
-    slip = st[S_SLIP]; step_start_x = st[S_STEP_START_X]; last_zmp = st[S_LAST_ZMP];
-    inv_t0 = st[S_INV_T0];
-    inv_com0[0] = st[S_INV_COM0]; inv_com0[1] = st[S_INV_COM0 + 1];
-    inv_vcom0[0] = st[S_INV_VCOM0]; inv_vcom0[1] = st[S_INV_VCOM0 + 1];
-    inv_mu = st[S_INV_MU];
-    steps = static_cast<long>(st[S_STEPS]);
+  // ---- state in and out ---------------------------------------------------------------
+  void load_state(const PhState* st) {
+    t = st->t;
+    for (int i = 0; i < 6; ++i) q[i] = st->q[i];
+    for (int i = 0; i < 5; ++i) v[i] = st->v[i];
+    mode = st->mode;
+    anchor[0] = st->anchor[0]; anchor[1] = st->anchor[1];
+    slip = st->slip; step_start_x = st->step_start_x; last_zmp = st->last_zmp;
+    inv_t0 = st->inv_t0;
+    inv_com0[0] = st->inv_com0[0]; inv_com0[1] = st->inv_com0[1];
+    inv_vcom0[0] = st->inv_vcom0[0]; inv_vcom0[1] = st->inv_vcom0[1];
+    inv_mu = st->inv_mu;
+    command_time = st->command_time; due_at = st->due_at;
+    steps = st->steps;
+    fresh = st->fresh != 0; recorded = st->recorded != 0;
     foot_state(q, v, foot, vel);
     has_contact = mode != FLIGHT;
     if (has_contact) contact = force(foot[0], foot[1], vel[0], vel[1], anchor[0], anchor[1]);
-    event_kind = -1; riser = false;
+    event_kind = EVENT_NONE; failure = FAILURE_NONE;
   }
-  void store_state(double* st) const {
-    st[S_T] = t;
-    for (int i = 0; i < 6; ++i) st[S_Q + i] = q[i];
-    for (int i = 0; i < 5; ++i) st[S_V + i] = v[i];
-    st[S_MODE] = mode;
-    st[S_ANCHOR] = anchor[0]; st[S_ANCHOR + 1] = anchor[1];
-    st[S_SLIP] = slip; st[S_STEP_START_X] = step_start_x; st[S_LAST_ZMP] = last_zmp;
-    st[S_INV_T0] = inv_t0;
-    st[S_INV_COM0] = inv_com0[0]; st[S_INV_COM0 + 1] = inv_com0[1];
-    st[S_INV_VCOM0] = inv_vcom0[0]; st[S_INV_VCOM0 + 1] = inv_vcom0[1];
-    st[S_INV_MU] = inv_mu;
-    st[S_STEPS] = static_cast<double>(steps);
-    st[S_EVENT_KIND] = event_kind; st[S_EVENT_T] = event_t;
-    st[S_EVENT_FOOT] = event_foot[0]; st[S_EVENT_FOOT + 1] = event_foot[1];
-    st[S_RISER] = riser ? 1.0 : 0.0; st[S_RISER_X] = riser_x; st[S_RISER_DEPTH] = riser_depth;
+  void store_state(PhState* st) const {
+    st->t = t;
+    for (int i = 0; i < 6; ++i) st->q[i] = q[i];
+    for (int i = 0; i < 5; ++i) st->v[i] = v[i];
+    st->mode = mode;
+    st->anchor[0] = anchor[0]; st->anchor[1] = anchor[1];
+    st->slip = slip; st->step_start_x = step_start_x; st->last_zmp = last_zmp;
+    st->inv_t0 = inv_t0;
+    st->inv_com0[0] = inv_com0[0]; st->inv_com0[1] = inv_com0[1];
+    st->inv_vcom0[0] = inv_vcom0[0]; st->inv_vcom0[1] = inv_vcom0[1];
+    st->inv_mu = inv_mu;
+    st->command_time = command_time; st->due_at = due_at;
+    st->force[0] = has_contact ? contact.fx : 0.0;
+    st->force[1] = has_contact ? contact.fy : 0.0;
+    st->steps = steps;
+    st->event_kind = event_kind; st->event_t = event_t;
+    st->event_foot[0] = event_foot[0]; st->event_foot[1] = event_foot[1];
+    st->failure = failure;
+    for (int i = 0; i < 3; ++i) st->failure_value[i] = failure_value[i];
+    st->fresh = fresh ? 1 : 0; st->recorded = recorded ? 1 : 0;
+  }
+
+  // The initial mode from the state (the stick point at the foot).
+  void start(PhState* st) {
+    t = st->t;
+    for (int i = 0; i < 6; ++i) q[i] = st->q[i];
+    for (int i = 0; i < 5; ++i) v[i] = st->v[i];
+    step_start_x = q[0];
+    anchor[0] = q[0]; anchor[1] = q[1];
+    slip = 0.0; last_zmp = NAN; steps = 0; command_time = t; due_at = t;
+    foot_state(q, v, foot, vel);
+    Contact c = force(foot[0], foot[1], vel[0], vel[1], anchor[0], anchor[1]);
+    double depth = c.penetration, trial = c.normal_trial;
+    if (depth < 0.0 || (depth == 0.0 && trial < 0.0)) mode = FLIGHT;
+    else mode = trial >= 0.0 ? LOADED : UNLOADED;
+    has_contact = mode != FLIGHT;
+    contact = c;
+    inv_t0 = 0; inv_com0[0] = inv_com0[1] = inv_vcom0[0] = inv_vcom0[1] = inv_mu = 0;
+    if (mode == FLIGHT && cfg.projection) inv_start(t, q, v);
+    event_kind = EVENT_NONE; failure = FAILURE_NONE;
+    fresh = true; recorded = false;
+    store_state(st);
+    st->log_size = 0;
+  }
+
+  // ---- the loop ---------------------------------------------------------------------
+  int run(PhState* st, const PhSource* source, const PhLog* log, double t_end) {
+    src = source;
+    load_state(st);
+    int64_t size = st->log_size;
+    const double tol = cfg.event_tol;
+    const bool schedule = src->kind == SOURCE_SCHEDULE;
+    const double limit = schedule ? src->valid_until : kInf;
+    const double period = cfg.control_period;
+    const bool periodic = !std::isnan(period);
+    double* log_t = static_cast<double*>(log->t);
+    double* log_q = static_cast<double*>(log->q);
+    double* log_v = static_cast<double*>(log->v);
+    double* log_tau = static_cast<double*>(log->tau);
+    int8_t* log_phase = static_cast<int8_t*>(log->phase);
+    double* log_foot = static_cast<double*>(log->foot);
+    double* log_grf = static_cast<double*>(log->grf);
+    double* log_zmp = static_cast<double*>(log->zmp);
+    uint8_t* log_zmp_valid = static_cast<uint8_t*>(log->zmp_valid);
+    uint8_t* log_saturated = static_cast<uint8_t*>(log->saturated);
+    int code = R_END;
+    try {
+      while (true) {
+        Law law;
+        if (!recorded) {
+          if (schedule && t >= limit) { code = R_EXPIRED; break; }
+          if (size >= st->log_limit) { code = R_BUFFER; break; }
+          if (fresh) {
+            cmd = command_now();
+            command_time = t;
+            due_at = periodic ? t + period : t;
+            fresh = false;
+          } else if (!periodic || t >= due_at - tol) {
+            // a control instant: a held command goes back to Python, a schedule is
+            // evaluated here
+            if (!schedule) { code = R_CONTROL; break; }
+            cmd = command_at();
+            command_time = t;
+            due_at = periodic ? t + period : t;
+          }
+          law = actuator_law(cmd, t - command_time);
+          double fx = has_contact ? contact.fx : 0.0, fy = has_contact ? contact.fy : 0.0;
+          bool zmp_ok = has_contact && fy > 0.0;
+          double zmp = zmp_ok ? law.torque[2] / fy : NAN;
+          log_t[size] = t;
+          for (int i = 0; i < 6; ++i) log_q[6 * size + i] = q[i];
+          for (int i = 0; i < 5; ++i) log_v[5 * size + i] = v[i];
+          for (int i = 0; i < 5; ++i) log_tau[5 * size + i] = law.torque[i];
+          log_phase[size] = mode != FLIGHT ? 1 : 0;
+          log_foot[2 * size] = foot[0]; log_foot[2 * size + 1] = foot[1];
+          log_grf[2 * size] = fx; log_grf[2 * size + 1] = fy;
+          log_zmp[size] = zmp_ok ? zmp : 0.0;
+          log_zmp_valid[size] = zmp_ok ? 1 : 0;
+          for (int j = 0; j < 3; ++j) log_saturated[3 * size + j] = law.saturated[j] ? 1 : 0;
+          ++size;
+          recorded = true;
+          last_zmp = zmp;
+          int failed = check(law.torque);
+          if (failed) { failure = failed; code = R_FAILED; break; }
+          if (st->record_only || st->poll_every_step) { code = R_RECORDED; break; }
+        } else {
+          law = actuator_law(cmd, t - command_time);
+        }
+        if (t >= t_end - tol) { code = R_END; break; }
+        // steps end on the schedule's expiry and on the control instants
+        double horizon = std::min(t_end, limit);
+        if (periodic) horizon = std::min(horizon, due_at);
+        if (!step_once(cmd, law, horizon)) { code = R_ERROR; break; }
+        recorded = false;
+        if (std::fabs(t - horizon) <= tol) t = horizon;  // instants are exact
+        if (event_kind != EVENT_NONE) { code = R_EVENT; break; }
+      }
+    } catch (const std::exception& exc) {
+      error = exc.what();
+      code = R_ERROR;
+    }
+    store_state(st);
+    st->log_size = size;
+    return code;
   }
 };
+
+Eigen::Map<const Vec> cvec(const double* p, int n) { return Eigen::Map<const Vec>(p, n); }
+
+void law_from(const double* in, Law& law) {
+  for (int i = 0; i < 5; ++i) {
+    law.torque[i] = in[i]; law.kp[i] = in[5 + i]; law.kd[i] = in[10 + i];
+    law.rate[i] = in[15 + i];
+  }
+  law.saturated[0] = law.saturated[1] = law.saturated[2] = false;
+}
+
+void contact_out(const Contact& c, double* out) {
+  double values[12] = {c.fx, c.fy, c.normal, c.tangential, c.penetration, c.normal_trial,
+                       c.tangential_trial, c.sliding ? 1.0 : 0.0, c.frame.nx, c.frame.ny,
+                       c.frame.tx, c.frame.ty};
+  std::memcpy(out, values, sizeof values);
+}
 
 }  // namespace
 
@@ -670,19 +879,42 @@ PH_API int ph_abi_version() { return kAbiVersion; }
 #define PINHOP_SOURCE_HASH "unknown"
 #endif
 PH_API const char* ph_source_hash() { return PINHOP_SOURCE_HASH; }
-PH_API int ph_layout(int which) {
-  switch (which) {
-    case 0: return S_SIZE;
-    case 1: return C_SIZE;
-    case 2: return SC_SIZE;
-    default: return -1;
-  }
+
+// The boundary as compiled: field i of the generated table (0 past the end).
+PH_API int ph_field(int i, const char** structure, const char** name, long* offset,
+                    const char** type, int* count) {
+  if (i < 0 || i >= kPhFieldCount) return 0;
+  const PhFieldInfo& f = kPhFields[i];
+  *structure = f.structure; *name = f.name; *offset = f.offset; *type = f.type;
+  *count = f.count;
+  return 1;
+}
+PH_API int ph_struct(int i, const char** name, long* size) {
+  if (i < 0 || i >= kPhStructCount) return 0;
+  *name = kPhStructs[i].name;
+  *size = kPhStructs[i].size;
+  return 1;
+}
+PH_API int ph_enum_check(const char* name) {
+  // the value of a few enums as compiled, for the loader (-1000: unknown name)
+  struct { const char* n; int v; } table[] = {
+      {"R_END", R_END}, {"R_EVENT", R_EVENT}, {"R_EXPIRED", R_EXPIRED},
+      {"R_FAILED", R_FAILED}, {"R_BUFFER", R_BUFFER}, {"R_RECORDED", R_RECORDED},
+      {"R_CONTROL", R_CONTROL}, {"R_ERROR", R_ERROR}, {"FLIGHT", FLIGHT},
+      {"LOADED", LOADED}, {"UNLOADED", UNLOADED}, {"EVENT_TOUCHDOWN", EVENT_TOUCHDOWN},
+      {"EVENT_TAKEOFF", EVENT_TAKEOFF}, {"FAILURE_RISER", FAILURE_RISER},
+      {"SOURCE_COMMAND", SOURCE_COMMAND}, {"INTEGRATOR_EULER", INTEGRATOR_EULER}};
+  for (const auto& e : table)
+    if (std::strcmp(e.n, name) == 0) return e.v;
+  return -1000;
 }
 
-// joints: 3 entries of (parent, type: 0 planar / 1 revolute Z); placements: 3 x 12 (R row-major,
-// p); inertias: 3 x 13 (mass, lever 3, I 3 x 3 row-major); gravity: 3 (linear).
-PH_API void* ph_new(const int* joints, const double* placements, const double* inertias,
-             const double* gravity, const double* edges, int n_edges, const double* heights) {
+// joints: 3 entries of (parent, type: 0 planar / 1 revolute Z); placements: 3 x 12 (R
+// row-major, p); inertias: 3 x 13 (mass, lever 3, I 3 x 3 row-major); gravity: 3 (linear);
+// terrain: n pieces (edges n - 1, then ref, base, slope n each).
+PH_API void* ph_model_new(const int* joints, const double* placements, const double* inertias,
+                          const double* gravity, int n_pieces, const double* edges,
+                          const double* ref, const double* base, const double* slope) {
   try {
     Model model;
     for (int j = 0; j < 3; ++j) {
@@ -703,103 +935,136 @@ PH_API void* ph_new(const int* joints, const double* placements, const double* i
                               pinocchio::SE3::Identity());
     }
     model.gravity.linear(Eigen::Vector3d(gravity[0], gravity[1], gravity[2]));
-    if (model.nq != 6 || model.nv != 5) return nullptr;
-    Sim* sim = new Sim(model);
-    sim->terrain.edges.assign(edges, edges + n_edges);
-    sim->terrain.heights.assign(heights, heights + n_edges + 1);
-    for (int i = 0; i < C_SIZE; ++i) sim->cfg[i] = NAN;
-    return sim;
+    if (model.nq != 6 || model.nv != 5 || n_pieces < 1) return nullptr;
+    PhModel* pm = new PhModel{model, Terrain{}};
+    pm->terrain.edges.assign(edges, edges + (n_pieces - 1));
+    pm->terrain.ref.assign(ref, ref + n_pieces);
+    pm->terrain.base.assign(base, base + n_pieces);
+    pm->terrain.slope.assign(slope, slope + n_pieces);
+    return pm;
   } catch (...) {
     return nullptr;
   }
 }
+PH_API void ph_model_free(void* model) { delete static_cast<PhModel*>(model); }
 
-PH_API void ph_free(void* handle) { delete static_cast<Sim*>(handle); }
+PH_API void* ph_run_new(void* model) {
+  try {
+    return new PhRun(static_cast<const PhModel*>(model));
+  } catch (...) {
+    return nullptr;
+  }
+}
+PH_API void ph_run_free(void* run) { delete static_cast<PhRun*>(run); }
+PH_API void ph_run_config(void* run, const PhConfig* cfg) {
+  static_cast<PhRun*>(run)->cfg = *cfg;
+}
+PH_API const char* ph_error(void* run) { return static_cast<PhRun*>(run)->error.c_str(); }
 
-PH_API void ph_set_config(void* handle, const double* cfg) {
-  std::memcpy(static_cast<Sim*>(handle)->cfg, cfg, sizeof(double) * C_SIZE);
+// The initial mode and invariants of a run from state->t, q, v.
+PH_API void ph_start(void* run, PhState* state) { static_cast<PhRun*>(run)->start(state); }
+
+// Step from `state` until something needs Python (see the R_* codes in layout.py).
+PH_API int ph_run(void* run, PhState* state, const PhSource* source, const PhLog* log,
+                  double t_end) {
+  return static_cast<PhRun*>(run)->run(state, source, log, t_end);
 }
 
-// Pinocchio's ABA with an armature, for the tests (out: acceleration, nv).
-PH_API void ph_aba(void* handle, const double* q, const double* v, const double* tau,
-            const double* armature, double* out) {
-  Sim* sim = static_cast<Sim*>(handle);
-  Eigen::Map<const Vec> qm(q, 6), vm(v, 5), tm(tau, 5), am(armature, 5);
-  sim->model.armature = am;
-  Eigen::VectorXd a = pinocchio::aba(sim->model, sim->data, Vec(qm), Vec(vm), Vec(tm));
-  sim->model.armature.setZero();
+// ---- primitives, for the oracle tests ---------------------------------------------------
+
+// Pinocchio's ABA with an armature (out: acceleration, nv).
+PH_API void ph_aba(void* run, const double* q, const double* v, const double* tau,
+                   const double* armature, double* out) {
+  PhRun* r = static_cast<PhRun*>(run);
+  r->work.armature = cvec(armature, 5);
+  Vec a = pinocchio::aba(r->work, r->data, Vec(cvec(q, 6)), Vec(cvec(v, 5)), Vec(cvec(tau, 5)));
+  r->work.armature.setZero();
   std::memcpy(out, a.data(), sizeof(double) * 5);
 }
 
-PH_API const char* ph_error(void* handle) { return static_cast<Sim*>(handle)->error.c_str(); }
+// The ground force at a foot state (out: 12, see contact_out).
+PH_API void ph_ground_force(void* run, const double* foot, const double* velocity,
+                            const double* anchor, double* out) {
+  PhRun* r = static_cast<PhRun*>(run);
+  contact_out(r->force(foot[0], foot[1], velocity[0], velocity[1], anchor[0], anchor[1]), out);
+}
 
-// Step from `state` with `schedule` until something needs Python (see the return codes).
-// log_*: the recorder's buffers (rows from state[S_LOG_SIZE] up to capacity).
-// failure_out: the failure code when R_FAILED.
-PH_API int ph_run(void* handle, double* state, const double* schedule, const double* rows,
-           double t_end, int record_only, double* log_t, double* log_q, double* log_v,
-           double* log_tau, int8_t* log_phase, double* log_foot, double* log_grf,
-           double* log_zmp, uint8_t* log_zmp_valid, long capacity, int* failure_out) {
-  Sim& s = *static_cast<Sim*>(handle);
-  s.sc = schedule;
-  s.rows = rows;
-  s.load_state(state);
-  long size = static_cast<long>(state[S_LOG_SIZE]);
-  const double tol = s.cfg[C_EVENT_TOL];
-  int code = R_END;
-  *failure_out = 0;
-  const double limit = schedule[SC_VALID_UNTIL];
-  bool first = true;
-  try {
-    while (true) {
-      // the same test as the controller's (the time reaching the schedule's end)
-      if (s.t >= limit) {
-        if (first) {
-          s.error = "the controller returned a schedule that has already expired";
-          code = R_ERROR;
-        } else {
-          code = R_EXPIRED;
-        }
-        break;
-      }
-      if (size >= capacity) { code = R_BUFFER; break; }
-      first = false;
-      Command cmd = s.command_at();
-      double command_time = s.t;
-      Law law = s.actuator_law(cmd, 0.0);
-      // record
-      double fx = s.has_contact ? s.contact.fx : 0.0, fy = s.has_contact ? s.contact.fy : 0.0;
-      double zmp = NAN;
-      bool zmp_ok = s.has_contact && fy > 0.0;
-      if (zmp_ok) zmp = law.torque[2] / fy;
-      log_t[size] = s.t;
-      for (int i = 0; i < 6; ++i) log_q[6 * size + i] = s.q[i];
-      for (int i = 0; i < 5; ++i) log_v[5 * size + i] = s.v[i];
-      for (int i = 0; i < 5; ++i) log_tau[5 * size + i] = law.torque[i];
-      log_phase[size] = s.mode != FLIGHT ? 1 : 0;
-      log_foot[2 * size] = s.foot[0]; log_foot[2 * size + 1] = s.foot[1];
-      log_grf[2 * size] = fx; log_grf[2 * size + 1] = fy;
-      log_zmp[size] = zmp_ok ? zmp : 0.0;
-      log_zmp_valid[size] = zmp_ok ? 1 : 0;
-      ++size;
-      s.last_zmp = zmp_ok ? zmp : NAN;
-      int failure = s.riser ? 7 : s.check(law.torque);
-      if (failure) { *failure_out = failure; code = R_FAILED; break; }
-      if (record_only) { code = R_RECORDED; break; }
-      if (s.t >= t_end - tol) { code = R_END; break; }
-      // steps end on the schedule's expiry, so the controller's switch is not quantised
-      double horizon = std::min(t_end, limit);
-      if (!s.step_once(cmd, law, horizon, command_time)) { code = R_ERROR; break; }
-      if (std::fabs(s.t - horizon) <= tol) s.t = horizon;
-      if (s.event_kind != -1) { code = R_EVENT; break; }
-    }
-  } catch (const std::exception& exc) {
-    s.error = exc.what();
-    code = R_ERROR;
+// Its linearisation (out: f 2, k 2 x 2, c 2 x 2).
+PH_API void ph_ground_linearize(void* run, const double* foot, const double* velocity,
+                                const double* anchor, double slide_sign, double* out) {
+  PhRun* r = static_cast<PhRun*>(run);
+  Contact c = r->force(foot[0], foot[1], velocity[0], velocity[1], anchor[0], anchor[1]);
+  Linearization L = r->linearize(c, slide_sign);
+  double values[10] = {L.f[0], L.f[1], L.k[0][0], L.k[0][1], L.k[1][0], L.k[1][1],
+                       L.c[0][0], L.c[0][1], L.c[1][0], L.c[1][1]};
+  std::memcpy(out, values, sizeof values);
+}
+
+// One step of the configured integrator from (q, v) with the law (20: torque, kp, kd,
+// rate) and an optional ground linearisation (10, as ph_ground_linearize; NULL in flight).
+PH_API void ph_step(void* run, const double* q, const double* v, const double* law,
+                    const double* lin, double step, double* q_out, double* v_out) {
+  PhRun* r = static_cast<PhRun*>(run);
+  Law l; law_from(law, l);
+  Linearization L;
+  if (lin != nullptr) {
+    L.f[0] = lin[0]; L.f[1] = lin[1];
+    L.k[0][0] = lin[2]; L.k[0][1] = lin[3]; L.k[1][0] = lin[4]; L.k[1][1] = lin[5];
+    L.c[0][0] = lin[6]; L.c[0][1] = lin[7]; L.c[1][0] = lin[8]; L.c[1][1] = lin[9];
   }
-  s.store_state(state);
-  state[S_LOG_SIZE] = static_cast<double>(size);
-  return code;
+  r->prepare(Vec(cvec(q, 6)), Vec(cvec(v, 5)), l, lin != nullptr ? &L : nullptr);
+  Vec qo(6), vo(5);
+  r->advance(step, qo, vo);
+  std::memcpy(q_out, qo.data(), sizeof(double) * 6);
+  std::memcpy(v_out, vo.data(), sizeof(double) * 5);
+}
+
+// The flight projection: invariants of (t0, q0, v0), (q, v) at time t projected.
+PH_API void ph_project(void* run, double t0, const double* q0, const double* v0, double t,
+                       const double* q, const double* v, double* q_out, double* v_out) {
+  PhRun* r = static_cast<PhRun*>(run);
+  r->inv_start(t0, Vec(cvec(q0, 6)), Vec(cvec(v0, 5)));
+  Vec qp(cvec(q, 6)), vp(cvec(v, 5));
+  r->inv_project(t, qp, vp);
+  std::memcpy(q_out, qp.data(), sizeof(double) * 6);
+  std::memcpy(v_out, vp.data(), sizeof(double) * 5);
+}
+
+// Event location: the step length in (0, step] at which `kind` happens on a step from the
+// state (mode, anchor, invariants as given) with the law; 0 with ph_error set when it does
+// not happen over the step.
+PH_API int ph_locate(void* run, PhState* state, const double* law, double step, int kind,
+                     double* root) {
+  PhRun* r = static_cast<PhRun*>(run);
+  r->load_state(state);
+  Law l; law_from(law, l);
+  bool loaded = r->mode == LOADED;
+  Linearization L;
+  if (loaded) L = r->linearize(r->contact, 0.0);
+  r->prepare(r->q, r->v, l, loaded ? &L : nullptr);
+  bool project = r->mode == FLIGHT && r->cfg.projection;
+  Vec qs(6), vs(5);
+  r->adv(step, r->t, project, qs, vs);
+  double p0[2] = {r->foot[0], r->foot[1]}, u0[2] = {r->vel[0], r->vel[1]}, p1[2], u1[2];
+  PhRun::foot_state(qs, vs, p1, u1);
+  double start = std::min(r->event_value(kind, p0, u0), 0.0);
+  return r->locate(kind, step, start, r->event_value(kind, p1, u1), r->t, project, *root) ? 1 : 0;
+}
+
+// The actuator law at the state with the source's command (held command or schedule at
+// the state's time) `elapsed` seconds after it was given (out: 20 as ph_step's law, then
+// 3 saturation flags).
+PH_API void ph_actuator_law(void* run, PhState* state, const PhSource* source, double elapsed,
+                            double* out) {
+  PhRun* r = static_cast<PhRun*>(run);
+  r->load_state(state);
+  r->src = source;
+  Command c = r->command_now();
+  Law l = r->actuator_law(c, elapsed);
+  for (int i = 0; i < 5; ++i) {
+    out[i] = l.torque[i]; out[5 + i] = l.kp[i]; out[10 + i] = l.kd[i]; out[15 + i] = l.rate[i];
+  }
+  for (int j = 0; j < 3; ++j) out[20 + j] = l.saturated[j] ? 1.0 : 0.0;
 }
 
 }  // extern "C"

@@ -1,0 +1,403 @@
+"""pinhop's backend: the compiled physics step, driven from Python at the discrete instants.
+
+The continuous dynamics (ground, integrator, flight projection, event location, actuator
+law, failure criteria) run in ``fastloop.cpp`` (:mod:`pinhop.sim.native`). Python keeps
+what is discrete: the controller's calls, the contact events, the stop condition, the
+failure messages and the log. ``ph_run`` steps until something needs Python:
+
+* a touch-down or take-off, and a :class:`~pinhop.control.interface.CommandSchedule`'s
+  expiry: the controller is asked again (a new schedule, or a new command);
+* a held :class:`~pinhop.control.interface.JointCommand`'s control instant (every step, or
+  every ``control_period``), for a controller without schedules;
+* the end of a log chunk (:class:`~pinhop.sim.log.LogRecorder` ``chunk_rows``): the rows go
+  to the recorder (and its sink) and an ``AT_CHUNKS`` stop condition is asked;
+* after every row when the stop condition polls at every step;
+* a failure, the end.
+
+A :class:`~pinhop.control.interface.ScheduledController` therefore runs whole phases in
+C++ (about 1.5 us per step); any other controller is called at each control instant (its
+cost plus about 3 us of binding per call).
+"""
+
+from __future__ import annotations
+
+import ctypes
+import math
+import sys
+import time as _time
+from dataclasses import asdict
+from typing import Any
+
+import numpy as np
+import pinocchio as pin
+from tqdm import tqdm
+
+from pinhop.control.interface import ContactInfo, Controller, Observation
+from pinhop.errors import ConfigurationError, PinhopError, SimulationError
+from pinhop.sim import native
+from pinhop.sim.inertia import effective_inertia_floor
+from pinhop.sim.log import ContactEvent, FailureReport, LogRecorder
+from pinhop.sim.native.layout import ENUMS
+from pinhop.sim.setup import (
+    DIVERGED_SPEED,
+    EVENT_TOLERANCE,
+    RISER_DEPTH,
+    SimulationResult,
+    SimulationSettings,
+    failure_report,
+)
+from pinhop.sim.stop import Polling, StopCondition, verdict
+
+_R_END, _R_EVENT, _R_EXPIRED = ENUMS["R_END"], ENUMS["R_EVENT"], ENUMS["R_EXPIRED"]
+_R_FAILED, _R_BUFFER, _R_RECORDED = ENUMS["R_FAILED"], ENUMS["R_BUFFER"], ENUMS["R_RECORDED"]
+_R_CONTROL, _R_ERROR = ENUMS["R_CONTROL"], ENUMS["R_ERROR"]
+_FLIGHT = ENUMS["FLIGHT"]
+_FAILURE_RISER = ENUMS["FAILURE_RISER"]
+_NO_FORCE = np.zeros(2)
+_NO_FORCE.flags.writeable = False
+_LOG_DTYPES = {"phase": np.int8, "zmp_valid": np.bool_, "saturated": np.bool_}
+_LOG_KEYS = ("t", "q", "v", "tau", "phase", "foot", "grf", "zmp", "zmp_valid", "saturated")
+
+
+def drive_limits(model: pin.Model) -> tuple[np.ndarray, np.ndarray]:
+    """Torque and speed limits of (ankle, knee, hip) from the URDF (inf: none).
+
+    The knee's and hip's are the URDF's ``effort`` and ``velocity`` (Pinocchio's
+    ``effortLimit`` and ``velocityLimit`` of v[3], v[4]); a limit of 0 (unset) means none.
+    The ankle's torque is the ground's and is never limited.
+    """
+    effort = np.full(3, math.inf)
+    speed = np.full(3, math.inf)
+    for joint, dof in ((1, 3), (2, 4)):
+        e = float(model.effortLimit[dof])
+        w = float(model.velocityLimit[dof])
+        effort[joint] = e if math.isfinite(e) and e > 0.0 else math.inf
+        speed[joint] = w if math.isfinite(w) and w > 0.0 else math.inf
+    return effort, speed
+
+
+def _schedule_of(controller: Controller) -> Any:
+    schedule = getattr(controller, "schedule", None)
+    return schedule if callable(schedule) else None
+
+
+def _expired(schedule: Any, time: float) -> SimulationError | None:
+    if schedule.expired(time):
+        return SimulationError(
+            "the controller returned a schedule that has already expired "
+            f"(at {schedule.expires_at:.6f} s, now {time:.6f} s)"
+        )
+    return None
+
+
+class CompiledBackend:
+    """The compiled physics step (:mod:`pinhop.sim.native`) behind the backend interface.
+
+    Compiled models (Pinocchio's Model and the terrain, immutable) are cached by what they
+    are built from; each run gets its own run data, so concurrent runs need no lock.
+    """
+
+    name = "compiled"
+    _CACHE_SIZE = 8
+
+    def __init__(self) -> None:
+        self._models: dict[tuple, tuple[native.NativeModel, np.ndarray]] = {}
+
+    def supports(self, settings: SimulationSettings, controller: Controller) -> str | None:
+        """Why this backend cannot run the setup (None when it can)."""
+        reason = native.unavailable_reason()
+        if reason is not None:
+            return reason
+        profile = getattr(settings.terrain, "profile", None)
+        if not callable(profile):
+            return (f"the terrain {type(settings.terrain).__name__} does not describe itself as "
+                    "a piecewise-linear profile (a profile() method, see pinhop.sim.terrain)")
+        model = settings.robot.model
+        kinds = [model.joints[j].shortname() for j in range(1, model.njoints)]
+        if kinds != ["JointModelPlanar", "JointModelRZ", "JointModelRZ"]:
+            return f"it supports a planar root and two revolute-Z joints, got {kinds}"
+        if not callable(getattr(controller, "command", None)) and _schedule_of(controller) is None:
+            return "the controller has neither command() nor schedule()"
+        return None
+
+    def model(self, settings: SimulationSettings) -> tuple[native.NativeModel, np.ndarray]:
+        """The compiled model of the setup's robot and terrain, and its inertia floor."""
+        profile = settings.terrain.profile()  # type: ignore[attr-defined]
+        pieces = [np.asarray(getattr(profile, name), dtype=float)
+                  for name in ("edges", "ref", "base", "slope")]
+        key = native.model_key(settings.robot.model, pieces)
+        cached = self._models.get(key)
+        if cached is None:
+            if len(self._models) >= self._CACHE_SIZE:
+                self._models.pop(next(iter(self._models)))
+            cached = (native.NativeModel(settings.robot.model, *pieces),
+                      effective_inertia_floor(settings.robot.model))
+            self._models[key] = cached
+        return cached
+
+    @staticmethod
+    def config(settings: SimulationSettings, floor: np.ndarray) -> ctypes.Structure:
+        """The compiled step's settings (NaN: a disabled check or no control period)."""
+        cfg = native.PhConfig()
+        crit, ground, params = settings.failure, settings.ground, settings.robot.params
+        model = settings.robot.model
+        cfg.dt_flight, cfg.dt_stance = settings.dt_flight, settings.dt_stance
+        cfg.lift_off = settings.lift_off_clearance
+        cfg.event_tol, cfg.riser_depth, cfg.diverged = EVENT_TOLERANCE, RISER_DEPTH, DIVERGED_SPEED
+        for name, value in (
+            ("min_cog", crit.min_cog_height), ("max_tilt", crit.max_body_tilt),
+            ("zmp_tol", crit.zmp_tolerance), ("max_slip", crit.max_slip),
+            ("max_pen", crit.max_penetration),
+        ):
+            setattr(cfg, name, math.nan if value is None else float(value))
+        cfg.toe, cfg.heel = params.toe_length, params.heel_length
+        if not ground.resolved:
+            raise ConfigurationError("the ground's damping must be resolved for the robot's mass")
+        cfg.k, cfg.c, cfg.mu = ground.stiffness, ground.damping, ground.friction
+        cfg.kt, cfg.ct = ground.tangential_stiffness, ground.tangential_damping
+        period = settings.control_period
+        cfg.control_period = math.nan if period is None else float(period)
+        cfg.mass = float(sum(inertia.mass for inertia in model.inertias))
+        cfg.floor[:] = [float(f) for f in floor]
+        cfg.gravity[:] = [float(g) for g in model.gravity.linear[:2]]
+        effort, speed = drive_limits(model)
+        cfg.effort[:] = effort.tolist()
+        cfg.speed_limit[:] = speed.tolist()
+        cfg.projection = int(settings.flight_projection and settings.locates_events)
+        cfg.integrator = ENUMS["INTEGRATOR_IMPLICIT" if settings.integrator == "implicit"
+                               else "INTEGRATOR_EULER"]
+        return cfg
+
+    def run(
+        self,
+        settings: SimulationSettings,
+        controller: Controller,
+        q0: np.ndarray,
+        v0: np.ndarray,
+        t0: float,
+        t_end: float,
+        stop: StopCondition | None,
+        recorder: LogRecorder,
+    ) -> SimulationResult:
+        """Simulate (see the module doc for where Python is called back)."""
+        reason = self.supports(settings, controller)
+        if reason is not None:
+            raise ConfigurationError(f"the compiled backend cannot run this: {reason}")
+        start = _time.perf_counter()
+        model, floor = self.model(settings)
+        return _Run(settings, model, floor, controller, recorder, stop).execute(
+            q0, v0, t0, t_end, start
+        )
+
+
+class _Run:
+    """The Python side of one compiled run."""
+
+    def __init__(
+        self,
+        settings: SimulationSettings,
+        model: native.NativeModel,
+        floor: np.ndarray,
+        controller: Controller,
+        recorder: LogRecorder,
+        stop: StopCondition | None,
+    ) -> None:
+        self.settings = settings
+        self.native = native.NativeRun(model, CompiledBackend.config(settings, floor))
+        self.lib = self.native.lib
+        self.controller = controller
+        self.recorder = recorder
+        self.stop = stop
+        self.state = native.PhState()
+        self.source = native.PhSource()
+        self.log = native.PhLog()
+        self._log_t: np.ndarray | None = None
+        self._held: Any = None  # the schedule or command in self.source (kept alive)
+        self.schedule = _schedule_of(controller)
+
+    # -- state -------------------------------------------------------------------------
+
+    def observe(self) -> Observation:
+        """The observation of the current state."""
+        st = self.state
+        q = np.ctypeslib.as_array(st.q).copy()
+        v = np.ctypeslib.as_array(st.v).copy()
+        q.flags.writeable = False
+        v.flags.writeable = False
+        foot = q[:2].copy()
+        if st.mode != _FLIGHT:
+            zmp = None if math.isnan(st.last_zmp) else float(st.last_zmp)
+            info = ContactInfo(True, foot, np.array([st.force[0], st.force[1]]), zmp)
+        else:
+            info = ContactInfo(False, foot, _NO_FORCE, None)
+        return Observation(float(st.t), q, v, info)
+
+    def _set_source(self, item: Any) -> None:
+        """Put a schedule or a command into the source and mark it fresh."""
+        self.state.fresh = 1
+        if item is self._held:
+            return
+        src = self.source
+        if self.schedule is not None:
+            table = item.table
+            rows = table.rows
+            src.kind = ENUMS["SOURCE_SCHEDULE"]
+            src.start, src.step, src.duration = item.start, table.step, table.duration
+            src.valid_until = item.expires_at
+            src.n = rows.shape[0]
+            src.rows = native.address(np.ascontiguousarray(rows))
+            src.kp[:] = item.kp.tolist()
+            src.kd[:] = item.kd.tolist()
+            window = item.zmp_window
+            src.has_window = int(window is not None)
+            src.window[:] = window if window is not None else (0.0, 0.0)
+            src.has_bounds = 0
+            sinkage = item.sinkage
+            src.has_sink = int(sinkage is not None)
+            if sinkage is not None:
+                src.foothold[:] = sinkage.foothold
+                src.levers[:] = (sinkage.lever_a, sinkage.lever_b)
+        else:
+            src.kind = ENUMS["SOURCE_COMMAND"]
+            src.valid_until = math.inf
+            src.q_ref[:] = item.q_ref.tolist()
+            src.v_ref[:] = item.v_ref.tolist()
+            src.tau_ff[:] = item.tau_ff.tolist()
+            src.kp[:] = item.kp.tolist()
+            src.kd[:] = item.kd.tolist()
+            window, bounds = item.zmp_window, item.ankle_torque_bounds
+            src.has_window = int(window is not None)
+            src.window[:] = window if window is not None else (0.0, 0.0)
+            src.has_bounds = int(bounds is not None)
+            src.bounds[:] = bounds if bounds is not None else (0.0, 0.0)
+        self._held = item
+
+    def _ask(self, observation: Observation) -> None:
+        """A new schedule or command from the controller (raises its PinhopError)."""
+        if self.schedule is not None:
+            schedule = self.schedule(observation)
+            error = _expired(schedule, observation.time)
+            if error is not None:
+                raise error
+            self._set_source(schedule)
+        else:
+            self._set_source(self.controller.command(observation))  # type: ignore[attr-defined]
+
+    def _log_pointers(self) -> None:
+        buffers, start, limit = self.recorder.writable()
+        if buffers["t"] is not self._log_t:  # new or grown buffers
+            for key in _LOG_KEYS:
+                dtype = _LOG_DTYPES.get(key, np.float64)
+                setattr(self.log, key, native.address(buffers[key], dtype))
+            self._log_t = buffers["t"]
+        self.state.log_size = start
+        self.state.log_limit = limit
+
+    # -- the loop ----------------------------------------------------------------------
+
+    def execute(
+        self, q0: np.ndarray, v0: np.ndarray, t0: float, t_end: float, started: float
+    ) -> SimulationResult:
+        """Run until ``t_end``, the stop condition or a failure."""
+        settings, st, lib, handle = self.settings, self.state, self.lib, self.native.handle
+        st.t = t0
+        st.q[:] = [float(x) for x in q0]
+        st.v[:] = [float(x) for x in v0]
+        lib.ph_start(handle, ctypes.byref(st))
+        recorder = self.recorder
+        recorder.begin(settings.robot.params)
+        events = recorder.events
+        observation = self.observe()
+        self.controller.reset(observation)
+        if self.schedule is not None:
+            schedule = self.schedule(observation)
+            error = _expired(schedule, observation.time)
+            if error is not None:
+                raise error
+            self._set_source(schedule)
+        else:
+            self._set_source(self.controller.command(observation))  # type: ignore[attr-defined]
+        stop = self.stop
+        polling = stop.polling if stop is not None else None
+        st.poll_every_step = int(polling is Polling.EVERY_STEP)
+        end = t_end
+        if stop is not None and polling is not Polling.EVERY_STEP:
+            now, end = verdict(stop(observation, events), end)
+            st.record_only = int(now)
+        failure: FailureReport | None = None
+        bar = _progress_bar(settings.progress, t_end - t0)
+        shown = t0
+        source, log = ctypes.byref(self.source), ctypes.byref(self.log)
+        state = ctypes.byref(st)
+        while True:
+            self._log_pointers()
+            code = lib.ph_run(handle, state, source, log, end)
+            recorder.commit(st.log_size)
+            if code == _R_BUFFER:
+                if polling is Polling.AT_CHUNKS and stop is not None:
+                    now, end = verdict(stop(self.observe(), events), end)
+                    if now:
+                        st.record_only = 1
+                continue
+            if code == _R_ERROR:
+                raise SimulationError(self.native.error())
+            if code == _R_FAILED:
+                failure = failure or failure_report(st.failure, st.failure_value, st.t, settings)
+                break
+            if code == _R_END:
+                break
+            if code == _R_RECORDED:
+                if st.record_only or stop is None:
+                    break
+                now, end = verdict(stop(self.observe(), events), end)
+                if now:
+                    break
+                continue
+            if code == _R_EVENT:
+                foot = np.array([st.event_foot[0], st.event_foot[1]])
+                events.append(ContactEvent(float(st.event_t), int(st.event_kind), foot))
+                if st.failure == _FAILURE_RISER:
+                    failure = failure_report(st.failure, st.failure_value, st.t, settings)
+            elif code not in (_R_EXPIRED, _R_CONTROL):
+                raise SimulationError(f"the compiled step returned the unknown code {code}")
+            observation = self.observe()
+            try:
+                self._ask(observation)
+            except PinhopError as exc:
+                # e.g. the next hop cannot be planned from where the robot landed: stop with
+                # a report and keep the log, as for a physical failure
+                failure = FailureReport(st.t, "controller", f"the controller gave up: {exc}")
+                break
+            if failure is not None:
+                st.record_only = 1
+            elif stop is not None and polling is not Polling.EVERY_STEP:
+                now, end = verdict(stop(observation, events), end)
+                st.record_only = int(now)
+            if st.t - shown > 0.05:
+                bar.update(st.t - shown)
+                shown = st.t
+        bar.update(st.t - shown)
+        bar.close()
+        wall = _time.perf_counter() - started
+        meta: dict[str, Any] = {
+            "backend": CompiledBackend.name,
+            "integrator": settings.integrator_label,
+            "dt_flight": settings.dt_flight,
+            "dt_stance": settings.dt_stance,
+            "control_period": settings.control_period,
+            "steps": int(st.steps),
+            "wall_time": wall,
+            "ground": asdict(settings.ground),
+            "terrain": repr(settings.terrain),
+            "t_start": float(t0),
+            "t_end": float(st.t),
+        }
+        result_log = recorder.finish(settings.robot.params, failure, meta)
+        return SimulationResult(result_log, failure, wall, int(st.steps))
+
+
+def _progress_bar(show: bool | None, duration: float) -> Any:
+    """A tqdm bar over the simulated time (shown for runs of 5 s or more on a terminal)."""
+    if show is None:
+        show = duration >= 5.0 and sys.stderr.isatty()
+    return tqdm(total=duration, unit="s", disable=not show, desc="simulating", leave=False)
