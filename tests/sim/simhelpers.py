@@ -70,3 +70,15 @@ def riser_approach(robot: Robot) -> tuple[np.ndarray, np.ndarray, StepTerrain]:
     c, s = q0[2], q0[3]
     v0[:2] = np.array([[c, s], [-s, c]]) @ np.array([0.6, 0.0])
     return q0, v0, StepTerrain(edges=[0.05], heights=[0.0, 0.02])
+
+
+def unlimited_drives(robot: Robot) -> Robot:
+    """The robot with the knee and hip drives unlimited (URDF effort 0: no limit), for tests
+    of the integrator with gains far beyond what the drives deliver."""
+    import dataclasses
+
+    import pinocchio as pin
+
+    model = pin.Model(robot.model)
+    model.effortLimit = np.zeros(model.nv)
+    return dataclasses.replace(robot, model=model)

@@ -4,17 +4,41 @@ import numpy as np
 import pytest
 
 from pinhop.errors import ConfigurationError
-from pinhop.sim.ground import GroundModel, GroundParameters
+from oracle.ground import GroundModel
+
+from pinhop.sim.ground import GroundParameters
+from pinhop.sim.simulator import Simulator
 
 
 def test_default_damping_is_critical_for_the_robot_mass(robot):
-    params = GroundParameters()
+    params = Simulator(robot).ground
     mass = robot.params.total_mass
-    # documented default: c = 2 sqrt(k M) for the Table I robot (M read from the URDF)
-    np.testing.assert_allclose(params.damping, 2.0 * math.sqrt(params.stiffness * mass), rtol=1e-3)
-    assert params.stiffness == 1e6
+    # documented default: c = 2 sqrt(k M) for the robot the simulator carries
+    np.testing.assert_allclose(params.damping, 2.0 * math.sqrt(params.stiffness * mass), rtol=1e-12)
+    np.testing.assert_allclose(params.tangential_damping, params.damping, rtol=1e-12)
+    assert params.stiffness == 1e6 and GroundParameters().damping is None
     same = GroundParameters.critically_damped(params.stiffness, mass)
-    np.testing.assert_allclose(same.damping, params.damping, rtol=1e-3)
+    np.testing.assert_allclose(same.damping, params.damping, rtol=1e-12)
+
+
+def test_default_damping_follows_the_robot_it_carries(robot):
+    # a heavier robot (a 5 kg payload on the body) gets its own critical damping
+    import dataclasses
+
+    import pinocchio as pin
+
+    heavy_model = pin.Model(robot.model)
+    heavy_model.inertias[3] = pin.Inertia(
+        heavy_model.inertias[3].mass + 5.0, heavy_model.inertias[3].lever,
+        heavy_model.inertias[3].inertia,
+    )
+    heavy = dataclasses.replace(robot, model=heavy_model)
+    mass = float(pin.computeTotalMass(heavy_model))
+    assert mass == pytest.approx(robot.params.total_mass + 5.0, rel=1e-3)
+    ground = Simulator(heavy).ground
+    np.testing.assert_allclose(ground.damping, 2.0 * math.sqrt(1e6 * mass), rtol=1e-12)
+    # an explicit damping is kept
+    assert Simulator(heavy, ground=GroundParameters(damping=123.0)).ground.damping == 123.0
 
 
 @pytest.mark.parametrize("field", ["stiffness", "tangential_stiffness"])

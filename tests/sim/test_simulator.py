@@ -8,6 +8,7 @@ from simhelpers import (
     riser_approach,
     standing_configuration,
     tilted_robot,
+    unlimited_drives,
 )
 
 from pinhop.control.interface import JointCommand, joint_positions
@@ -167,7 +168,7 @@ def test_stop_condition_and_events(robot):
     assert result.log.phase[0] == 0 and result.log.phase[-1] == 1
 
 
-@pytest.mark.parametrize("backend", ["python", "native"])
+@pytest.mark.parametrize("backend", ["python", "native", "compiled"])
 def test_a_stop_condition_may_answer_with_the_end_time(robot, backend, native_or_skip):
     q0 = standing_configuration(robot, height=0.02)
     controller = posture_controller(robot, q0)
@@ -178,7 +179,8 @@ def test_a_stop_condition_may_answer_with_the_end_time(robot, backend, native_or
 
     sim = Simulator(robot, backend=backend)
     result = sim.run(controller, q0, np.zeros(5), 2.0, stop=stop)
-    assert result.ok and result.log.meta["backend"] == backend
+    # the former backends' names are aliases of the compiled one
+    assert result.ok and result.log.meta["backend"] == "compiled"
     assert result.log.t[-1] == pytest.approx(0.1, abs=1e-12)  # the last step ends on it
     assert result.events[0].kind == TOUCHDOWN and result.events[0].time < 0.1
 
@@ -236,6 +238,7 @@ class Jump:
 
 
 def test_a_jump_takes_off_and_lands_with_converged_footfall(robot):
+    robot = unlimited_drives(robot)  # a jump beyond the knee drive (the integrator test)
     q0 = standing_configuration(robot)
     landings = []
     for dt in (1e-3, 5e-4):

@@ -1,32 +1,8 @@
-"""The "real" ground of the simulations: compliant, unilateral, with elasto-plastic friction.
+"""Oracle: the compliant ground in pure Python (the compiled step's ground, slowly).
 
-This is deliberately not the planner's ground (rigid, inelastic impact, no slip): the paper
-tests its algorithm on a parallel spring-damper ground (section 4), and so does pinhop.
-
-Contact is a point contact at the ankle F (the massless foot transmits the ankle torque;
-see :mod:`pinhop.sim.simulator` for the ZMP). With ``n, t`` the terrain's unit normal and
-tangent at the foot (:func:`pinhop.sim.terrain.surface_frame`), ``p, u`` the foot's position
-and velocity:
-
-* **Normal**: penetration ``d = (h(x_F) - y_F) n_y`` (the distance below the local surface
-  line), Kelvin-Voigt force ``f_n = max(0, k d + c d_dot)`` for ``d > 0`` and 0 otherwise. The
-  ``max`` makes it unilateral: the ground pushes, never pulls, so the foot leaves when the
-  force reaches zero (before the spring is fully unloaded, as damping would otherwise pull).
-* **Tangential**: elasto-plastic stick. A tangential spring-damper anchored at the stick
-  point ``a``, ``f_t = -k_t s - c_t s_dot`` with ``s = t . (p - a)``, capped at ``mu f_n``.
-  While ``|f_t| <= mu f_n`` the anchor does not move, so the foot does not creep (a tanh or
-  viscous regularisation creeps millimetres per stance); when the cap is reached the foot
-  slides (``f_t = -sign(s_dot) mu f_n``) and the anchor is dragged along so that the spring
-  stays at the cap.
-
-Defaults (:class:`GroundParameters`): k = 1e6 N/m with damping near critical for the robot's
-mass, ``c = 2 sqrt(k M)`` with M = 11.661 kg (c = 6.83e3 N s/m). The flight planner lands the
-foot tangentially (Ydot_F^td = 0), so a soft ground's rebound at take-off delays the next
-touch-down and moves the footfall: an exploration measured 17 mm of step-length error at
-k = 1e5 N/m and 1 mm at 1e6 N/m (damping near critical). The static sinkage at 1e6 N/m is
-M g / k = 0.11 mm. Friction mu = 0.8 is a rubber sole on a dry floor (0.6-1.0); the paper
-gives no value. The tangential spring has the normal's stiffness and damping, so the elastic
-tangential deflection stays below mu M g / k_t ~ 0.1 mm.
+The model is documented in :mod:`pinhop.sim.ground`; this is the Python implementation the
+simulator ran before the physics moved to ``fastloop.cpp``, kept as the reference the
+tests compare the compiled ground with.
 """
 
 from __future__ import annotations
@@ -36,55 +12,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from pinhop.errors import ConfigurationError
+from pinhop.sim.ground import GroundParameters
 from pinhop.sim.terrain import FlatTerrain, Terrain, surface_frame
-
-#: Total mass of the Table I robot [kg], used only to document the default damping.
-_ROBOT_MASS = 11.661
-_DEFAULT_STIFFNESS = 1.0e6
-_DEFAULT_DAMPING = 2.0 * math.sqrt(_DEFAULT_STIFFNESS * _ROBOT_MASS)  # critical, ~6.83e3
-
-
-@dataclass(frozen=True)
-class GroundParameters:
-    """Parameters of the compliant ground (see the module docstring for the model).
-
-    Attributes:
-        stiffness: Normal stiffness k [N/m].
-        damping: Normal damping c [N s/m]; default critical for M = 11.661 kg on k.
-        friction: Coulomb friction coefficient mu [-].
-        tangential_stiffness: Stiffness k_t of the stick spring [N/m].
-        tangential_damping: Damping c_t of the stick spring [N s/m].
-    """
-
-    stiffness: float = _DEFAULT_STIFFNESS
-    damping: float = _DEFAULT_DAMPING
-    friction: float = 0.8
-    tangential_stiffness: float = _DEFAULT_STIFFNESS
-    tangential_damping: float = _DEFAULT_DAMPING
-
-    def __post_init__(self) -> None:
-        """Reject non-physical values."""
-        for name in ("stiffness", "tangential_stiffness"):
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value > 0.0):
-                raise ConfigurationError(f"GroundParameters.{name} must be > 0, got {value}")
-        for name in ("damping", "tangential_damping", "friction"):
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value >= 0.0):
-                raise ConfigurationError(f"GroundParameters.{name} must be >= 0, got {value}")
-
-    @classmethod
-    def critically_damped(
-        cls, stiffness: float, mass: float = _ROBOT_MASS, friction: float = 0.8
-    ) -> GroundParameters:
-        """Ground of stiffness ``k`` with ``c = 2 sqrt(k mass)`` in both directions."""
-        if not (math.isfinite(mass) and mass > 0.0):
-            raise ConfigurationError(f"mass must be > 0, got {mass}")
-        if not (math.isfinite(stiffness) and stiffness > 0.0):
-            raise ConfigurationError(f"stiffness must be > 0, got {stiffness}")
-        damping = 2.0 * math.sqrt(stiffness * mass)
-        return cls(stiffness, damping, friction, stiffness, damping)
 
 
 @dataclass(frozen=True, slots=True)
@@ -140,7 +69,10 @@ class GroundModel:
     def __init__(
         self, parameters: GroundParameters | None = None, terrain: Terrain | None = None
     ) -> None:
-        self.parameters = parameters if parameters is not None else GroundParameters()
+        parameters = parameters if parameters is not None else GroundParameters()
+        if not parameters.resolved:  # the oracle alone: the Table I robot's mass
+            parameters = parameters.for_mass(11.661)
+        self.parameters = parameters
         self.terrain: Terrain = terrain if terrain is not None else FlatTerrain()
 
     def clearance(self, foot: np.ndarray) -> float:

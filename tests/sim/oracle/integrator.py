@@ -1,4 +1,9 @@
-"""Time steppers over Pinocchio's dynamics, with the stiff terms treated implicitly.
+"""Oracle: the time steppers in pure Python (the compiled step's integrators, slowly).
+
+The scheme below is what ``pinhop/sim/native/fastloop.cpp`` computes; this module is the
+Python implementation the simulator ran before, kept as the tests' reference.
+
+Time steppers over Pinocchio's dynamics, with the stiff terms treated implicitly.
 
 Why this scheme
 ---------------
@@ -79,7 +84,8 @@ import numpy as np
 import pinocchio as pin
 
 from pinhop.errors import SimulationError
-from pinhop.sim.ground import ContactLinearization
+from pinhop.sim.inertia import effective_inertia_floor
+from .ground import ContactLinearization
 
 
 @dataclass(slots=True)
@@ -309,7 +315,6 @@ class SemiImplicitEulerIntegrator:
 Integrator = LinearlyImplicitIntegrator | SemiImplicitEulerIntegrator
 
 
-from pinhop.sim.inertia import effective_inertia_floor  # noqa: E402,F401
 
 
 class FlightInvariants:

@@ -1,89 +1,42 @@
-"""pinhop's own simulation backend: the robot on a compliant ground, driven by a controller.
+"""Oracle: the simulator's run loop in pure Python (the slow reference of the compiled one).
 
-One :class:`Simulator` runs any :class:`pinhop.control.interface.Controller`: at every
-integrator step (or every ``control_period``) it builds an
-:class:`~pinhop.control.interface.Observation`, asks for a
-:class:`~pinhop.control.interface.JointCommand`, applies it through the servo model (PD with
-interpolated references, evaluated at every step and treated implicitly) and advances the
-dynamics (:mod:`pinhop.sim.integrator`) with the ground of :mod:`pinhop.sim.ground` on a
-terrain of :mod:`pinhop.sim.terrain`. The flight's COG parabola and angular momentum are
-kept exact (:class:`~pinhop.sim.integrator.FlightInvariants`). Each step is logged
-(:mod:`pinhop.sim.log`).
-
-Step sizes: the defaults (5e-4 s in flight, 2.5e-4 s in stance) were chosen by measurement
-on the section 4.1 run: halving them moves the first footholds by at most 0.24 mm, and they
-lie within 0.31 mm of a run 8x finer (1e-3 / 5e-4 s: 0.96 and 0.71 mm). A 2e-3 s flight step
-moves the first foothold by 11 mm: the planned touch-down is tangential, so the touch-down
-time amplifies sub-millimetre errors of the foot height. Steps also end on the instants a
-:class:`~pinhop.control.interface.ScheduledController`'s schedule expires (the switch from a
-stance to the next flight), so that switch is not quantised to the step grid (quantised, it
-made the closed loop amplify round-off ~30x per hop). The Python loop costs about 35 us per
-step plus the controller; the compiled backend (:mod:`pinhop.sim.native`) about 2 us.
-
-Contact and the massless foot
------------------------------
-The contact point is the ankle F (the root joint's origin), so the ground force R enters as
-``J_F^T R = (R(theta1)^T R, 0, 0, 0)``. The foot has no mass: in stance it passes the ankle
-torque tau_A to the ground, so the robot receives ``tau[2] = tau_A`` on the lower leg, and
-the moment balance of the foot about F puts the ZMP at ``x_ZMP = tau_A / R_y`` ahead of the
-ankle (ERRATA, eqs. 29-30). In flight the ankle torque has no effect and is not applied.
-The foot stays flat while ``-l_F2 R_y <= tau_A <= l_F1 R_y``; beyond it the foot would tip,
-which the simulator reports as a failure (the controller's job is to truncate tau_A).
-
-Phases and events
------------------
-With d the penetration (positive below the surface line) the run is in one of three modes:
-flight, stance loaded (the Kelvin-Voigt force ``k d + c d_dot`` positive) and stance
-unloaded (the force clipped to zero: the ground does not pull, so after a fast unloading the
-foot may stay below the relaxing surface for a moment, or rebound by micrometres). A
-touch-down is d rising through 0 from flight; a take-off is an unloaded foot rising
-``lift_off_clearance`` (0.1 mm) above the surface, so micro-rebounds stay inside the stance
-instead of chattering between phases. Both are recorded as events and split the stance
-phase (log ``phase = 1``) from flight. Unloading (the force reaching zero) and reloading
-change the force law inside a stance without an event. With the linearly implicit
-integrator every mode change is located inside the step by the Illinois method on the step
-length, to 1e-12 s, and the step restarts there: a touch-down is found where the foot meets
-the surface, not one step late, and the unilateral force never pulls. The naive baseline
-switches at the first step past the change.
-
-Failures
---------
-A run stops early, keeping its log, when the robot falls (COG too low above the terrain,
-body tilted too far), the foot tips (ZMP outside the foot), the foot slips more than a
-threshold in one stance, the foot sinks too deep, the foot strikes a step's riser, or the
-state diverges (:class:`FailureCriteria`). The result then carries a
-:class:`~pinhop.sim.log.FailureReport`; :meth:`SimulationResult.raise_for_failure` turns it
-into a :class:`~pinhop.errors.SimulationError`.
+This is the Python backend pinhop ran before its physics moved to ``fastloop.cpp``: the
+same loop (ground of :mod:`oracle.ground`, integrators, flight projection and event
+location of :mod:`oracle.integrator`, the actuator law with the drives' limits, the failure
+criteria), operation for operation. :class:`OracleBackend` implements
+:class:`pinhop.sim.backends.Backend`, so ``Simulator(robot, backend=OracleBackend())`` runs
+a setup on it. It polls a stop condition at every step, whatever its polling. About 35 us
+per step: for tests only.
 """
 
 from __future__ import annotations
 
-import ctypes
-import functools
 import math
-import sys
 import time as _time
-import warnings
-from collections.abc import Callable, Sequence
-from dataclasses import asdict, dataclass
+from collections.abc import Callable
+from dataclasses import asdict
 from typing import Any
 
 import numpy as np
 import pinocchio as pin
-from tqdm import tqdm
 
-from pinhop.control.interface import (
-    ContactInfo,
-    Controller,
-    JointCommand,
-    Observation,
-    wrap_angle,
+from pinhop.control.interface import ContactInfo, Controller, JointCommand, Observation, wrap_angle
+from pinhop.errors import PinhopError, SimulationError
+from pinhop.sim.backends.compiled import drive_limits
+from pinhop.sim.log import TAKEOFF, TOUCHDOWN, ContactEvent, FailureReport, LogRecorder
+from pinhop.sim.native.layout import ENUMS
+from pinhop.sim.setup import (
+    DIVERGED_SPEED as _DIVERGED_SPEED,
+    EVENT_TOLERANCE,
+    RISER_DEPTH as _RISER_DEPTH,
+    SimulationResult,
+    SimulationSettings,
+    failure_report,
 )
-from pinhop.errors import ConfigurationError, PinhopError, SimulationError
-from pinhop.model.coordinates import check_configuration
-from pinhop.model.robot import Robot
-from pinhop.sim.ground import GroundModel, GroundParameters
-from pinhop.sim.integrator import (
+from pinhop.sim.stop import StopCondition, verdict
+
+from .ground import GroundModel
+from .integrator import (
     ActuatorLaw,
     FlightInvariants,
     Integrator,
@@ -91,44 +44,14 @@ from pinhop.sim.integrator import (
     SemiImplicitEulerIntegrator,
     locate_root,
 )
-from pinhop.sim.log import (
-    TAKEOFF,
-    TOUCHDOWN,
-    ContactEvent,
-    FailureReport,
-    LogRecorder,
-    SimulationLog,
-)
-from pinhop.sim.terrain import FlatTerrain, Terrain
 
-#: Default step in flight [s]: the implicit PD keeps it stable; see bench/simulate.py.
-DEFAULT_DT_FLIGHT = 5.0e-4
-#: Default step in stance [s] (the ground's omega ~ 290 rad/s wants omega dt well below 1).
-DEFAULT_DT_STANCE = 2.5e-4
-#: Step of the naive baseline [s].
-BASELINE_DT = 1.0e-4
-#: Period of the controller [s]; None: at every integrator step.
-DEFAULT_CONTROL_PERIOD: float | None = None
-#: Clearance [m] at which an unloaded foot has taken off (0.1 mm, the order of the static
-#: sinkage M g / k = 0.11 mm on the default ground).
-DEFAULT_LIFT_OFF_CLEARANCE = 1e-4
-#: Tolerance of the event location on the step length [s].
-EVENT_TOLERANCE = 1e-12
-#: A located touch-down deeper than this is a jump of the terrain: the foot hit a riser [m].
-_RISER_DEPTH = 1e-6
 _NO_FORCE = np.zeros(2)
 _NO_FORCE.flags.writeable = False
-#: A speed (m/s or rad/s) no hopping motion reaches: beyond it the integration diverged.
-_DIVERGED_SPEED = 1e3
-_BACKENDS = ("auto", "python", "native")
 _INTEGRATORS: dict[str, type[LinearlyImplicitIntegrator] | type[SemiImplicitEulerIntegrator]] = {
     "implicit": LinearlyImplicitIntegrator,
     "euler": SemiImplicitEulerIntegrator,
 }
-
-#: Contact modes of a run: flight; stance with the ground pushing; stance with the foot
-#: below the surface line but the force k d + c d_dot clipped to zero (the ground relaxing).
-FLIGHT, LOADED, UNLOADED = 0, 1, 2
+FLIGHT, LOADED, UNLOADED = ENUMS["FLIGHT"], ENUMS["LOADED"], ENUMS["UNLOADED"]
 _MODE_EVENTS = {
     FLIGHT: ("touch-down",),
     LOADED: ("unload",),
@@ -136,287 +59,84 @@ _MODE_EVENTS = {
 }
 _PHASE_EVENTS = ("touch-down", "take-off")
 
-StopCondition = Callable[[Observation, Sequence[ContactEvent]], "bool | float | None"]
+
+def foot_state(q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """World position and velocity of the ankle F from ``q, v``."""
+    x, y, c, s, _, _ = q.tolist()
+    vx, vy, _, _, _ = v.tolist()
+    return np.array([x, y]), np.array([c * vx - s * vy, s * vx + c * vy])
 
 
-@dataclass(frozen=True)
-class FailureCriteria:
-    """When a run counts as failed (each threshold with its unit; None disables a check).
-
-    Attributes:
-        min_cog_height: Lowest COG height above the terrain under it [m].
-        max_body_tilt: Largest |theta3 - 90 deg| of the body [rad].
-        zmp_tolerance: How far the ZMP may leave the foot [m] before the foot counts as
-            tipped (the check is ``tau_A > (l_F1 + tol) R_y`` or ``tau_A < -(l_F2 + tol) R_y``,
-            so any ankle torque at R_y = 0 in stance counts).
-        max_slip: Largest sliding distance of the foot in one stance [m].
-        max_penetration: Deepest penetration of the foot [m].
-    """
-
-    min_cog_height: float | None = 0.3
-    max_body_tilt: float | None = math.radians(60.0)
-    zmp_tolerance: float | None = 1e-3
-    max_slip: float | None = 2e-3
-    max_penetration: float | None = 0.02
+def _check_schedule(schedule: Any, time: float) -> None:
+    """Raise :class:`SimulationError` for a schedule that has expired at ``time``."""
+    if schedule.expired(time):
+        raise SimulationError(
+            "the controller returned a schedule that has already expired "
+            f"(at {schedule.expires_at:.6f} s, now {time:.6f} s)"
+        )
 
 
-@dataclass(frozen=True)
-class SimulationResult:
-    """The outcome of :meth:`Simulator.run`.
+class OracleBackend:
+    """The pure-Python run loop behind :class:`pinhop.sim.backends.Backend`."""
 
-    Attributes:
-        log: Every step up to the end (or up to the failure).
-        failure: Why the run stopped early, None when it ran to the end or to ``stop``.
-        wall_time: Wall-clock time of the run [s].
-        steps: Number of integrator steps (event steps included).
-    """
+    name = "oracle"
 
-    log: SimulationLog
-    failure: FailureReport | None
-    wall_time: float
-    steps: int
-
-    @property
-    def ok(self) -> bool:
-        """True when the run did not fail."""
-        return self.failure is None
-
-    @property
-    def events(self) -> tuple[ContactEvent, ...]:
-        """Touch-downs and take-offs in time order."""
-        return self.log.events
-
-    @property
-    def simulated_time(self) -> float:
-        """Simulated duration [s]."""
-        return float(self.log.t[-1] - self.log.t[0]) if len(self.log) else 0.0
-
-    @property
-    def realtime_factor(self) -> float:
-        """Simulated seconds per wall-clock second."""
-        return self.simulated_time / self.wall_time if self.wall_time > 0.0 else math.inf
-
-    def raise_for_failure(self) -> None:
-        """Raise :class:`SimulationError` with the failure report if the run failed."""
-        if self.failure is not None:
-            raise SimulationError(f"simulation failed at {self.failure}")
-
-
-class Simulator:
-    """The robot on a compliant ground and terrain, stepped by a custom integrator.
-
-    Args:
-        robot: The loaded robot (:func:`pinhop.model.robot.load_robot`).
-        ground: Ground parameters (defaults documented in :mod:`pinhop.sim.ground`).
-        terrain: Height profile (flat at 0 by default).
-        dt: Step for both phases [s]; overrides ``dt_flight`` and ``dt_stance``.
-        dt_flight: Step in flight [s].
-        dt_stance: Step in stance [s].
-        integrator: ``"implicit"`` (:class:`LinearlyImplicitIntegrator`, events located) or
-            ``"euler"`` (the naive explicit baseline, give it ``dt = 1e-4``).
-        failure: Failure criteria.
-        progress: Show a tqdm bar; None shows it for runs of 5 s or more on a terminal.
-        flight_projection: Keep the flight's COG parabola and angular momentum exact
-            (:class:`~pinhop.sim.integrator.FlightInvariants`); only with ``"implicit"``.
-        lift_off_clearance: Height above the surface [m] at which an unloaded foot counts
-            as taken off. Below it the foot is still in stance (zero force): a foot that
-            rebounds by micrometres after a touch-down (the Kelvin-Voigt ground can bounce
-            a light leg) does not start a flight, and grazing contacts do not chatter.
-        control_period: Period of the controller [s] (1 kHz by default, like the
-            controllers of real robots); None calls it at every integrator step. Between
-            calls the servos keep the last command, their references interpolated as
-            ``q_ref + v_ref (t - t_command)``; integrator steps end on the control instants,
-            and a touch-down or take-off calls the controller at once.
-        backend: ``"python"`` (this module's loop), ``"native"`` (the same loop compiled,
-            :mod:`pinhop.sim.native`: it needs a
-            :class:`~pinhop.control.interface.ScheduledController`, the implicit integrator,
-            ``control_period=None`` and a flat or step terrain) or ``"auto"`` (native when
-            it can run the setup and the library is built, else python). Both give the same
-            run to round-off; native is about 10x faster.
-    """
-
-    def __init__(
-        self,
-        robot: Robot,
-        ground: GroundParameters | None = None,
-        terrain: Terrain | None = None,
-        dt: float | None = None,
-        dt_flight: float = DEFAULT_DT_FLIGHT,
-        dt_stance: float = DEFAULT_DT_STANCE,
-        integrator: str = "implicit",
-        failure: FailureCriteria | None = None,
-        progress: bool | None = None,
-        flight_projection: bool = True,
-        lift_off_clearance: float = DEFAULT_LIFT_OFF_CLEARANCE,
-        control_period: float | None = DEFAULT_CONTROL_PERIOD,
-        backend: str = "auto",
-    ) -> None:
-        if backend not in _BACKENDS:
-            raise ConfigurationError(
-                f"Simulator backend must be one of {list(_BACKENDS)}, got {backend!r}"
-            )
-        self.backend = backend
-        self._native_model: Any = None
-        if dt is not None:
-            dt_flight = dt_stance = dt
-        for name, value in (("dt_flight", dt_flight), ("dt_stance", dt_stance)):
-            if not (math.isfinite(value) and 0.0 < value <= 0.05):
-                raise ConfigurationError(f"Simulator {name} must be in (0, 0.05] s, got {value}")
-        if integrator not in _INTEGRATORS:
-            raise ConfigurationError(
-                f"Simulator integrator must be one of {sorted(_INTEGRATORS)}, got {integrator!r}"
-            )
-        self.robot = robot
-        self.ground = GroundModel(ground, terrain if terrain is not None else FlatTerrain())
-        self.dt_flight = float(dt_flight)
-        self.dt_stance = float(dt_stance)
-        self.integrator_name = integrator
-        self.failure_criteria = failure if failure is not None else FailureCriteria()
-        self.progress = progress
-        self.flight_projection = bool(flight_projection) and integrator == "implicit"
-        if not (math.isfinite(lift_off_clearance) and 0.0 <= lift_off_clearance <= 0.01):
-            raise ConfigurationError(
-                f"lift_off_clearance must be in [0, 0.01] m, got {lift_off_clearance}"
-            )
-        self.lift_off_clearance = float(lift_off_clearance)
-        if control_period is not None and not (
-            math.isfinite(control_period) and 0.0 < control_period <= 0.05
-        ):
-            raise ConfigurationError(
-                f"control_period must be None or in (0, 0.05] s, got {control_period}"
-            )
-        self.control_period = None if control_period is None else float(control_period)
-        self._data = robot.model.createData()
-
-    @property
-    def terrain(self) -> Terrain:
-        """The terrain."""
-        return self.ground.terrain
-
-    # -- contact helpers ---------------------------------------------------------------
-
-    @staticmethod
-    def foot_state(q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """World position and velocity of the ankle F from ``q, v``."""
-        x, y, c, s, _, _ = q.tolist()
-        vx, vy, _, _, _ = v.tolist()
-        return np.array([x, y]), np.array([c * vx - s * vy, s * vx + c * vy])
-
-    # -- the run -----------------------------------------------------------------------
+    def supports(self, settings: SimulationSettings, controller: Controller) -> str | None:
+        """Any setup (the oracle needs nothing but the terrain's height and slope)."""
+        return None
 
     def run(
         self,
+        settings: SimulationSettings,
         controller: Controller,
         q0: np.ndarray,
         v0: np.ndarray,
-        duration: float,
-        stop: StopCondition | None = None,
-        t0: float = 0.0,
+        t0: float,
+        t_end: float,
+        stop: StopCondition | None,
+        recorder: LogRecorder,
     ) -> SimulationResult:
-        """Simulate ``controller`` from ``(q0, v0)`` for ``duration`` seconds.
-
-        Args:
-            controller: Any controller of the interface.
-            q0: Initial configuration (nq,).
-            v0: Initial velocity (nv,).
-            duration: Simulated time [s], > 0.
-            stop: Optional ``stop(observation, events)``: True ends the run normally (e.g.
-                after N touch-downs); a number ends it at that time [s]. The python backend
-                calls it after each logged step; the native one where it calls the
-                controller (the start, each touch-down and take-off, each schedule expiry).
-                A condition on the time alone should therefore answer with the end time.
-            t0: Initial time [s].
-
-        Returns:
-            The result; ``result.failure`` is set (and the log kept up to it) when the robot
-            fell, the foot tipped or slipped, or the state diverged.
-
-        Raises:
-            ConfigurationError: Bad initial state or duration.
-        """
-        check_configuration(self.robot, q0, v0)
-        if not (math.isfinite(duration) and duration > 0.0):
-            raise ConfigurationError(
-                f"duration must be a positive number of seconds, got {duration}"
-            )
-        runner = _NativeRun if self.backend_for(controller, stop) == "native" else _Run
-        run = runner(self, controller, np.array(q0, dtype=float), np.array(v0, dtype=float), t0)
-        return run.execute(t0 + duration, stop)
-
-    def backend_for(self, controller: Controller, stop: StopCondition | None = None) -> str:
-        """The backend :meth:`run` uses for ``controller``: ``"python"`` or ``"native"``.
-
-        ``"auto"`` takes the native backend only when it can run the setup, the library is
-        built, and ``stop`` is None or marked :func:`event_driven` (the native backend polls
-        it at contact events and controller calls only).
-
-        Raises:
-            ConfigurationError: ``backend="native"`` was asked for but cannot run this setup.
-            NativeUnavailable: ``backend="native"`` was asked for and the library is missing.
-        """
-        from pinhop.sim import native
-
-        if self.backend == "python":
-            return "python"
-        if self.backend == "native":
-            native.check_supported(self, controller)
-            native.load()
-            return "native"
-        if stop is not None and not getattr(stop, EVENT_DRIVEN, False):
-            return "python"
-        try:
-            native.check_supported(self, controller)
-        except ConfigurationError:
-            return "python"
-        if native.available():
-            return "native"
-        _warn_python_fallback(native.unavailable_reason() or "")
-        return "python"
-
-    def native_model(self) -> Any:
-        """The compiled model of this simulator's robot and terrain.
-
-        Rebuilt whenever the robot's model (gravity, inertias, placements) or the terrain
-        changed since the last run.
-        """
-        from pinhop.sim import native
-
-        profile = native.terrain_profile(self.ground.terrain)
-        if profile is None:
-            raise ConfigurationError("the native backend needs a flat or step terrain")
-        key = native.model_key(self.robot.model, *profile)
-        cached = self._native_model
-        if cached is None or cached[0] != key:
-            self._native_model = (key, native.NativeModel(self.robot.model, *profile))
-        return self._native_model[1]
+        """Simulate in Python."""
+        run = _Run(settings, controller, np.array(q0, dtype=float), np.array(v0, dtype=float),
+                   t0, recorder)
+        return run.execute(t_end, stop)
 
 
 class _Run:
     """The mutable state of one :meth:`Simulator.run` (kept out of the Simulator)."""
 
     def __init__(
-        self, sim: Simulator, controller: Controller, q: np.ndarray, v: np.ndarray, t0: float
+        self,
+        sim: SimulationSettings,
+        controller: Controller,
+        q: np.ndarray,
+        v: np.ndarray,
+        t0: float,
+        recorder: LogRecorder,
     ) -> None:
         self.sim = sim
         self.model = sim.robot.model
-        self.data = sim._data
-        self.ground = sim.ground
+        self.data = self.model.createData()
+        self.ground = GroundModel(sim.ground, sim.terrain)
         self.params = sim.robot.params
-        self.criteria = sim.failure_criteria
+        self.criteria = sim.failure
         self.controller = controller
-        self.integrator: Integrator = _INTEGRATORS[sim.integrator_name](self.model)
+        self.integrator: Integrator = _INTEGRATORS[sim.integrator](self.model)
+        self.effort, self.speed_limit = drive_limits(self.model)
         self.t = float(t0)
         self.q = q
         self.v = v
-        self.recorder = LogRecorder()
+        self.recorder = recorder
         self.steps = 0
         self.last_zmp: float | None = None
         self.slip = 0.0
         self.failure: FailureReport | None = None
         self.command_time = self.t
+        self.t_start = self.t
+        self.saturated = np.zeros(3, dtype=bool)
         self._step_start_x = float(q[0])
         self.anchor = np.array(q[:2], dtype=float)
-        foot, velocity = Simulator.foot_state(q, v)
+        foot, velocity = foot_state(q, v)
         self.foot, self.velocity = foot, velocity
         contact = self.ground.force(foot, velocity, self.anchor)
         depth, trial = contact.penetration, contact.normal_trial
@@ -447,14 +167,6 @@ class _Run:
             info = ContactInfo(False, self.foot, _NO_FORCE, None)
         return Observation(self.t, q, v, info)
 
-    def progress_bar(self, t_end: float) -> Any:
-        """A tqdm bar over the simulated time (shown for runs of 5 s or more on a terminal)."""
-        duration = t_end - self.t
-        show = self.sim.progress
-        if show is None:
-            show = duration >= 5.0 and sys.stderr.isatty()
-        return tqdm(total=duration, unit="s", disable=not show, desc="simulating", leave=False)
-
     def actuator_law(self, command: JointCommand, elapsed: float = 0.0) -> ActuatorLaw:
         """Generalized torques and gains of a command at the current state.
 
@@ -483,7 +195,27 @@ class _Run:
             if ankle != raw:
                 # Clipped, the ankle torque is a constant: no PD terms in the implicit solve.
                 kp_a = kd_a = 0.0
-        # one array, four views: a numpy allocation costs more than the arithmetic
+        # the drives' torque-speed line (knee, hip): see pinhop.sim.simulator
+        saturated = [False, False, False]
+        torques, gains = [knee, hip], [[kp_k, kd_k], [kp_h, kd_h]]
+        for j in (1, 2):
+            effort, limit = float(self.effort[j]), float(self.speed_limit[j])
+            if not effort < math.inf:
+                continue
+            w = float(self.v[2 + j])
+            up = down = 1.0
+            if limit < math.inf:
+                up = min(max(1.0 - w / limit, 0.0), 1.0)
+                down = min(max(1.0 + w / limit, 0.0), 1.0)
+            hi, lo = effort * up, -effort * down
+            tau = torques[j - 1]
+            if tau > hi or tau < lo:
+                torques[j - 1] = hi if tau > hi else lo
+                gains[j - 1] = [0.0, 0.0]
+                saturated[j] = True
+        knee, hip = torques
+        (kp_k, kd_k), (kp_h, kd_h) = gains
+        self.saturated = np.array(saturated)
         law = np.array([
             0.0, 0.0, ankle, knee, hip,
             0.0, 0.0, kp_a, kp_k, kp_h,
@@ -499,7 +231,8 @@ class _Run:
         if self.contact is not None and force[1] > 0.0:
             zmp = float(torque[2]) / float(force[1])
         self.recorder.append(
-            self.t, self.q, self.v, torque, self.mode != FLIGHT, self.foot, force, zmp
+            self.t, self.q, self.v, torque, self.mode != FLIGHT, self.foot, force, zmp,
+            self.saturated,
         )
         return zmp
 
@@ -509,51 +242,35 @@ class _Run:
         q0, q1, c1, s1, q4, q5 = q.tolist()
         speed = max(map(abs, self.v.tolist()))
         if not (math.isfinite(q0 + q1 + c1 + s1 + q4 + q5) and speed < _DIVERGED_SPEED):
-            return FailureReport(
-                t, "diverged", f"the state is no longer finite or bounded (|v| = {speed:.3g}, "
-                f"limit {_DIVERGED_SPEED:.0f}): the step is too large for the integrator"
-            )
+            return self._failure("FAILURE_DIVERGED", speed)
         if crit.min_cog_height is not None:
             com_x, com_y, _ = pin.centerOfMass(self.model, self.data, q).tolist()
             height = com_y - self.ground.terrain.height(com_x)
             if height < crit.min_cog_height:
-                return FailureReport(
-                    t, "fell", f"COG {height:.3f} m above the terrain, below the "
-                    f"{crit.min_cog_height:.3f} m limit"
-                )
+                return self._failure("FAILURE_LOW_COG", height)
         if crit.max_body_tilt is not None:
             theta3 = math.atan2(s1, c1) + q4 + q5
             tilt = abs(wrap_angle(theta3 - 0.5 * math.pi))
             if tilt > crit.max_body_tilt:
-                return FailureReport(
-                    t, "fell", f"body tilted {math.degrees(tilt):.1f} deg from vertical "
-                    f"(limit {math.degrees(crit.max_body_tilt):.1f} deg)"
-                )
+                return self._failure("FAILURE_TILT", tilt)
         contact = self.contact
         if contact is None:
             return None
         depth, normal = contact.penetration, contact.normal
         if crit.max_penetration is not None and depth > crit.max_penetration:
-            return FailureReport(
-                t, "penetration", f"foot {1e3 * depth:.1f} mm into the ground "
-                f"(limit {1e3 * crit.max_penetration:.1f} mm)"
-            )
+            return self._failure("FAILURE_PENETRATION", depth)
         if crit.zmp_tolerance is not None:
             tau_a = float(torque[2])
             toe, heel = self.params.toe_length, self.params.heel_length
             tol = crit.zmp_tolerance
             if tau_a > (toe + tol) * normal + 1e-9 or tau_a < -(heel + tol) * normal - 1e-9:
-                where = f"ZMP {tau_a / normal:+.4f} m" if normal > 0.0 else "no normal force"
-                return FailureReport(
-                    t, "tipped", f"ankle torque {tau_a:+.3f} N m at R_y = {normal:.2f} N: "
-                    f"{where}, outside the foot [-{heel:.3f}, {toe:.3f}] m"
-                )
+                return self._failure("FAILURE_TIPPED", tau_a, normal)
         if crit.max_slip is not None and self.slip > crit.max_slip:
-            return FailureReport(
-                t, "slipped", f"foot slid {1e3 * self.slip:.2f} mm in this stance "
-                f"(limit {1e3 * crit.max_slip:.2f} mm)"
-            )
+            return self._failure("FAILURE_SLIPPED", self.slip)
         return None
+
+    def _failure(self, code: str, a: float, b: float = 0.0) -> FailureReport:
+        return failure_report(ENUMS[code], (a, b, 0.0), self.t, self.sim)
 
     def _event_value(self, kind: str, foot: np.ndarray, velocity: np.ndarray) -> float:
         """Event function of ``kind``: <= 0 before the event, > 0 after it [N or m]."""
@@ -661,7 +378,7 @@ class _Run:
             return q_s, v_s
 
         q1, v1 = advance(step)
-        foot1, velocity1 = Simulator.foot_state(q1, v1)
+        foot1, velocity1 = foot_state(q1, v1)
         events = self._pending_events(foot1, velocity1, clip_events)
         end = None  # the ground force at the end state, when it is a stance state
         if loaded and contact is not None and not events:
@@ -671,7 +388,7 @@ class _Run:
                 sign = math.copysign(1.0, end.tangential_trial)
                 integ.prepare(q, v, actuators, ground.linearize(contact, sign))
                 q1, v1 = integ.advance(step)
-                foot1, velocity1 = Simulator.foot_state(q1, v1)
+                foot1, velocity1 = foot_state(q1, v1)
                 events = self._pending_events(foot1, velocity1, clip_events)
                 end = None
                 if not events:
@@ -688,7 +405,7 @@ class _Run:
             for kind in events:
 
                 def value_at(s: float, kind: str = kind) -> float:
-                    return self._event_value(kind, *Simulator.foot_state(*advance(s)))
+                    return self._event_value(kind, *foot_state(*advance(s)))
 
                 start = min(self._event_value(kind, self.foot, self.velocity), 0.0)
                 end_value = self._event_value(kind, foot1, velocity1)
@@ -697,7 +414,7 @@ class _Run:
                     best, event = root, kind
             step = best
             q1, v1 = advance(step)
-            foot1, velocity1 = Simulator.foot_state(q1, v1)
+            foot1, velocity1 = foot_state(q1, v1)
         self.q, self.v = q1, v1
         self.foot, self.velocity = foot1, velocity1
         self.t += step
@@ -731,18 +448,14 @@ class _Run:
         terrain = self.ground.terrain
         jump = abs(terrain.height(float(foot[0])) - terrain.height(float(self._step_start_x)))
         if self.integrator.locates_events and depth > _RISER_DEPTH and jump > 0.0:
-            self.failure = FailureReport(
-                self.t, "riser", f"the foot struck a riser of the terrain at x = "
-                f"{foot[0]:.4f} m ({1e3 * depth:.1f} mm below the upper level)"
-            )
+            self.failure = self._failure("FAILURE_RISER", float(foot[0]), depth)
         self.slip = 0.0
         self.recorder.events.append(ContactEvent(self.t, TOUCHDOWN, foot))
 
     def execute(self, t_end: float, stop: StopCondition | None) -> SimulationResult:
-        """Run until ``t_end``, ``stop`` or a failure."""
+        """Run until ``t_end``, ``stop`` or a failure (the stop polled at every step)."""
         start = _time.perf_counter()
-        bar = self.progress_bar(t_end)
-        shown = self.t
+        self.recorder.begin(self.params)
         observation = self.observe()
         self.controller.reset(observation)
         period = self.sim.control_period
@@ -758,7 +471,7 @@ class _Run:
                 self.failure = failure
                 break
             if stop is not None:
-                now, t_end = _stop_verdict(stop(observation, events), t_end)
+                now, t_end = verdict(stop(observation, events), t_end)
                 if now:
                     break
             if self.t >= t_end - EVENT_TOLERANCE:
@@ -788,12 +501,7 @@ class _Run:
                     break
                 self.command_time, seen = self.t, len(events)
                 due_at = self.t + (period or 0.0)
-            if self.steps % 256 == 0:
-                bar.update(self.t - shown)
-                shown = self.t
-        bar.update(self.t - shown)
-        bar.close()
-        return self.finish(start, "python")
+        return self.finish(start, OracleBackend.name)
 
     def finish(self, start: float, backend: str) -> SimulationResult:
         """The result of the run that began at ``perf_counter() == start``."""
@@ -801,195 +509,17 @@ class _Run:
         meta: dict[str, Any] = {
             "backend": backend,
             "integrator": self.integrator.name,
+            "control_period": self.sim.control_period,
             "dt_flight": self.sim.dt_flight,
             "dt_stance": self.sim.dt_stance,
             "steps": self.steps,
             "wall_time": wall,
             "ground": asdict(self.ground.parameters),
             "terrain": repr(self.ground.terrain),
+            "t_start": self.t_start,
+            "t_end": self.t,
         }
         log = self.recorder.finish(self.sim.robot.params, self.failure, meta)
         return SimulationResult(log, self.failure, wall, self.steps)
 
 
-#: Attribute that marks a stop condition as depending on events only (see event_driven).
-EVENT_DRIVEN = "pinhop_event_driven"
-
-
-def event_driven(stop: StopCondition) -> StopCondition:
-    """Mark ``stop`` as a condition that can only change at contact events.
-
-    The native backend polls a stop condition where it calls the controller (the start,
-    each touch-down and take-off, each schedule expiry), not after every step; a condition
-    on the time alone can still be exact by answering with the end time. ``backend="auto"``
-    runs native only with an unmarked stop condition's absence or a marked one.
-    """
-    setattr(stop, EVENT_DRIVEN, True)
-    return stop
-
-
-@functools.cache
-def _warn_python_fallback(reason: str) -> None:
-    warnings.warn(
-        f"pinhop runs the Python simulation backend (about 10x slower): {reason}",
-        RuntimeWarning,
-        stacklevel=4,
-    )
-
-
-def _check_schedule(schedule: Any, time: float) -> None:
-    """Raise :class:`SimulationError` for a schedule that has expired at ``time``."""
-    if schedule.expired(time):
-        raise SimulationError(
-            "the controller returned a schedule that has already expired "
-            f"(at {schedule.expires_at:.6f} s, now {time:.6f} s)"
-        )
-
-
-def _stop_verdict(verdict: object, t_end: float) -> tuple[bool, float]:
-    """``(stop now, end time)`` from a stop condition's answer (bool, None or a time)."""
-    if verdict is None or isinstance(verdict, bool | np.bool_):
-        return bool(verdict), t_end
-    try:
-        when = float(verdict)  # type: ignore[arg-type]
-    except (TypeError, ValueError) as exc:
-        raise ConfigurationError(
-            f"a stop condition must return a bool or a time [s], got {verdict!r}"
-        ) from exc
-    if math.isnan(when):
-        raise ConfigurationError("a stop condition returned NaN as its end time")
-    return False, min(t_end, when)
-
-
-class _NativeRun(_Run):
-    """A run on the compiled backend: the same state, stepped by ``fastloop.cpp``.
-
-    The Python side keeps what is discrete: the controller (one schedule per phase), the
-    events, the stop condition and the failure messages. ``stop`` is polled where the
-    controller is called (each contact event and schedule expiry, and at the start), not
-    after every step; it may answer with an end time instead of True.
-    """
-
-    def execute(self, t_end: float, stop: StopCondition | None) -> SimulationResult:
-        """Run until ``t_end``, ``stop`` or a failure."""
-        sim = self.sim
-        model = sim.native_model()
-        # the library keeps the run's state in the model: one run at a time per model
-        with model.lock:
-            return self._execute(model, t_end, stop)
-
-    def _execute(self, model: Any, t_end: float, stop: StopCondition | None) -> SimulationResult:
-        from pinhop.sim import native as N
-
-        start = _time.perf_counter()
-        sim = self.sim
-        lib, handle = model.lib, model.handle
-        integrator = self.integrator
-        assert isinstance(integrator, LinearlyImplicitIntegrator)
-        mass = float(sum(inertia.mass for inertia in self.model.inertias))
-        gravity = np.asarray(self.model.gravity.linear, dtype=float)
-        cfg = N.config_array(sim, integrator.inertia_floor, mass, gravity)
-        lib.ph_set_config(handle, N._dptr(cfg))
-        state = np.zeros(N.S_SIZE)
-        state[N.S_T] = self.t
-        state[N.S_Q : N.S_Q + 6] = self.q
-        state[N.S_V : N.S_V + 5] = self.v
-        state[N.S_MODE] = self.mode
-        state[N.S_ANCHOR : N.S_ANCHOR + 2] = self.anchor
-        state[N.S_STEP_START_X] = self._step_start_x
-        state[N.S_LAST_ZMP] = math.nan
-        invariants = self.invariants
-        if invariants is not None and self.mode == FLIGHT:
-            state[N.S_INV_T0] = invariants._t0
-            state[N.S_INV_COM0 : N.S_INV_COM0 + 2] = invariants._com0
-            state[N.S_INV_VCOM0 : N.S_INV_VCOM0 + 2] = invariants._vcom0
-            state[N.S_INV_MU] = invariants._mu
-        bar = self.progress_bar(t_end)
-        shown = self.t
-        events = self.recorder.events
-        observation = self.observe()
-        self.controller.reset(observation)
-        schedule = self.controller.schedule(observation)  # type: ignore[attr-defined]
-        _check_schedule(schedule, self.t)
-        record_only = False
-        end = t_end
-        if stop is not None:
-            record_only, end = _stop_verdict(stop(observation, events), end)
-        failure_code = ctypes.c_int(0)
-        recorder = self.recorder
-        while True:
-            recorder.reserve(1)
-            buffers = recorder._buffers
-            state[N.S_LOG_SIZE] = len(recorder)
-            header = N.schedule_header(schedule)
-            code = lib.ph_run(
-                handle, N._dptr(state), N._dptr(header), N._dptr(schedule.table.rows),
-                end, int(record_only),
-                *N.log_pointers(buffers),
-                recorder._capacity, ctypes.byref(failure_code),
-            )
-            recorder._size = int(state[N.S_LOG_SIZE])
-            self._sync(state)
-            if code == N.R_BUFFER:
-                continue
-            if code == N.R_ERROR:
-                raise SimulationError(model.error())
-            if code == N.R_FAILED:
-                torque = recorder._buffers["tau"][len(recorder) - 1]
-                self.failure = self.failure or self.check(torque) or FailureReport(
-                    self.t, N.FAILURES.get(failure_code.value, "failed"),
-                    "a failure criterion was violated (the native check; within round-off "
-                    "of its threshold)",
-                )
-                break
-            if code in (N.R_END, N.R_RECORDED):
-                break
-            if code == N.R_EVENT:
-                foot = state[N.S_EVENT_FOOT : N.S_EVENT_FOOT + 2].copy()
-                events.append(ContactEvent(float(state[N.S_EVENT_T]),
-                                           int(state[N.S_EVENT_KIND]), foot))
-                if state[N.S_RISER]:
-                    self.failure = FailureReport(
-                        self.t, "riser", f"the foot struck a riser of the terrain at x = "
-                        f"{state[N.S_RISER_X]:.4f} m "
-                        f"({1e3 * state[N.S_RISER_DEPTH]:.1f} mm below the upper level)"
-                    )
-            observation = self.observe()
-            try:
-                schedule = self.controller.schedule(observation)  # type: ignore[attr-defined]
-                _check_schedule(schedule, self.t)
-            except PinhopError as exc:
-                self.failure = FailureReport(
-                    self.t, "controller", f"the controller gave up: {exc}"
-                )
-                break
-            if self.failure is not None:
-                record_only = True
-            elif stop is not None:
-                record_only, end = _stop_verdict(stop(observation, events), end)
-            bar.update(self.t - shown)
-            shown = self.t
-        bar.update(self.t - shown)
-        bar.close()
-        return self.finish(start, "native")
-
-    def _sync(self, state: np.ndarray) -> None:
-        """Take the state the library left in ``state``."""
-        from pinhop.sim import native as N
-
-        self.t = float(state[N.S_T])
-        self.q = state[N.S_Q : N.S_Q + 6].copy()
-        self.v = state[N.S_V : N.S_V + 5].copy()
-        self.mode = int(state[N.S_MODE])
-        self.anchor = state[N.S_ANCHOR : N.S_ANCHOR + 2].copy()
-        self.slip = float(state[N.S_SLIP])
-        self._step_start_x = float(state[N.S_STEP_START_X])
-        zmp = float(state[N.S_LAST_ZMP])
-        self.last_zmp = None if math.isnan(zmp) else zmp
-        self.steps = int(state[N.S_STEPS])
-        self.foot, self.velocity = Simulator.foot_state(self.q, self.v)
-        self.contact = (
-            self.ground.force(self.foot, self.velocity, self.anchor)
-            if self.mode != FLIGHT
-            else None
-        )

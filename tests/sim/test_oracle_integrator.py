@@ -3,13 +3,20 @@ import math
 import numpy as np
 import pinocchio as pin
 import pytest
-from simhelpers import ConstantController
+from oracle.ground import ContactLinearization
+from oracle.integrator import ActuatorLaw, LinearlyImplicitIntegrator, locate_root
+from simhelpers import ConstantController, unlimited_drives
 
 from pinhop.control.interface import JointCommand, joint_positions
 from pinhop.model.coordinates import paper_to_q, paper_to_v
-from pinhop.sim.ground import ContactLinearization
-from pinhop.sim.integrator import ActuatorLaw, LinearlyImplicitIntegrator, locate_root
+from pinhop.model.robot import load_robot
 from pinhop.sim.simulator import Simulator
+
+
+@pytest.fixture(scope="module")
+def robot():
+    # the integrator's properties with gains far beyond what the drives deliver
+    return unlimited_drives(load_robot())
 
 
 def _flying_state():

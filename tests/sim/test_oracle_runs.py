@@ -1,10 +1,10 @@
-"""The compiled backend against the Python one: the same runs, state for state.
+"""The compiled physics against its pure-Python oracle over whole runs, state for state.
 
-fastloop.cpp ports the Python loop operation for operation, so the two backends differ by
-round-off only: numpy/LAPACK against Eigen in the dense solves, and the libpinocchio
-build of the Python bindings against the header-only one compiled here. The tolerances
-below are a few orders of magnitude above the differences measured on these runs, and
-many below any physical effect.
+The oracle (tests/sim/oracle) does the compiled step's arithmetic operation for operation,
+so the two differ by round-off only: numpy/LAPACK against Eigen in the dense solves, and
+the libpinocchio build of the Python bindings against the header-only one compiled here.
+The tolerances below are a few orders of magnitude above the differences measured on these
+runs, and many below any physical effect. test_oracle_primitives.py compares the pieces.
 """
 
 from __future__ import annotations
@@ -12,7 +12,13 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 import pytest
-from simhelpers import posture_controller, riser_approach, standing_configuration, tilted_robot
+from oracle.simulator import OracleBackend
+from simhelpers import (
+    posture_controller,
+    riser_approach,
+    standing_configuration,
+    tilted_robot,
+)
 
 from pinhop.control.hopping import HoppingController
 from pinhop.control.interface import (
@@ -27,7 +33,7 @@ from pinhop.experiments.paper import steady_state
 from pinhop.sim import native
 from pinhop.sim.ground import GroundParameters
 from pinhop.sim.simulator import FailureCriteria, Simulator, event_driven
-from pinhop.sim.terrain import StepTerrain
+from pinhop.sim.terrain import PiecewiseLinearTerrain, StepTerrain
 
 
 class ScheduledConstant:
@@ -53,11 +59,11 @@ class ScheduledConstant:
 
 def _both(robot, make_controller, q0, v0, duration, stop=None, **options):
     results = {}
-    for backend in ("python", "native"):
+    for name, backend in (("oracle", OracleBackend()), ("compiled", "compiled")):
         sim = Simulator(robot, backend=backend, progress=False, **options)
-        results[backend] = sim.run(make_controller(), q0, v0, duration, stop=stop)
-        assert results[backend].log.meta["backend"] == backend
-    return results["python"], results["native"]
+        results[name] = sim.run(make_controller(), q0, v0, duration, stop=stop)
+        assert results[name].log.meta["backend"] == name
+    return results["oracle"], results["compiled"]
 
 
 def _assert_same_run(a, b, q_tol=1e-9, v_tol=1e-7, force_tol=1e-5):
@@ -80,13 +86,18 @@ def _assert_same_run(a, b, q_tol=1e-9, v_tol=1e-7, force_tol=1e-5):
     np.testing.assert_allclose(a.log.grf, b.log.grf, rtol=0, atol=force_tol, err_msg="grf")
     np.testing.assert_allclose(a.log.tau, b.log.tau, rtol=0, atol=force_tol, err_msg="tau")
     np.testing.assert_array_equal(a.log.zmp_valid, b.log.zmp_valid, err_msg="zmp_valid")
+    np.testing.assert_array_equal(a.log.saturated, b.log.saturated, err_msg="saturated")
 
 
 pytestmark = pytest.mark.usefixtures("native_or_skip")
 
 
 def test_native_aba_is_pinocchios(robot):
-    model = native.NativeModel(robot.model, np.zeros(0), np.zeros(1))
+    from pinhop.sim.backends.compiled import CompiledBackend
+
+    sim = Simulator(robot)
+    compiled, floor = CompiledBackend().model(sim.settings())
+    model = native.NativeRun(compiled, CompiledBackend.config(sim.settings(), floor))
     data = robot.model.createData()
     rng = np.random.default_rng(7)
     for _ in range(50):
@@ -100,7 +111,7 @@ def test_native_aba_is_pinocchios(robot):
     assert data is not None
 
 
-def test_section_4_1_hops_are_the_same_on_both_backends(robot):
+def test_section_4_1_hops_are_the_same_on_the_oracle(robot):
     config = steady_state(20)
 
     def make():
@@ -115,6 +126,7 @@ def test_section_4_1_hops_are_the_same_on_both_backends(robot):
     python, compiled = _both(robot, make, q0, v0, 9.0, stop=stop)
     assert python.ok and compiled.ok
     assert len(python.events) >= 40
+    assert not compiled.log.saturated.any()  # the paper's run stays within the drives
     # Measured over the 20 hops: q 2e-13 m, footholds 1.4e-13 m. The closed loop does not
     # amplify round-off (the steps end on the controller's phase switch, so the hop-to-hop
     # map is smooth and contracting), so a whole run agrees, not only its first hops.
@@ -138,7 +150,7 @@ def test_sliding_with_the_dense_solve_agrees():
     )
     assert a.log.foot[-1, 0] - a.log.foot[0, 0] > 0.01  # it did slide
     _assert_same_run(a, b)
-    strict = Simulator(robot, ground=ground, backend="native").run(
+    strict = Simulator(robot, ground=ground).run(
         posture_controller(robot, q0), q0, np.zeros(5), 0.5
     )
     assert strict.failure is not None and strict.failure.kind == "slipped"
@@ -169,10 +181,10 @@ def test_a_riser_strike_is_reported_alike(robot):
     _assert_same_run(a, b)
 
 
-def test_auto_picks_native_where_it_can(robot):
+def test_the_compiled_backend_runs_every_setup_and_says_why_not(robot):
     q0 = standing_configuration(robot)
     sim = Simulator(robot)
-    assert sim.backend_for(posture_controller(robot, q0)) == "native"
+    assert sim.backend_for(posture_controller(robot, q0)) == "compiled"
 
     class Plain:
         def reset(self, observation):
@@ -181,12 +193,26 @@ def test_auto_picks_native_where_it_can(robot):
         def command(self, observation):
             return JointCommand()
 
-    assert sim.backend_for(Plain()) == "python"
-    assert Simulator(robot, control_period=1e-3).backend_for(posture_controller(robot, q0)) == (
-        "python"
+    # a controller without schedules, a control period, the baseline: all compiled now
+    assert sim.backend_for(Plain()) == "compiled"
+    assert Simulator(robot, control_period=1e-3, integrator="euler").backend_for(Plain()) == (
+        "compiled"
     )
-    with pytest.raises(ConfigurationError, match="schedule"):
-        Simulator(robot, backend="native").backend_for(Plain())
+    for alias in ("auto", "native", "python"):
+        assert Simulator(robot, backend=alias).backend_for(Plain()) == "compiled"
+
+    class Bumps:  # a terrain that only answers height and slope
+        def height(self, x):
+            return 0.01 * np.sin(x)
+
+        def slope(self, x):
+            return 0.01 * np.cos(x)
+
+    bumpy = Simulator(robot, terrain=Bumps())
+    reason = bumpy.supports(Plain())
+    assert reason is not None and "profile()" in reason
+    with pytest.raises(ConfigurationError, match="profile"):
+        bumpy.run(Plain(), q0, np.zeros(5), 0.1)
     with pytest.raises(ConfigurationError, match="backend"):
         Simulator(robot, backend="fortran")
 
@@ -273,28 +299,88 @@ def test_a_schedule_is_immutable(robot):
         schedule.expires_at = 1.0
 
 
-def test_auto_runs_python_for_a_stop_condition_polled_at_every_step(robot):
+def test_a_stop_condition_polled_at_every_step_stops_at_the_first_step_past_it(robot):
     q0 = standing_configuration(robot, height=0.02)
-    sim = Simulator(robot)
     controller = posture_controller(robot, q0)
 
     def every_step(observation, events):
         return observation.time > 0.05
 
-    assert sim.backend_for(controller, every_step) == "python"
-    assert sim.backend_for(controller, event_driven(lambda o, e: False)) == "native"
-    result = sim.run(controller, q0, np.zeros(5), 1.0, stop=every_step)
-    assert result.log.meta["backend"] == "python" and result.log.t[-1] < 0.051
+    a, b = _both(robot, lambda: controller, q0, np.zeros(5), 1.0, stop=every_step)
+    assert b.log.t[-1] > 0.05 and b.log.t[-2] <= 0.05
+    _assert_same_run(a, b)
+    at_events = event_driven(lambda o, e: o.time > 0.05)
+    late = Simulator(robot).run(controller, q0, np.zeros(5), 1.0, stop=at_events)
+    assert late.log.t[-1] > 0.06  # polled at the touch-down only: later
 
 
 def test_the_compiled_model_follows_a_terrain_change(robot):
     q0 = standing_configuration(robot, height=0.1)
     results = {}
-    for backend in ("python", "native"):
+    for name, backend in (("oracle", OracleBackend()), ("compiled", "compiled")):
         sim = Simulator(robot, backend=backend)
         sim.run(posture_controller(robot, q0), q0, np.zeros(5), 0.05)  # on flat ground
-        sim.ground.terrain = StepTerrain(edges=[-0.5], heights=[0.0, 0.1])
-        results[backend] = sim.run(posture_controller(robot, q0), q0, np.zeros(5), 0.3)
+        sim.terrain = StepTerrain(edges=[-0.5], heights=[0.0, 0.1])
+        results[name] = sim.run(posture_controller(robot, q0), q0, np.zeros(5), 0.3)
     weight = robot.params.total_mass * robot.params.gravity
-    np.testing.assert_allclose(results["native"].log.grf[-1, 1], weight, rtol=1e-3)
-    _assert_same_run(results["python"], results["native"])
+    np.testing.assert_allclose(results["compiled"].log.grf[-1, 1], weight, rtol=1e-3)
+    _assert_same_run(results["oracle"], results["compiled"])
+
+
+def test_standing_on_a_slope_agrees(robot):
+    # a 5 % slope under the foot, a 10 % one further: the foot lands and the body sinks
+    # along the tilted normal
+    terrain = PiecewiseLinearTerrain([-0.2, 0.2], [-0.01, 0.01], slope_after=0.1)
+    q0 = standing_configuration(robot, height=0.02)
+    a, b = _both(robot, lambda: posture_controller(robot, q0), q0, np.zeros(5), 0.4,
+                 terrain=terrain, failure=FailureCriteria(max_slip=None))
+    touchdown = next(e for e in b.events if e.kind == 0)
+    # the touch-down is located on the sloped surface, and the robot comes to rest on it
+    assert abs(touchdown.foot[1] - terrain.height(touchdown.foot[0])) < 1e-9
+    assert terrain.slope(touchdown.foot[0]) == pytest.approx(0.05)
+    weight = robot.params.total_mass * robot.params.gravity
+    np.testing.assert_allclose(b.log.grf[-1], [0.0, weight], atol=0.02 * weight)
+    _assert_same_run(a, b)
+
+
+def test_a_plain_controller_at_a_control_period_agrees(robot):
+    q0 = standing_configuration(robot, height=0.01)
+    posture = joint_positions(q0)
+
+    class Plain:
+        def reset(self, observation):
+            pass
+
+        def command(self, observation):
+            return JointCommand(q_ref=posture, kp=3000.0, kd=100.0,
+                                ankle_torque_bounds=(-5.0, 5.0))
+
+    for period in (None, 1e-3):
+        a, b = _both(robot, Plain, q0, np.zeros(5), 0.3, control_period=period)
+        _assert_same_run(a, b)
+
+
+def test_the_explicit_baseline_agrees(robot):
+    q0 = standing_configuration(robot, height=0.01)
+    a, b = _both(robot, lambda: posture_controller(robot, q0), q0, np.zeros(5), 0.2,
+                 dt=1e-4, integrator="euler")
+    assert a.log.meta["integrator"] == b.log.meta["integrator"] == "semi-implicit-euler"
+    _assert_same_run(a, b)
+
+
+def test_saturated_drives_agree(robot):
+    # a knee ramp at 2 rad/s with stiff gains saturates the knee drive
+    q0 = standing_configuration(robot, height=1.0)
+
+    class Ramp:
+        def reset(self, observation):
+            self.q0 = joint_positions(observation.q)
+
+        def command(self, observation):
+            rate = np.array([0.0, 20.0, 0.0])
+            return JointCommand(q_ref=self.q0 + rate * observation.time, v_ref=rate,
+                                kp=2e4, kd=50.0)
+
+    a, b = _both(robot, Ramp, q0, np.zeros(5), 0.1)
+    assert b.log.saturated[:, 1].any() and not b.log.saturated[:, 0].any()
+    _assert_same_run(a, b)

@@ -1,0 +1,1 @@
+"""The slow pure-Python oracle of the compiled physics step (tests only)."""
