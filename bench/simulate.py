@@ -4,17 +4,23 @@ Runs a controller for N hops (default 20: take-off to the 20th touch-down) on th
 ground with
 
 1. the default simulator (linearly implicit steps at the default dt, contact events
-   located) on its default backend: the compiled one (``pinhop.sim.native``) when it is
-   built and the controller hands over schedules, else the Python one,
-2. the same on the Python backend (the same steps: the runs agree to round-off),
+   located; the compiled physics step, the controller handing over schedules),
+2. the same controller called at every step instead (no schedules: the cost of a Python
+   controller call and of the binding per step),
 3. the default at half the steps (convergence: how far the footfalls, step lengths and
    flight apexes move),
 4. the naive baseline: fixed-step semi-implicit Euler at dt = 1e-4 s with explicit PD and
-   ground forces, the same controller (Python backend),
+   ground forces, the same controller,
 
 and prints the real-time factors (simulated seconds per wall second, best of ``--repeat``
 runs), then one JSON object on its last line with at least ``realtime_factor``,
 ``baseline_realtime_factor`` and ``peak_rss_mb``.
+
+``--against DIR`` also times the default run and the baseline of another checkout (e.g.
+an older commit: ``git worktree add /tmp/old d2ceb7f`` with its library built by
+``PYTHONPATH=/tmp/old python -m pinhop.sim.native.build``) side by side with this one:
+both in fresh subprocesses, alternating, best of ``--repeat`` each, and prints the wall
+time ratios old / new (> 1: this checkout is faster). The section 4.1 controller only.
 
 Controllers (:data:`CONTROLLER_FACTORIES`, ``--controller``): ``steady`` (default) is the
 section 4.1 run of :class:`pinhop.control.hopping.HoppingController`; ``hop-in-place`` is a
@@ -28,11 +34,14 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import resource
+import subprocess
 import sys
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
@@ -298,11 +307,15 @@ CONTROLLER_SECONDS: dict[int, tuple[float, int]] = {}
 
 
 def run(
-    robot: Robot, factory: str, hops: int, duration: float, **simulator_options: object
+    robot: Robot, factory: str, hops: int, duration: float, schedules: bool = True,
+    **simulator_options: object,
 ) -> SimulationResult:
-    """Run a registered controller from a take-off up to its ``hops``-th touch-down."""
+    """Run a registered controller from a take-off up to its ``hops``-th touch-down.
+
+    ``schedules=False`` hides the controller's schedules: it is called at every step.
+    """
     controller, q0, v0 = CONTROLLER_FACTORIES[factory](robot, hops)
-    scheduled = callable(getattr(controller, "schedule", None))
+    scheduled = schedules and callable(getattr(controller, "schedule", None))
     timed = (TimedScheduledController if scheduled else TimedController)(controller)
     simulator = Simulator(robot, progress=False, **simulator_options)  # type: ignore[arg-type]
 
@@ -368,6 +381,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--hops", type=int, default=20)
     parser.add_argument("--repeat", type=int, default=3, help="runs per timing (best is kept)")
     parser.add_argument("--no-baseline", action="store_true", help="skip the slow baseline")
+    parser.add_argument("--against", default=None,
+                        help="a checkout to time side by side with this one (see the doc)")
     args = parser.parse_args(argv)
 
     robot = load_robot()
@@ -376,7 +391,7 @@ def main(argv: list[str] | None = None) -> int:
     fast = best_of(args.repeat, lambda: run(robot, name, args.hops, duration))
     backend = str(fast.log.meta["backend"])
     python = best_of(
-        args.repeat, lambda: run(robot, name, args.hops, duration, backend="python")
+        args.repeat, lambda: run(robot, name, args.hops, duration, schedules=False)
     )
     half = run(
         robot, name, args.hops, duration, dt_flight=DEFAULT_DT_FLIGHT / 2,
@@ -396,10 +411,10 @@ def main(argv: list[str] | None = None) -> int:
         * (fast.wall_time - CONTROLLER_SECONDS[id(fast)][0])
         / max(fast.steps, 1),
         "backend": backend,
-        "python_realtime_factor": python.realtime_factor,
-        "python_wall_s": python.wall_time,
-        "native_vs_python_speedup": python.wall_time / fast.wall_time,
-        "native_vs_python": compare(fast, python),
+        "every_step_realtime_factor": python.realtime_factor,
+        "every_step_wall_s": python.wall_time,
+        "schedules_vs_every_step_speedup": python.wall_time / fast.wall_time,
+        "schedules_vs_every_step": compare(fast, python),
         "half_step_change": compare(fast, half),
         "half_step_realtime_factor": half.realtime_factor,
     }
@@ -411,11 +426,11 @@ def main(argv: list[str] | None = None) -> int:
         f"(controller {summary['controller_wall_s']:.3f} s in {summary['controller_calls']} "
         f"calls, simulator {summary['simulator_us_per_step']:.1f} us per step)"
     )
-    moved = summary["native_vs_python"]
+    moved = summary["schedules_vs_every_step"]
     print(
-        f"implicit, python backend: {python.steps} steps, {python.wall_time:.3f} s wall, "
-        f"{python.realtime_factor:.1f}x real time (footfalls differ from the {backend} run by "
-        f"{1e3 * moved['footfall_m']:.2g} mm)"  # type: ignore[index]
+        f"implicit, controller called at every step: {python.steps} steps, "
+        f"{python.wall_time:.3f} s wall, {python.realtime_factor:.1f}x real time (footfalls "
+        f"differ from the run on schedules by {1e3 * moved['footfall_m']:.2g} mm)"  # type: ignore[index]
     )
     change = summary["half_step_change"]
     print(
@@ -438,9 +453,88 @@ def main(argv: list[str] | None = None) -> int:
         )
     else:
         summary["baseline_realtime_factor"] = None
+    if args.against is not None:
+        summary["side_by_side"] = side_by_side(Path(args.against), args.hops, args.repeat,
+                                               not args.no_baseline)
     summary["peak_rss_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
     print(json.dumps(summary, sort_keys=True))
     return 0
+
+
+#: Times the section 4.1 run (and the baseline) with the API that old and new pinhop share;
+#: run in a subprocess with the checkout to time first on PYTHONPATH.
+_MEASURE = """
+import json, sys, time
+from pinhop.control.hopping import HoppingController
+from pinhop.experiments.paper import steady_state
+from pinhop.model.robot import load_robot
+from pinhop.sim.log import TOUCHDOWN
+from pinhop.sim.simulator import Simulator, event_driven
+import pinhop
+hops, baseline = int(sys.argv[1]), sys.argv[2] == "1"
+robot = load_robot()
+config = steady_state(hops=hops)
+out = {"pinhop": pinhop.__file__}
+for key, options in (("default", {}), ("baseline", {"dt": 1e-4, "integrator": "euler"})):
+    if key == "baseline" and not baseline:
+        continue
+    controller = HoppingController(robot, list(config.hops), config.controller)
+    q0, v0 = controller.initial_state()
+    seen = [0]
+
+    @event_driven
+    def stop(observation, events):
+        return sum(1 for e in events if e.kind == TOUCHDOWN) >= hops
+
+    sim = Simulator(robot, progress=False, **options)
+    start = time.perf_counter()
+    result = sim.run(controller, q0, v0, 0.5 * (hops + 2), stop=stop)
+    wall = time.perf_counter() - start
+    feet = [list(map(float, e.foot)) for e in result.events if e.kind == TOUCHDOWN]
+    out[key] = {"wall_s": wall, "steps": result.steps, "backend": result.log.meta.get("backend"),
+                "footfalls": feet}
+print(json.dumps(out))
+"""
+
+
+def _measure(checkout: Path | None, hops: int, baseline: bool) -> dict:
+    env = dict(os.environ)
+    if checkout is not None:
+        env["PYTHONPATH"] = str(checkout) + os.pathsep + env.get("PYTHONPATH", "")
+    done = subprocess.run(
+        [sys.executable, "-c", _MEASURE, str(hops), "1" if baseline else "0"],
+        capture_output=True, text=True, env=env, cwd=str(checkout or Path.cwd()), check=False,
+    )
+    if done.returncode != 0:
+        raise SystemExit(f"timing {checkout or 'this checkout'} failed:\n{done.stderr[-2000:]}")
+    return json.loads(done.stdout.strip().splitlines()[-1])
+
+
+def side_by_side(old: Path, hops: int, repeat: int, baseline: bool) -> dict:
+    """Wall times of ``old`` and this checkout, alternating, best of ``repeat`` each."""
+    here = Path(__file__).resolve().parent.parent
+    runs: dict[str, list[dict]] = {"old": [], "new": []}
+    for _ in range(max(1, repeat)):
+        runs["old"].append(_measure(old, hops, baseline))
+        runs["new"].append(_measure(here, hops, baseline))
+    out: dict[str, object] = {"old": str(old)}
+    for key in ("default", "baseline") if baseline else ("default",):
+        best = {side: min(r[key]["wall_s"] for r in runs[side]) for side in runs}
+        old_feet = np.array(runs["old"][0][key]["footfalls"])
+        new_feet = np.array(runs["new"][0][key]["footfalls"])
+        n = min(len(old_feet), len(new_feet))
+        moved = float(np.abs(old_feet[:n] - new_feet[:n]).max()) if n else math.nan
+        out[key] = {"old_wall_s": best["old"], "new_wall_s": best["new"],
+                    "ratio_old_over_new": best["old"] / best["new"],
+                    "old_backend": runs["old"][0][key]["backend"],
+                    "new_backend": runs["new"][0][key]["backend"],
+                    "steps": [runs["old"][0][key]["steps"], runs["new"][0][key]["steps"]],
+                    "footfall_change_m": moved}
+        print(f"side by side ({key}, best of {repeat}): old {best['old']:.3f} s "
+              f"({out[key]['old_backend']}), new {best['new']:.3f} s "  # type: ignore[index]
+              f"({out[key]['new_backend']}): ratio old/new {best['old'] / best['new']:.2f}, "  # type: ignore[index]
+              f"footfalls moved {moved:.2e} m")
+    return out
 
 
 if __name__ == "__main__":

@@ -62,6 +62,7 @@ class StopCondition:
         self.polling = polling
 
     def __call__(self, observation: Any, events: Sequence[Any]) -> Verdict:
+        """The condition's answer for ``observation`` and the ``events`` so far."""
         return self.condition(observation, events)
 
     def __repr__(self) -> str:

@@ -43,14 +43,13 @@ def _run(config: ExperimentConfig, backend: str = "auto"):
     return run_experiment(config, progress=False, backend=backend)
 
 
-# Both backends must pass the section 4.1 acceptance on their own (they agree to round-off,
-# tests/sim/test_native.py, so this guards the selection and the Python reference path).
-@pytest.fixture(scope="module", params=["native", "python"])
-def steady(request):
-    if request.param == "native":
-        require_native()
-    result = _run(steady_state(STEADY_HOPS), request.param)
-    assert result.simulation.log.meta["backend"] == request.param
+# The section 4.1 acceptance on the one (compiled) physics; its pure-Python oracle gives the
+# same run to round-off (tests/sim/test_oracle_runs.py).
+@pytest.fixture(scope="module")
+def steady():
+    require_native()
+    result = _run(steady_state(STEADY_HOPS))
+    assert result.simulation.log.meta["backend"] == "compiled"
     return result
 
 

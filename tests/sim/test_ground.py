@@ -2,10 +2,9 @@ import math
 
 import numpy as np
 import pytest
-
-from pinhop.errors import ConfigurationError
 from oracle.ground import GroundModel
 
+from pinhop.errors import ConfigurationError
 from pinhop.sim.ground import GroundParameters
 from pinhop.sim.simulator import Simulator
 

@@ -172,8 +172,6 @@ def test_event_location(robot):
         v = rng.normal(scale=0.1, size=5)
         v[:2] = 0.0
         foot, velocity = foot_state(q, v)
-        up = np.array([-math.sin(math.atan2(q[3], q[2])), 0.0])  # unused direction helper
-        del up
         # the foot's velocity along the world normal: down for a touch-down, up for a take-off
         c, s = float(q[2]), float(q[3])
         world = np.array([0.0, -0.8 if touchdown else 0.4])
@@ -198,7 +196,7 @@ def test_event_location(robot):
         end = value(oracle.advance(step))
         if end <= 0.0:
             continue
-        want = locate_root(lambda s: value(oracle.advance(s)), step, start, end)
+        want = locate_root(lambda s, o=oracle: value(o.advance(s)), step, start, end)
         code = ENUMS["EVENT_TOUCHDOWN" if touchdown else "EVENT_TAKEOFF"]
         got = run.locate(_state(q, v, mode=mode), _law_vector(law), step, code)
         assert got is not None

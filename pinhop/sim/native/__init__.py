@@ -333,8 +333,12 @@ class NativeRun:
 
     def ground_force(self, foot: np.ndarray, velocity: np.ndarray, anchor: np.ndarray
                      ) -> np.ndarray:
-        """(fx, fy, normal, tangential, penetration, normal_trial, tangential_trial,
-        sliding, nx, ny, tx, ty) of the ground at a foot state."""
+        """The ground at a foot state.
+
+        Returns:
+            (fx, fy, normal, tangential, penetration, normal_trial, tangential_trial,
+            sliding, nx, ny, tx, ty).
+        """
         out = np.zeros(12)
         arrays = [np.ascontiguousarray(a, dtype=float) for a in (foot, velocity, anchor)]
         self.lib.ph_ground_force(self.handle, *(dptr(a) for a in arrays), dptr(out))

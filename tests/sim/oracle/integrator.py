@@ -85,6 +85,7 @@ import pinocchio as pin
 
 from pinhop.errors import SimulationError
 from pinhop.sim.inertia import effective_inertia_floor
+
 from .ground import ContactLinearization
 
 

@@ -25,14 +25,14 @@ from pinhop.errors import PinhopError, SimulationError
 from pinhop.sim.backends.compiled import drive_limits
 from pinhop.sim.log import TAKEOFF, TOUCHDOWN, ContactEvent, FailureReport, LogRecorder
 from pinhop.sim.native.layout import ENUMS
+from pinhop.sim.setup import DIVERGED_SPEED as _DIVERGED_SPEED
 from pinhop.sim.setup import (
-    DIVERGED_SPEED as _DIVERGED_SPEED,
     EVENT_TOLERANCE,
-    RISER_DEPTH as _RISER_DEPTH,
     SimulationResult,
     SimulationSettings,
     failure_report,
 )
+from pinhop.sim.setup import RISER_DEPTH as _RISER_DEPTH
 from pinhop.sim.stop import StopCondition, verdict
 
 from .ground import GroundModel
@@ -238,7 +238,7 @@ class _Run:
 
     def check(self, torque: np.ndarray) -> FailureReport | None:
         """The first failure criterion the current row violates, if any."""
-        crit, q, t = self.criteria, self.q, self.t
+        crit, q = self.criteria, self.q
         q0, q1, c1, s1, q4, q5 = q.tolist()
         speed = max(map(abs, self.v.tolist()))
         if not (math.isfinite(q0 + q1 + c1 + s1 + q4 + q5) and speed < _DIVERGED_SPEED):
