@@ -6,9 +6,11 @@ Runs inside ``pip install`` (hatchling's custom build hook). The compiler logic 
 * A regular wheel carries the compiled library and is tagged for this platform.
 * An editable install (``pip install -e .``, what ``make install`` does) writes the library
   next to its source in the checkout, where the editable package imports it from.
+* The build generates the C++ header of the boundary from ``pinhop/sim/native/layout.py``
+  into its temporary build directory (never into the checkout).
 * Without a C++17 compiler or the headers the build goes on without the library (pinhop
-  then runs its Python backend, ~10x slower) unless ``PINHOP_REQUIRE_NATIVE=1``, which makes
-  it an error (``.ci/run`` sets it).
+  then cannot simulate: ``Simulator.run`` says why) unless ``PINHOP_REQUIRE_NATIVE=1``,
+  which makes it an error (``.ci/run`` sets it).
 """
 
 from __future__ import annotations
@@ -56,8 +58,8 @@ class NativeBuildHook(BuildHookInterface):
             if required:
                 raise
             print(
-                f"pinhop: WARNING: the native backend was not built ({exc}); pinhop will "
-                "run its Python backend",
+                f"pinhop: WARNING: the compiled physics step was not built ({exc}); pinhop "
+                "will not simulate until it is (python -m pinhop.sim.native.build)",
                 file=sys.stderr,
             )
             return

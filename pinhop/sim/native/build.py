@@ -5,7 +5,7 @@ Used by the wheel's build hook (``hatch_build.py`` at the repository root, run b
 library is header-only Pinocchio (no link against ``libpinocchio``): it needs a C++17
 compiler, the headers of Pinocchio and Boost (shipped in the ``pin`` wheel's
 ``cmeel.prefix``) and of Eigen (the ``cmeel-eigen`` wheel). Without them the build fails
-with a message naming what is missing, and pinhop runs on its Python backend.
+with a message naming what is missing, and pinhop cannot simulate until it is built.
 
 This module must stay importable on its own (the build hook loads it by path, before pinhop
 is installed): standard library only.
@@ -45,7 +45,7 @@ class NativeBuildError(RuntimeError):
 
 
 #: Compiler flags (besides the includes). No floating-point contraction: the library must
-#: do the Python backend's arithmetic operation for operation (FMA would round differently).
+#: do the Python oracle's arithmetic operation for operation (FMA would round differently).
 FLAGS = ("-O2", "-std=c++17", "-fPIC", "-shared", "-fvisibility=hidden", "-ffp-contract=off")
 
 
