@@ -252,6 +252,11 @@ class LogRecorder:
         return self._flushed + self._size
 
     @property
+    def capacity(self) -> int:
+        """Rows the buffers hold before they grow (at most ``chunk_rows`` with a sink)."""
+        return self._capacity
+
+    @property
     def buffered(self) -> int:
         """Rows currently held in the buffers (not yet handed to a sink)."""
         return self._size

@@ -120,7 +120,7 @@ def test_a_recorder_with_a_sink_streams_chunks_and_keeps_memory_bounded(robot):
     ]
     assert streamed.failure is None and streamed.log.meta["steps"] == reference.steps
     assert all(len(c["t"]) == 1000 for c in chunks[:-1]) and 0 < len(chunks[-1]["t"]) <= 1000
-    assert recorder.buffered == 0 and recorder._capacity <= 1000  # bounded buffers
+    assert recorder.buffered == 0 and recorder.capacity <= 1000  # bounded buffers
     for key in ("t", "q", "v", "tau", "phase", "com", "vcom", "mu_G", "foot", "grf", "zmp",
                 "zmp_valid", "saturated"):
         joined = np.concatenate([c[key] for c in chunks])
@@ -146,6 +146,21 @@ def test_the_compiled_loop_returns_at_every_chunk_boundary(robot):
     assert len(calls) >= rows // 100  # once per chunk at least (and at the events)
     gaps = np.diff(np.searchsorted(result.log.t, calls))
     assert gaps.max() <= 100
+
+
+def test_the_saturation_flags_survive_the_file_and_old_files_load(tmp_path, robot):
+    result = _steady(robot, hops=1)
+    log = dataclasses.replace(result.log, saturated=np.tile([False, True, False],
+                                                            (len(result.log), 1)))
+    path = log.save(tmp_path / "run.npz")
+    from pinhop.sim.log import SimulationLog
+
+    np.testing.assert_array_equal(SimulationLog.load(path).saturated, log.saturated)
+    arrays = dict(np.load(path))
+    del arrays["saturated"]  # a log written before the column existed
+    np.savez(tmp_path / "old.npz", **arrays)
+    old = SimulationLog.load(tmp_path / "old.npz")
+    assert old.saturated.shape == (len(log), 3) and not old.saturated.any()
 
 
 def test_a_recorder_rejects_a_bad_chunk_size():
