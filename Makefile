@@ -9,7 +9,7 @@ PYTHON ?= $(shell command -v python3.11 2>/dev/null || command -v python3)
 
 install: $(VENV)/.installed
 
-$(VENV)/.installed: pyproject.toml hatch_build.py pinhop/sim/native/fastloop.cpp pinhop/sim/native/build.py
+$(VENV)/.installed: pyproject.toml hatch_build.py pinhop/sim/native/fastloop.cpp pinhop/sim/native/build.py pinhop/sim/native/layout.py
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --upgrade pip
 	$(PY) -m pip install -e ".[test]"

@@ -213,6 +213,7 @@ class _Run:
         self.log = native.PhLog()
         self._log_t: np.ndarray | None = None
         self._held: Any = None  # the schedule or command in self.source (kept alive)
+        self._rows: np.ndarray | None = None
         self.schedule = _schedule_of(controller)
 
     # -- state -------------------------------------------------------------------------
@@ -245,7 +246,8 @@ class _Run:
             src.start, src.step, src.duration = item.start, table.step, table.duration
             src.valid_until = item.expires_at
             src.n = rows.shape[0]
-            src.rows = native.address(np.ascontiguousarray(rows))
+            self._rows = np.ascontiguousarray(rows, dtype=np.float64)  # alive while held
+            src.rows = native.address(self._rows)
             src.kp[:] = item.kp.tolist()
             src.kd[:] = item.kd.tolist()
             window = item.zmp_window
