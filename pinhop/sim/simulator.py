@@ -32,7 +32,9 @@ time amplifies sub-millimetre errors of the foot height. Steps also end on the i
 :class:`~pinhop.control.interface.ScheduledController`'s schedule expires (the switch from a
 stance to the next flight), so that switch is not quantised to the step grid (quantised, it
 made the closed loop amplify round-off ~30x per hop). A step costs about 1.5 us compiled;
-a controller without schedules adds its own cost and about 3 us of binding per call.
+a controller without schedules adds its own cost and about 8 us of binding per call
+(measured: 9.7 us per step with a constant command, against 51 us on the former Python
+loop).
 
 Contact and the massless foot
 -----------------------------

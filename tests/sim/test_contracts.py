@@ -210,6 +210,7 @@ def test_the_compiled_boundary_matches_layout_field_by_field():
     built = native.compiled_fields(lib)
     assert len(built) == sum(len(f) for f in layout.STRUCTS.values())
     assert ("PhState", "q", native.PhState.q.offset, "f64", 6) in built
+    assert native.compiled_enums(lib) == layout.ENUMS  # every enum, as compiled
 
 
 def test_a_field_moved_on_one_side_is_refused(monkeypatch):

@@ -16,7 +16,7 @@ failure messages and the log. ``ph_run`` steps until something needs Python:
 
 A :class:`~pinhop.control.interface.ScheduledController` therefore runs whole phases in
 C++ (about 1.5 us per step); any other controller is called at each control instant (its
-cost plus about 3 us of binding per call).
+cost plus about 8 us of binding per call).
 """
 
 from __future__ import annotations
@@ -209,6 +209,10 @@ class _Run:
         self.recorder = recorder
         self.stop = stop
         self.state = native.PhState()
+        # numpy views of the state's arrays (the library writes them in place)
+        self._q = np.ctypeslib.as_array(self.state.q)
+        self._v = np.ctypeslib.as_array(self.state.v)
+        self._force = np.ctypeslib.as_array(self.state.force)
         self.source = native.PhSource()
         self.log = native.PhLog()
         self._log_t: np.ndarray | None = None
@@ -219,19 +223,19 @@ class _Run:
     # -- state -------------------------------------------------------------------------
 
     def observe(self) -> Observation:
-        """The observation of the current state."""
+        """The observation of the current state (copies: the state changes in place)."""
         st = self.state
-        q = np.ctypeslib.as_array(st.q).copy()
-        v = np.ctypeslib.as_array(st.v).copy()
+        q = self._q.copy()
+        v = self._v.copy()
         q.flags.writeable = False
         v.flags.writeable = False
         foot = q[:2].copy()
         if st.mode != _FLIGHT:
-            zmp = None if math.isnan(st.last_zmp) else float(st.last_zmp)
-            info = ContactInfo(True, foot, np.array([st.force[0], st.force[1]]), zmp)
+            zmp = st.last_zmp
+            info = ContactInfo(True, foot, self._force.copy(), None if zmp != zmp else zmp)
         else:
             info = ContactInfo(False, foot, _NO_FORCE, None)
-        return Observation(float(st.t), q, v, info)
+        return Observation(st.t, q, v, info)
 
     def _set_source(self, item: Any) -> None:
         """Put a schedule or a command into the source and mark it fresh."""

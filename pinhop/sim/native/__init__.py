@@ -64,8 +64,8 @@ def _declare(lib: ctypes.CDLL) -> None:
     lib.ph_field.restype = i
     lib.ph_struct.argtypes = [i, ctypes.POINTER(cp), ctypes.POINTER(ctypes.c_long)]
     lib.ph_struct.restype = i
-    lib.ph_enum_check.argtypes = [cp]
-    lib.ph_enum_check.restype = i
+    lib.ph_enum.argtypes = [i, ctypes.POINTER(cp), ctypes.POINTER(i)]
+    lib.ph_enum.restype = i
     lib.ph_model_new.argtypes = [ctypes.POINTER(i), p, p, p, i, p, p, p, p]
     lib.ph_model_new.restype = vp
     lib.ph_model_free.argtypes = [vp]
@@ -140,13 +140,24 @@ def boundary_mismatch(lib: ctypes.CDLL) -> str | None:
         index += 1
     if index != len(STRUCTURES):
         return f"the library has {index} structures, layout.py {len(STRUCTURES)}"
-    for enum in ("R_END", "R_EVENT", "R_EXPIRED", "R_FAILED", "R_BUFFER", "R_RECORDED",
-                 "R_CONTROL", "R_ERROR", "FLIGHT", "LOADED", "UNLOADED", "EVENT_TOUCHDOWN",
-                 "EVENT_TAKEOFF", "FAILURE_RISER", "SOURCE_COMMAND", "INTEGRATOR_EULER"):
-        value = lib.ph_enum_check(enum.encode())
-        if value != layout.ENUMS[enum]:
-            return f"enum {enum} is {value} in the library, {layout.ENUMS[enum]} in layout.py"
+    enums = compiled_enums(lib)
+    if enums != layout.ENUMS:
+        for enum in sorted(set(enums) | set(layout.ENUMS)):
+            if enums.get(enum) != layout.ENUMS.get(enum):
+                return (f"enum {enum} is {enums.get(enum)} in the library, "
+                        f"{layout.ENUMS.get(enum)} in layout.py")
     return None
+
+
+def compiled_enums(lib: ctypes.CDLL) -> dict[str, int]:
+    """The library's enums (return codes, modes, event kinds, failures) by name."""
+    out = {}
+    name, value = ctypes.c_char_p(), ctypes.c_int()
+    index = 0
+    while lib.ph_enum(index, ctypes.byref(name), ctypes.byref(value)):
+        out[name.value.decode()] = value.value  # type: ignore[union-attr]
+        index += 1
+    return out
 
 
 @functools.cache

@@ -895,18 +895,12 @@ PH_API int ph_struct(int i, const char** name, long* size) {
   *size = kPhStructs[i].size;
   return 1;
 }
-PH_API int ph_enum_check(const char* name) {
-  // the value of a few enums as compiled, for the loader (-1000: unknown name)
-  struct { const char* n; int v; } table[] = {
-      {"R_END", R_END}, {"R_EVENT", R_EVENT}, {"R_EXPIRED", R_EXPIRED},
-      {"R_FAILED", R_FAILED}, {"R_BUFFER", R_BUFFER}, {"R_RECORDED", R_RECORDED},
-      {"R_CONTROL", R_CONTROL}, {"R_ERROR", R_ERROR}, {"FLIGHT", FLIGHT},
-      {"LOADED", LOADED}, {"UNLOADED", UNLOADED}, {"EVENT_TOUCHDOWN", EVENT_TOUCHDOWN},
-      {"EVENT_TAKEOFF", EVENT_TAKEOFF}, {"FAILURE_RISER", FAILURE_RISER},
-      {"SOURCE_COMMAND", SOURCE_COMMAND}, {"INTEGRATOR_EULER", INTEGRATOR_EULER}};
-  for (const auto& e : table)
-    if (std::strcmp(e.n, name) == 0) return e.v;
-  return -1000;
+// Enum i of the generated table as compiled (0 past the end).
+PH_API int ph_enum(int i, const char** name, int* value) {
+  if (i < 0 || i >= kPhEnumCount) return 0;
+  *name = kPhEnums[i].name;
+  *value = kPhEnums[i].value;
+  return 1;
 }
 
 // joints: 3 entries of (parent, type: 0 planar / 1 revolute Z); placements: 3 x 12 (R

@@ -181,7 +181,7 @@ def describe() -> list[tuple[str, str, str, int]]:
 
 
 def header() -> str:
-    """The C++ header ``ph_layout.h`` (structures, enums and the field table)."""
+    """The C++ header ``ph_layout.h`` (structures, enums, and tables of both for the loader)."""
     lines = [
         "// Generated from pinhop/sim/native/layout.py by pinhop/sim/native/build.py: do not edit.",
         "#pragma once",
@@ -216,5 +216,11 @@ def header() -> str:
         lines.append(f'  {{"{struct}", static_cast<long>(sizeof({struct}))}},')
     lines.append("};")
     lines.append(f"static const int kPhStructCount = {len(STRUCTS)};")
+    lines.append("struct PhEnumInfo { const char* name; int value; };")
+    lines.append("static const PhEnumInfo kPhEnums[] = {")
+    for name in ENUMS:
+        lines.append(f'  {{"{name}", {name}}},')
+    lines.append("};")
+    lines.append(f"static const int kPhEnumCount = {len(ENUMS)};")
     lines.append("")
     return "\n".join(lines)
