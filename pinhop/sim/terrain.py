@@ -3,8 +3,10 @@
 The ground force acts along the terrain's normal at the foot: :meth:`Terrain.height` and
 :meth:`Terrain.slope` describe it, :func:`surface_frame` turns the slope into the unit
 normal and tangent. The compiled step evaluates terrains that describe themselves as a
-piecewise-linear :class:`TerrainProfile` (:meth:`profile`): :class:`FlatTerrain`,
-:class:`StepTerrain` and :class:`PiecewiseLinearTerrain` do. On a :class:`StepTerrain` the
+piecewise-linear :class:`TerrainProfile` (:meth:`profile`) in C++: :class:`FlatTerrain`,
+:class:`StepTerrain` and :class:`PiecewiseLinearTerrain` do. Any other terrain (anything with
+``height`` and ``slope``) is called back from C++: measured 7.9 against 2.8 us per step
+for a robot standing on it. On a :class:`StepTerrain` the
 risers (vertical faces) are not contact surfaces: a foot that reaches one in flight is
 reported by the simulator as a failure.
 """

@@ -201,20 +201,51 @@ def test_the_compiled_backend_runs_every_setup_and_says_why_not(robot):
     for alias in ("auto", "native", "python"):
         assert Simulator(robot, backend=alias).backend_for(Plain()) == "compiled"
 
-    class Bumps:  # a terrain that only answers height and slope
-        def height(self, x):
-            return 0.01 * np.sin(x)
+    assert Simulator(robot, terrain=Bumps()).supports(Plain()) is None  # any terrain
 
-        def slope(self, x):
-            return 0.01 * np.cos(x)
+    class Nothing:
+        pass
 
-    bumpy = Simulator(robot, terrain=Bumps())
-    reason = bumpy.supports(Plain())
-    assert reason is not None and "profile()" in reason
-    with pytest.raises(ConfigurationError, match="profile"):
-        bumpy.run(Plain(), q0, np.zeros(5), 0.1)
+    nowhere = Simulator(robot, terrain=Nothing())
+    reason = nowhere.supports(Plain())
+    assert reason is not None and "height(x)" in reason
+    with pytest.raises(ConfigurationError, match="height"):
+        nowhere.run(Plain(), q0, np.zeros(5), 0.1)
     with pytest.raises(ConfigurationError, match="backend"):
         Simulator(robot, backend="fortran")
+
+
+class Bumps:
+    """A terrain that only answers height and slope (no profile: evaluated by callbacks)."""
+
+    def height(self, x):
+        return 0.01 * np.sin(5.0 * x)
+
+    def slope(self, x):
+        return 0.05 * np.cos(5.0 * x)
+
+
+def test_any_terrain_runs_through_callbacks_and_agrees(robot):
+    q0 = standing_configuration(robot, height=0.03)
+    q0[0] = 0.1
+    a, b = _both(robot, lambda: posture_controller(robot, q0), q0, np.zeros(5), 0.3,
+                 terrain=Bumps(), failure=FailureCriteria(max_slip=None))
+    touchdown = next(e for e in b.events if e.kind == 0)
+    assert abs(touchdown.foot[1] - Bumps().height(touchdown.foot[0])) < 1e-9
+    _assert_same_run(a, b)
+
+
+def test_a_terrain_that_raises_stops_the_run_with_its_error(robot):
+    class Broken(Bumps):
+        def height(self, x):
+            raise ValueError("no map here")
+
+    q0 = standing_configuration(robot, height=0.03)
+    from pinhop.errors import SimulationError
+
+    with pytest.raises(SimulationError, match="no map here"):
+        Simulator(robot, terrain=Broken()).run(posture_controller(robot, q0), q0,
+                                               np.zeros(5), 0.1)
 
 
 def test_a_stale_library_is_refused(monkeypatch):

@@ -108,10 +108,9 @@ class CompiledBackend:
         reason = native.unavailable_reason()
         if reason is not None:
             return reason
-        profile = getattr(settings.terrain, "profile", None)
-        if not callable(profile):
-            return (f"the terrain {type(settings.terrain).__name__} does not describe itself as "
-                    "a piecewise-linear profile (a profile() method, see pinhop.sim.terrain)")
+        terrain = settings.terrain
+        if not all(callable(getattr(terrain, name, None)) for name in ("height", "slope")):
+            return f"the terrain {terrain!r} has no height(x) and slope(x)"
         model = settings.robot.model
         kinds = [model.joints[j].shortname() for j in range(1, model.njoints)]
         if kinds != ["JointModelPlanar", "JointModelRZ", "JointModelRZ"]:
@@ -121,16 +120,32 @@ class CompiledBackend:
         return None
 
     def model(self, settings: SimulationSettings) -> tuple[native.NativeModel, np.ndarray]:
-        """The compiled model of the setup's robot and terrain, and its inertia floor."""
-        profile = settings.terrain.profile()  # type: ignore[attr-defined]
-        pieces = [np.asarray(getattr(profile, name), dtype=float)
-                  for name in ("edges", "ref", "base", "slope")]
-        key = native.model_key(settings.robot.model, pieces)
+        """The compiled model of the setup's robot and terrain, and its inertia floor.
+
+        A terrain with a :meth:`~pinhop.sim.terrain.FlatTerrain.profile` (flat, steps,
+        piecewise linear) is compiled as its pieces; any other is evaluated through
+        callbacks of its ``height`` and ``slope`` (about 3x slower per step).
+        """
+        terrain = settings.terrain
+        profile = getattr(terrain, "profile", None)
+        callback = None
+        if callable(profile):
+            shape = profile()
+            pieces = [np.asarray(getattr(shape, name), dtype=float)
+                      for name in ("edges", "ref", "base", "slope")]
+            key = native.model_key(settings.robot.model, pieces)
+        else:
+            # the cache holds the terrain, so its id is not reused while cached
+            pieces = [np.zeros(0), np.zeros(1), np.zeros(1), np.zeros(1)]
+            key = (*native.model_key(settings.robot.model, pieces), "callback", id(terrain))
+            callback = terrain
         cached = self._models.get(key)
         if cached is None:
             if len(self._models) >= self._CACHE_SIZE:
                 self._models.pop(next(iter(self._models)))
-            cached = (native.NativeModel(settings.robot.model, *pieces),
+            edges, ref, base, slope = pieces
+            cached = (native.NativeModel(settings.robot.model, edges, ref, base, slope,
+                                         terrain=callback),
                       effective_inertia_floor(settings.robot.model))
             self._models[key] = cached
         return cached
@@ -339,6 +354,12 @@ class _Run:
             self._log_pointers()
             code = lib.ph_run(handle, state, source, log, end)
             recorder.commit(st.log_size)
+            errors = self.native.model.callback_errors
+            if errors:
+                raised = errors[0]
+                errors.clear()
+                message = f"the terrain's height or slope raised {raised!r}"
+                raise SimulationError(message) from raised
             if code == _R_BUFFER:
                 if polling is Polling.AT_CHUNKS and stop is not None:
                     now, end = verdict(stop(self.observe(), events), end)

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import ctypes
 import functools
+import math
 from collections.abc import Sequence
 
 import numpy as np
@@ -52,6 +53,8 @@ PhLog = _structure("PhLog")
 STRUCTURES = {"PhConfig": PhConfig, "PhState": PhState, "PhSource": PhSource, "PhLog": PhLog}
 
 _double_p = ctypes.POINTER(ctypes.c_double)
+#: A terrain callback, ``double f(double x)`` (height or slope).
+TERRAIN_FN = ctypes.CFUNCTYPE(ctypes.c_double, ctypes.c_double)
 
 
 def _declare(lib: ctypes.CDLL) -> None:
@@ -70,6 +73,8 @@ def _declare(lib: ctypes.CDLL) -> None:
     lib.ph_model_new.restype = vp
     lib.ph_model_free.argtypes = [vp]
     lib.ph_model_free.restype = None
+    lib.ph_model_terrain_callbacks.argtypes = [vp, TERRAIN_FN, TERRAIN_FN]
+    lib.ph_model_terrain_callbacks.restype = None
     lib.ph_run_new.argtypes = [vp]
     lib.ph_run_new.restype = vp
     lib.ph_run_free.argtypes = [vp]
@@ -246,6 +251,10 @@ class NativeModel:
         ref: Reference abscissa of each piece [m] (n).
         base: Height of each piece at its reference abscissa [m] (n).
         slope: Slope of each piece [-] (n).
+        terrain: Optional terrain with ``height(x)`` and ``slope(x)`` evaluated through
+            callbacks instead of the pieces (any profile; a Python call per evaluation).
+            An exception it raises is kept in :attr:`callback_errors` (the run raises it
+            when the library returns) and the callback answers NaN.
 
     Raises:
         NativeUnavailable: The library is missing, or the model is not of that shape.
@@ -258,8 +267,11 @@ class NativeModel:
         ref: np.ndarray,
         base: np.ndarray,
         slope: np.ndarray,
+        terrain: object = None,
     ) -> None:
         self.lib = load()
+        #: Exceptions raised by the terrain's callbacks, oldest first.
+        self.callback_errors: list[Exception] = []
         kinds = [model.joints[j].shortname() for j in range(1, model.njoints)]
         if kinds != ["JointModelPlanar", "JointModelRZ", "JointModelRZ"]:
             raise NativeUnavailable(
@@ -294,6 +306,23 @@ class NativeModel:
         if not handle:
             raise NativeUnavailable("the native library could not build the model")
         self.handle: int | None = handle
+        self._callbacks: tuple[object, ...] = ()
+        if terrain is not None:
+            errors = self.callback_errors
+
+            def wrap(fn):  # noqa: ANN001, ANN202 - a ctypes callback
+                def call(x: float) -> float:
+                    try:
+                        return float(fn(x))
+                    except Exception as exc:  # noqa: BLE001 - re-raised by the run
+                        errors.append(exc)
+                        return math.nan
+
+                return TERRAIN_FN(call)
+
+            height, slope_fn = wrap(terrain.height), wrap(terrain.slope)  # type: ignore[attr-defined]
+            self._callbacks = (terrain, height, slope_fn)  # alive as long as the model
+            self.lib.ph_model_terrain_callbacks(handle, height, slope_fn)
 
     def __del__(self) -> None:
         handle = getattr(self, "handle", None)

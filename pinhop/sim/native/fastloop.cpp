@@ -84,18 +84,26 @@ double py_mod(double a, double b) {
 double wrap_angle(double a) { return py_mod(a + kPi, 2.0 * kPi) - kPi; }
 double clamp01(double x) { return std::min(std::max(x, 0.0), 1.0); }
 
+typedef double (*TerrainFn)(double);
+
 // A piecewise-linear height profile: piece i (between edges[i-1] and edges[i], the
-// right-hand piece at an edge) is h(x) = base[i] + slope[i] (x - ref[i]).
+// right-hand piece at an edge) is h(x) = base[i] + slope[i] (x - ref[i]). Or any profile
+// through two callbacks (height, slope) into Python: general, and about 3x slower.
 struct Terrain {
   std::vector<double> edges, ref, base, slope;
+  TerrainFn fn_height = nullptr, fn_slope = nullptr;
   size_t piece(double x) const {
     return static_cast<size_t>(std::upper_bound(edges.begin(), edges.end(), x) - edges.begin());
   }
   double height(double x) const {
+    if (fn_height != nullptr) return fn_height(x);
     size_t i = piece(x);
     return base[i] + slope[i] * (x - ref[i]);
   }
-  double slope_at(double x) const { return slope[piece(x)]; }
+  double slope_at(double x) const {
+    if (fn_slope != nullptr) return fn_slope(x);
+    return slope[piece(x)];
+  }
 };
 
 struct Frame { double nx, ny, tx, ty; };
@@ -941,6 +949,13 @@ PH_API void* ph_model_new(const int* joints, const double* placements, const dou
   }
 }
 PH_API void ph_model_free(void* model) { delete static_cast<PhModel*>(model); }
+
+// A terrain given by callbacks instead of its pieces (set once, before any run).
+PH_API void ph_model_terrain_callbacks(void* model, TerrainFn height, TerrainFn slope) {
+  PhModel* pm = static_cast<PhModel*>(model);
+  pm->terrain.fn_height = height;
+  pm->terrain.fn_slope = slope;
+}
 
 PH_API void* ph_run_new(void* model) {
   try {
