@@ -104,3 +104,10 @@ def test_linearization_matches_finite_differences():
                 predicted = lin.force - lin.stiffness @ dp - lin.damping @ du
             # the stick and slip laws are linear in (p, u) on flat ground: round-off only
             np.testing.assert_allclose(predicted, actual, rtol=1e-10, atol=1e-9)
+
+
+def test_a_ground_for_a_mass_rejects_a_bad_mass():
+    with pytest.raises(ConfigurationError, match="mass"):
+        GroundParameters().for_mass(0.0)
+    assert GroundParameters(damping=10.0).for_mass(5.0).damping == 10.0
+    assert GroundParameters.critically_damped(4e5).damping is None  # resolved by the robot
