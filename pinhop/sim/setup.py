@@ -14,6 +14,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+import pinocchio as pin
 
 from pinhop.errors import SimulationError
 from pinhop.model.robot import Robot
@@ -186,3 +187,20 @@ def failure_report(
     else:
         reason = f"failure code {code}"
     return FailureReport(float(time), kind, reason)
+
+
+def drive_limits(model: pin.Model) -> tuple[np.ndarray, np.ndarray]:
+    """Torque and speed limits of (ankle, knee, hip) from the URDF (inf: none).
+
+    The knee's and hip's are the URDF's ``effort`` and ``velocity`` (Pinocchio's
+    ``effortLimit`` and ``velocityLimit`` of v[3], v[4]); a limit of 0 (unset) means none.
+    The ankle's torque is the ground's and is never limited.
+    """
+    effort = np.full(3, math.inf)
+    speed = np.full(3, math.inf)
+    for joint, dof in ((1, 3), (2, 4)):
+        e = float(model.effortLimit[dof])
+        w = float(model.velocityLimit[dof])
+        effort[joint] = e if math.isfinite(e) and e > 0.0 else math.inf
+        speed[joint] = w if math.isfinite(w) and w > 0.0 else math.inf
+    return effort, speed

@@ -29,7 +29,6 @@ from dataclasses import asdict
 from typing import Any
 
 import numpy as np
-import pinocchio as pin
 from tqdm import tqdm
 
 from pinhop.control.interface import ContactInfo, Controller, Observation
@@ -44,6 +43,7 @@ from pinhop.sim.setup import (
     RISER_DEPTH,
     SimulationResult,
     SimulationSettings,
+    drive_limits,
     failure_report,
 )
 from pinhop.sim.stop import Polling, StopCondition, verdict
@@ -57,23 +57,6 @@ _NO_FORCE = np.zeros(2)
 _NO_FORCE.flags.writeable = False
 _LOG_DTYPES = {"phase": np.int8, "zmp_valid": np.bool_, "saturated": np.bool_}
 _LOG_KEYS = ("t", "q", "v", "tau", "phase", "foot", "grf", "zmp", "zmp_valid", "saturated")
-
-
-def drive_limits(model: pin.Model) -> tuple[np.ndarray, np.ndarray]:
-    """Torque and speed limits of (ankle, knee, hip) from the URDF (inf: none).
-
-    The knee's and hip's are the URDF's ``effort`` and ``velocity`` (Pinocchio's
-    ``effortLimit`` and ``velocityLimit`` of v[3], v[4]); a limit of 0 (unset) means none.
-    The ankle's torque is the ground's and is never limited.
-    """
-    effort = np.full(3, math.inf)
-    speed = np.full(3, math.inf)
-    for joint, dof in ((1, 3), (2, 4)):
-        e = float(model.effortLimit[dof])
-        w = float(model.velocityLimit[dof])
-        effort[joint] = e if math.isfinite(e) and e > 0.0 else math.inf
-        speed[joint] = w if math.isfinite(w) and w > 0.0 else math.inf
-    return effort, speed
 
 
 def _schedule_of(controller: Controller) -> Any:

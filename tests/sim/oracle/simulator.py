@@ -22,7 +22,6 @@ import pinocchio as pin
 
 from pinhop.control.interface import ContactInfo, Controller, JointCommand, Observation, wrap_angle
 from pinhop.errors import PinhopError, SimulationError
-from pinhop.sim.backends.compiled import drive_limits
 from pinhop.sim.log import TAKEOFF, TOUCHDOWN, ContactEvent, FailureReport, LogRecorder
 from pinhop.sim.native.layout import ENUMS
 from pinhop.sim.setup import DIVERGED_SPEED as _DIVERGED_SPEED
@@ -30,6 +29,7 @@ from pinhop.sim.setup import (
     EVENT_TOLERANCE,
     SimulationResult,
     SimulationSettings,
+    drive_limits,
     failure_report,
 )
 from pinhop.sim.setup import RISER_DEPTH as _RISER_DEPTH
