@@ -12,7 +12,7 @@ install: $(VENV)/.installed
 $(VENV)/.installed: pyproject.toml hatch_build.py pinhop/sim/native/fastloop.cpp pinhop/sim/native/build.py
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --upgrade pip
-	$(PY) -m pip install -e ".[test]"
+	$(PY) -m pip install -e ".[test,table,cluster]"
 	touch $@
 
 install-dev: $(VENV)/.installed-dev
