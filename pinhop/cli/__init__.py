@@ -15,7 +15,8 @@ import sys
 from pinhop.errors import PinhopError
 
 #: Sub-command modules, in the order ``--help`` lists them.
-_COMMANDS = ("pinhop.cli.info", "pinhop.cli.plan", "pinhop.cli.calibrate", "pinhop.cli.run")
+_COMMANDS = ("pinhop.cli.info", "pinhop.cli.plan", "pinhop.cli.calibrate", "pinhop.cli.run",
+             "pinhop.cli.sweep", "pinhop.cli.map")
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -27,6 +27,7 @@ from pathlib import Path
 from typing import Any
 
 from pinhop.errors import ConfigurationError
+from pinhop.feasibility.guard import request_spec, require_feasible
 from pinhop.model.coordinates import Shape
 from pinhop.model.robot import load_robot
 from pinhop.planning.flight import (
@@ -102,6 +103,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                         help="zeta3* in the pull-up: 'approx' (paper, default) or 'previous'")
     parser.add_argument("--urdf", default=None, help="URDF to load (default: the shipped one)")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
+    parser.add_argument(
+        "--allow-infeasible", action="store_true",
+        help="plan a hop that violates the robot's limits (default: refuse it, exit 2)",
+    )
 
     def one_line_error(message: str) -> None:
         print(f"pinhop plan: error: {message}", file=sys.stderr)
@@ -249,6 +254,8 @@ def run(args: argparse.Namespace) -> int:
     robot = load_robot(args.urdf)
     request = build_request(args, robot.params.gravity)
     plan = plan_flight(robot, **request)
+    if not args.allow_infeasible:  # the robot's limits (pinhop.feasibility.guard)
+        require_feasible(robot, request_spec(request))
     if args.json:
         print(json.dumps(plan_to_json(plan)))
         return 0

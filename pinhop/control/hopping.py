@@ -38,6 +38,7 @@ from pinhop.control.interface import (
     joint_positions,
 )
 from pinhop.errors import ConfigurationError, InfeasibleHopError
+from pinhop.feasibility.guard import ShapeSelector, guarded_source
 from pinhop.model.robot import Robot
 from pinhop.planning.flight import FlightPlan, FlightSettings, HopObjective, plan_flight
 from pinhop.planning.impact import (
@@ -146,6 +147,8 @@ class ControllerSettings:
         compensate_sinkage: In stance, move the references so that the COG follows the
             plan in the world frame although the foot sinks into the compliant ground
             (see :meth:`HoppingController._sinkage_compensation`).
+        allow_infeasible: Fly hops that violate the robot's limits; by default each hop is
+            checked first (:func:`pinhop.feasibility.guard.require_feasible`).
     """
 
     gains: TrackingGains = field(default_factory=TrackingGains)
@@ -158,6 +161,7 @@ class ControllerSettings:
     touchdown_clearance: float = 3e-4
     foothold_feedback: float = 0.7
     compensate_sinkage: bool = True
+    allow_infeasible: bool = False
 
     def __post_init__(self) -> None:
         """Validate the numbers."""
@@ -230,6 +234,8 @@ class HoppingController:
             robot's foot, and its stance leads to hop k + 1's take-off.
         settings: Controller settings.
         takeoff_foot: Foot position at the first take-off [m].
+        shape_selector: Optional ``(k, spec, previous) -> spec`` choosing each hop's shapes
+            (e.g. :class:`pinhop.feasibility.query.ShapeSelector` over a feasibility table).
     """
 
     def __init__(
@@ -238,6 +244,7 @@ class HoppingController:
         hops: Sequence[HopSpec] | Callable[[int], HopSpec | None],
         settings: ControllerSettings | None = None,
         takeoff_foot: tuple[float, float] = (0.0, 0.0),
+        shape_selector: ShapeSelector | None = None,
     ) -> None:
         """Plan the first flight (raises :class:`InfeasibleHopError` if it cannot)."""
         self.robot = robot
@@ -254,6 +261,10 @@ class HoppingController:
                         f"HoppingController: hops[{k}] must be a HopSpec, got {type(spec).__name__}"
                     )
             self._hop_source = lambda k: specs[k] if k < len(specs) else None
+        self._hop_source = guarded_source(  # shapes from a table; refuse infeasible hops
+            robot, self._hop_source, shape_selector, not self.settings.allow_infeasible,
+            None if callable(hops) else len(specs),
+        )
         self._data = robot.create_data()
         self._step_correction = 0.0
         g = self.settings.gains

@@ -389,21 +389,21 @@ class Evaluator:
             candidate = Candidate.from_spec(candidate, previous)
         if not isinstance(candidate, Candidate):
             raise ConfigurationError(f"evaluate needs a Candidate or HopSpec, got {candidate!r}")
-        motion = candidate.foot_motion
-        kick = isinstance(motion, KickFactors)
-        if kick:
-            # resolve the kick factors with the plan (they depend on the touch-down COG state)
+        motion, clearance = candidate.foot_motion, candidate.clearance
+        if isinstance(motion, KickFactors) or (clearance is not None and clearance.time == "apex"):
+            # kick factors and the COG-apex t* depend on the plan: resolve them with it
             try:
                 plan = plan_flight(
                     self.params, candidate.objective, candidate.takeoff, candidate.touchdown,
-                    motion, candidate.clearance, self._settings,
+                    motion, clearance, self._settings,
                 )
-                motion = plan.foot_motion
             except PinhopError as exc:
                 return _failed_evaluation("planning", "flight", str(exc))
+            if clearance is not None and clearance.time == "apex":
+                clearance = Clearance(clearance.foot_height, plan.t_star / plan.T_fl)
             candidate = Candidate(
-                candidate.objective, candidate.takeoff, candidate.touchdown, motion,
-                candidate.clearance, candidate.previous,
+                candidate.objective, candidate.takeoff, candidate.touchdown, plan.foot_motion,
+                clearance, candidate.previous,
             )
         columns = candidate_columns([candidate], self.params.gravity)
         out = self.evaluate_columns(columns)
