@@ -22,8 +22,10 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from pinhop.errors import ConfigurationError, InfeasibleHopError
+from pinhop.feasibility.guard import check_hop
 from pinhop.feasibility.table import FeasibilityTable
 from pinhop.model.coordinates import Shape
+from pinhop.model.robot import Robot
 from pinhop.planning.flight import Clearance, FootMotion, HopObjective
 from pinhop.planning.sequence import HopSpec
 
@@ -156,14 +158,15 @@ class FeasibilityQuery:
             return None, math.inf
         return HopObjective(*(float(x) for x in self._obj[k])), float(dist[k])
 
-    def best(
+    def ranked(
         self, objective: HopObjective, prefer: tuple[Shape, Shape] | None = None
-    ) -> ShapeChoice:
-        """The feasible shapes with the largest margin near ``objective``.
+    ) -> list[ShapeChoice]:
+        """The feasible entries near ``objective``, largest margin first (nearest on ties).
 
         Args:
             objective: The requested objectives.
-            prefer: Shapes to keep if any feasible entry near the request has them.
+            prefer: Shapes to keep: if feasible entries near the request have them, only
+                those are returned.
 
         Raises:
             NoFeasibleHopError: No feasible entry within the radius.
@@ -180,39 +183,93 @@ class FeasibilityQuery:
             nearest, d = self.nearest_feasible(objective)
             raise NoFeasibleHopError(objective, nearest, d, self.radius)
         candidates = np.flatnonzero(near)
-        # the largest margin; among equal margins the nearest entry
-        k = candidates[np.lexsort((dist[candidates], -self._margin[candidates]))[0]]
-        row = int(self._rows[k])
-        s = self._shapes[k]
-        return ShapeChoice(
-            takeoff=Shape(float(s[0]), float(s[1]), float(s[2])),
-            touchdown=Shape(float(s[3]), float(s[4]), float(s[5])),
-            margin=float(self._margin[k]),
-            binding=str(self.table["binding"][row]),
-            objective=HopObjective(*(float(x) for x in self._obj[k])),
-            distance=float(dist[k]),
-            row=row,
-        )
+        order = candidates[np.lexsort((dist[candidates], -self._margin[candidates]))]
+        out = []
+        for k in order:
+            row = int(self._rows[k])
+            s = self._shapes[k]
+            out.append(ShapeChoice(
+                takeoff=Shape(float(s[0]), float(s[1]), float(s[2])),
+                touchdown=Shape(float(s[3]), float(s[4]), float(s[5])),
+                margin=float(self._margin[k]),
+                binding=str(self.table["binding"][row]),
+                objective=HopObjective(*(float(x) for x in self._obj[k])),
+                distance=float(dist[k]),
+                row=row,
+            ))
+        return out
+
+    def best(
+        self, objective: HopObjective, prefer: tuple[Shape, Shape] | None = None
+    ) -> ShapeChoice:
+        """The feasible shapes with the largest margin near ``objective`` (see :meth:`ranked`).
+
+        Raises:
+            NoFeasibleHopError: No feasible entry within the radius.
+        """
+        return self.ranked(objective, prefer)[0]
 
 
 class ShapeSelector:
     """Chooses each hop's shapes from a feasibility table (``HoppingController(shape_selector=)``).
 
+    A table entry is feasible at its own grid point; the request may lie between grid
+    points. With ``verify`` (the default) the selector evaluates the chosen shapes at the
+    requested objectives (about 1 ms) and takes the next entry until one is feasible there.
+
     Args:
         query: The query (or a table / path, queried with the defaults).
         keep_shapes: Keep the previous hop's shapes while they are feasible near the request.
+        verify: Check the choice at the exact request (with the robot's limits).
+        robot: The robot for the check (default :func:`~pinhop.model.robot.load_robot`).
+        tries: Most entries tried per hop.
     """
 
-    def __init__(self, query: FeasibilityQuery | FeasibilityTable | str, keep_shapes: bool = True):
+    def __init__(
+        self,
+        query: FeasibilityQuery | FeasibilityTable | str,
+        keep_shapes: bool = True,
+        verify: bool = True,
+        robot: Robot | None = None,
+        tries: int = 8,
+    ) -> None:
         self.query = query if isinstance(query, FeasibilityQuery) else FeasibilityQuery(query)
-        self.keep_shapes = keep_shapes
+        self.keep_shapes, self.verify, self.robot, self.tries = keep_shapes, verify, robot, tries
         self.choices: dict[int, ShapeChoice] = {}
 
     def __call__(self, k: int, spec: HopSpec, previous: HopSpec | None) -> HopSpec:
-        """The spec of hop ``k`` with the chosen shapes."""
-        prefer = None
+        """The spec of hop ``k`` with the chosen shapes.
+
+        Raises:
+            NoFeasibleHopError: No entry near the request (or none verified feasible).
+        """
+        attempts: list[list[ShapeChoice]] = []
         if self.keep_shapes and previous is not None:
-            prefer = (previous.takeoff, previous.touchdown)
-        choice = self.query.best(spec.objective, prefer)
-        self.choices[k] = choice
-        return replace(spec, takeoff=choice.takeoff, touchdown=choice.touchdown)
+            try:
+                attempts.append(self.query.ranked(
+                    spec.objective, (previous.takeoff, previous.touchdown)
+                ))
+            except NoFeasibleHopError:
+                pass
+        attempts.append(self.query.ranked(spec.objective))
+        tried = 0
+        for ranked in attempts:
+            for choice in ranked:
+                chosen = replace(spec, takeoff=choice.takeoff, touchdown=choice.touchdown)
+                if not self.verify:
+                    self.choices[k] = choice
+                    return chosen
+                if tried >= self.tries:
+                    break
+                tried += 1
+                if check_hop(self.robot or _default_robot(), chosen, previous).feasible:
+                    self.choices[k] = choice
+                    return chosen
+        nearest, d = self.query.nearest_feasible(spec.objective)
+        raise NoFeasibleHopError(spec.objective, nearest, d, self.query.radius)
+
+
+def _default_robot() -> Robot:
+    from pinhop.feasibility.evaluation import evaluator_for
+
+    return evaluator_for(None).robot
