@@ -87,13 +87,16 @@ def draw_map(table: FeasibilityTable, x: str, y: str) -> plt.Figure:
     fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(12, 4.8), constrained_layout=True)
     margin = cells["margin"]
     shown = np.where(np.isneginf(margin), -1.0, np.clip(margin, -1.0, 1.0))
-    mesh = ax1.pcolormesh(xe, ye, shown, cmap="RdYlGn", vmin=-1.0, vmax=1.0, shading="flat")
+    diverging = plt.get_cmap("RdYlGn").copy()
+    diverging.set_bad((0.6, 0.6, 0.6, 1.0))  # nothing could be planned there
+    mesh = ax1.pcolormesh(xe, ye, np.ma.masked_where(np.isneginf(margin), shown),
+                          cmap=diverging, vmin=-1.0, vmax=1.0, shading="flat")
     fig.colorbar(mesh, ax=ax1, label="smallest normalised margin (best over other axes)")
     xc, yc = 0.5 * (xe[1:] + xe[:-1]), 0.5 * (ye[1:] + ye[:-1])
     finite = np.where(np.isfinite(shown), shown, -1.0)
     if min(finite.shape) >= 2 and finite.min() < 0.0 < finite.max():
         ax1.contour(xc, yc, finite, levels=[0.0], colors="k", linewidths=1.2)
-    ax1.set_title("margin (>= 0 feasible; black line: the border)")
+    ax1.set_title("margin >= 0: feasible (line: border; grey: not plannable)")
     kind = cells["kind"]
     present = sorted({int(k) for k in kind.ravel() if k >= 0})
     colours = plt.get_cmap("tab20")(np.linspace(0, 1, 20))
