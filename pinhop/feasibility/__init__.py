@@ -28,6 +28,7 @@ __all__ = [
     "Binding",
     "Candidate",
     "ConstraintViolationError",
+    "check_hop",
     "Evaluation",
     "Evaluator",
     "FeasibilityLimits",

@@ -14,6 +14,7 @@ constraint             checked quantity (worst sample)                        sc
 ``friction``           abs(R_x) <= f R_y in stance                             f
 ``normal_force``       R_y > 0 in stance (R_y / (1 - t/T_st), see limits.py)   M g
 ``impact_percussion``  P_F^y > 0 at touch-down (the ground pushes)             M nu
+``impact_friction``    abs(P_F^x) <= f P_F^y (the foot does not slip at impact) f
 ``<joint>_torque``     abs(tau) <= effort limit, flight and stance             the limit
 ``<joint>_speed``      abs(joint rate) <= velocity limit                       the limit
 ``<joint>_power``      abs(tau * rate) <= power limit                          the limit
@@ -55,6 +56,7 @@ CONSTRAINTS: tuple[str, ...] = (
     "friction",
     "normal_force",
     "impact_percussion",
+    "impact_friction",
     *(f"{j}_torque" for j in JOINTS),
     *(f"{j}_speed" for j in JOINTS),
     *(f"{j}_power" for j in JOINTS),
@@ -156,7 +158,8 @@ class FeasibilityLimits:
                     )
             torque.append(effort)
             speed.append(velocity)
-            ranges.append((float(model.lowerPositionLimit[iq]), float(model.upperPositionLimit[iq])))
+            lo, hi = model.lowerPositionLimit[iq], model.upperPositionLimit[iq]
+            ranges.append((float(lo), float(hi)))
         speed.insert(0, speed[0])  # the ankle drive: no URDF value, the knee's
         return cls(
             torque=(torque[0], torque[1], torque[2]),

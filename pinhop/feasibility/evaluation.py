@@ -95,7 +95,7 @@ FIGURE_COLUMNS: tuple[str, ...] = (
     "flight_passes",  # theta3dot_td iterations
     "impact_px",  # ground percussion at touch-down, X [N s]
     "impact_py",  # ground percussion at touch-down, Y [N s] (> 0: pushes)
-    "impact_friction_ratio",  # |P_x| / P_y at touch-down (the paper's foot slides) [-]
+    "impact_friction_ratio",  # |P_x| / P_y at touch-down [-]
     "peak_torque_ankle",  # [N m]
     "peak_torque_knee",
     "peak_torque_hip",
@@ -299,15 +299,21 @@ def _quintic_bases(s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
 
 def _quintic_coefficients(x0, v0, a0, x1, v1, a1, duration):  # noqa: ANN001, ANN202
-    """Quintic coefficients in s = t/T, arrays (..., 6): the closed form of
-    :meth:`~pinhop.planning.polynomials.QuinticPolynomial.from_boundary`, vectorised."""
+    """Quintic coefficients in s = t/T, arrays (..., 6).
+
+    The closed form of :meth:`~pinhop.planning.polynomials.QuinticPolynomial.from_boundary`,
+    vectorised.
+    """
     T = duration
     c0, c1, c2 = x0, v0 * T, 0.5 * a0 * T * T
     r0 = x1 - (c0 + c1 + c2)
     r1 = v1 * T - (c1 + 2 * c2)
     r2 = a1 * T * T - 2 * c2
     return np.stack(
-        (c0, c1, c2, 10 * r0 - 4 * r1 + 0.5 * r2, -15 * r0 + 7 * r1 - r2, 6 * r0 - 3 * r1 + 0.5 * r2),
+        (
+            c0, c1, c2,
+            10 * r0 - 4 * r1 + 0.5 * r2, -15 * r0 + 7 * r1 - r2, 6 * r0 - 3 * r1 + 0.5 * r2,
+        ),
         axis=-1,
     )
 
@@ -383,7 +389,9 @@ class Evaluator:
 
     # -- public --------------------------------------------------------------------------
 
-    def evaluate(self, candidate: Candidate | HopSpec, previous: HopSpec | None = None) -> Evaluation:
+    def evaluate(
+        self, candidate: Candidate | HopSpec, previous: HopSpec | None = None
+    ) -> Evaluation:
         """Evaluate one candidate (or a :class:`HopSpec` with its previous hop)."""
         if isinstance(candidate, HopSpec):
             candidate = Candidate.from_spec(candidate, previous)
@@ -446,7 +454,9 @@ class Evaluator:
         }
         # eq. (12): the touch-down COG must be ahead of the take-off COG
         p = self.params
-        xg_to = analytic.cog_offset(p, x["takeoff_theta12"], x["takeoff_theta23"], x["takeoff_theta3"])[0]
+        xg_to = analytic.cog_offset(
+            p, x["takeoff_theta12"], x["takeoff_theta23"], x["takeoff_theta3"]
+        )[0]
         xg_td = x["step_length"] + analytic.cog_offset(
             p, x["touchdown_theta12"], x["touchdown_theta23"], x["touchdown_theta3"]
         )[0]
@@ -762,6 +772,10 @@ class Evaluator:
         p_y = imp["p_y"][own]
         p_x = imp["p_x"][own]
         slack[_K["impact_percussion"], :, hit] = p_y / (M * nu)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            slack[_K["impact_friction"], :, hit] = np.where(
+                p_y > 0.0, (f - np.abs(p_x) / p_y) / f, np.nan
+            )
         # a stance with T_st <= 0 cannot be planned: nothing in it is evaluated
         slack[:, ~good, :n_s] = np.nan
         slack[_K["stance_time"], :, 0] = T_st / period

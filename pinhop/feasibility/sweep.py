@@ -70,7 +70,11 @@ _UNITS: dict[str, tuple[str, dict[str, float]]] = {
     "velocity": ("m/s", {"m/s": 1.0}),
     "step_length": ("m", _LENGTH),
     "step_height": ("m", _LENGTH),
-    **{f"{w}_theta{j}": ("rad", _ANGLE) for w in ("takeoff", "touchdown") for j in ("12", "23", "3")},
+    **{
+        f"{w}_theta{j}": ("rad", _ANGLE)
+        for w in ("takeoff", "touchdown")
+        for j in ("12", "23", "3")
+    },
     "foot_xdot": ("m/s", {"m/s": 1.0}),
     "foot_ydot": ("m/s", {"m/s": 1.0}),
     "foot_xddot": ("m/s^2", {"m/s^2": 1.0}),
@@ -165,11 +169,14 @@ class SweepSpec:
         if self.mode == "random" and not (isinstance(self.samples, int) and self.samples > 0):
             raise ConfigurationError(f"random sweeps need samples > 0, got {self.samples!r}")
         if not (isinstance(self.chunk_size, int) and self.chunk_size > 0):
-            raise ConfigurationError(f"chunk_size must be a positive integer, got {self.chunk_size!r}")
+            raise ConfigurationError(
+                f"chunk_size must be a positive integer, got {self.chunk_size!r}"
+            )
         unknown = set(self.limits) - set(_LIMIT_KEYS)
         if unknown:
             raise ConfigurationError(
-                f"unknown [limits] key(s) {', '.join(sorted(unknown))}; known: {', '.join(_LIMIT_KEYS)}"
+                f"unknown [limits] key(s) {', '.join(sorted(unknown))}; "
+                f"known: {', '.join(_LIMIT_KEYS)}"
             )
 
     # -- construction ----------------------------------------------------------------------
@@ -193,7 +200,8 @@ class SweepSpec:
         unknown = set(data) - known
         if unknown:
             raise ConfigurationError(
-                f"{where}: unknown key(s) {', '.join(sorted(unknown))}; known: {', '.join(sorted(known))}"
+                f"{where}: unknown key(s) {', '.join(sorted(unknown))}; "
+                f"known: {', '.join(sorted(known))}"
             )
         mode = data.get("mode", "grid")
         axes = []
@@ -409,7 +417,9 @@ class _Dask:
         try:
             self.client = distributed.Client(scheduler, timeout="10s") if self._own else scheduler
         except (OSError, TimeoutError) as exc:
-            raise ConfigurationError(f"cannot reach the Dask scheduler {scheduler}: {exc}") from None
+            raise ConfigurationError(
+                f"cannot reach the Dask scheduler {scheduler}: {exc}"
+            ) from None
         self.futures: list[Any] = []
 
     def run(self, settings: dict, chunks: list[int]) -> Iterable[tuple[int, dict]]:

@@ -128,7 +128,8 @@ def test_a_feasible_entry_passes_each_check_on_its_own(robot, evaluator):
     for t in np.linspace(0.0, plan.T_fl, 9):
         q, v, a = _flight_state(plan, t)
         tau = pin.rnea(robot.model, data, q, v, a)[3:]
-        assert np.all(np.abs(tau) <= limits.torque[1:]) and np.all(np.abs(v[3:]) <= limits.speed[1:])
+        assert np.all(np.abs(tau) <= limits.torque[1:])
+        assert np.all(np.abs(v[3:]) <= limits.speed[1:])
     assert plan.foot_min > -limits.ground_tolerance
 
 
@@ -166,7 +167,8 @@ def test_a_joint_range_narrower_than_the_hop_binds(robot, evaluator, name):
     stance = last["stance_coef"][j, 0] @ evaluator._bases[0]
     visited = np.concatenate((last["flights"].z[j][0], stance))
     lo = visited.min() + 0.3 * np.ptp(visited)
-    tight = dataclasses.replace(evaluator.limits, **{name: (lo, getattr(evaluator.limits, name)[1])})
+    upper = getattr(evaluator.limits, name)[1]
+    tight = dataclasses.replace(evaluator.limits, **{name: (lo, upper)})
     _only(Evaluator(robot, tight).evaluate(PAPER_HOP), name)
 
 
@@ -192,6 +194,9 @@ BUILT = {
     # into the foothold from below, so the clearance tolerance is opened for this one)
     "impact_percussion": dict(velocity=1.0, step_length=0.4, step_height=0.0,
                               foot=(-1.0, 0.5), ground_tolerance=1.0),
+    # slightly upwards: the ground still pushes, but less than the backward kick needs
+    "impact_friction": dict(velocity=1.0, step_length=0.4, step_height=0.0,
+                            foot=(-1.0, 0.15), ground_tolerance=1.0),
 }
 
 
