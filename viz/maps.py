@@ -87,8 +87,8 @@ def draw_map(table: FeasibilityTable, x: str, y: str) -> plt.Figure:
     fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(12, 4.8), constrained_layout=True)
     margin = cells["margin"]
     shown = np.where(np.isneginf(margin), -1.0, np.clip(margin, -1.0, 1.0))
-    diverging = plt.get_cmap("RdYlGn").copy()
-    diverging.set_bad((0.6, 0.6, 0.6, 1.0))  # nothing could be planned there
+    # grey: nothing could be planned there
+    diverging = plt.get_cmap("RdYlGn").with_extremes(bad=(0.6, 0.6, 0.6, 1.0))
     mesh = ax1.pcolormesh(xe, ye, np.ma.masked_where(np.isneginf(margin), shown),
                           cmap=diverging, vmin=-1.0, vmax=1.0, shading="flat")
     fig.colorbar(mesh, ax=ax1, label="smallest normalised margin (best over other axes)")
