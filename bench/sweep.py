@@ -1,18 +1,21 @@
 """Feasibility sweep speed: evaluations per second on one core, speed-up on all cores.
 
 Targets (issue 12): >= 1,000 evaluations/s per core, >= 1.8x on 2 cores, a 100,000-entry
-table in under a minute on 2 cores. One run measures, on the same random sample around
-section 4.1's hop (nu, lambda, delta, three shape angles; steady state):
+table in under a minute on 2 cores. One run measures, on one random sample around section
+4.1's hop (nu, lambda, delta, three shape angles; steady state):
 
-1. one core: ``Evaluator.evaluate_columns`` chunk after chunk in this process (the model
-   built once, as each worker does), ``--serial`` candidates;
-2. all cores: ``run_sweep`` on a local process pool, ``--rows`` candidates, the whole
-   command's wall time (pool start-up, chunk files, final table included);
-3. chunking cost: the same pool on ``--chunk-rows`` candidates with chunks of 64 and of
-   1024 rows: the difference per extra chunk is what one task costs to schedule.
+1. one core vs all cores, alternately ``--repeat`` times (best of each, the least
+   disturbed by other jobs): ``run_sweep`` with 1 worker (in this process) and with one
+   worker per core, ``--rows-speedup`` candidates each; wall time of the whole command
+   (pool start-up, chunk files, the final table);
+2. the 100,000-entry table on all cores (``--rows``);
+3. chunking cost: ``--chunk-rows`` candidates in chunks of 64 and of 1024: the difference
+   per extra chunk is what one task costs (sending, receiving, its chunk file).
 
-The machine's load average is printed with the numbers (other jobs share the cores). The
-last line is one JSON object.
+The machine is shared: the load average and the CPU share the workers got (their CPU
+seconds over wall time x workers) are printed with the numbers, and the per-CPU-second
+rate of the pool vs one core tells the parallel overhead apart from the load. The last
+line is one JSON object.
 """
 
 from __future__ import annotations
@@ -24,9 +27,7 @@ import tempfile
 import time
 from pathlib import Path
 
-import numpy as np
-
-from pinhop.feasibility import Evaluator, SweepSpec, run_sweep
+from pinhop.feasibility import SweepSpec, run_sweep
 from pinhop.feasibility.sweep import run_chunk
 
 REGION = {
@@ -39,71 +40,72 @@ REGION = {
 }
 
 
-def spec(rows: int, chunk: int) -> SweepSpec:
+def spec(rows: int, chunk: int = 1024) -> SweepSpec:
     return SweepSpec.from_dict(
         {"mode": "random", "samples": rows, "seed": 2026, "chunk_size": chunk, "axes": REGION}
     )
 
 
-def one_core(rows: int) -> tuple[float, dict]:
-    s = spec(rows, 1024)
-    settings = s.to_dict()
-    run_chunk(settings, 0)  # build this process's model (as a worker does once)
-    evaluator = Evaluator()
-    status: dict[str, int] = {}
+def sweep(rows: int, workers: int, folder: Path, chunk: int = 1024):
+    out = folder / f"t{rows}-{workers}-{chunk}-{time.monotonic_ns()}.parquet"
     start = time.perf_counter()
-    for c in range(s.chunk_count):
-        cols = s.chunk_columns(c)
-        cols.pop("index")
-        out = evaluator.evaluate_columns(cols)
-        for k, v in zip(*np.unique(out["status"], return_counts=True), strict=True):
-            status[str(k)] = status.get(str(k), 0) + int(v)
-    return rows / (time.perf_counter() - start), status
-
-
-def pool(rows: int, chunk: int, workers: int, folder: Path) -> float:
-    start = time.perf_counter()
-    run_sweep(spec(rows, chunk), folder / f"t{rows}-{chunk}.parquet", workers=workers,
-              progress=False)
-    return time.perf_counter() - start
+    report = run_sweep(spec(rows, chunk), out, workers=workers, progress=False)
+    wall = time.perf_counter() - start
+    out.unlink()
+    return wall, report
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--serial", type=int, default=20000, help="candidates on one core")
-    parser.add_argument("--rows", type=int, default=100000, help="candidates on all cores")
+    parser.add_argument("--rows-speedup", type=int, default=16384)
+    parser.add_argument("--repeat", type=int, default=3)
+    parser.add_argument("--rows", type=int, default=100000, help="the big table")
     parser.add_argument("--chunk-rows", type=int, default=8192, help="for the chunking cost")
     args = parser.parse_args()
     cores = os.cpu_count() or 1
     load_before = os.getloadavg()[0]
-    rate, status = one_core(args.serial)
-    print(f"one core: {rate:.0f} evaluations/s over {args.serial} candidates "
-          f"({', '.join(f'{k} {v}' for k, v in sorted(status.items()))})")
+    run_chunk(spec(1024).to_dict(), 0)  # this process's model, built once as a worker's
+    n = args.rows_speedup
+    serial, parallel = [], []
     with tempfile.TemporaryDirectory() as tmp:
         folder = Path(tmp)
-        wall = pool(args.rows, 1024, cores, folder)
-        all_rate = args.rows / wall
+        for _ in range(args.repeat):
+            serial.append(sweep(n, 1, folder))
+            parallel.append(sweep(n, cores, folder))
+        s_wall, s_rep = min(serial, key=lambda x: x[0])
+        p_wall, p_rep = min(parallel, key=lambda x: x[0])
+        rate, all_rate = n / s_wall, n / p_wall
         speedup = all_rate / rate
-        print(f"{cores} cores: {args.rows} candidates in {wall:.1f} s ({all_rate:.0f}/s, "
-              f"{speedup:.2f}x one core), table written")
-        small = pool(args.chunk_rows, 64, cores, folder)
-        big = pool(args.chunk_rows, 1024, cores, folder)
+        share = p_rep.cpu_seconds / (p_wall * cores)
+        per_cpu_one, per_cpu_all = n / s_rep.cpu_seconds, n / p_rep.cpu_seconds
+        print(f"one core: {rate:.0f} evaluations/s ({n} candidates, best of {args.repeat}; "
+              f"{per_cpu_one:.0f} per CPU second)")
+        print(f"{cores} cores: {all_rate:.0f}/s = {speedup:.2f}x one core; the workers got "
+              f"{100 * share:.0f} % of the {cores} cores; {per_cpu_all:.0f} per CPU second "
+              f"({100 * per_cpu_all / per_cpu_one:.0f} % of one core's)")
+        big_wall, big = sweep(args.rows, cores, folder)
+        print(f"{args.rows} candidates on {cores} cores: {big_wall:.1f} s "
+              f"({big.feasible} feasible), table written")
+        small, _ = sweep(args.chunk_rows, cores, folder, 64)
+        large, _ = sweep(args.chunk_rows, cores, folder, 1024)
         extra = -(-args.chunk_rows // 64) - -(-args.chunk_rows // 1024)
-        per_chunk = (small - big) / extra
-        print(f"chunking: {args.chunk_rows} candidates in chunks of 64: {small:.2f} s, of 1024: "
-              f"{big:.2f} s -> {1e3 * per_chunk:.1f} ms per extra chunk "
-              f"({100 * per_chunk * rate / 1024:.1f} % of a 1024-row chunk's work)")
+        per_chunk = (small - large) / extra
+        print(f"chunking: {args.chunk_rows} candidates in chunks of 64 {small:.2f} s, of 1024 "
+              f"{large:.2f} s: {1e3 * per_chunk:.1f} ms per extra chunk on {cores} workers "
+              f"({100 * per_chunk * all_rate / 1024:.1f} % of a 1024-row chunk)")
     load_after = os.getloadavg()[0]
-    print(f"load average (1 min) before {load_before:.2f}, after {load_after:.2f} on {cores} cores")
+    print(f"load average (1 min): {load_before:.2f} before, {load_after:.2f} after, "
+          f"{cores} cores")
     print(json.dumps({
         "evals_per_second_per_core": round(rate, 1),
         "speedup_all_cores": round(speedup, 3),
         "cores": cores,
-        "rows_all_cores": args.rows,
-        "seconds_all_cores": round(wall, 2),
-        "evals_per_second_all_cores": round(all_rate, 1),
+        "evals_per_cpu_second_one_core": round(per_cpu_one, 1),
+        "evals_per_cpu_second_all_cores": round(per_cpu_all, 1),
+        "worker_core_share": round(share, 3),
+        "rows_table": args.rows,
+        "seconds_table_all_cores": round(big_wall, 2),
         "seconds_per_extra_chunk": round(per_chunk, 4),
-        "status_one_core": status,
         "load_average_before": round(load_before, 2),
         "load_average_after": round(load_after, 2),
     }))

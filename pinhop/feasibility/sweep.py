@@ -339,6 +339,7 @@ def _paper_hop() -> HopSpec:
 
 
 _WORKER: dict[str, Evaluator] = {}
+CPU_KEY = "_cpu_seconds"
 
 
 def _evaluator(settings: dict) -> Evaluator:
@@ -361,12 +362,15 @@ def run_chunk(settings: dict, chunk: int) -> dict[str, np.ndarray]:
     Returns:
         The chunk's table columns.
     """
+    start = time.process_time()
     spec = SweepSpec.from_settings(settings)
     ev = _evaluator(settings)
     cols = spec.chunk_columns(chunk, ev.params.gravity)
     index = cols.pop("index")
     out = ev.evaluate_columns(cols)
     out["index"] = index
+    # not a table column: the worker's CPU time, for the report (bench/sweep.py)
+    out[CPU_KEY] = np.array([time.process_time() - start])
     return out
 
 
@@ -468,6 +472,7 @@ class SweepReport:
         chunks_reused: Chunks found finished from an earlier run.
         seconds: Wall time of the evaluation [s].
         feasible: Rows feasible.
+        cpu_seconds: CPU time the chunks took in their workers [s] (this run's).
     """
 
     path: Path
@@ -476,6 +481,7 @@ class SweepReport:
     chunks_reused: int
     seconds: float
     feasible: int
+    cpu_seconds: float = 0.0
 
 
 def chunk_folder(out: str | os.PathLike[str]) -> Path:
@@ -557,6 +563,7 @@ def run_sweep(
     executor: Any = None
     start = time.perf_counter()
     computed = 0
+    cpu = 0.0
     try:
         if scheduler is not None:
             executor = _Dask(scheduler)
@@ -569,6 +576,7 @@ def run_sweep(
         for c, columns in results:
             write_parquet(_chunk_path(folder, c), to_arrow(columns))
             computed += 1
+            cpu += float(columns[CPU_KEY][0])
             done.add(c)
             bar.update(columns["index"].size)
             if on_chunk is not None:
@@ -597,4 +605,4 @@ def run_sweep(
     write_parquet(out, table)
     shutil.rmtree(folder)
     feasible = int(np.count_nonzero(table.column("feasible").to_numpy()))
-    return SweepReport(out, table.num_rows, computed, reused, seconds, feasible)
+    return SweepReport(out, table.num_rows, computed, reused, seconds, feasible, cpu)

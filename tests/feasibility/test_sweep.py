@@ -167,3 +167,51 @@ def test_the_cli_writes_the_table(tmp_path, capsys):
     assert main(["sweep", str(path), "--out", str(out), "--workers", "1", "--quiet"]) == 0
     assert "16 candidates" in capsys.readouterr().out
     assert pq.read_table(out).num_rows == 16
+
+
+def test_ctrl_c_on_the_command_keeps_finished_chunks_and_leaves_no_process(tmp_path):
+    """A real SIGINT to ``pinhop sweep`` on a process pool: exit 130, chunks kept, resumable."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    path = tmp_path / "long.toml"
+    path.write_text(
+        'mode = "random"\nsamples = 12000\nseed = 1\nchunk_size = 200\n'
+        "[axes.velocity]\nrange = [0.8, 1.3]\n"
+    )
+    out = tmp_path / "t.parquet"
+    mark = f"PINHOP_SWEEP_TEST={os.getpid()}-{time.monotonic_ns()}"
+    env = dict(os.environ, PINHOP_SWEEP_TEST=mark.split("=", 1)[1])
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "pinhop", "sweep", str(path), "--out", str(out),
+         "--workers", "2", "--quiet"],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env,
+    )
+    folder = chunk_folder(out)
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and len(list(folder.glob("chunk-*.parquet"))) < 2:
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130, err
+    assert "interrupted" in err and "resume" in err and len(err.strip().splitlines()) == 1
+    assert not out.exists()
+    kept = len(list(folder.glob("chunk-*.parquet")))
+    assert 2 <= kept < 60
+    # no worker left behind: no process carries the environment the command was given
+    time.sleep(0.5)
+    for pid in os.listdir("/proc"):
+        if pid.isdigit():
+            try:
+                with open(f"/proc/{pid}/environ", "rb") as stream:
+                    environ = stream.read().decode(errors="replace")
+            except OSError:
+                continue
+            assert mark not in environ.split("\0"), f"process {pid} left behind"
+    spec = SweepSpec.from_toml(path)
+    report = run_sweep(spec, out, workers=1, progress=False)
+    assert report.chunks_reused == kept and report.chunks_computed == 60 - kept
+    assert report.rows == 12000
