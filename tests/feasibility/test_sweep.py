@@ -194,6 +194,7 @@ def test_ctrl_c_on_the_command_keeps_finished_chunks_and_leaves_no_process(tmp_p
     deadline = time.monotonic() + 120
     while time.monotonic() < deadline and len(list(folder.glob("chunk-*.parquet"))) < 2:
         time.sleep(0.05)
+    assert len(_marked(mark)) >= 3  # the command, the fork server, the workers
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=120)
     assert proc.returncode == 130, err
@@ -203,6 +204,18 @@ def test_ctrl_c_on_the_command_keeps_finished_chunks_and_leaves_no_process(tmp_p
     assert 2 <= kept < 60
     # no worker left behind: no process carries the environment the command was given
     time.sleep(0.5)
+    assert _marked(mark) == []
+    spec = SweepSpec.from_toml(path)
+    report = run_sweep(spec, out, workers=1, progress=False)
+    assert report.chunks_reused == kept and report.chunks_computed == 60 - kept
+    assert report.rows == 12000
+
+
+def _marked(mark: str) -> list[int]:
+    """Processes whose environment holds ``mark``."""
+    import os
+
+    found = []
     for pid in os.listdir("/proc"):
         if pid.isdigit():
             try:
@@ -210,8 +223,6 @@ def test_ctrl_c_on_the_command_keeps_finished_chunks_and_leaves_no_process(tmp_p
                     environ = stream.read().decode(errors="replace")
             except OSError:
                 continue
-            assert mark not in environ.split("\0"), f"process {pid} left behind"
-    spec = SweepSpec.from_toml(path)
-    report = run_sweep(spec, out, workers=1, progress=False)
-    assert report.chunks_reused == kept and report.chunks_computed == 60 - kept
-    assert report.rows == 12000
+            if mark in environ.split("\0"):
+                found.append(int(pid))
+    return found
