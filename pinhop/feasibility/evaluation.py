@@ -33,6 +33,7 @@ message), never exceptions.
 from __future__ import annotations
 
 import math
+import threading
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -347,6 +348,8 @@ class _Flights:
 
 class Evaluator:
     """Evaluates candidate hops for one robot; the model data is built once and reused.
+
+    It keeps Pinocchio data and scratch arrays: use one per thread (:func:`evaluator_for`).
 
     Args:
         robot: The robot (default :func:`load_robot`).
@@ -856,18 +859,23 @@ def _failed_evaluation(constraint: str, phase: str, cause: str) -> Evaluation:
     )
 
 
-_EVALUATORS: dict[tuple, Evaluator] = {}
+_EVALUATORS = threading.local()
 
 
 def evaluator_for(robot: Robot | None = None, limits: FeasibilityLimits | None = None) -> Evaluator:
-    """A cached :class:`Evaluator` (one per robot object and limits) for this process."""
+    """A cached :class:`Evaluator` (one per robot object and limits) for this thread.
+
+    An Evaluator holds Pinocchio data and scratch state: threads never share one.
+    """
+    cache: dict[tuple, Evaluator] = getattr(_EVALUATORS, "cache", None) or {}
+    _EVALUATORS.cache = cache
     key = (id(robot), limits)
-    entry = _EVALUATORS.get(key)
+    entry = cache.get(key)
     if entry is not None and (robot is None or entry.robot is robot):
         return entry
-    if len(_EVALUATORS) > 16:
-        _EVALUATORS.clear()
-    entry = _EVALUATORS[key] = Evaluator(robot, limits)
+    if len(cache) > 16:
+        cache.clear()
+    entry = cache[key] = Evaluator(robot, limits)
     return entry
 
 

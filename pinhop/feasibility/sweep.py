@@ -44,6 +44,7 @@ import os
 import shutil
 import signal
 import sys
+import threading
 import time
 import tomllib
 from collections.abc import Callable, Iterable
@@ -338,17 +339,21 @@ def _paper_hop() -> HopSpec:
 # Workers: one evaluator per process, built at the first chunk and reused
 
 
-_WORKER: dict[str, Evaluator] = {}
+#: One evaluator per worker thread (a Dask worker may run several threads; an Evaluator
+#: holds Pinocchio data and scratch arrays, so threads never share one).
+_WORKER = threading.local()
 CPU_KEY = "_cpu_seconds"
 
 
 def _evaluator(settings: dict) -> Evaluator:
     key = json.dumps({"limits": settings["limits"], "urdf": settings.get("urdf")}, sort_keys=True)
-    ev = _WORKER.get(key)
+    cache: dict[str, Evaluator] = getattr(_WORKER, "cache", None) or {}
+    _WORKER.cache = cache
+    ev = cache.get(key)
     if ev is None:
         robot = load_robot(settings.get("urdf"))
         limits = FeasibilityLimits.from_robot(robot, **settings["limits"])
-        ev = _WORKER[key] = Evaluator(robot, limits)
+        ev = cache[key] = Evaluator(robot, limits)
     return ev
 
 

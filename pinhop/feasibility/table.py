@@ -95,7 +95,7 @@ def to_arrow(columns: dict[str, np.ndarray], metadata: dict | None = None) -> An
     for f in base:
         values = np.asarray(columns[f.name])
         if f.name in STRING_COLUMNS:
-            arrays.append(pa.array(values.astype(str).tolist(), type=pa.string()))
+            arrays.append(pa.array(values.astype(str), type=pa.string()))
         else:
             arrays.append(pa.array(values, type=f.type))
     meta = None if metadata is None else {METADATA_KEY: json.dumps(metadata).encode()}
