@@ -38,7 +38,7 @@ from pinhop.control.interface import (
     joint_positions,
 )
 from pinhop.errors import ConfigurationError, InfeasibleHopError
-from pinhop.feasibility.guard import ShapeSelector, guarded_source
+from pinhop.feasibility.guard import SelectShapes, guarded_source
 from pinhop.model.robot import Robot
 from pinhop.planning.flight import FlightPlan, FlightSettings, HopObjective, plan_flight
 from pinhop.planning.impact import (
@@ -244,7 +244,7 @@ class HoppingController:
         hops: Sequence[HopSpec] | Callable[[int], HopSpec | None],
         settings: ControllerSettings | None = None,
         takeoff_foot: tuple[float, float] = (0.0, 0.0),
-        shape_selector: ShapeSelector | None = None,
+        shape_selector: SelectShapes | None = None,
     ) -> None:
         """Plan the first flight (raises :class:`InfeasibleHopError` if it cannot)."""
         self.robot = robot

@@ -22,7 +22,7 @@ from pinhop.model.robot import Robot
 from pinhop.planning.sequence import HopSpec
 
 #: A shape selector: (hop number, requested spec, previous flown spec) -> the spec to fly.
-ShapeSelector = Callable[[int, HopSpec, HopSpec | None], HopSpec]
+SelectShapes = Callable[[int, HopSpec, HopSpec | None], HopSpec]
 
 
 class ConstraintViolationError(InfeasibleHopError):
@@ -102,7 +102,7 @@ def require_feasible(
 def guarded_source(
     robot: Robot,
     source: Callable[[int], HopSpec | None],
-    selector: ShapeSelector | None = None,
+    selector: SelectShapes | None = None,
     check: bool = True,
     count: int | None = None,
     limits: FeasibilityLimits | None = None,
