@@ -457,12 +457,12 @@ class Evaluator:
         }
         # eq. (12): the touch-down COG must be ahead of the take-off COG
         p = self.params
-        xg_to = analytic.cog_offset(
+        xg_to = np.asarray(analytic.cog_offset(
             p, x["takeoff_theta12"], x["takeoff_theta23"], x["takeoff_theta3"]
-        )[0]
-        xg_td = x["step_length"] + analytic.cog_offset(
+        )[0])
+        xg_td = x["step_length"] + np.asarray(analytic.cog_offset(
             p, x["touchdown_theta12"], x["touchdown_theta23"], x["touchdown_theta3"]
-        )[0]
+        )[0])
         scale = np.maximum(np.abs(x["step_length"]), 1e-3)
         margins[_K["flight_time"]] = (xg_td - xg_to) / scale
 
@@ -569,7 +569,9 @@ class Evaluator:
         ydot0 = np.array([pl.Ydot_G_to for pl in plans])[:, None]
         s = self._s
         b0, b1, b2 = self._bases
-        f = [correction_profile(s[None, :], 1.0, s_star, d) for d in (0, 1, 2)]
+        # eqs. (20)-(21)'s profile in normalised time, one t* per flight (broadcast)
+        star: Any = s_star
+        f: list[Any] = [correction_profile(s[None, :], 1.0, star, d) for d in (0, 1, 2)]
         Tc = T[:, None]
         # eqs. (20)-(21): (2, F, N)
         z = np.einsum("fjk,kn->jfn", coef, b0) + gains.T[:, :, None] * f[0][None]
@@ -713,8 +715,10 @@ class Evaluator:
             np.stack((fl.z[1][own, 0], fl.zd[1][own, 0], fl.zdd[1][own, 0])),
             np.stack((th1_end, fl.rate[0][own, 0], fl.acc[0][own, 0])),
         ))
-        coef = _quintic_coefficients(*start.transpose(1, 0, 2), *end.transpose(1, 0, 2),
-                                     Ts[:, 0][None])  # (3, B, 6)
+        coef = _quintic_coefficients(  # (3, B, 6)
+            start[:, 0], start[:, 1], start[:, 2], end[:, 0], end[:, 1], end[:, 2],
+            Ts[:, 0][None],
+        )
         b0, b1, b2 = self._bases
         q_st = coef @ b0
         qd_st = (coef @ b1) / Ts[None]

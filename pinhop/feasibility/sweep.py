@@ -192,6 +192,9 @@ class SweepSpec:
             raise ConfigurationError(f"cannot read {path}: {exc.strerror}") from None
         except tomllib.TOMLDecodeError as exc:
             raise ConfigurationError(f"{path} is not valid TOML: {exc}") from None
+        urdf = data.get("urdf")
+        if isinstance(urdf, str) and not Path(urdf).is_absolute():
+            data["urdf"] = str((path.parent / urdf).resolve())  # relative to the sweep file
         return cls.from_dict(data, where=str(path))
 
     @classmethod
@@ -352,9 +355,19 @@ def _evaluator(settings: dict) -> Evaluator:
     ev = cache.get(key)
     if ev is None:
         robot = load_robot(settings.get("urdf"))
-        limits = FeasibilityLimits.from_robot(robot, **settings["limits"])
+        limits = _limits(robot, settings["limits"])
         ev = cache[key] = Evaluator(robot, limits)
     return ev
+
+
+def _limits(robot: Any, overrides: dict[str, float]) -> FeasibilityLimits:
+    base = FeasibilityLimits.from_robot(robot)
+    return FeasibilityLimits.from_robot(
+        robot,
+        friction=overrides.get("friction", base.friction),
+        ground_tolerance=overrides.get("ground_tolerance", base.ground_tolerance),
+        edge_setback=overrides.get("edge_setback", base.edge_setback),
+    )
 
 
 def run_chunk(settings: dict, chunk: int) -> dict[str, np.ndarray]:
@@ -534,7 +547,7 @@ def run_sweep(
     settings = spec.to_dict()
     # resolve the limits once here: a bad value fails before any worker starts
     robot = load_robot(spec.urdf)
-    limits = FeasibilityLimits.from_robot(robot, **spec.limits)
+    limits = _limits(robot, spec.limits)
     folder = chunk_folder(out)
     manifest = folder / "sweep.json"
     digest = spec.digest()
