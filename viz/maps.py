@@ -61,7 +61,10 @@ def _cells(values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def best_cells(table: FeasibilityTable, x: str, y: str) -> dict[str, np.ndarray]:
-    """Per cell of (x, y): the best margin, its binding constraint, the edges."""
+    """Per cell of (x, y): the best margin, its binding constraint, the edges.
+
+    ``planned`` is False where no entry of the cell could be planned (grey on the map).
+    """
     ix, xe = _cells(table[x])
     iy, ye = _cells(table[y])
     nx, ny = xe.size - 1, ye.size - 1
@@ -73,11 +76,13 @@ def best_cells(table: FeasibilityTable, x: str, y: str) -> dict[str, np.ndarray]
     rows = order[first]
     best = np.full(nx * ny, np.nan)
     kind = np.full(nx * ny, -1)
+    planned = np.zeros(nx * ny, dtype=bool)
     best[flat[rows]] = margin[rows]
+    planned[flat[rows]] = table["status"][rows] != "planning_failed"
     binding = table["binding"][rows]
     kind[flat[rows]] = [_KINDS.index(b) if b in _KINDS else 0 for b in binding]
     return {"margin": best.reshape(ny, nx), "kind": kind.reshape(ny, nx), "x_edges": xe,
-            "y_edges": ye}
+            "y_edges": ye, "planned": planned.reshape(ny, nx)}
 
 
 def draw_map(table: FeasibilityTable, x: str, y: str) -> plt.Figure:
@@ -89,11 +94,11 @@ def draw_map(table: FeasibilityTable, x: str, y: str) -> plt.Figure:
     shown = np.where(np.isneginf(margin), -1.0, np.clip(margin, -1.0, 1.0))
     # grey: nothing could be planned there
     diverging = plt.get_cmap("RdYlGn").with_extremes(bad=(0.6, 0.6, 0.6, 1.0))
-    mesh = ax1.pcolormesh(xe, ye, np.ma.masked_where(np.isneginf(margin), shown),
+    mesh = ax1.pcolormesh(xe, ye, np.ma.masked_where(~cells["planned"], shown),
                           cmap=diverging, vmin=-1.0, vmax=1.0, shading="flat")
     fig.colorbar(mesh, ax=ax1, label="smallest normalised margin (best over other axes)")
     xc, yc = 0.5 * (xe[1:] + xe[:-1]), 0.5 * (ye[1:] + ye[:-1])
-    finite = np.where(np.isfinite(shown), shown, -1.0)
+    finite = np.where(cells["planned"] & np.isfinite(shown), shown, -1.0)
     if min(finite.shape) >= 2 and finite.min() < 0.0 < finite.max():
         ax1.contour(xc, yc, finite, levels=[0.0], colors="k", linewidths=1.2)
     ax1.set_title("margin >= 0: feasible (line: border; grey: not plannable)")
