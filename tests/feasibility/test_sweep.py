@@ -83,9 +83,15 @@ def test_serial_process_pool_and_dask_tables_are_identical(spec, tmp_path):
     ) as cluster, distributed.Client(cluster) as client:
         dask = run_sweep(spec, tmp_path / "dask.parquet", scheduler=client, progress=False)
         assert len(client.scheduler_info()["workers"]) == 2
+        # the command line connects by address (its own client, closed after the sweep)
+        toml = tmp_path / "grid.toml"
+        code = main(["sweep", str(toml), "--out", str(tmp_path / "cli.parquet"), "--quiet",
+                     "--scheduler", cluster.scheduler_address])
+        assert code == 0
     tables = [pq.read_table(r.path) for r in (serial, pool, dask)]
     _same(tables[0], tables[1])
     _same(tables[0], tables[2])
+    _same(tables[0], pq.read_table(tmp_path / "cli.parquet"))
     assert serial.rows == 40 and serial.chunks_computed == 3
     assert not chunk_folder(serial.path).exists()
     table = read_table(serial.path)
