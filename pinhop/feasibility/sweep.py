@@ -551,6 +551,7 @@ def run_sweep(
     folder = chunk_folder(out)
     manifest = folder / "sweep.json"
     digest = spec.digest()
+    created = not folder.exists()
     if folder.exists():
         try:
             found = json.loads(manifest.read_text()).get("digest")
@@ -601,6 +602,10 @@ def run_sweep(
                 on_chunk(c)
     except KeyboardInterrupt:
         raise SweepInterrupted(len(done), total, folder) from None
+    except Exception:
+        if created and not done:  # nothing to resume: leave no empty folder behind
+            shutil.rmtree(folder, ignore_errors=True)
+        raise
     finally:
         if executor is not None:
             executor.close()
