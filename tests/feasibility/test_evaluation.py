@@ -194,6 +194,10 @@ BUILT = {
     # into the foothold from below, so the clearance tolerance is opened for this one)
     "impact_percussion": dict(velocity=1.0, step_length=0.4, step_height=0.0,
                               foot=(-1.0, 0.5), ground_tolerance=1.0),
+    # a crouched, backward-leaning touch-down: the knee starts the stance below the foothold
+    # (first along the hop; much else is violated later)
+    "leg_clearance": dict(velocity=0.613, step_length=0.476, step_height=0.0,
+                          takeoff=(1.6531, -1.8168, 1.0923), touchdown=(1.9168, -2.3278, 1.907)),
     # slightly upwards: the ground still pushes, but less than the backward kick needs
     "impact_friction": dict(velocity=1.0, step_length=0.4, step_height=0.0,
                             foot=(-1.0, 0.15), ground_tolerance=1.0),
