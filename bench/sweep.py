@@ -57,8 +57,9 @@ def sweep(rows: int, workers: int, folder: Path, chunk: int = 1024):
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--rows-speedup", type=int, default=16384)
-    parser.add_argument("--repeat", type=int, default=3)
+    parser.add_argument("--rows-speedup", type=int, default=32768,
+                        help="candidates for the one-core / all-cores comparison")
+    parser.add_argument("--repeat", type=int, default=2, help="alternations (best of)")
     parser.add_argument("--rows", type=int, default=100000, help="the big table")
     parser.add_argument("--chunk-rows", type=int, default=8192, help="for the chunking cost")
     args = parser.parse_args()
