@@ -20,15 +20,21 @@ line is one JSON object.
 
 from __future__ import annotations
 
-import argparse
-import json
 import os
-import tempfile
-import time
-from pathlib import Path
 
-from pinhop.feasibility import SweepSpec, run_sweep
-from pinhop.feasibility.sweep import run_chunk
+# one thread per process, set before numpy loads: "one core" must be one core (OpenBLAS
+# would otherwise run some batched solves on both), and the pool's workers get the same
+for _name in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ[_name] = "1"
+
+import argparse  # noqa: E402
+import json  # noqa: E402
+import tempfile  # noqa: E402
+import time  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+from pinhop.feasibility import SweepSpec, run_sweep  # noqa: E402
+from pinhop.feasibility.sweep import run_chunk  # noqa: E402
 
 REGION = {
     "velocity": {"range": [0.7, 1.5]},

@@ -396,6 +396,14 @@ def _ignore_sigint() -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
+def _ignore_sigint_ok(_: int) -> bool:
+    """A no-op task: starting the workers."""
+    return True
+
+
+_THREAD_VARIABLES = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
+
+
 # ---------------------------------------------------------------------------------------------
 # Executors: each yields (chunk, columns) as chunks finish
 
@@ -415,7 +423,22 @@ class _ProcessPool:
         if method == "forkserver":
             ctx.set_forkserver_preload(["pinhop.feasibility.sweep"])
         self._cf = cf
-        self.pool = cf.ProcessPoolExecutor(workers, mp_context=ctx, initializer=_ignore_sigint)
+        # one BLAS/OpenMP thread per worker (the workers are the parallelism): the variables
+        # are read when numpy loads in the new processes, so they are set around their start
+        saved = {name: os.environ.get(name) for name in _THREAD_VARIABLES}
+        os.environ.update(dict.fromkeys(_THREAD_VARIABLES, "1"))
+        try:
+            self.pool = cf.ProcessPoolExecutor(
+                workers, mp_context=ctx, initializer=_ignore_sigint
+            )
+            # start the workers now, while the variables hold
+            list(self.pool.map(_ignore_sigint_ok, range(workers)))
+        finally:
+            for name, value in saved.items():
+                if value is None:
+                    os.environ.pop(name, None)
+                else:
+                    os.environ[name] = value
 
     def run(self, settings: dict, chunks: list[int]) -> Iterable[tuple[int, dict]]:
         futures = {self.pool.submit(run_chunk, settings, c): c for c in chunks}
