@@ -1,6 +1,7 @@
 """The package's dependency arrows, read from its imports (ast): one way, no cycles.
 
-The layers run model -> planning -> control -> sim -> experiments -> cli (a layer imports
+The layers run model -> planning -> feasibility -> control -> sim -> experiments -> cli (a
+layer imports
 only from the layers before it, and from the base modules errors, atomic and paths), and
 nothing in pinhop imports the visualisation (viz / pinhop_viz). Every import counts, at
 module level or inside a function, so a lazy import cannot hide an upward arrow or a cycle.
@@ -17,8 +18,8 @@ PACKAGE = Path(__file__).resolve().parent.parent / "pinhop"
 #: Layer of each top-level part of pinhop (a lower number may not import a higher one).
 LAYERS = {
     "errors": 0, "atomic": 0, "paths": 0,
-    "model": 1, "planning": 2, "control": 3, "sim": 4, "experiments": 5, "calibrate": 5,
-    "cli": 6, "__main__": 7, "__init__": 7,
+    "model": 1, "planning": 2, "feasibility": 3, "control": 4, "sim": 5, "experiments": 6,
+    "calibrate": 6, "cli": 7, "__main__": 8, "__init__": 8,
 }
 FORBIDDEN_ROOTS = ("viz", "pinhop_viz")
 
