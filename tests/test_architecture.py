@@ -1,8 +1,8 @@
 """The package's dependency arrows, read from its imports (ast): one way, no cycles.
 
 The layers run model -> planning -> feasibility -> control -> sim -> experiments -> cli (a
-layer imports
-only from the layers before it, and from the base modules errors, atomic and paths), and
+layer imports only from the layers before it, and from the base modules errors, atomic and
+paths), and
 nothing in pinhop imports the visualisation (viz / pinhop_viz). Every import counts, at
 module level or inside a function, so a lazy import cannot hide an upward arrow or a cycle.
 """

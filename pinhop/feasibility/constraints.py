@@ -106,10 +106,11 @@ class FeasibilityLimits:
         """Reject non-positive limits and empty ranges."""
         for name in ("torque", "speed", "power"):
             values = getattr(self, name)
-            if len(values) != 3 or not all(math.isfinite(x) and x > 0.0 for x in values):
+            # x > 0 is False for NaN; inf is a drive without that limit
+            if len(values) != 3 or not all(x > 0.0 for x in values):
                 raise ConfigurationError(
-                    f"FeasibilityLimits.{name} must be 3 positive finite numbers "
-                    f"(ankle, knee, hip), got {values}"
+                    f"FeasibilityLimits.{name} must be 3 positive numbers (ankle, knee, hip; "
+                    f"inf: no limit), got {values}"
                 )
         for name in ("knee_range", "hip_range"):
             lo, hi = getattr(self, name)
@@ -151,11 +152,14 @@ class FeasibilityLimits:
             iv, iq = jmodel.idx_v, jmodel.idx_q
             effort, velocity = float(model.effortLimit[iv]), float(model.velocityLimit[iv])
             for label, value in (("effort", effort), ("velocity", velocity)):
-                if not (math.isfinite(value) and 0.0 < value < _NO_LIMIT):
+                if not value > 0.0:
                     raise ConfigurationError(
-                        f"URDF joint '{joint}': {label} limit must be positive and finite for "
-                        f"the feasibility checks, got {value}"
+                        f"URDF joint '{joint}': {label} limit must be positive for the "
+                        f"feasibility checks, got {value}"
                     )
+            # Pinocchio's "unset" (the largest double) and inf: no limit, as in the simulator
+            effort = math.inf if effort >= _NO_LIMIT else effort
+            velocity = math.inf if velocity >= _NO_LIMIT else velocity
             torque.append(effort)
             speed.append(velocity)
             lo, hi = model.lowerPositionLimit[iq], model.upperPositionLimit[iq]

@@ -749,18 +749,17 @@ class Evaluator:
         slack[_K["normal_force"], :, : n_s - 1] = normal
         for j, joint in enumerate(("ankle", "knee", "hip")):
             t_lim, v_lim, p_lim = lim.torque[j], lim.speed[j], lim.power[j]
-            slack[_K[f"{joint}_torque"], :, st] = (t_lim - np.abs(tau_st[j])) / t_lim
-            slack[_K[f"{joint}_speed"], :, st] = (v_lim - np.abs(joint_rates_st[j])) / v_lim
-            slack[_K[f"{joint}_power"], :, st] = (
-                p_lim - np.abs(tau_st[j] * joint_rates_st[j])
-            ) / p_lim
+            slack[_K[f"{joint}_torque"], :, st] = 1.0 - np.abs(tau_st[j]) / t_lim
+            slack[_K[f"{joint}_speed"], :, st] = 1.0 - np.abs(joint_rates_st[j]) / v_lim
+            power_st = np.abs(tau_st[j] * joint_rates_st[j])
+            slack[_K[f"{joint}_power"], :, st] = 1.0 - power_st / p_lim
             if j == 0:
                 continue  # the ankle drives nothing in flight
             tau_f = fl.tau[j][own]
             rate_f = fl.zd[j - 1][own]
-            slack[_K[f"{joint}_torque"], :, flt] = (t_lim - np.abs(tau_f)) / t_lim
-            slack[_K[f"{joint}_speed"], :, flt] = (v_lim - np.abs(rate_f)) / v_lim
-            slack[_K[f"{joint}_power"], :, flt] = (p_lim - np.abs(tau_f * rate_f)) / p_lim
+            slack[_K[f"{joint}_torque"], :, flt] = 1.0 - np.abs(tau_f) / t_lim
+            slack[_K[f"{joint}_speed"], :, flt] = 1.0 - np.abs(rate_f) / v_lim
+            slack[_K[f"{joint}_power"], :, flt] = 1.0 - np.abs(tau_f * rate_f) / p_lim
         for j, (name, (lo, hi)) in enumerate((("knee_range", lim.knee_range),
                                                ("hip_range", lim.hip_range))):
             half = 0.5 * (hi - lo)

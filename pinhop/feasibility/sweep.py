@@ -562,8 +562,6 @@ def run_sweep(
         SweepInterrupted: On Ctrl-C; the finished chunks stay for a resume.
         ConfigurationError: A chunk folder of another sweep is in the way, bad settings.
     """
-    import pinhop
-
     out = Path(out)
     if out.suffix != ".parquet":
         raise ConfigurationError(f"--out {out}: the table is a Parquet file, name it *.parquet")
@@ -640,7 +638,7 @@ def run_sweep(
     parts = [read_arrow(_chunk_path(folder, c)) for c in range(total)]
     table = pa.concat_tables(parts)
     metadata = {
-        "pinhop_version": pinhop.__version__,
+        "pinhop_version": _pinhop_version(),
         "schema_version": SCHEMA_VERSION,
         "sweep": settings,
         "limits": limits.as_dict(),
@@ -652,3 +650,13 @@ def run_sweep(
     shutil.rmtree(folder)
     feasible = int(np.count_nonzero(table.column("feasible").to_numpy()))
     return SweepReport(out, table.num_rows, computed, reused, seconds, feasible, cpu)
+
+
+def _pinhop_version() -> str:
+    """The installed pinhop's version (from its metadata: no import of the top package)."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("pinhop")
+    except PackageNotFoundError:  # a bare checkout on sys.path
+        return "unknown"

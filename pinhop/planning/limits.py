@@ -45,8 +45,9 @@ class ActuatorLimits:
 
     Attributes:
         ankle_torque: Maximum |tau_A| [N m] (default 100, a smaller drive than knee/hip).
-        knee_torque: Maximum |tau_knee| [N m] (default 150, the URDF effort limit).
-        hip_torque: Maximum |tau_hip| [N m] (default 150, the URDF effort limit).
+        knee_torque: Maximum |tau_knee| [N m] (default 150; :meth:`from_robot`, which
+            :func:`check_stance_limits` uses when given no limits, takes the URDF effort).
+        hip_torque: Maximum |tau_hip| [N m] (default 150; :meth:`from_robot`: the URDF's).
         ankle_power: Maximum |tau_A theta1dot| [W] (default 1 kW).
         knee_power: Maximum |tau_knee theta12dot| [W] (default 1 kW).
         hip_power: Maximum |tau_hip theta23dot| [W] (default 1 kW).
@@ -65,6 +66,21 @@ class ActuatorLimits:
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0.0):
                 raise ConfigurationError(f"ActuatorLimits.{name} must be positive, got {value}")
+
+    @classmethod
+    def from_robot(cls, robot: Robot) -> ActuatorLimits:
+        """The defaults with the knee and hip torques of the URDF (``effort``).
+
+        The same efforts the simulator saturates at (:func:`pinhop.sim.setup.drive_limits`);
+        a joint without a finite effort keeps the default.
+        """
+        model = robot.model
+        efforts = {}
+        for joint in ("knee", "hip"):
+            effort = float(model.effortLimit[model.joints[model.getJointId(joint)].idx_v])
+            if math.isfinite(effort) and 0.0 < effort < 1e300:
+                efforts[f"{joint}_torque"] = effort
+        return cls(**efforts)
 
     @property
     def torques(self) -> tuple[float, float, float]:
@@ -346,7 +362,7 @@ def check_stance_limits(
     Args:
         robot: The robot (foot lengths from its parameters).
         plan: The planned stance.
-        limits: Actuator limits; :class:`ActuatorLimits` defaults if omitted.
+        limits: Actuator limits (default: :meth:`ActuatorLimits.from_robot`).
         friction: Coulomb friction coefficient f [-], positive.
         samples: Number of equally spaced samples over [0, T_st], at least 3.
 
@@ -356,7 +372,7 @@ def check_stance_limits(
     Raises:
         ConfigurationError: Bad ``friction`` or ``samples``.
     """
-    limits = ActuatorLimits() if limits is None else limits
+    limits = ActuatorLimits.from_robot(robot) if limits is None else limits
     if not (math.isfinite(friction) and friction > 0.0):
         raise ConfigurationError(f"friction coefficient must be positive, got {friction}")
     if samples < 3:

@@ -16,7 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from pinhop.errors import SimulationError
+from pinhop.errors import ConfigurationError, SimulationError
 from pinhop.model.robot import Robot
 from pinhop.sim.ground import GroundParameters
 from pinhop.sim.log import ContactEvent, FailureReport, SimulationLog
@@ -189,18 +189,32 @@ def failure_report(
     return FailureReport(float(time), kind, reason)
 
 
+#: Limits at or above this are Pinocchio's "unset" (the largest double): no limit.
+_UNSET_LIMIT = 1e300
+
+
 def drive_limits(model: pin.Model) -> tuple[np.ndarray, np.ndarray]:
     """Torque and speed limits of (ankle, knee, hip) from the URDF (inf: none).
 
     The knee's and hip's are the URDF's ``effort`` and ``velocity`` (Pinocchio's
-    ``effortLimit`` and ``velocityLimit`` of v[3], v[4]); a limit of 0 (unset) means none.
-    The ankle's torque is the ground's and is never limited.
+    ``effortLimit`` and ``velocityLimit`` of v[3], v[4]). An infinite limit, or Pinocchio's
+    "unset" value (the largest double, for a joint without a ``<limit>``), means none; an
+    effort of 0 is a drive that gives no torque (the robot cannot hop), and a speed limit of
+    0 one that cannot drive at all. The ankle's torque is the ground's and is never limited.
+
+    Raises:
+        ConfigurationError: A limit is negative or NaN.
     """
     effort = np.full(3, math.inf)
     speed = np.full(3, math.inf)
     for joint, dof in ((1, 3), (2, 4)):
-        e = float(model.effortLimit[dof])
-        w = float(model.velocityLimit[dof])
-        effort[joint] = e if math.isfinite(e) and e > 0.0 else math.inf
-        speed[joint] = w if math.isfinite(w) and w > 0.0 else math.inf
+        for label, values, out in (("effort", model.effortLimit, effort),
+                                   ("velocity", model.velocityLimit, speed)):
+            value = float(values[dof])
+            if not value >= 0.0:
+                raise ConfigurationError(
+                    f"URDF joint '{model.names[joint + 1]}': {label} limit must be >= 0, "
+                    f"got {value}"
+                )
+            out[joint] = math.inf if value >= _UNSET_LIMIT else value
     return effort, speed

@@ -73,12 +73,12 @@ def riser_approach(robot: Robot) -> tuple[np.ndarray, np.ndarray, StepTerrain]:
 
 
 def unlimited_drives(robot: Robot) -> Robot:
-    """The robot with the knee and hip drives unlimited (URDF effort 0: no limit), for tests
+    """The robot with the knee and hip drives unlimited (infinite efforts), for tests
     of the integrator with gains far beyond what the drives deliver."""
     import dataclasses
 
     import pinocchio as pin
 
     model = pin.Model(robot.model)
-    model.effortLimit = np.zeros(model.nv)
+    model.effortLimit = np.full(model.nv, np.inf)
     return dataclasses.replace(robot, model=model)

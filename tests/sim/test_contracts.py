@@ -14,6 +14,7 @@ from simhelpers import posture_controller, standing_configuration, unlimited_dri
 from pinhop.control.hopping import HoppingController
 from pinhop.errors import ConfigurationError, SimulationError
 from pinhop.experiments.paper import steady_state
+from pinhop.feasibility.guard import ConstraintViolationError
 from pinhop.sim import native
 from pinhop.sim.log import TOUCHDOWN, LogRecorder
 from pinhop.sim.native import layout
@@ -25,9 +26,10 @@ pytestmark = pytest.mark.usefixtures("native_or_skip")
 HOPS = 6
 
 
-def _steady(robot, hops=HOPS, recorder=None, stop=None, **options):
+def _steady(robot, hops=HOPS, recorder=None, stop=None, allow_infeasible=False, **options):
     config = steady_state(hops=hops)
-    controller = HoppingController(robot, list(config.hops), config.controller)
+    settings = dataclasses.replace(config.controller, allow_infeasible=allow_infeasible)
+    controller = HoppingController(robot, list(config.hops), settings)
     q0, v0 = controller.initial_state()
     if stop is None:
         stop = event_driven(
@@ -71,7 +73,11 @@ def test_a_hop_beyond_the_knee_drive_saturates_and_loses_accuracy(robot):
     limits = model.velocityLimit.copy()
     limits[3] = 10.0
     model.velocityLimit = limits
-    slow = _steady(dataclasses.replace(robot, model=model))
+    slow_robot = dataclasses.replace(robot, model=model)
+    # the feasibility guard sees it coming: the planned knee swing exceeds the drive
+    with pytest.raises(ConstraintViolationError, match="knee_speed"):
+        _steady(slow_robot)
+    slow = _steady(slow_robot, allow_infeasible=True)
     assert slow.log.saturated[:, 1].sum() > 100  # the knee was at its limit
     assert not slow.log.saturated[:, 0].any()  # never the ankle (the ground's torque)
     if slow.ok:
@@ -80,6 +86,17 @@ def test_a_hop_beyond_the_knee_drive_saturates_and_loses_accuracy(robot):
         assert moved > 5e-3  # centimetres off the plan (the unlimited run is within 0.3 mm)
     else:
         assert slow.failure is not None
+
+
+def test_a_knee_without_effort_cannot_hop(robot):
+    # URDF effort 0 is a drive that gives nothing (it used to hop regardless): the guard
+    # refuses the robot, and simulated anyway it fails
+    weak = _with_knee_effort(robot, 0.0)
+    with pytest.raises(ConfigurationError, match="knee"):
+        _steady(weak)
+    result = _steady(weak, allow_infeasible=True)
+    assert not result.ok
+    assert result.log.saturated[:, 1].any()
 
 
 def test_the_torque_falls_to_zero_at_the_speed_limit(robot):
