@@ -1,0 +1,515 @@
+"""Footholds chosen for the user: from a terrain and a goal to a sequence of feasible hops.
+
+:func:`schedule_hops` takes a :class:`~pinhop.sim.surfaces.SurfaceTerrain`, a start, a goal
+("cross to x = ...") and a nominal speed, and returns a :class:`HopSchedule`:
+
+1. **Footholds.** Every surface offers footholds where the whole foot (heel ``l_F2``
+   behind the ankle, toe ``l_F1`` ahead) stands on it with at least ``edge_margin`` to its
+   ends, on a 1 cm grid (a stone's centre, where its margin is largest, always among them).
+   A shortest path over them (a hop costs 1, plus its distance from the nominal step
+   length, plus the lack of margin to the stone's edges, capped at ``margin_cap``) picks
+   the footholds from the start to the first foothold at or beyond the goal. A hop is an
+   edge only if its step length is within ``step_range``, its height within
+   ``max_step_height``, nothing between its footholds stands higher than both, and some
+   speed of ``velocities`` makes it feasible in steady state (the feasibility evaluation
+   of :mod:`pinhop.feasibility`, batched, cached per 5 mm of lambda and delta). So long
+   flat parts get as many hops as they need (a step split), and a stone too far for one
+   hop is refused.
+2. **Speeds.** Each hop's nu is chosen from its feasible speeds, as close to the nominal
+   as it can while changing by at most ``max_velocity_change`` from hop to hop (a
+   Viterbi pass); every hop is then checked exactly with the previous hop's objectives (the
+   stance between them), and a speed refused there is struck out and the pass redone.
+3. Where the request cannot be met it **adapts and says so** (``HopSchedule.notes``: a
+   speed changed from the nominal, more hops than the nominal step length would need), or
+   **refuses** with :class:`CourseInfeasibleError`, naming the hop and the constraint.
+
+Explicit footholds (``footholds=``) skip step 1; they are validated (on a surface, the
+whole foot on it) and go through step 2.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from pinhop.errors import InfeasibleHopError
+from pinhop.feasibility.evaluation import (
+    Candidate,
+    Evaluation,
+    candidate_columns,
+    evaluator_for,
+)
+from pinhop.model.coordinates import Shape
+from pinhop.model.robot import Robot
+from pinhop.planning.flight import PAPER_TAKEOFF, PAPER_TOUCHDOWN, HopObjective
+from pinhop.planning.sequence import HopSpec
+from pinhop.sim.surfaces import SurfaceTerrain
+
+#: The speeds a hop may take [m/s] (0.05 m/s apart).
+DEFAULT_VELOCITIES = tuple(round(0.5 + 0.05 * k, 2) for k in range(21))
+
+
+class CourseInfeasibleError(InfeasibleHopError):
+    """No sequence of feasible hops crosses the course.
+
+    Attributes:
+        hop_index: The hop that cannot be made (0: the first flight).
+        constraint: The constraint that forbids it ("step_length", "step_height",
+            "foothold", "obstacle", or a feasibility constraint name).
+    """
+
+    def __init__(self, message: str, hop_index: int, constraint: str) -> None:
+        super().__init__(message)
+        self.hop_index = hop_index
+        self.constraint = constraint
+
+
+@dataclass(frozen=True)
+class ScheduleSettings:
+    """How :func:`schedule_hops` chooses.
+
+    Attributes:
+        step_length: Nominal step length lambda [m].
+        step_range: Admissible step lengths (min, max) [m].
+        max_step_height: Largest |delta| [m].
+        max_velocity_change: Largest |nu_k - nu_{k-1}| [m/s].
+        velocities: Speeds a hop may take [m/s].
+        edge_margin: Smallest distance of toe and heel to the ends of their surface [m].
+        margin_cap: Margins beyond this count as this [m] (long flat parts are all good).
+        grid: Spacing of the candidate footholds on a surface [m].
+        band_margin: Smallest normalised feasibility margin a speed needs in steady state.
+        takeoff: Take-off shape of every hop.
+        touchdown: Touch-down shape of every hop.
+    """
+
+    step_length: float = 0.4
+    step_range: tuple[float, float] = (0.28, 0.55)
+    max_step_height: float = 0.06
+    max_velocity_change: float = 0.3
+    velocities: tuple[float, ...] = DEFAULT_VELOCITIES
+    edge_margin: float = 0.01
+    margin_cap: float = 0.03
+    grid: float = 0.01
+    band_margin: float = 0.01
+    takeoff: Shape = PAPER_TAKEOFF
+    touchdown: Shape = PAPER_TOUCHDOWN
+
+
+@dataclass(frozen=True)
+class HopSchedule:
+    """The chosen hops.
+
+    Attributes:
+        footholds: Foothold 0 (the take-off) to K (the last landing), (x, y) [m].
+        hops: The K hops (objectives and shapes); hop k flies from foothold k to k + 1.
+        margins: Distance of the foot's ends to its surface's edges at each foothold [m].
+        evaluations: The exact feasibility evaluation of each hop (with its previous hop).
+        notes: What was adapted, in words.
+    """
+
+    footholds: tuple[tuple[float, float], ...]
+    hops: tuple[HopSpec, ...]
+    margins: tuple[float, ...]
+    evaluations: tuple[Evaluation, ...] = field(repr=False)
+    notes: tuple[str, ...] = ()
+
+
+_BANDS: dict[tuple, dict[float, Evaluation]] = {}
+
+
+def _evaluate_many(robot: Robot, candidates: list[Candidate]) -> list[Evaluation]:
+    evaluator = evaluator_for(robot)
+    out = evaluator.evaluate_columns(candidate_columns(candidates, robot.params.gravity))
+    n = len(candidates)
+    return [Evaluation.from_row({k: v[i] for k, v in out.items()}) for i in range(n)]
+
+
+def speed_band(
+    robot: Robot, step_length: float, step_height: float, settings: ScheduleSettings
+) -> dict[float, Evaluation]:
+    """Steady-state evaluation of each speed of ``settings.velocities`` for (lambda, delta),
+    both rounded to 5 mm (cached)."""
+    lam = round(step_length / 0.005) * 0.005
+    delta = round(step_height / 0.005) * 0.005
+    key = (id(robot), lam, delta, settings.velocities, settings.takeoff, settings.touchdown)
+    band = _BANDS.get(key)
+    if band is None:
+        candidates = [
+            Candidate(HopObjective(nu, lam, delta), settings.takeoff, settings.touchdown)
+            for nu in settings.velocities
+        ]
+        band = dict(zip(settings.velocities, _evaluate_many(robot, candidates), strict=True))
+        if len(_BANDS) > 20000:
+            _BANDS.clear()
+        _BANDS[key] = band
+    return band
+
+
+def _feasible_speeds(band: dict[float, Evaluation], settings: ScheduleSettings) -> list[float]:
+    return [
+        nu for nu, e in band.items() if e.feasible and e.binding.margin >= settings.band_margin
+    ]
+
+
+def _foot(robot: Robot) -> tuple[float, float]:
+    return robot.params.toe_length, robot.params.heel_length
+
+
+def foothold_margin(terrain: SurfaceTerrain, x: float, toe: float, heel: float) -> float:
+    """Distance of the foot's ends to the edges of the surface under the ankle [m]
+    (negative: the foot overhangs; -inf over a gap)."""
+    k = terrain.surface_at(x)
+    if k is None:
+        return -math.inf
+    s = terrain.surfaces[k]
+    return min(x - heel - s.x0, s.x1 - toe - x)
+
+
+def check_footholds(
+    terrain: SurfaceTerrain, xs: Sequence[float], robot: Robot, edge_margin: float = 0.0
+) -> list[tuple[float, float]]:
+    """Validate explicit footholds: each on a surface with the whole foot on it.
+
+    Raises:
+        CourseInfeasibleError: A foothold over a gap, or a foot longer than its stone part.
+    """
+    toe, heel = _foot(robot)
+    out = []
+    for k, x in enumerate(xs):
+        if not (isinstance(x, int | float) and math.isfinite(x)):
+            raise CourseInfeasibleError(f"foothold {k} must be a finite x [m], got {x!r}", k, "foothold")
+        surface = terrain.surface_at(float(x))
+        if surface is None:
+            raise CourseInfeasibleError(
+                f"foothold {k} at x = {x:.3f} m is over a gap (no ground there)", max(k - 1, 0),
+                "foothold",
+            )
+        s = terrain.surfaces[surface]
+        if s.length < toe + heel + 2 * edge_margin:
+            raise CourseInfeasibleError(
+                f"foothold {k}: the foot ({toe + heel:.3f} m, heel {heel} + toe {toe}) is longer "
+                f"than surface {s.label} ({s.length:.3f} m) it must stand on",
+                max(k - 1, 0), "foothold",
+            )
+        margin = foothold_margin(terrain, float(x), toe, heel)
+        if margin < edge_margin:
+            raise CourseInfeasibleError(
+                f"foothold {k} at x = {x:.3f} m: the foot overhangs surface {s.label} by "
+                f"{-margin:.3f} m (toe and heel must both stand on it)", max(k - 1, 0),
+                "foothold",
+            )
+        out.append((float(x), terrain.height(float(x))))
+    return out
+
+
+def _candidates(
+    terrain: SurfaceTerrain, toe: float, heel: float, settings: ScheduleSettings
+) -> list[tuple[float, float, int, float]]:
+    found = []
+    for k, s in enumerate(terrain.surfaces):
+        a = s.x0 + heel + settings.edge_margin
+        b = s.x1 - toe - settings.edge_margin
+        if b < a:
+            continue
+        n = int(math.floor((b - a) / settings.grid)) + 1
+        xs = set(np.linspace(a, b, n).tolist()) if n > 1 else set()
+        xs.add(0.5 * (a + b))
+        for x in sorted(xs):
+            found.append((x, s.height(x), k, foothold_margin(terrain, x, toe, heel)))
+    return found
+
+
+def _highest_between(terrain: SurfaceTerrain, x_a: float, x_b: float) -> float:
+    top = -math.inf
+    for s in terrain.surfaces:
+        lo, hi = max(s.x0, x_a), min(s.x1, x_b)
+        if hi > lo:
+            top = max(top, s.height(lo), s.height(hi))
+    return top
+
+
+def _path(
+    robot: Robot,
+    terrain: SurfaceTerrain,
+    start_x: float,
+    goal_x: float,
+    velocity: float,
+    settings: ScheduleSettings,
+    banned: set[tuple[float, float]] | None = None,
+) -> list[tuple[float, float, float]]:
+    toe, heel = _foot(robot)
+    start = check_footholds(terrain, [start_x], robot, 0.0)[0]
+    nodes = [(start[0], start[1], -1, foothold_margin(terrain, start_x, toe, heel))]
+    nodes += [c for c in _candidates(terrain, toe, heel, settings) if c[0] > start_x + 1e-9]
+    nodes.sort(key=lambda c: c[0])
+    if not any(c[0] >= goal_x - 1e-9 for c in nodes):
+        last = terrain.surfaces[-1]
+        raise CourseInfeasibleError(
+            f"the goal x = {goal_x:.3f} m lies beyond the last foothold the terrain offers "
+            f"(its last surface ends at {last.x1:.3f} m)", 0, "foothold",
+        )
+    xs = np.array([c[0] for c in nodes])
+    lo, hi = settings.step_range
+    cap = settings.margin_cap
+    cost = np.full(len(nodes), math.inf)
+    back = np.full(len(nodes), -1, dtype=int)
+    hops = np.zeros(len(nodes), dtype=int)
+    cost[0] = 0.0
+    reason: dict[int, tuple[str, str]] = {}  # why the furthest node could not go on
+    for i in range(len(nodes)):
+        if not math.isfinite(cost[i]) or xs[i] >= goal_x - 1e-9 and i > 0:
+            continue
+        xi, yi, _, _ = nodes[i]
+        j_lo = int(np.searchsorted(xs, xi + lo - 1e-9))
+        j_hi = int(np.searchsorted(xs, xi + hi + 1e-9))
+        why = ("step_length", f"no foothold {lo:.2f}-{hi:.2f} m ahead of x = {xi:.3f} m")
+        for j in range(j_lo, j_hi):
+            xj, yj, _, mj = nodes[j]
+            if banned and (round(xi, 6), round(xj, 6)) in banned:
+                continue
+            lam, delta = xj - xi, yj - yi
+            if abs(delta) > settings.max_step_height:
+                why = ("step_height", f"the next foothold is {delta:+.3f} m higher (largest "
+                       f"{settings.max_step_height:.3f} m)")
+                continue
+            if _highest_between(terrain, xi, xj) > max(yi, yj) + 1e-9:
+                why = ("obstacle", f"ground between x = {xi:.3f} and {xj:.3f} m stands higher "
+                       "than both footholds")
+                continue
+            band = speed_band(robot, lam, delta, settings)
+            feasible = _feasible_speeds(band, settings)
+            if not feasible:
+                nominal = min(band, key=lambda nu: abs(nu - velocity))
+                e = band[nominal]
+                why = (e.binding.constraint, f"lambda = {lam:.3f} m, delta = {delta:+.3f} m is "
+                       f"feasible at no speed ({e.line()} at nu = {nominal:.2f} m/s)")
+                continue
+            c = (
+                cost[i] + 1.0 + ((lam - settings.step_length) / 0.1) ** 2
+                + 2.0 * (1.0 - min(mj, cap) / cap)
+                + (min(abs(nu - velocity) for nu in feasible) / 0.2) ** 2
+            )
+            if c < cost[j]:
+                cost[j], back[j], hops[j] = c, i, hops[i] + 1
+        reason[i] = why
+    ends = [j for j in range(1, len(nodes)) if xs[j] >= goal_x - 1e-9 and math.isfinite(cost[j])]
+    if not ends:
+        reached = [i for i in range(len(nodes)) if math.isfinite(cost[i])]
+        far = max(reached, key=lambda i: xs[i])
+        constraint, text = reason.get(far, ("step_length", "no foothold ahead"))
+        raise CourseInfeasibleError(
+            f"hop {hops[far]} cannot be made: from the foothold at x = {xs[far]:.3f} m "
+            f"({constraint}) {text}", int(hops[far]), constraint,
+        )
+    end = min(ends, key=lambda j: cost[j])
+    chain = [end]
+    while back[chain[-1]] >= 0:
+        chain.append(int(back[chain[-1]]))
+    return [(nodes[i][0], nodes[i][1], nodes[i][3]) for i in reversed(chain)]
+
+
+def _choose_speeds(
+    options: list[list[float]],
+    nominal: float,
+    max_change: float,
+    forbidden: set[tuple[int, float, float]] | None = None,
+) -> list[float] | None:
+    """Viterbi: nu_k in options[k], |nu_k - nu_{k-1}| <= max_change, close to nominal;
+    ``forbidden`` holds (k, nu_{k-1}, nu_k) transitions found infeasible."""
+    forbidden = forbidden or set()
+    if any(not o for o in options):
+        return None
+    costs = [{nu: (nu - nominal) ** 2 for nu in options[0]}]
+    backs: list[dict[float, float]] = [{}]
+    for k in range(1, len(options)):
+        here, back = {}, {}
+        for nu in options[k]:
+            best, arg = math.inf, None
+            for prev, c in costs[-1].items():
+                if abs(nu - prev) <= max_change + 1e-9 and (k, prev, nu) not in forbidden:
+                    total = c + (nu - nominal) ** 2 + 0.5 * (nu - prev) ** 2
+                    if total < best:
+                        best, arg = total, prev
+            if arg is not None:
+                here[nu], back[nu] = best, arg
+        if not here:
+            return None
+        costs.append(here)
+        backs.append(back)
+    nu = min(costs[-1], key=costs[-1].get)  # type: ignore[arg-type]
+    out = [nu]
+    for k in range(len(options) - 1, 0, -1):
+        nu = backs[k][nu]
+        out.append(nu)
+    return out[::-1]
+
+
+def _first_jump(options: list[list[float]], max_change: float) -> int:
+    """The first hop whose speeds cannot follow the previous hop's (0 if none)."""
+    for k in range(1, len(options)):
+        if min(abs(a - b) for a in options[k] for b in options[k - 1]) > max_change + 1e-9:
+            return k
+    return 0
+
+
+def _speeds_for(
+    robot: Robot,
+    path: list[tuple[float, float, float]],
+    velocity: float,
+    settings: ScheduleSettings,
+) -> tuple[list[HopSpec], list[float], list[Evaluation]]:
+    """Speeds for the hops of ``path`` (Viterbi + exact checks); raises
+    CourseInfeasibleError."""
+    n = len(path) - 1
+    steps = [(path[k + 1][0] - path[k][0], path[k + 1][1] - path[k][1]) for k in range(n)]
+    options = []
+    for k, (lam, delta) in enumerate(steps):
+        band = speed_band(robot, lam, delta, settings)
+        speeds = _feasible_speeds(band, settings)
+        if not speeds:
+            nominal = min(band, key=lambda nu: abs(nu - velocity))
+            e = band[nominal]
+            raise CourseInfeasibleError(
+                f"hop {k} (lambda = {lam:.3f} m, delta = {delta:+.3f} m) is feasible at no speed "
+                f"from {min(band):.2f} to {max(band):.2f} m/s; at {nominal:.2f} m/s: {e.line()}",
+                k, e.binding.constraint,
+            )
+        options.append(speeds)
+
+    def spec(k: int, nu: float) -> HopSpec:
+        lam, delta = steps[k]
+        return HopSpec(HopObjective(nu, lam, delta), settings.takeoff, settings.touchdown)
+
+    evaluator = evaluator_for(robot)
+    forbidden: set[tuple[int, float, float]] = set()
+    last_bad: tuple[int, Evaluation] | None = None
+    while True:
+        speeds = _choose_speeds(options, velocity, settings.max_velocity_change, forbidden)
+        if speeds is None:
+            if last_bad is not None:
+                k, e = last_bad
+                raise CourseInfeasibleError(
+                    f"hop {k} is feasible in steady state but at no speed after hop {k - 1} "
+                    f"(the stance between them; speed changes up to "
+                    f"{settings.max_velocity_change:.2f} m/s per hop tried): {e.line()}",
+                    k, e.binding.constraint,
+                )
+            raise CourseInfeasibleError(
+                f"no speeds nu_k within {settings.max_velocity_change:.2f} m/s of each other make "
+                "every hop feasible (feasible speeds per hop: "
+                + "; ".join(f"hop {k}: {min(o):.2f}-{max(o):.2f}" for k, o in enumerate(options))
+                + ")", _first_jump(options, settings.max_velocity_change), "velocity_change",
+            )
+        evaluations = []
+        bad = None
+        for k in range(n):
+            previous = spec(k - 1, speeds[k - 1]) if k > 0 else None
+            e = evaluator.evaluate(spec(k, speeds[k]), previous)
+            if not e.feasible:
+                bad = (k, e)
+                break
+            evaluations.append(e)
+        if bad is None:
+            break
+        k, e = bad
+        last_bad = bad
+        if k == 0:
+            options[0] = [nu for nu in options[0] if nu != speeds[0]]
+        else:
+            forbidden.add((k, speeds[k - 1], speeds[k]))
+    return [spec(k, speeds[k]) for k in range(n)], speeds, evaluations
+
+
+def schedule_hops(
+    robot: Robot,
+    terrain: SurfaceTerrain,
+    goal_x: float,
+    velocity: float = 1.0,
+    start_x: float | None = None,
+    footholds: Sequence[float] | None = None,
+    settings: ScheduleSettings | None = None,
+) -> HopSchedule:
+    """Choose footholds, objectives and shapes so every hop is feasible (module docstring).
+
+    Args:
+        robot: The robot.
+        terrain: The terrain.
+        goal_x: Cross to this abscissa [m] (the last foothold is at or beyond it).
+        velocity: Nominal forward speed [m/s].
+        start_x: Ankle abscissa at the first take-off [m] (default: on the first surface,
+            0.1 m into its admissible part, or its centre when shorter).
+        footholds: Explicit foothold abscissae, the start first [m] (then ``start_x`` and
+            ``goal_x`` are not used to place them).
+        settings: How to choose.
+
+    Returns:
+        The schedule.
+
+    Raises:
+        CourseInfeasibleError: No sequence of feasible hops crosses; the message names the
+            hop and the constraint.
+    """
+    settings = settings if settings is not None else ScheduleSettings()
+    toe, heel = _foot(robot)
+    notes: list[str] = []
+    if footholds is not None:
+        if len(footholds) < 2:
+            raise CourseInfeasibleError("explicit footholds need the start and at least one more",
+                                        0, "foothold")
+        points = check_footholds(terrain, list(footholds), robot, 0.0)
+        path = [(x, y, foothold_margin(terrain, x, toe, heel)) for x, y in points]
+        for k in range(len(path) - 1):
+            lam = path[k + 1][0] - path[k][0]
+            if lam <= 0.0:
+                raise CourseInfeasibleError(
+                    f"hop {k}: foothold {k + 1} (x = {path[k + 1][0]:.3f} m) is not ahead of "
+                    f"foothold {k}", k, "step_length",
+                )
+    else:
+        if start_x is None:
+            first = terrain.surfaces[0]
+            a, b = first.x0 + heel + settings.edge_margin, first.x1 - toe - settings.edge_margin
+            start_x = 0.5 * (a + b) if b - a < 0.2 else a + 0.1
+    attempts = 0
+    banned: set[tuple[float, float]] = set()
+    while True:
+        if footholds is None:
+            path = _path(robot, terrain, float(start_x), float(goal_x), velocity, settings,
+                         banned)
+        try:
+            hops, speeds, evaluations = _speeds_for(robot, path, velocity, settings)
+            break
+        except CourseInfeasibleError as exc:
+            attempts += 1
+            if footholds is not None or attempts > 60 or exc.hop_index >= len(path) - 1:
+                raise
+            # land hop k elsewhere (another place on its stone, or another stone)
+            k = exc.hop_index
+            banned.add((round(path[k][0], 6), round(path[k + 1][0], 6)))
+    if footholds is None:
+        nominal_hops = math.ceil((path[-1][0] - path[0][0]) / settings.step_length - 1e-9)
+        if len(path) - 1 > nominal_hops:
+            notes.append(
+                f"{len(path) - 1} hops instead of the {nominal_hops} the nominal step length "
+                f"{settings.step_length:.2f} m would need (the footholds the terrain offers)"
+            )
+        if attempts:
+            notes.append(f"{attempts} foothold sequence(s) rejected by the exact check of the "
+                         "stance between hops before this one")
+    steps = [h.objective for h in hops]
+    for k, nu in enumerate(speeds):
+        if abs(nu - velocity) > 1e-9:
+            notes.append(
+                f"hop {k}: nu = {nu:.2f} m/s instead of {velocity:.2f} (lambda = "
+                f"{steps[k].step_length:.3f} m, delta = {steps[k].step_height:+.3f} m)"
+            )
+    return HopSchedule(
+        footholds=tuple((x, y) for x, y, _ in path),
+        hops=tuple(hops),
+        margins=tuple(m for _, _, m in path),
+        evaluations=tuple(evaluations),
+        notes=tuple(notes),
+    )
