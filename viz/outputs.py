@@ -36,10 +36,15 @@ def write_run_playback(result: ExperimentResult, out_dir: Path) -> list[Path]:
         [(r.objective.step_length, r.objective.step_height) for r in result.records], dtype=float
     ).reshape(-1, 2)
     footholds = np.asarray(start, dtype=float) + np.cumsum(steps, axis=0)
+    chosen = getattr(result, "chosen_footholds", None)  # a course: the footholds it chose
+    if chosen is not None:
+        footholds = np.asarray(chosen, dtype=float)
     x_lo, x_hi = float(np.min(log.foot[:, 0])) - 0.5, float(np.max(log.foot[:, 0])) + 0.5
     xs = np.linspace(x_lo, x_hi, 400)
     terrain = result.config.terrain
     profile = (xs, np.array([terrain.height(float(x)) for x in xs]))
+    if hasattr(terrain, "outline"):  # exact edges of steps, stones and gaps
+        profile = terrain.outline(x_lo, x_hi)
     path = record_html(
         result.robot,
         log.t,

@@ -9,6 +9,7 @@ import math
 from collections.abc import Callable
 from pathlib import Path
 
+from pinhop.cli import course as course_cli
 from pinhop.control.hopping import ControllerSettings, TrackingGains
 from pinhop.errors import ConfigurationError, SimulationError
 from pinhop.experiments.outputs import write_outputs
@@ -29,7 +30,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         description="Run section 4.1 (steady) or 4.2 (transition) on the compliant ground and "
         "write log.npz, summary.json, figures/ and playback.html into --out.",
     )
-    parser.add_argument("experiment", choices=sorted(_EXPERIMENTS), help="which experiment")
+    parser.add_argument(
+        "experiment", choices=[*sorted(_EXPERIMENTS), "course"], help="which experiment"
+    )
+    course_cli.add_arguments(parser)  # course FILE.toml [--controller]
     parser.add_argument("--out", required=True, type=Path, help="output folder (created)")
     parser.add_argument("--hops", type=int, default=20, help="number of flights (default 20)")
     parser.add_argument(
@@ -80,6 +84,8 @@ def _config(args: argparse.Namespace) -> ExperimentConfig:
 
 def run(args: argparse.Namespace) -> int:
     """Run the experiment, write the outputs, print the per-hop table and where they are."""
+    if args.experiment == "course":
+        return course_cli.run(args)
     config = _config(args)
     try:  # before the run, so that a bad folder costs no simulation
         args.out.mkdir(parents=True, exist_ok=True)

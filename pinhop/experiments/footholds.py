@@ -44,12 +44,12 @@ from pinhop.feasibility.evaluation import (
 )
 from pinhop.model.coordinates import Shape
 from pinhop.model.robot import Robot
-from pinhop.planning.flight import PAPER_TAKEOFF, PAPER_TOUCHDOWN, HopObjective
+from pinhop.planning.flight import PAPER_TAKEOFF, PAPER_TOUCHDOWN, FootMotion, HopObjective
 from pinhop.planning.sequence import HopSpec
 from pinhop.sim.surfaces import SurfaceTerrain
 
-#: The speeds a hop may take [m/s] (0.05 m/s apart).
-DEFAULT_VELOCITIES = tuple(round(0.5 + 0.05 * k, 2) for k in range(21))
+#: The speeds a hop may take [m/s] (0.1 m/s apart).
+DEFAULT_VELOCITIES = tuple(round(0.5 + 0.1 * k, 2) for k in range(11))
 
 
 class CourseInfeasibleError(InfeasibleHopError):
@@ -81,6 +81,8 @@ class ScheduleSettings:
         margin_cap: Margins beyond this count as this [m] (long flat parts are all good).
         grid: Spacing of the candidate footholds on a surface [m].
         band_margin: Smallest normalised feasibility margin a speed needs in steady state.
+        slope_approach: Extra downward foot speed landing on an upward slope [m/s]
+            (:func:`landing_motion`).
         takeoff: Take-off shape of every hop.
         touchdown: Touch-down shape of every hop.
     """
@@ -94,6 +96,7 @@ class ScheduleSettings:
     margin_cap: float = 0.03
     grid: float = 0.01
     band_margin: float = 0.01
+    slope_approach: float = 0.05
     takeoff: Shape = PAPER_TAKEOFF
     touchdown: Shape = PAPER_TOUCHDOWN
 
@@ -117,7 +120,13 @@ class HopSchedule:
     notes: tuple[str, ...] = ()
 
 
+#: Rounding of lambda and delta for the cached speed bands [m].
+BAND_GRID = 0.005
+
 _BANDS: dict[tuple, dict[float, Evaluation]] = {}
+_EXACT: dict[tuple, Evaluation] = {}
+#: Pairs of speeds tried for one hop after its previous before its footholds are changed.
+MAX_PAIRS = 400
 
 
 def _evaluate_many(robot: Robot, candidates: list[Candidate]) -> list[Evaluation]:
@@ -131,9 +140,10 @@ def speed_band(
     robot: Robot, step_length: float, step_height: float, settings: ScheduleSettings
 ) -> dict[float, Evaluation]:
     """Steady-state evaluation of each speed of ``settings.velocities`` for (lambda, delta),
-    both rounded to 5 mm (cached)."""
-    lam = round(step_length / 0.005) * 0.005
-    delta = round(step_height / 0.005) * 0.005
+    both rounded to :data:`BAND_GRID` (cached): a prefilter, every chosen hop is then
+    checked exactly."""
+    lam = round(step_length / BAND_GRID) * BAND_GRID
+    delta = round(step_height / BAND_GRID) * BAND_GRID
     key = (id(robot), lam, delta, settings.velocities, settings.takeoff, settings.touchdown)
     band = _BANDS.get(key)
     if band is None:
@@ -231,6 +241,40 @@ def _highest_between(terrain: SurfaceTerrain, x_a: float, x_b: float) -> float:
     return top
 
 
+def _edge(
+    robot: Robot,
+    terrain: SurfaceTerrain,
+    velocity: float,
+    settings: ScheduleSettings,
+    a: tuple[float, float, int, float],
+    b: tuple[float, float, int, float],
+) -> tuple[float | None, tuple[str, str]]:
+    """The cost of a hop from foothold ``a`` to ``b`` (None: not a hop, and why)."""
+    xi, yi, _, _ = a
+    xj, yj, _, mj = b
+    lam, delta = xj - xi, yj - yi
+    if abs(delta) > settings.max_step_height:
+        return None, ("step_height", f"the next foothold is {delta:+.3f} m higher (largest "
+                      f"{settings.max_step_height:.3f} m)")
+    if _highest_between(terrain, xi, xj) > max(yi, yj) + 1e-9:
+        return None, ("obstacle", f"ground between x = {xi:.3f} and {xj:.3f} m stands higher "
+                      "than both footholds")
+    band = speed_band(robot, lam, delta, settings)
+    feasible = _feasible_speeds(band, settings)
+    if not feasible:
+        nominal = min(band, key=lambda nu: abs(nu - velocity))
+        e = band[nominal]
+        return None, (e.binding.constraint, f"lambda = {lam:.3f} m, delta = {delta:+.3f} m is "
+                      f"feasible at no speed ({e.line()} at nu = {nominal:.2f} m/s)")
+    cap = settings.margin_cap
+    cost = (
+        1.0 + ((lam - settings.step_length) / 0.1) ** 2
+        + 2.0 * (1.0 - min(mj, cap) / cap)
+        + (min(abs(nu - velocity) for nu in feasible) / 0.2) ** 2
+    )
+    return cost, ("", "")
+
+
 def _path(
     robot: Robot,
     terrain: SurfaceTerrain,
@@ -239,6 +283,7 @@ def _path(
     velocity: float,
     settings: ScheduleSettings,
     banned: set[tuple[float, float]] | None = None,
+    memo: dict | None = None,
 ) -> list[tuple[float, float, float]]:
     toe, heel = _foot(robot)
     start = check_footholds(terrain, [start_x], robot, 0.0)[0]
@@ -253,7 +298,6 @@ def _path(
         )
     xs = np.array([c[0] for c in nodes])
     lo, hi = settings.step_range
-    cap = settings.margin_cap
     cost = np.full(len(nodes), math.inf)
     back = np.full(len(nodes), -1, dtype=int)
     hops = np.zeros(len(nodes), dtype=int)
@@ -270,28 +314,16 @@ def _path(
             xj, yj, _, mj = nodes[j]
             if banned and (round(xi, 6), round(xj, 6)) in banned:
                 continue
-            lam, delta = xj - xi, yj - yi
-            if abs(delta) > settings.max_step_height:
-                why = ("step_height", f"the next foothold is {delta:+.3f} m higher (largest "
-                       f"{settings.max_step_height:.3f} m)")
+            edge = memo.get((i, j)) if memo is not None else None
+            if edge is None:
+                edge = _edge(robot, terrain, velocity, settings, nodes[i], nodes[j])
+                if memo is not None:
+                    memo[(i, j)] = edge
+            step_cost, text = edge
+            if step_cost is None:
+                why = text
                 continue
-            if _highest_between(terrain, xi, xj) > max(yi, yj) + 1e-9:
-                why = ("obstacle", f"ground between x = {xi:.3f} and {xj:.3f} m stands higher "
-                       "than both footholds")
-                continue
-            band = speed_band(robot, lam, delta, settings)
-            feasible = _feasible_speeds(band, settings)
-            if not feasible:
-                nominal = min(band, key=lambda nu: abs(nu - velocity))
-                e = band[nominal]
-                why = (e.binding.constraint, f"lambda = {lam:.3f} m, delta = {delta:+.3f} m is "
-                       f"feasible at no speed ({e.line()} at nu = {nominal:.2f} m/s)")
-                continue
-            c = (
-                cost[i] + 1.0 + ((lam - settings.step_length) / 0.1) ** 2
-                + 2.0 * (1.0 - min(mj, cap) / cap)
-                + (min(abs(nu - velocity) for nu in feasible) / 0.2) ** 2
-            )
+            c = cost[i] + step_cost
             if c < cost[j]:
                 cost[j], back[j], hops[j] = c, i, hops[i] + 1
         reason[i] = why
@@ -355,8 +387,24 @@ def _first_jump(options: list[list[float]], max_change: float) -> int:
     return 0
 
 
+def landing_motion(slope: float, settings: ScheduleSettings) -> FootMotion | None:
+    """The foot's touch-down motion for a landing on ground of ``slope`` (None: the paper's).
+
+    The paper's foot arrives moving back (Xdot_F = -1 m/s) at the top of its path
+    (Ydot_F = 0): on ground rising ahead of the foothold it would meet the ground early,
+    ahead of it. Landing on such a slope, the foot also descends, Ydot_F = -(s |Xdot_F| +
+    ``slope_approach``), so it comes down onto the slope from above.
+    """
+    if slope <= 0.0:
+        return None
+    paper = FootMotion()
+    return FootMotion(paper.xdot, -(slope * abs(paper.xdot) + settings.slope_approach),
+                      paper.xddot, paper.yddot)
+
+
 def _speeds_for(
     robot: Robot,
+    terrain: SurfaceTerrain,
     path: list[tuple[float, float, float]],
     velocity: float,
     settings: ScheduleSettings,
@@ -365,6 +413,7 @@ def _speeds_for(
     CourseInfeasibleError."""
     n = len(path) - 1
     steps = [(path[k + 1][0] - path[k][0], path[k + 1][1] - path[k][1]) for k in range(n)]
+    motions = [landing_motion(terrain.slope(path[k + 1][0]), settings) for k in range(n)]
     options = []
     for k, (lam, delta) in enumerate(steps):
         band = speed_band(robot, lam, delta, settings)
@@ -381,7 +430,8 @@ def _speeds_for(
 
     def spec(k: int, nu: float) -> HopSpec:
         lam, delta = steps[k]
-        return HopSpec(HopObjective(nu, lam, delta), settings.takeoff, settings.touchdown)
+        return HopSpec(HopObjective(nu, lam, delta), settings.takeoff, settings.touchdown,
+                       motions[k])
 
     evaluator = evaluator_for(robot)
     forbidden: set[tuple[int, float, float]] = set()
@@ -407,7 +457,12 @@ def _speeds_for(
         bad = None
         for k in range(n):
             previous = spec(k - 1, speeds[k - 1]) if k > 0 else None
-            e = evaluator.evaluate(spec(k, speeds[k]), previous)
+            key = (spec(k, speeds[k]), None if previous is None else previous.objective)
+            e = _EXACT.get(key)
+            if e is None:
+                e = _EXACT[key] = evaluator.evaluate(key[0], previous)
+                if len(_EXACT) > 50000:
+                    _EXACT.clear()
             if not e.feasible:
                 bad = (k, e)
                 break
@@ -420,6 +475,11 @@ def _speeds_for(
             options[0] = [nu for nu in options[0] if nu != speeds[0]]
         else:
             forbidden.add((k, speeds[k - 1], speeds[k]))
+            if sum(1 for f in forbidden if f[0] == k) > MAX_PAIRS:
+                raise CourseInfeasibleError(
+                    f"hop {k} is feasible in steady state but not after hop {k - 1} at the "
+                    f"{MAX_PAIRS} pairs of speeds tried: {e.line()}", k, e.binding.constraint,
+                )
     return [spec(k, speeds[k]) for k in range(n)], speeds, evaluations
 
 
@@ -475,12 +535,13 @@ def schedule_hops(
             start_x = 0.5 * (a + b) if b - a < 0.2 else a + 0.1
     attempts = 0
     banned: set[tuple[float, float]] = set()
+    memo: dict = {}
     while True:
         if footholds is None:
             path = _path(robot, terrain, float(start_x), float(goal_x), velocity, settings,
-                         banned)
+                         banned, memo)
         try:
-            hops, speeds, evaluations = _speeds_for(robot, path, velocity, settings)
+            hops, speeds, evaluations = _speeds_for(robot, terrain, path, velocity, settings)
             break
         except CourseInfeasibleError as exc:
             attempts += 1

@@ -471,7 +471,7 @@ struct PhRun {
       double raw = ff_a + kp_a * wrap_angle(qr_a - std::atan2(s1, c1)) + kd_a * r_ankle;
       ankle = raw;
       if (c.window) {
-        double r_y = std::max(has_contact ? contact.fy : 0.0, 0.0);
+        double r_y = std::max(has_contact ? contact.normal : 0.0, 0.0);  // along the ground
         ankle = std::min(std::max(raw, c.wlo * r_y), c.whi * r_y);
       } else if (c.bounds) {
         ankle = std::min(std::max(raw, c.blo), c.bhi);

@@ -190,7 +190,7 @@ class _Run:
             ankle = kp_a = kd_a = 0.0
         else:
             raw = ff_a + kp_a * wrap_angle(qr_a - math.atan2(s1, c1)) + kd_a * r_ankle
-            normal = float(self.contact.force[1]) if self.contact is not None else 0.0
+            normal = float(self.contact.normal) if self.contact is not None else 0.0
             ankle = command.clip_ankle(raw, normal)
             if ankle != raw:
                 # Clipped, the ankle torque is a constant: no PD terms in the implicit solve.
