@@ -243,7 +243,8 @@ def stepping_stones(
     for k, (c, h) in enumerate(zip(centres, heights, strict=True)):
         surfaces.append(Surface(c - 0.5 * width, c + 0.5 * width, h, h, f"stone {k + 1}"))
     # the start foothold: heel 0.05 and toe 0.15 on the platform, centred in its last 0.22 m
-    return Course(name, SurfaceTerrain(surfaces), goal_x=centres[-1] - 1e-6, start_x=-0.05,
+    # the goal: onto the last stone (its first foothold with the heel on it)
+    return Course(name, SurfaceTerrain(surfaces), goal_x=surfaces[-1].x0 + 0.06, start_x=-0.05,
                   velocity=velocity)
 
 
@@ -276,9 +277,8 @@ def random_stones(
     for k in range(1, hops + 1):
         c, h, w = centres[k], heights[k], widths[k]
         surfaces.append(Surface(c - 0.5 * w, c + 0.5 * w, h, h, f"stone {k}"))
-    # footholds: the start, then each stone's centre of its admissible part
-    return Course(f"random_stones_{seed}", SurfaceTerrain(surfaces), goal_x=centres[-1] - 0.2,
-                  start_x=-0.05)
+    return Course(f"random_stones_{seed}", SurfaceTerrain(surfaces),
+                  goal_x=surfaces[-1].x0 + 0.06, start_x=-0.05)
 
 
 # -- running ----------------------------------------------------------------------------------

@@ -154,7 +154,7 @@ def test_long_flat_parts_get_more_hops_and_the_scheduler_says_so(robot):
     # a wide stone between offers a foothold: two hops where one would be nominal
     t = SurfaceTerrain([Surface(-0.6, 0.11, 0, 0), Surface(0.2, 0.75, 0, 0),
                         Surface(1.0, 1.26, 0, 0)])
-    s = schedule_hops(robot, t, 1.1, start_x=-0.05)
+    s = schedule_hops(robot, t, 1.07, start_x=-0.05)
     assert len(s.hops) >= 3
     assert all(0.28 <= h.objective.step_length <= 0.55 for h in s.hops)
 
