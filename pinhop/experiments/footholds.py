@@ -536,15 +536,22 @@ def schedule_hops(
     attempts = 0
     banned: set[tuple[float, float]] = set()
     memo: dict = {}
+    last_exc: CourseInfeasibleError | None = None
     while True:
         if footholds is None:
-            path = _path(robot, terrain, float(start_x), float(goal_x), velocity, settings,
-                         banned, memo)
+            try:
+                path = _path(robot, terrain, float(start_x), float(goal_x), velocity, settings,
+                             banned, memo)
+            except CourseInfeasibleError:
+                if last_exc is not None:  # the other footholds ran out: say what failed first
+                    raise last_exc from None
+                raise
         try:
             hops, speeds, evaluations = _speeds_for(robot, terrain, path, velocity, settings)
             break
         except CourseInfeasibleError as exc:
             attempts += 1
+            last_exc = last_exc or exc
             if footholds is not None or attempts > 60 or exc.hop_index >= len(path) - 1:
                 raise
             # land hop k elsewhere (another place on its stone, or another stone)

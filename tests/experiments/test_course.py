@@ -149,14 +149,16 @@ def test_an_uncrossable_course_is_refused_before_the_run_naming_hop_and_constrai
         schedule_hops(robot, too_high.terrain, too_high.goal_x, start_x=too_high.start_x)
 
 
-def test_long_flat_parts_get_more_hops_and_the_scheduler_says_so(robot):
-    # stones 0.62 m apart: no hop of 0.28-0.55 m reaches one from the other's centre, but
-    # a wide stone between offers a foothold: two hops where one would be nominal
+def test_a_step_too_long_for_one_hop_is_split_over_a_wide_stone(robot):
+    # the last stone is 0.67 m beyond the start platform's foothold: no single hop of at
+    # most 0.55 m reaches it, a wide stone between offers footholds: the step is split
     t = SurfaceTerrain([Surface(-0.6, 0.11, 0, 0), Surface(0.2, 0.75, 0, 0),
-                        Surface(1.0, 1.26, 0, 0)])
-    s = schedule_hops(robot, t, 1.07, start_x=-0.05)
-    assert len(s.hops) >= 3
+                        Surface(0.95, 1.21, 0, 0)])
+    s = schedule_hops(robot, t, 1.01, start_x=-0.05)
+    assert len(s.hops) >= 2
     assert all(0.28 <= h.objective.step_length <= 0.55 for h in s.hops)
+    assert t.surface_at(s.footholds[1][0]) == 1
+    assert all(e.feasible for e in s.evaluations)
 
 
 # -- closed loop ------------------------------------------------------------------------
