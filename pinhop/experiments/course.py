@@ -51,6 +51,7 @@ from pinhop.experiments.paper import (
     ExperimentConfig,
     ExperimentResult,
     HopMetrics,
+    body_angles,
     measure_hops,
 )
 from pinhop.model.robot import Robot, load_robot
@@ -528,7 +529,7 @@ def run_course(
     # a hop re-aimed mid-run that the guard refuses raises ConstraintViolationError here
     result = sim.run(ctrl, q0, v0, 3.0 * estimate + 1.0, stop=stop)
     records = tuple(ctrl.records)
-    hops = measure_hops(robot, result.log, records, config.friction)
+    hops = measure_hops(robot, result.log, records, config.friction) if baseline is None else ()
     report, completed, reason = _report(robot, course, schedule, result.log, records, hops)
     if result.failure is not None and completed:
         completed, reason = False, f"{result.failure.kind}: {result.failure.reason}"
@@ -553,15 +554,18 @@ def _report(
     out = []
     reason = ""
     n = len(schedule.hops)
-    by_index = {h.index: h for h in hops}
+    theta3 = body_angles(log.q)
     for k in range(n):
         chosen = schedule.footholds[k + 1]
         record = records[k] if k < len(records) else None
-        metrics = by_index.get(k)
-        if record is None or record.foothold is None or metrics is None:
+        if record is None or record.foothold is None or record.touchdown_time is None:
             if not reason:
                 reason = f"hop {k} did not land"
             break
+        flight = (log.t >= record.takeoff_time) & (log.t <= record.touchdown_time) & (
+            log.phase == 0)
+        td_row = min(int(np.searchsorted(log.t, record.touchdown_time)), len(log.t) - 1)
+        velocity = float(np.mean(log.vcom[flight, 0])) if flight.any() else math.nan
         actual = record.foothold
         edge = -math.inf
         surface = terrain.surface_at(actual[0])
@@ -575,9 +579,9 @@ def _report(
         out.append(HopReport(
             index=k, chosen=chosen, actual=actual,
             error=(actual[0] - chosen[0], actual[1] - chosen[1]),
-            velocity=metrics.flight_velocity, velocity_planned=schedule.hops[k].objective.velocity,
-            theta3_touchdown=metrics.theta3_touchdown,
-            theta3_planned=metrics.theta3_touchdown_planned,
+            velocity=velocity, velocity_planned=schedule.hops[k].objective.velocity,
+            theta3_touchdown=float(theta3[td_row]),
+            theta3_planned=schedule.hops[k].touchdown.theta3,
             edge_margin=edge, zmp_margin=zmp, feasibility_margin=e.binding.margin,
             binding=e.binding.constraint,
         ))

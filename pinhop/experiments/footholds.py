@@ -29,9 +29,11 @@ whole foot on it) and go through step 2.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -81,6 +83,8 @@ class ScheduleSettings:
         margin_cap: Margins beyond this count as this [m] (long flat parts are all good).
         grid: Spacing of the candidate footholds on a surface [m].
         band_margin: Smallest normalised feasibility margin a speed needs in steady state.
+        robustness: Each chosen hop must also be feasible with its step length this much
+            shorter and longer [m] (it is re-aimed from where the foot really landed).
         slope_approach: Extra downward foot speed landing on an upward slope [m/s]
             (:func:`landing_motion`).
         takeoff: Take-off shape of every hop.
@@ -97,6 +101,7 @@ class ScheduleSettings:
     grid: float = 0.01
     band_margin: float = 0.01
     slope_approach: float = 0.05
+    robustness: float = 0.008
     takeoff: Shape = PAPER_TAKEOFF
     touchdown: Shape = PAPER_TOUCHDOWN
 
@@ -379,6 +384,17 @@ def _choose_speeds(
     return out[::-1]
 
 
+def _exact(evaluator: Any, spec: HopSpec, previous: HopSpec | None) -> Evaluation:
+    """The exact evaluation of ``spec`` after ``previous`` (cached)."""
+    key = (spec, None if previous is None else previous.objective)
+    e = _EXACT.get(key)
+    if e is None:
+        if len(_EXACT) > 50000:
+            _EXACT.clear()
+        e = _EXACT[key] = evaluator.evaluate(spec, previous)
+    return e
+
+
 def _first_jump(options: list[list[float]], max_change: float) -> int:
     """The first hop whose speeds cannot follow the previous hop's (0 if none)."""
     for k in range(1, len(options)):
@@ -457,16 +473,22 @@ def _speeds_for(
         bad = None
         for k in range(n):
             previous = spec(k - 1, speeds[k - 1]) if k > 0 else None
-            key = (spec(k, speeds[k]), None if previous is None else previous.objective)
-            e = _EXACT.get(key)
-            if e is None:
-                e = _EXACT[key] = evaluator.evaluate(key[0], previous)
-                if len(_EXACT) > 50000:
-                    _EXACT.clear()
+            e = _exact(evaluator, spec(k, speeds[k]), previous)
+            if e.feasible:
+                # the hop is re-aimed in flight from where the foot really landed: it must
+                # stay feasible a few millimetres either side (ScheduleSettings.robustness)
+                for d_lam in (-settings.robustness, settings.robustness):
+                    o = spec(k, speeds[k])
+                    moved = dataclasses.replace(o, objective=dataclasses.replace(
+                        o.objective, step_length=o.objective.step_length + d_lam))
+                    near = _exact(evaluator, moved, previous)
+                    if not near.feasible:
+                        e = near
+                        break
             if not e.feasible:
                 bad = (k, e)
                 break
-            evaluations.append(e)
+            evaluations.append(_exact(evaluator, spec(k, speeds[k]), previous))
         if bad is None:
             break
         k, e = bad
