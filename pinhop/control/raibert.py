@@ -57,9 +57,9 @@ class RaibertSettings:
     thrust: float = 0.12
     theta3_d: float = math.radians(85.0)
     leg_length: float | None = None
-    flight_kp: float = 400.0
-    flight_kd: float = 8.0
-    stance_kp: tuple[float, float] = (1500.0, 600.0)
+    flight_kp: float = 2000.0
+    flight_kd: float = 40.0
+    stance_kp: tuple[float, float] = (4000.0, 600.0)
     stance_kd: tuple[float, float] = (40.0, 40.0)
     min_phase: float = 0.05
 
@@ -99,8 +99,8 @@ class RaibertController:
     footholds: Sequence[tuple[float, float]]
     q0: np.ndarray
     v0: np.ndarray
-    stance_time: float = 0.27
-    stride_time: float = 0.47
+    stance_time: float = 0.22
+    stride_time: float = 0.42
     flight_time: float = 0.2
     settings: RaibertSettings = field(default_factory=RaibertSettings)
     name: str = "raibert"
