@@ -236,3 +236,23 @@ def test_cli_runs_a_course_and_refuses_an_uncrossable_one(tmp_path, capsys):
     err = capsys.readouterr().err
     assert code == 2 and "hop 1 cannot be made" in err and "step_length" in err
     assert not (tmp_path / "bad" / "summary.json").exists()
+
+
+# -- the Raibert-style baseline ----------------------------------------------------------
+
+
+def test_raibert_baseline_hops_on_the_same_simulator_through_the_interface(robot):
+    from pinhop.control.raibert import RaibertController, raibert_for_schedule
+    from pinhop.experiments.course import Course
+
+    flat = Course("flat", SurfaceTerrain([Surface(-0.5, 6.0, 0.0, 0.0)]), goal_x=3.2,
+                  start_x=0.0)
+    result = run_course(flat, robot, baseline=raibert_for_schedule)
+    assert result.controller_name == "raibert"
+    assert result.completed, result.reason  # 8 hops without falling, tipping or slipping
+    assert len(result.report) == len(result.schedule.hops) == 8
+    assert result.report[-1].actual[0] > 1.0  # it hops forward (by its own step lengths)
+    # the same start as pinhop's, and only Observation in, JointCommand out
+    pinhop = run_course(flat, robot, schedule=result.schedule)
+    assert np.allclose(pinhop.log.q[0], result.log.q[0])
+    assert isinstance(raibert_for_schedule(robot, result.schedule), RaibertController)
