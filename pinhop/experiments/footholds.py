@@ -101,7 +101,7 @@ class ScheduleSettings:
     grid: float = 0.01
     band_margin: float = 0.01
     slope_approach: float = 0.05
-    robustness: float = 0.008
+    robustness: float = 0.005
     takeoff: Shape = PAPER_TAKEOFF
     touchdown: Shape = PAPER_TOUCHDOWN
 
@@ -253,31 +253,28 @@ def _edge(
     settings: ScheduleSettings,
     a: tuple[float, float, int, float],
     b: tuple[float, float, int, float],
-) -> tuple[float | None, tuple[str, str]]:
-    """The cost of a hop from foothold ``a`` to ``b`` (None: not a hop, and why)."""
+) -> tuple[float | None, tuple[str, str], list[float]]:
+    """The cost of a hop from foothold ``a`` to ``b`` (None: not a hop, and why) and its
+    feasible speeds."""
     xi, yi, _, _ = a
     xj, yj, _, mj = b
     lam, delta = xj - xi, yj - yi
     if abs(delta) > settings.max_step_height:
         return None, ("step_height", f"the next foothold is {delta:+.3f} m higher (largest "
-                      f"{settings.max_step_height:.3f} m)")
+                      f"{settings.max_step_height:.3f} m)"), []
     if _highest_between(terrain, xi, xj) > max(yi, yj) + 1e-9:
         return None, ("obstacle", f"ground between x = {xi:.3f} and {xj:.3f} m stands higher "
-                      "than both footholds")
+                      "than both footholds"), []
     band = speed_band(robot, lam, delta, settings)
     feasible = _feasible_speeds(band, settings)
     if not feasible:
         nominal = min(band, key=lambda nu: abs(nu - velocity))
         e = band[nominal]
         return None, (e.binding.constraint, f"lambda = {lam:.3f} m, delta = {delta:+.3f} m is "
-                      f"feasible at no speed ({e.line()} at nu = {nominal:.2f} m/s)")
+                      f"feasible at no speed ({e.line()} at nu = {nominal:.2f} m/s)"), []
     cap = settings.margin_cap
-    cost = (
-        1.0 + ((lam - settings.step_length) / 0.1) ** 2
-        + 2.0 * (1.0 - min(mj, cap) / cap)
-        + (min(abs(nu - velocity) for nu in feasible) / 0.2) ** 2
-    )
-    return cost, ("", "")
+    cost = 1.0 + ((lam - settings.step_length) / 0.1) ** 2 + 2.0 * (1.0 - min(mj, cap) / cap)
+    return cost, ("", ""), feasible
 
 
 def _path(
@@ -303,20 +300,23 @@ def _path(
         )
     xs = np.array([c[0] for c in nodes])
     lo, hi = settings.step_range
-    cost = np.full(len(nodes), math.inf)
-    back = np.full(len(nodes), -1, dtype=int)
+    # states (foothold, speed of the hop that landed there): a hop's speed may differ from
+    # the previous one's by at most max_velocity_change
+    cost: list[dict[float, float]] = [{} for _ in nodes]
+    back: list[dict[float, tuple[int, float]]] = [{} for _ in nodes]
     hops = np.zeros(len(nodes), dtype=int)
-    cost[0] = 0.0
+    cost[0] = {nu: 0.0 for nu in settings.velocities}
+    dv = settings.max_velocity_change + 1e-9
     reason: dict[int, tuple[str, str]] = {}  # why the furthest node could not go on
     for i in range(len(nodes)):
-        if not math.isfinite(cost[i]) or xs[i] >= goal_x - 1e-9 and i > 0:
+        if not cost[i] or xs[i] >= goal_x - 1e-9 and i > 0:
             continue
         xi, yi, _, _ = nodes[i]
         j_lo = int(np.searchsorted(xs, xi + lo - 1e-9))
         j_hi = int(np.searchsorted(xs, xi + hi + 1e-9))
         why = ("step_length", f"no foothold {lo:.2f}-{hi:.2f} m ahead of x = {xi:.3f} m")
         for j in range(j_lo, j_hi):
-            xj, yj, _, mj = nodes[j]
+            xj = nodes[j][0]
             if banned and (round(xi, 6), round(xj, 6)) in banned:
                 continue
             edge = memo.get((i, j)) if memo is not None else None
@@ -324,27 +324,44 @@ def _path(
                 edge = _edge(robot, terrain, velocity, settings, nodes[i], nodes[j])
                 if memo is not None:
                     memo[(i, j)] = edge
-            step_cost, text = edge
+            step_cost, text, speeds = edge
             if step_cost is None:
                 why = text
                 continue
-            c = cost[i] + step_cost
-            if c < cost[j]:
-                cost[j], back[j], hops[j] = c, i, hops[i] + 1
+            reached = False
+            for nu in speeds:
+                best, arg = math.inf, None
+                for prev, c in cost[i].items():
+                    if abs(nu - prev) <= dv and c < best:
+                        best, arg = c, prev
+                if arg is None:
+                    continue
+                reached = True
+                total = best + step_cost + ((nu - velocity) / 0.2) ** 2
+                if total < cost[j].get(nu, math.inf):
+                    cost[j][nu] = total
+                    back[j][nu] = (i, arg)
+                    hops[j] = hops[i] + 1
+            if not reached:
+                why = ("velocity_change", f"the hop to x = {xj:.3f} m needs a speed more than "
+                       f"{settings.max_velocity_change:.2f} m/s from the previous hop's")
         reason[i] = why
-    ends = [j for j in range(1, len(nodes)) if xs[j] >= goal_x - 1e-9 and math.isfinite(cost[j])]
+    ends = [j for j in range(1, len(nodes)) if xs[j] >= goal_x - 1e-9 and cost[j]]
     if not ends:
-        reached = [i for i in range(len(nodes)) if math.isfinite(cost[i])]
-        far = max(reached, key=lambda i: xs[i])
+        reached_nodes = [i for i in range(len(nodes)) if cost[i]]
+        far = max(reached_nodes, key=lambda i: xs[i])
         constraint, text = reason.get(far, ("step_length", "no foothold ahead"))
         raise CourseInfeasibleError(
             f"hop {hops[far]} cannot be made: from the foothold at x = {xs[far]:.3f} m "
             f"({constraint}) {text}", int(hops[far]), constraint,
         )
-    end = min(ends, key=lambda j: cost[j])
+    end = min(ends, key=lambda j: min(cost[j].values()))
+    nu = min(cost[end], key=cost[end].get)  # type: ignore[arg-type]
     chain = [end]
-    while back[chain[-1]] >= 0:
-        chain.append(int(back[chain[-1]]))
+    node = end
+    while node != 0:
+        node, nu = back[node][nu]
+        chain.append(node)
     return [(nodes[i][0], nodes[i][1], nodes[i][3]) for i in reversed(chain)]
 
 
@@ -551,10 +568,37 @@ def schedule_hops(
                     f"foothold {k}", k, "step_length",
                 )
     else:
+        path = None
         if start_x is None:
             first = terrain.surfaces[0]
             a, b = first.x0 + heel + settings.edge_margin, first.x1 - toe - settings.edge_margin
             start_x = 0.5 * (a + b) if b - a < 0.2 else a + 0.1
+    try:
+        return _schedule(robot, terrain, goal_x, velocity, start_x, footholds, settings,
+                         path, list(notes))
+    except CourseInfeasibleError:
+        if settings.robustness == 0.0:
+            raise
+    # without the margin either side of each step length: the hops are re-aimed from where
+    # the foot lands, so a hop may come closer to its limits (the guard still checks it)
+    relaxed = dataclasses.replace(settings, robustness=0.0)
+    notes.append(f"no schedule with every step length feasible +-{1e3 * settings.robustness:.0f}"
+                 " mm: chosen without that margin")
+    return _schedule(robot, terrain, goal_x, velocity, start_x, footholds, relaxed, path, notes)
+
+
+def _schedule(
+    robot: Robot,
+    terrain: SurfaceTerrain,
+    goal_x: float,
+    velocity: float,
+    start_x: float | None,
+    footholds: Sequence[float] | None,
+    settings: ScheduleSettings,
+    path: list[tuple[float, float, float]] | None,
+    notes: list[str],
+) -> HopSchedule:
+    """:func:`schedule_hops` after its validation (``path`` given for explicit footholds)."""
     attempts = 0
     banned: set[tuple[float, float]] = set()
     memo: dict = {}
@@ -569,6 +613,7 @@ def schedule_hops(
                     raise last_exc from None
                 raise
         try:
+            assert path is not None
             hops, speeds, evaluations = _speeds_for(robot, terrain, path, velocity, settings)
             break
         except CourseInfeasibleError as exc:
