@@ -454,9 +454,16 @@ def support_check(
     weight = robot.params.total_mass * robot.params.gravity
     rows = (log.phase == 1) & log.zmp_valid & (log.grf[:, 1] > SUPPORT_LOAD * weight)
     margin = np.full(len(log.t), np.nan)
+    zmp = np.full(len(log.t), np.nan)
     for i in np.nonzero(rows)[0]:
-        behind, ahead = terrain.support(float(log.foot[i, 0]), toe, heel)
-        margin[i] = min(float(log.zmp[i]) + behind, ahead - float(log.zmp[i]))
+        x = float(log.foot[i, 0])
+        # the ZMP along the ground: the ankle torque over the normal force (the log's is
+        # over R_y, which differs from it on a slope)
+        slope = terrain.slope(x)
+        f_n = (log.grf[i, 1] - slope * log.grf[i, 0]) / math.hypot(1.0, slope)
+        zmp[i] = float(log.zmp[i]) * float(log.grf[i, 1]) / f_n
+        behind, ahead = terrain.support(x, toe, heel)
+        margin[i] = min(zmp[i] + behind, ahead - zmp[i])
     bad = np.nonzero(margin < -SUPPORT_TOLERANCE)[0]
     if bad.size == 0:
         return None, "", margin
@@ -466,7 +473,7 @@ def support_check(
     return float(log.t[i]), (
         f"the foot tipped at t = {log.t[i]:.3f} s: ankle at x = {x:.3f} m, the ground carries "
         f"{behind * 1e3:.0f} mm behind and {ahead * 1e3:.0f} mm ahead of it, the ZMP is "
-        f"{log.zmp[i] * 1e3:+.1f} mm"
+        f"{zmp[i] * 1e3:+.1f} mm"
     ), margin
 
 

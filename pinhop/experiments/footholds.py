@@ -6,22 +6,28 @@
 1. **Footholds.** Every surface offers footholds where the whole foot (heel ``l_F2``
    behind the ankle, toe ``l_F1`` ahead) stands on it with at least ``edge_margin`` to its
    ends, on a 1 cm grid (a stone's centre, where its margin is largest, always among them).
-   A shortest path over them (a hop costs 1, plus its distance from the nominal step
-   length, plus the lack of margin to the stone's edges, capped at ``margin_cap``) picks
-   the footholds from the start to the first foothold at or beyond the goal. A hop is an
-   edge only if its step length is within ``step_range``, its height within
-   ``max_step_height``, nothing between its footholds stands higher than both, and some
-   speed of ``velocities`` makes it feasible in steady state (the feasibility evaluation
-   of :mod:`pinhop.feasibility`, batched, cached per 5 mm of lambda and delta). So long
-   flat parts get as many hops as they need (a step split), and a stone too far for one
-   hop is refused.
-2. **Speeds.** Each hop's nu is chosen from its feasible speeds, as close to the nominal
-   as it can while changing by at most ``max_velocity_change`` from hop to hop (a
-   Viterbi pass); every hop is then checked exactly with the previous hop's objectives (the
-   stance between them), and a speed refused there is struck out and the pass redone.
+   A shortest path over (foothold, speed) states (a hop costs 1, plus its distance from the
+   nominal step length, plus the lack of margin to the stone's edges, capped at
+   ``margin_cap``, plus its speed's distance from the nominal) picks the footholds from the
+   start to the first foothold at or beyond the goal. A hop is an edge only if its step
+   length is within ``step_range``, its height within ``max_step_height``, nothing between
+   its footholds stands higher than both, its speed is one of ``velocities`` that makes it
+   feasible in steady state (the feasibility evaluation of :mod:`pinhop.feasibility`,
+   batched, cached per 5 mm of lambda and delta) and differs from the previous hop's by at
+   most ``max_velocity_change``. So long flat parts get as many hops as they need (a step
+   split), and a stone too far for one hop is refused.
+2. **Speeds, checked exactly.** Along that path each hop's nu is chosen again from its
+   feasible speeds (a Viterbi pass, as close to the nominal as the bounded change allows),
+   and every hop is checked exactly with the previous hop's objectives (the stance between
+   them) and with its step length ``robustness`` shorter and longer (the controller re-aims
+   each hop from where the foot really landed). A pair of speeds refused there is struck
+   out; when a hop fails at every pair, the path is searched again without that hop's
+   footholds (another place on the stone, another stone). Where no schedule keeps the
+   ``robustness`` margin, it is chosen without it, and the notes say so.
 3. Where the request cannot be met it **adapts and says so** (``HopSchedule.notes``: a
-   speed changed from the nominal, more hops than the nominal step length would need), or
-   **refuses** with :class:`CourseInfeasibleError`, naming the hop and the constraint.
+   speed changed from the nominal, more hops than the nominal step length would need,
+   footholds moved, the margin dropped), or **refuses** with :class:`CourseInfeasibleError`,
+   naming the hop and the constraint.
 
 Explicit footholds (``footholds=``) skip step 1; they are validated (on a surface, the
 whole foot on it) and go through step 2.
