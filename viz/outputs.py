@@ -30,15 +30,16 @@ def write_run_figures(result: ExperimentResult, out_dir: Path) -> list[Path]:
 def write_run_playback(result: ExperimentResult, out_dir: Path) -> list[Path]:
     """The run as one self-contained Meshcat HTML file, ``playback.html``."""
     log = result.log
-    # the footholds the objectives ask for, from the first take-off foot
-    start = result.records[0].flight.takeoff_foot if result.records else (0.0, 0.0)
-    steps = np.array(
-        [(r.objective.step_length, r.objective.step_height) for r in result.records], dtype=float
-    ).reshape(-1, 2)
-    footholds = np.asarray(start, dtype=float) + np.cumsum(steps, axis=0)
     chosen = getattr(result, "chosen_footholds", None)  # a course: the footholds it chose
     if chosen is not None:
         footholds = np.asarray(chosen, dtype=float)
+    else:  # the footholds the objectives ask for, from the first take-off foot
+        start = result.records[0].flight.takeoff_foot if result.records else (0.0, 0.0)
+        steps = np.array(
+            [(r.objective.step_length, r.objective.step_height) for r in result.records],
+            dtype=float,
+        ).reshape(-1, 2)
+        footholds = np.asarray(start, dtype=float) + np.cumsum(steps, axis=0)
     x_lo, x_hi = float(np.min(log.foot[:, 0])) - 0.5, float(np.max(log.foot[:, 0])) + 0.5
     xs = np.linspace(x_lo, x_hi, 400)
     terrain = result.config.terrain

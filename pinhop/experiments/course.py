@@ -34,6 +34,7 @@ import math
 import tomllib
 from collections.abc import Callable
 from dataclasses import dataclass
+from functools import cached_property
 from pathlib import Path
 from typing import Any
 
@@ -53,6 +54,7 @@ from pinhop.experiments.paper import (
     HopMetrics,
     body_angles,
     measure_hops,
+    planned_arrays,
 )
 from pinhop.model.robot import Robot, load_robot
 from pinhop.planning.flight import HopObjective
@@ -344,6 +346,17 @@ class CourseResult(ExperimentResult):
     def ok(self) -> bool:
         """True when the course was completed."""
         return self.completed
+
+    @cached_property
+    def log_arrays(self) -> dict[str, np.ndarray]:
+        """The log's arrays with theta3; pinhop's planned overlays (a baseline has no plan:
+        NaN overlays)."""
+        if self.controller_name == "pinhop":
+            return super().log_arrays
+        arrays = self.log.to_arrays()
+        arrays["theta3"] = body_angles(self.log.q)
+        arrays.update(planned_arrays(self.log, ()))
+        return arrays
 
     @property
     def chosen_footholds(self) -> np.ndarray:

@@ -256,3 +256,13 @@ def test_raibert_baseline_hops_on_the_same_simulator_through_the_interface(robot
     pinhop = run_course(flat, robot, schedule=result.schedule)
     assert np.allclose(pinhop.log.q[0], result.log.q[0])
     assert isinstance(raibert_for_schedule(robot, result.schedule), RaibertController)
+
+
+def test_cli_runs_the_baseline_and_reports_why_it_did_not_complete(tmp_path, capsys):
+    out = tmp_path / "raibert"
+    code = main(["run", "course", "stepping_stones", "--controller", "raibert", "--out",
+                 str(out), "--no-viz", "--quiet"])
+    assert code == 1  # it does not hit the stones: outputs written, exit 1
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["course"]["controller"] == "raibert"
+    assert summary["course"]["completed"] is False and summary["course"]["reason"]

@@ -73,3 +73,13 @@ def test_stepping_stone_playback_shows_the_stones_and_footholds(stones_run, tmp_
     assert gaps_flat < 0.05, f"flat ground shows sky in {gaps_flat:.0%} of a row"
     _, n_footholds = ndimage.label(_colour_mask(shot, GREEN))
     assert n_footholds >= 2, f"{n_footholds} chosen footholds visible, want >= 2"
+
+
+def test_baseline_course_outputs_are_written(tmp_path):
+    from pinhop.control.raibert import raibert_for_schedule
+    from viz.outputs import write_run_figures
+
+    result = run_course(stepping_stones([0.45, 0.9], [0.0, 0.0]), load_robot(),
+                        baseline=raibert_for_schedule)
+    assert write_run_playback(result, tmp_path)[0].is_file()
+    assert write_run_figures(result, tmp_path)
