@@ -266,3 +266,18 @@ def test_cli_runs_the_baseline_and_reports_why_it_did_not_complete(tmp_path, cap
     summary = json.loads((out / "summary.json").read_text())
     assert summary["course"]["controller"] == "raibert"
     assert summary["course"]["completed"] is False and summary["course"]["reason"]
+
+
+def test_explicit_footholds_are_flown_as_given(robot, tmp_path):
+    course = stepping_stones([0.45, 0.9], [0.0, 0.02])
+    chosen = schedule_hops(robot, course.terrain, course.goal_x, start_x=course.start_x)
+    xs = [x for x, _ in chosen.footholds]
+    text = course.to_toml().replace("start_x", "footholds = [" + ", ".join(
+        repr(x + (0.01 if k == 1 else 0.0)) for k, x in enumerate(xs)) + "]\nstart_x")
+    path = tmp_path / "explicit.toml"
+    path.write_text(text)
+    explicit = load_course(path)
+    result = run_course(explicit, robot)
+    assert result.completed, result.reason
+    assert result.schedule.footholds[1][0] == pytest.approx(xs[1] + 0.01)
+    assert all(abs(r.error[0]) < 5e-3 for r in result.report)
