@@ -429,8 +429,9 @@ def _json(row: dict) -> dict:
     return out
 
 
-#: A controller factory: (robot, schedule, targets) -> a controller with ``records``-less
-#: interface; the baseline uses it (pinhop.control.raibert).
+#: A baseline's factory: (robot, schedule) -> a controller with ``initial_state()``,
+#: ``records`` (takeoff_time, touchdown_time, foothold) and ``done``
+#: (e.g. :func:`pinhop.control.raibert.raibert_for_schedule`).
 ControllerFactory = Callable[[Robot, HopSchedule], Controller]
 
 
