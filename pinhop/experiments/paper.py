@@ -12,9 +12,13 @@
 
 from __future__ import annotations
 
+import json
 import math
+import dataclasses
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 from functools import cached_property
+from pathlib import Path
 
 import numpy as np
 
@@ -26,7 +30,14 @@ from pinhop.planning.flight import PAPER_OBJECTIVE, PAPER_TAKEOFF, PAPER_TOUCHDO
 from pinhop.planning.limits import DEFAULT_FRICTION
 from pinhop.planning.sequence import HopSpec
 from pinhop.sim.ground import GroundParameters
-from pinhop.sim.log import TAKEOFF, TOUCHDOWN, SimulationLog
+from pinhop.experiments.streaming import (
+    HopMeter,
+    StreamingNpzWriter,
+    TouchdownStats,
+    event_arrays,
+)
+from pinhop.experiments.streaming import body_angles as body_angles
+from pinhop.sim.log import TOUCHDOWN, LogRecorder, SimulationLog
 from pinhop.sim.simulator import (
     DEFAULT_DT_FLIGHT,
     DEFAULT_DT_STANCE,
@@ -204,6 +215,12 @@ class ExperimentResult:
         simulation: The simulator's result (log, failure, timing).
         records: The controller's per-hop plans and touch-down measurements.
         hops: Measured metrics, one per completed flight.
+        stopped: Why the run was stopped before its end from outside (e.g. "SIGINT"), None
+            when it was not.
+        log_writer: The writer the full log was streamed to (see :func:`run_experiment`);
+            then :attr:`log` holds every ``log.meta["decimation"]``-th row only.
+        after_end: A contact criterion (slip, tip) violated in the hold after the last
+            touch-down, which does not fail the run (no step was planned there).
     """
 
     config: ExperimentConfig
@@ -211,6 +228,9 @@ class ExperimentResult:
     simulation: SimulationResult
     records: tuple[HopRecord, ...]
     hops: tuple[HopMetrics, ...]
+    stopped: str | None = None
+    log_writer: StreamingNpzWriter | None = field(default=None, repr=False, compare=False)
+    after_end: str | None = None
 
     @property
     def log(self) -> SimulationLog:
@@ -230,18 +250,48 @@ class ExperimentResult:
 
     @property
     def ok(self) -> bool:
-        """True when the run completed every hop without failure."""
-        return self.simulation.failure is None and len(self.hops) == len(self.config.hops)
+        """True when the run completed every hop without failure and was not stopped."""
+        return (
+            self.simulation.failure is None
+            and self.stopped is None
+            and len(self.hops) == len(self.config.hops)
+        )
+
+    def write_log(self, path: str | Path) -> Path:
+        """Write ``log.npz`` (every row, theta3 and the planned overlays) atomically.
+
+        A streamed run's writer assembles the file from its spills (memory: one block); else
+        the in-memory :attr:`log_arrays` are written.
+        """
+        from pinhop.atomic import write_npz_atomic
+
+        writer = self.log_writer
+        if writer is None:
+            return write_npz_atomic(path, self.log_arrays)
+        if Path(path) != writer.path:
+            raise ConfigurationError(f"this run's log streams to {writer.path}, not {path}")
+        overlays = _RecordIndex(self.records, _last_time(self))
+        writer.derived = lambda block: {
+            "theta3": body_angles(block["q"]), **overlays.arrays(block["t"])
+        }
+        return writer.close(_tail_arrays(self.log))
 
     def summary(self) -> dict:
-        """JSON-ready summary: settings, per-hop metrics, failure, speed."""
+        """JSON-ready summary: settings, per-hop metrics, failure, stop, speed."""
         failure = self.simulation.failure
+        log = self.log
         return {
             "settings": self.config.settings_dict(),
             "completed": self.ok,
             "failure": None
             if failure is None
             else {"time": failure.time, "kind": failure.kind, "reason": failure.reason},
+            "stopped": None if self.stopped is None else {
+                "reason": self.stopped, "time": _last_time(self),
+            },
+            "after_last_touchdown": self.after_end,
+            "log_rows": int(log.meta.get("rows", len(log))),
+            "log_rows_in_memory_every": int(log.meta.get("decimation", 1)),
             "backend": self.simulation.log.meta.get("backend"),
             "simulated_time": self.simulation.simulated_time,
             "wall_time": self.simulation.wall_time,
@@ -275,80 +325,75 @@ def _json_number(value: object) -> object:
     return value
 
 
-def body_angles(q: np.ndarray) -> np.ndarray:
-    """Body angle theta3 = theta1 + theta12 + theta23 [rad] for each row of an (N, 6) ``q``."""
-    return np.arctan2(q[:, 3], q[:, 2]) + q[:, 4] + q[:, 5]
-
-
 def measure_hops(
     robot: Robot, log: SimulationLog, records: tuple[HopRecord, ...], friction: float
 ) -> tuple[HopMetrics, ...]:
-    """Per-hop metrics from the simulation log and the controller's records."""
-    events = log.events
-    takeoffs = [e for e in events if e.kind == TAKEOFF]
-    touchdowns = [e for e in events if e.kind == TOUCHDOWN]
+    """Per-hop metrics from the simulation log and the controller's records.
+
+    Time linear in the log's length (one pass of a :class:`HopMeter`).
+    """
+    meter = _meter(robot, log.events)
+    meter(log.to_arrays())
+    return hop_metrics(robot, meter, records, friction)
+
+
+def _meter(robot: Robot, events: object) -> HopMeter:
     weight = robot.params.total_mass * robot.params.gravity
+    return HopMeter(events, weight, LOADED_FRACTION, IMPACT_WINDOW)  # type: ignore[arg-type]
+
+
+def hop_metrics(
+    robot: Robot, meter: HopMeter, records: tuple[HopRecord, ...], friction: float
+) -> tuple[HopMetrics, ...]:
+    """Per-hop metrics from a :class:`HopMeter` that has seen every row, and the records.
+
+    Each record is matched to the last touch-down event at or before the controller's own
+    touch-down time (the controller switches on the first observation at or after the
+    event and ignores contacts early in a flight).
+    """
+    stats: list[TouchdownStats] = meter.finish()
+    if meter.first_foot is None:
+        return ()
+    touchdowns = [e for e in meter.events if e.kind == TOUCHDOWN]
+    touchdown_times = np.array([e.time for e in touchdowns], dtype=float)
     l_f1, l_f2 = robot.params.toe_length, robot.params.heel_length
-    theta3 = body_angles(log.q)
+    previous_foot = meter.first_foot.copy()
     out = []
-    previous_foot = log.foot[0].copy()
-    takeoff_times = np.array([e.time for e in takeoffs])
-    touchdown_times = np.array([e.time for e in touchdowns])
     for k, record in enumerate(records):
         if record.touchdown_time is None:
             break
-        # the controller switches on the first observation at or after the contact event
-        # (it ignores contacts early in a flight), so its event is the last one before
         candidates = np.nonzero(touchdown_times <= record.touchdown_time + 1e-9)[0]
-        if candidates.size == 0:
+        if candidates.size == 0 or int(candidates[-1]) >= len(stats):
             break
-        touch = touchdowns[int(candidates[-1])]
-        t_down = touch.time
-        # the flight starts at the last take-off before this touch-down (or the log's start)
-        earlier = takeoff_times[takeoff_times < t_down]
-        t_up = float(earlier[-1]) if earlier.size else float(log.t[0])
-        flight = (log.t >= t_up) & (log.t <= t_down) & (log.phase == 0)
-        if not flight.any():
+        j = int(candidates[-1])
+        st = stats[j]
+        if st.flight_rows == 0:
             break
         plan = record.flight
-        foot = np.asarray(touch.foot, dtype=float)
-        td_row = min(int(np.searchsorted(log.t, t_down)), len(log.t) - 1)
-        # stance after this flight: up to the next take-off (or the end of the log)
-        later = takeoff_times[takeoff_times > t_down]
-        t_next = float(later[0]) if later.size else float(log.t[-1])
-        stance = (log.t >= t_down) & (log.t <= t_next) & (log.phase == 1)
-        loaded = stance & (log.grf[:, 1] > LOADED_FRACTION * weight)
-        zmp_rows = loaded & log.zmp_valid
-        settled = loaded & (log.t >= t_down + IMPACT_WINDOW)
+        foot = np.asarray(touchdowns[j].foot, dtype=float)
+        zmp_min, zmp_max, ratio = st.zmp_min, st.zmp_max, st.friction_ratio
         if record.stance is None:  # the run ends here: no planned stance to measure
-            zmp_rows = settled = np.zeros_like(stance)
-        if zmp_rows.any():
-            zmp_min = float(np.min(log.zmp[zmp_rows]))
-            zmp_max = float(np.max(log.zmp[zmp_rows]))
-            zmp_margin = min(zmp_min + l_f2, l_f1 - zmp_max)
-        else:
-            zmp_min = zmp_max = zmp_margin = math.nan
-        if settled.any():
-            ratio = float(np.max(np.abs(log.grf[settled, 0]) / log.grf[settled, 1]))
-        else:
-            ratio = math.nan
+            zmp_min = zmp_max = ratio = math.nan
+        zmp_margin = (
+            math.nan if math.isnan(zmp_min) else min(zmp_min + l_f2, l_f1 - zmp_max)
+        )
         out.append(
             HopMetrics(
                 index=k,
-                takeoff_time=t_up,
-                touchdown_time=t_down,
+                takeoff_time=st.takeoff_time,
+                touchdown_time=st.touchdown_time,
                 step_length=float(foot[0] - previous_foot[0]),
                 step_height=float(foot[1] - previous_foot[1]),
                 step_length_planned=record.objective.step_length,
-                flight_velocity=float(np.mean(log.vcom[flight, 0])),
+                flight_velocity=st.flight_velocity,
                 flight_velocity_planned=record.objective.velocity,
-                foot_apex=float(np.max(log.foot[flight, 1]) - previous_foot[1]),
+                foot_apex=st.foot_apex - float(previous_foot[1]),
                 foot_apex_planned=float(plan.foot_apex - plan.takeoff_foot[1]),
-                theta3_touchdown=float(theta3[td_row]),
+                theta3_touchdown=st.theta3_touchdown,
                 theta3_touchdown_planned=plan.touchdown_shape.theta3,
-                mu_G=float(np.mean(log.mu_G[flight])),
+                mu_G=st.mu_G,
                 mu_G_planned=plan.mu_G,
-                flight_time=t_down - t_up,
+                flight_time=st.touchdown_time - st.takeoff_time,
                 flight_time_planned=plan.T_fl,
                 zmp_min=zmp_min,
                 zmp_max=zmp_max,
@@ -361,41 +406,112 @@ def measure_hops(
     return tuple(out)
 
 
+class _RecordIndex:
+    """The records' overlay intervals, to evaluate the plan over any block of times.
+
+    Record r covers its flight ``[takeoff, min(touch-down or t_end, takeoff + T_fl)]`` and
+    its stance ``[touch-down, touch-down + duration]``; later records overwrite earlier ones
+    where they overlap (as the hops follow each other). A block of times touches only the
+    records whose intervals reach into it, found by bisection: linear time overall.
+    """
+
+    def __init__(self, records: tuple[HopRecord, ...], t_end: float) -> None:
+        self.records = records
+        self.t_end = t_end
+        starts, stops = [], []
+        for record in records:
+            end = record.touchdown_time if record.touchdown_time is not None else t_end
+            stop = min(end, record.takeoff_time + record.flight.T_fl)
+            if record.stance is not None and record.touchdown_time is not None:
+                stop = max(stop, record.touchdown_time + record.stance.duration)
+            starts.append(record.takeoff_time)
+            stops.append(stop)
+        self.starts = np.array(starts, dtype=float)
+        self.reach = np.maximum.accumulate(np.array(stops, dtype=float)) if stops else self.starts
+
+    def arrays(self, t: np.ndarray) -> dict[str, np.ndarray]:
+        """``planned_vcom_x``, ``planned_foot``, ``planned_mu_G``, ``planned_theta3`` at ``t``."""
+        t = np.asarray(t, dtype=float)
+        n = len(t)
+        vx = np.full(n, np.nan)
+        foot = np.full((n, 2), np.nan)
+        mu = np.full(n, np.nan)
+        th3 = np.full(n, np.nan)
+        if n and len(self.records):
+            lo = int(np.searchsorted(self.reach, t[0], side="left"))
+            hi = int(np.searchsorted(self.starts, t[-1], side="right"))
+            for record in self.records[lo:hi]:
+                self._fill(record, t, vx, foot, mu, th3)
+        return {"planned_vcom_x": vx, "planned_foot": foot, "planned_mu_G": mu,
+                "planned_theta3": th3}
+
+    def _fill(self, record: HopRecord, t: np.ndarray, vx: np.ndarray, foot: np.ndarray,
+              mu: np.ndarray, th3: np.ndarray) -> None:
+        plan = record.flight
+        end = record.touchdown_time if record.touchdown_time is not None else self.t_end
+        a = int(np.searchsorted(t, record.takeoff_time, side="left"))
+        b = int(np.searchsorted(t, min(end, record.takeoff_time + plan.T_fl), side="right"))
+        if b > a:
+            tau = np.clip(t[a:b] - record.takeoff_time, 0.0, plan.T_fl)
+            xf, yf = plan.foot(tau)
+            foot[a:b] = np.stack([xf, yf], axis=1)
+            vx[a:b] = plan.cog(tau, 1)[0]
+            mu[a:b] = plan.mu_G
+            th3[a:b] = plan.theta3(tau)
+        if record.stance is not None and record.touchdown_time is not None:
+            st = record.stance
+            a = int(np.searchsorted(t, record.touchdown_time, side="left"))
+            b = int(np.searchsorted(t, record.touchdown_time + st.duration, side="right"))
+            if b > a:
+                tau = t[a:b] - record.touchdown_time
+                foot[a:b] = st.foothold
+                th3[a:b] = st.theta3(tau)
+                t12, t23, t1 = st.angles(tau, 0)
+                d12, d23, d1 = st.angles(tau, 1)
+                vx[a:b] = cog_velocity(  # time derivative of eqs. (1)-(2), foot at rest
+                    st.params, t12, t23, t1 + t12 + t23, 0.0, 0.0, d12, d23, d1 + d12 + d23
+                )[0]
+
+
 def planned_arrays(log: SimulationLog, records: tuple[HopRecord, ...]) -> dict[str, np.ndarray]:
     """The plan evaluated on the log's time grid, for overlays (NaN where no plan applies).
 
     Keys: ``planned_vcom_x`` (N,), ``planned_foot`` (N, 2), ``planned_mu_G`` (N,),
-    ``planned_theta3`` (N,).
+    ``planned_theta3`` (N,). Time linear in N plus the number of records.
     """
-    n = len(log.t)
-    vx = np.full(n, np.nan)
-    foot = np.full((n, 2), np.nan)
-    mu = np.full(n, np.nan)
-    th3 = np.full(n, np.nan)
-    for record in records:
-        plan = record.flight
-        end = record.touchdown_time if record.touchdown_time is not None else log.t[-1]
-        rows = (log.t >= record.takeoff_time) & (log.t <= min(end, record.takeoff_time + plan.T_fl))
-        if rows.any():
-            tau = np.clip(log.t[rows] - record.takeoff_time, 0.0, plan.T_fl)
-            xf, yf = plan.foot(tau)
-            foot[rows] = np.stack([xf, yf], axis=1)
-            vx[rows] = plan.cog(tau, 1)[0]
-            mu[rows] = plan.mu_G
-            th3[rows] = plan.theta3(tau)
-        if record.stance is not None and record.touchdown_time is not None:
-            st = record.stance
-            rows = (log.t >= record.touchdown_time) & (log.t <= record.touchdown_time + st.duration)
-            if rows.any():
-                tau = log.t[rows] - record.touchdown_time
-                foot[rows] = st.foothold
-                th3[rows] = st.theta3(tau)
-                t12, t23, t1 = st.angles(tau, 0)
-                d12, d23, d1 = st.angles(tau, 1)
-                vx[rows] = cog_velocity(  # time derivative of eqs. (1)-(2), foot at rest
-                    st.params, t12, t23, t1 + t12 + t23, 0.0, 0.0, d12, d23, d1 + d12 + d23
-                )[0]
-    return {"planned_vcom_x": vx, "planned_foot": foot, "planned_mu_G": mu, "planned_theta3": th3}
+    t_end = float(log.t[-1]) if len(log.t) else 0.0
+    return _RecordIndex(records, t_end).arrays(log.t)
+
+
+def _last_time(result: ExperimentResult) -> float:
+    """The time of the run's last logged row [s]."""
+    meta = result.log.meta
+    if "last_time" in meta:
+        return float(meta["last_time"])
+    return float(result.log.t[-1]) if len(result.log) else 0.0
+
+
+def _tail_arrays(log: SimulationLog) -> dict[str, np.ndarray]:
+    """The non-row arrays of the log schema (events, failure, meta)."""
+    arrays = log.to_arrays()
+    meta = dict(log.meta)
+    meta.pop("decimation", None)
+    arrays["meta_json"] = np.array(json.dumps(meta, sort_keys=True))
+    return {k: v for k, v in arrays.items() if k not in _ROW_KEYS}
+
+
+#: The per-row keys of the log schema (:mod:`pinhop.sim.log`).
+_ROW_KEYS = (
+    "t", "q", "v", "tau", "phase", "com", "vcom", "mu_G", "foot", "grf", "zmp", "zmp_valid",
+)
+
+#: In-memory rows of a streamed run (:func:`run_experiment` with ``log_path``) at most:
+#: the figures and playback see every k-th step, k = ceil(estimated steps / this).
+DEFAULT_MEMORY_ROWS = 200_000
+
+#: Steps per simulated second used to choose that k (section 4.1 takes ~3000 at the
+#: default steps; the estimate scales with 1/dt).
+_STEPS_PER_SECOND_AT_DEFAULTS = 3000.0
 
 
 def run_experiment(
@@ -403,12 +519,18 @@ def run_experiment(
     robot: Robot | None = None,
     progress: bool | None = None,
     backend: str = "auto",
+    *,
+    interrupt: Callable[[], str | None] | None = None,
+    log_path: str | Path | None = None,
+    memory_rows: int = DEFAULT_MEMORY_ROWS,
+    chunk_rows: int = 65536,
 ) -> ExperimentResult:
     """Run ``config`` closed loop and measure every hop.
 
     The robot starts at the first planned take-off (as the paper sets its first hop
     manually); the run ends shortly after the last flight's touch-down, or at a failure
-    (the log is kept up to it and ``result.simulation.failure`` says when and why).
+    (the log is kept up to it and ``result.simulation.failure`` says when and why), or when
+    ``interrupt`` answers.
 
     Args:
         config: The experiment.
@@ -416,10 +538,24 @@ def run_experiment(
         progress: Show a progress bar (None: automatic).
         backend: Simulation backend, ``"auto"``, ``"native"`` or ``"python"``
             (:class:`~pinhop.sim.simulator.Simulator`).
+        interrupt: Polled where the simulator polls its stop condition (every step on the
+            python backend, at contact events and controller calls on the native one); a
+            non-empty answer (the reason, e.g. "SIGINT") stops the run there, with
+            ``result.stopped`` set to it.
+        log_path: Stream the log to this ``.npz`` file in chunks of ``chunk_rows`` rows
+            (memory bounded for any run length); :meth:`ExperimentResult.write_log` then
+            writes the file (every row) and ``result.log`` holds every k-th row only,
+            k = ceil(estimated steps / ``memory_rows``) (``log.meta["decimation"]``).
+        memory_rows: With ``log_path``: most rows kept in memory (0: none).
+        chunk_rows: With ``log_path``: rows per chunk.
 
     Returns:
         The result with its per-hop metrics.
     """
+    if interrupt is not None and not callable(interrupt):
+        raise ConfigurationError(f"interrupt must be callable, got {type(interrupt).__name__}")
+    if isinstance(memory_rows, bool) or not isinstance(memory_rows, int) or memory_rows < 0:
+        raise ConfigurationError(f"memory_rows must be an integer >= 0, got {memory_rows!r}")
     robot = robot if robot is not None else load_robot()
     controller = HoppingController(robot, list(config.hops), config.controller)
     q0, v0 = controller.initial_state()
@@ -435,18 +571,108 @@ def run_experiment(
     estimate = sum(h.objective.step_length / h.objective.velocity for h in config.hops)
     duration = 3.0 * estimate + 1.0
     settle = 0.02  # s of stance logged after the last touch-down, for its footfall
+    stopped: list[str] = []
 
     @event_driven
     def stop(observation: object, events: object) -> float | bool:
+        if interrupt is not None:
+            reason = interrupt()
+            if reason:
+                stopped.append(str(reason))
+                return True
         # once the last flight has landed: end the run ``settle`` after its touch-down
         record = controller.records[-1] if controller.records else None
         if controller.done and record is not None and record.touchdown_time is not None:
             return record.touchdown_time + settle
         return False
 
-    result = sim.run(controller, q0, v0, duration, stop=stop)
+    writer = meter = recorder = None
+    kept: list[dict[str, np.ndarray]] = []
+    every = 1
+    if log_path is not None:
+        writer = StreamingNpzWriter(log_path)
+        steps = estimate * _STEPS_PER_SECOND_AT_DEFAULTS * (
+            DEFAULT_DT_FLIGHT + DEFAULT_DT_STANCE
+        ) / (config.dt_flight + config.dt_stance)
+        every = max(1, math.ceil(steps / memory_rows)) if memory_rows else 0
+        offset = [0]
+        last_time = [math.nan]
+
+        def sink(chunk: dict[str, np.ndarray]) -> None:
+            writer.write(chunk)
+            meter(chunk)
+            if every:  # rows whose global index is a multiple of ``every``
+                first = (-offset[0]) % every
+                kept.append({k: v[first::every].copy() for k, v in chunk.items()})
+            offset[0] += len(chunk["t"])
+            if len(chunk["t"]):
+                last_time[0] = float(chunk["t"][-1])
+
+        recorder = LogRecorder(sink=sink, chunk_rows=chunk_rows, params=robot.params)
+        meter = _meter(robot, recorder.events)
+    try:
+        result = sim.run(controller, q0, v0, duration, stop=stop, recorder=recorder)
+    except BaseException:
+        if writer is not None:
+            writer.abort()
+        raise
     records = tuple(controller.records)
-    hops = measure_hops(robot, result.log, records, config.friction)
+    if writer is not None:
+        assert meter is not None
+        result = _with_kept_rows(result, kept, every, writer.rows, last_time[0])
+        hops = hop_metrics(robot, meter, records, config.friction)
+    else:
+        hops = measure_hops(robot, result.log, records, config.friction)
+    result, after_end = _judge_the_end(result, controller, records)
     return ExperimentResult(
-        config=config, robot=robot, simulation=result, records=records, hops=hops
+        config=config, robot=robot, simulation=result, records=records, hops=hops,
+        stopped=stopped[0] if stopped else None, log_writer=writer, after_end=after_end,
     )
+
+
+#: Failure kinds that the hold after the last touch-down does not turn into a failed run:
+#: the contact criteria, which the hops' own steps are judged by up to their touch-down.
+_END_EXEMPT = ("slipped", "tipped")
+
+
+def _judge_the_end(
+    result: SimulationResult, controller: HoppingController, records: tuple[HopRecord, ...]
+) -> tuple[SimulationResult, str | None]:
+    """Judge the end of a run by the criteria of its hops (a hop ends at its touch-down).
+
+    Once the last flight has landed, the run only holds the robot for a moment to log the
+    footfall; no stance was planned there. A slip or tip in that hold is reported
+    (``after_end``) but is not the run's failure, as it would not be one of any earlier hop.
+    """
+    failure = result.failure
+    last = records[-1] if records else None
+    if (
+        failure is None
+        or not controller.done
+        or last is None
+        or last.touchdown_time is None
+        or failure.time < last.touchdown_time
+        or failure.kind not in _END_EXEMPT
+    ):
+        return result, None
+    log = dataclasses.replace(
+        result.log, failure=None, meta={**result.log.meta, "after_last_touchdown": str(failure)}
+    )
+    return dataclasses.replace(result, log=log, failure=None), str(failure)
+
+
+def _with_kept_rows(
+    result: SimulationResult, kept: list[dict[str, np.ndarray]], every: int, rows: int,
+    last_time: float,
+) -> SimulationResult:
+    """``result`` with the decimated rows a streamed run kept in memory as its log."""
+    log = result.log
+    if kept:
+        columns = {k: np.concatenate([c[k] for c in kept]) for k in kept[0]}
+    else:
+        columns = {k: getattr(log, k)[:0] for k in _ROW_KEYS}
+    meta = {**log.meta, "rows": rows, "decimation": every or max(rows, 1)}
+    if not math.isnan(last_time):
+        meta["last_time"] = last_time
+    log = dataclasses.replace(log, **columns, meta=meta)
+    return dataclasses.replace(result, log=log)

@@ -35,6 +35,7 @@ from __future__ import annotations
 
 import json
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -42,7 +43,7 @@ from typing import Any
 import numpy as np
 
 from pinhop.atomic import write_npz_atomic
-from pinhop.errors import SimulationError
+from pinhop.errors import ConfigurationError, SimulationError
 from pinhop.model.analytic import angular_momentum, cog_position, cog_velocity
 from pinhop.model.robot import RobotParameters
 
@@ -199,13 +200,36 @@ class LogRecorder:
     (eqs. (1)-(3) of :mod:`pinhop.model.analytic`, which agree with Pinocchio's
     ``centerOfMass`` and ``computeCentroidalMomentum`` to 1e-15).
 
+    With a ``sink`` the buffers hold at most ``chunk_rows`` rows: each full chunk (the
+    schema's row keys, derived ``com``, ``vcom``, ``mu_G`` included) goes to the sink and is
+    forgotten, so memory stays bounded however long the run; :meth:`finish` hands over the
+    rest and returns a log with empty rows but complete events, failure and meta.
+
     Args:
         capacity: Initial number of rows (the buffers double when full).
+        sink: Optional callable taking one ``dict[str, np.ndarray]`` of consecutive rows.
+        chunk_rows: Rows per chunk handed to ``sink``.
+        params: Robot parameters for the derived rows (set by the simulator when None).
     """
 
-    def __init__(self, capacity: int = 4096) -> None:
+    def __init__(
+        self,
+        capacity: int = 4096,
+        *,
+        sink: Callable[[dict[str, np.ndarray]], object] | None = None,
+        chunk_rows: int = 65536,
+        params: RobotParameters | None = None,
+    ) -> None:
+        if sink is not None and not callable(sink):
+            raise ConfigurationError(f"sink must be callable, got {type(sink).__name__}")
+        if isinstance(chunk_rows, bool) or not isinstance(chunk_rows, int) or chunk_rows < 16:
+            raise ConfigurationError(f"chunk_rows must be an integer >= 16, got {chunk_rows!r}")
+        self.sink = sink
+        self.chunk_rows = chunk_rows
+        self.params = params
+        self.rows_flushed = 0
         self._size = 0
-        self._capacity = max(int(capacity), 16)
+        self._capacity = chunk_rows if sink is not None else max(int(capacity), 16)
         self._buffers: dict[str, np.ndarray] = {
             name: np.zeros((self._capacity, *_ROW_FIELDS[name]), dtype=_DTYPES.get(name, float))
             for name in _RECORDED
@@ -216,7 +240,9 @@ class LogRecorder:
         return self._size
 
     def reserve(self, rows: int) -> None:
-        """Make room for ``rows`` more rows (the buffers double as often as needed)."""
+        """Make room for ``rows`` more rows (doubling, or with a sink: flushing a chunk)."""
+        if self.sink is not None and self._size + rows > self._capacity and self._size:
+            self.flush()
         capacity = self._capacity
         while self._size + rows > capacity:
             capacity *= 2
@@ -227,6 +253,18 @@ class LogRecorder:
             grown[: self._size] = buffer[: self._size]
             self._buffers[name] = grown
         self._capacity = capacity
+
+    def flush(self) -> None:
+        """Hand the buffered rows to the sink (with the derived rows) and empty the buffers."""
+        if self.sink is None or self._size == 0:
+            return
+        if self.params is None:
+            raise ConfigurationError("a LogRecorder with a sink needs params before a flush")
+        self.sink(self._rows(self.params))
+        self.rows_flushed += self._size
+        self._size = 0
+        for name in ("zmp", "zmp_valid"):  # append() sets these only where defined
+            self._buffers[name][:] = 0
 
     def append(
         self,
@@ -256,13 +294,8 @@ class LogRecorder:
             b["zmp_valid"][i] = True
         self._size += 1
 
-    def finish(
-        self,
-        params: RobotParameters,
-        failure: FailureReport | None = None,
-        meta: dict[str, Any] | None = None,
-    ) -> SimulationLog:
-        """The rows so far as a :class:`SimulationLog` (copies of the buffers)."""
+    def _rows(self, params: RobotParameters) -> dict[str, np.ndarray]:
+        """Copies of the buffered rows, with the derived ``com``, ``vcom`` and ``mu_G``."""
         rows = {name: buffer[: self._size].copy() for name, buffer in self._buffers.items()}
         rows["zmp"][~rows["zmp_valid"]] = math.nan
         q, v = rows["q"], rows["v"]
@@ -273,11 +306,27 @@ class LogRecorder:
             cog_velocity(params, th12, th23, th3, xd, yd, th12d, th23d, th3d), axis=-1
         )
         mu_g = np.asarray(angular_momentum(params, th12, th23, th12d, th23d, th3d), dtype=float)
+        rows["com"] = com.reshape(-1, 2)
+        rows["vcom"] = vcom.reshape(-1, 2)
+        rows["mu_G"] = mu_g.reshape(-1)
+        return rows
+
+    def finish(
+        self,
+        params: RobotParameters,
+        failure: FailureReport | None = None,
+        meta: dict[str, Any] | None = None,
+    ) -> SimulationLog:
+        """The rows so far as a :class:`SimulationLog` (copies of the buffers).
+
+        With a sink, the remaining rows go to the sink and the log's rows are empty.
+        """
+        if self.sink is not None:
+            self.params = self.params or params
+            self.flush()
+        rows = self._rows(params)
         return SimulationLog(
             **rows,
-            com=com.reshape(-1, 2),
-            vcom=vcom.reshape(-1, 2),
-            mu_G=mu_g.reshape(-1),
             events=tuple(self.events),
             failure=failure,
             meta=dict(meta or {}),

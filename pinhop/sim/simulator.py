@@ -312,6 +312,7 @@ class Simulator:
         duration: float,
         stop: StopCondition | None = None,
         t0: float = 0.0,
+        recorder: LogRecorder | None = None,
     ) -> SimulationResult:
         """Simulate ``controller`` from ``(q0, v0)`` for ``duration`` seconds.
 
@@ -326,6 +327,8 @@ class Simulator:
                 controller (the start, each touch-down and take-off, each schedule expiry).
                 A condition on the time alone should therefore answer with the end time.
             t0: Initial time [s].
+            recorder: The run's :class:`~pinhop.sim.log.LogRecorder` (e.g. one with a sink
+                that streams the rows to disk); a fresh one by default.
 
         Returns:
             The result; ``result.failure`` is set (and the log kept up to it) when the robot
@@ -341,6 +344,9 @@ class Simulator:
             )
         runner = _NativeRun if self.backend_for(controller, stop) == "native" else _Run
         run = runner(self, controller, np.array(q0, dtype=float), np.array(v0, dtype=float), t0)
+        if recorder is not None:
+            recorder.params = recorder.params or self.robot.params
+            run.recorder = recorder
         return run.execute(t0 + duration, stop)
 
     def backend_for(self, controller: Controller, stop: StopCondition | None = None) -> str:
