@@ -1,4 +1,18 @@
-"""``pinhop run steady|transition``: the paper's experiments, closed loop, with outputs."""
+"""``pinhop run steady|transition``: the paper's experiments, closed loop, with outputs.
+
+Every flag is checked before the simulation starts (ranges in ``--help``), and so is the
+output folder (created, writable). The run's wall time is estimated from the hop count and
+the steps; above ``--max-wall-time`` the run is refused.
+
+The log streams to ``--out/log.npz`` in chunks (memory bounded for any number of hops; the
+figures and playback see at most ~200,000 rows: every k-th step of a longer run, k in
+``summary.json``). SIGINT (Ctrl-C) or SIGTERM stops the run at its next step: the log and
+summary of what was simulated (``completed: false``, ``stopped``) and the outputs that fit
+are written, and the command exits with 128 + the signal number and one line. A second
+signal, or one while the outputs are written, abandons the output being written (no
+temporary file is left) and still writes ``summary.json`` last, listing the outputs that
+exist.
+"""
 
 from __future__ import annotations
 
@@ -6,19 +20,37 @@ import argparse
 import dataclasses
 import json
 import math
+import sys
 from collections.abc import Callable
 from pathlib import Path
 
+from pinhop.atomic import remove_leftovers, temporary_name
+from pinhop.cli.signals import SignalGuard
 from pinhop.control.hopping import ControllerSettings, TrackingGains
 from pinhop.errors import ConfigurationError, SimulationError
 from pinhop.experiments.outputs import write_outputs
 from pinhop.experiments.paper import ExperimentConfig, run_experiment, steady_state, transition
 from pinhop.sim.ground import GroundParameters
+from pinhop.validation import cli_number
 
 _EXPERIMENTS: dict[str, Callable[..., ExperimentConfig]] = {
     "steady": steady_state,
     "transition": transition,
 }
+
+#: Ranges of the flags (what the simulator and controller are meant for).
+MAX_HOPS = 100_000
+GAIN_SCALE = (0.0, 100.0)
+STIFFNESS = (1e3, 1e9)  # N/m
+FRICTION = (0.0, 5.0)
+DT = (1e-6, 1e-2)  # s
+#: Default limit of the estimated wall time [s] (``--max-wall-time``).
+MAX_WALL_TIME = 1800.0
+
+#: The wall-time model of the estimate: per integrator step [s] on each backend and per
+#: hop (the controller's planning) [s]; measured on one core with a margin of ~2x.
+_STEP_COST = {"native": 4e-6, "python": 8e-5}
+_HOP_COST = 6e-3
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -27,21 +59,44 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "run",
         help="run one of the paper's experiments (section 4) closed loop",
         description="Run section 4.1 (steady) or 4.2 (transition) on the compliant ground and "
-        "write log.npz, summary.json, figures/ and playback.html into --out.",
+        "write log.npz, figures/, playback.html and (last) summary.json into --out. "
+        "Ctrl-C or SIGTERM stops the run and keeps what was simulated (see the README).",
     )
     parser.add_argument("experiment", choices=sorted(_EXPERIMENTS), help="which experiment")
-    parser.add_argument("--out", required=True, type=Path, help="output folder (created)")
-    parser.add_argument("--hops", type=int, default=20, help="number of flights (default 20)")
+    parser.add_argument("--out", required=True, help="output folder (created if missing)")
+    parser.add_argument(
+        "--hops", type=cli_number(1, MAX_HOPS, integer=True), default=20,
+        help=f"number of flights, 1 to {MAX_HOPS} (2 or more for transition; default 20)",
+    )
     parser.add_argument(
         "--pure-pd", action="store_true", help="PD tracking only, no inverse-dynamics feed-forward"
     )
     parser.add_argument(
-        "--gain-scale", type=float, default=1.0, help="multiply every PD gain (default 1)"
+        "--gain-scale", type=cli_number(*GAIN_SCALE, low_open=True), default=1.0,
+        help=f"multiply every PD gain, in ({GAIN_SCALE[0]:g}, {GAIN_SCALE[1]:g}] (default 1)",
     )
-    parser.add_argument("--stiffness", type=float, default=None, help="ground stiffness [N/m]")
-    parser.add_argument("--friction", type=float, default=None, help="ground friction [-]")
-    parser.add_argument("--dt-flight", type=float, default=None, help="flight step [s]")
-    parser.add_argument("--dt-stance", type=float, default=None, help="stance step [s]")
+    parser.add_argument(
+        "--stiffness", type=cli_number(*STIFFNESS), default=None,
+        help=f"ground stiffness [N/m], {STIFFNESS[0]:g} to {STIFFNESS[1]:g} (default 1e6), "
+        "critically damped",
+    )
+    parser.add_argument(
+        "--friction", type=cli_number(*FRICTION, low_open=True), default=None,
+        help=f"ground friction coefficient, in ({FRICTION[0]:g}, {FRICTION[1]:g}] (default 0.8)",
+    )
+    parser.add_argument(
+        "--dt-flight", type=cli_number(*DT), default=None,
+        help=f"flight step [s], {DT[0]:g} to {DT[1]:g} (default 5e-4)",
+    )
+    parser.add_argument(
+        "--dt-stance", type=cli_number(*DT), default=None,
+        help=f"stance step [s], {DT[0]:g} to {DT[1]:g} (default 2.5e-4)",
+    )
+    parser.add_argument(
+        "--max-wall-time", type=cli_number(0.0), default=MAX_WALL_TIME, metavar="S",
+        help=f"refuse a run whose estimated wall time exceeds S seconds (default "
+        f"{MAX_WALL_TIME:g}; 0: no limit)",
+    )
     parser.add_argument(
         "--no-viz", action="store_true", help="write only log.npz and summary.json"
     )
@@ -55,10 +110,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def _config(args: argparse.Namespace) -> ExperimentConfig:
-    if args.hops < 1:
-        raise ConfigurationError(f"--hops must be at least 1, got {args.hops}")
-    if not (math.isfinite(args.gain_scale) and args.gain_scale > 0):
-        raise ConfigurationError(f"--gain-scale must be positive, got {args.gain_scale}")
+    if args.experiment == "transition" and args.hops < 2:
+        raise ConfigurationError(f"--hops must be at least 2 for transition, got {args.hops}")
     if args.pure_pd:
         gains = TrackingGains.pure_pd(args.gain_scale)
     else:
@@ -78,24 +131,86 @@ def _config(args: argparse.Namespace) -> ExperimentConfig:
     return _EXPERIMENTS[args.experiment](args.hops, **kwargs)
 
 
+def estimate_wall_time(config: ExperimentConfig, backend: str) -> float:
+    """A pessimistic estimate of a run's wall time [s] (flight and stance half the time each).
+
+    Args:
+        config: The experiment.
+        backend: "python", or "native"/"auto" (the compiled loop).
+    """
+    simulated = sum(h.objective.step_length / h.objective.velocity for h in config.hops)
+    steps = simulated * (0.5 / config.dt_flight + 0.5 / config.dt_stance)
+    cost = _STEP_COST["python" if backend == "python" else "native"]
+    return steps * cost + len(config.hops) * _HOP_COST
+
+
+def _output_folder(text: str) -> Path:
+    """The checked ``--out`` folder: named, a folder (created), writable."""
+    if not text.strip():
+        raise ConfigurationError("--out must name a folder, got an empty string")
+    out = Path(text)
+    if out.exists() and not out.is_dir():
+        raise ConfigurationError(f"--out {out}: exists and is not a folder")
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        probe = out / temporary_name("probe")
+        probe.write_bytes(b"")
+        probe.unlink()
+    except OSError as exc:
+        raise ConfigurationError(
+            f"--out {out}: cannot write into the folder: {exc.strerror or exc}"
+        ) from None
+    return out
+
+
 def run(args: argparse.Namespace) -> int:
     """Run the experiment, write the outputs, print the per-hop table and where they are."""
     config = _config(args)
-    try:  # before the run, so that a bad folder costs no simulation
-        args.out.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise ConfigurationError(f"--out {args.out}: cannot create the folder: {exc}") from exc
-    result = run_experiment(
-        config, progress=False if args.quiet else None, backend=args.backend
-    )
+    estimate = estimate_wall_time(config, args.backend)
+    if args.max_wall_time and estimate > args.max_wall_time:
+        raise ConfigurationError(
+            f"the run would take about {estimate:.0f} s of wall time (estimate), more than "
+            f"--max-wall-time {args.max_wall_time:g} s; raise it (0: no limit) or ask for less"
+        )
+    out = _output_folder(args.out)  # before the run, so that a bad folder costs no simulation
+    remove_leftovers(out)  # temporary files of an earlier run that was killed
     try:
-        written = write_outputs(result, args.out, plugins=not args.no_viz)
+        with SignalGuard() as guard:
+            return _run(args, config, out, guard)
+    finally:
+        remove_leftovers(out, own=True)
+
+
+def _run(args: argparse.Namespace, config: ExperimentConfig, out: Path,
+         guard: SignalGuard) -> int:
+    try:
+        result = run_experiment(
+            config, progress=False if args.quiet else None, backend=args.backend,
+            interrupt=guard.reason, log_path=out / "log.npz",
+        )
+    except KeyboardInterrupt:
+        print(f"pinhop run: interrupted twice ({guard.reason()}) before the run could stop; "
+              f"nothing written", file=sys.stderr)
+        return guard.exit_code
+    try:
+        written = write_outputs(result, out, plugins=not args.no_viz, on_phase=guard.phase)
+    except KeyboardInterrupt:
+        print(f"pinhop run: interrupted ({guard.reason()}) while writing the outputs; "
+              f"summary.json lists what exists in {out.resolve()} (completed: false)",
+              file=sys.stderr)
+        return guard.exit_code
     except OSError as exc:
         raise SimulationError(
-            f"the run finished but writing into {args.out} failed: {exc}"
+            f"the run finished but writing into {out} failed: {exc}"
         ) from exc
+    if result.stopped is not None:
+        print(f"pinhop run: stopped by {result.stopped} after {len(result.hops)} of "
+              f"{len(config.hops)} hops ({result.simulation.simulated_time:.2f} s simulated); "
+              f"log, summary (completed: false) and outputs in {out.resolve()}",
+              file=sys.stderr)
+        return guard.exit_code
     if args.json:
-        print(json.dumps(result.summary(), allow_nan=False))
+        print(json.dumps(_json_safe(result.summary()), allow_nan=False))
     else:
         print(result.table())
         sim = result.simulation
@@ -103,10 +218,22 @@ def run(args: argparse.Namespace) -> int:
             f"\n{config.name}: {len(result.hops)} hops, {sim.simulated_time:.2f} s simulated in "
             f"{sim.wall_time:.2f} s ({sim.realtime_factor:.1f}x real time)"
         )
-        print(f"outputs in {args.out.resolve()}:")
+        if result.after_end:
+            print(f"after the last touch-down (not a failure): {result.after_end}")
+        print(f"outputs in {out.resolve()}:")
         for paths in written.values():
             for path in paths:
                 if path.parent.name == "figures" and path.suffix == ".svg":
                     continue
                 print(f"  {path}")
     return 0 if result.ok else 1
+
+
+def _json_safe(value: object) -> object:
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    if isinstance(value, dict):
+        return {k: _json_safe(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_json_safe(v) for v in value]
+    return value

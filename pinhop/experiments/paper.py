@@ -291,7 +291,7 @@ class ExperimentResult:
             },
             "after_last_touchdown": self.after_end,
             "log_rows": int(log.meta.get("rows", len(log))),
-            "log_rows_in_memory_every": int(log.meta.get("decimation", 1)),
+            "log_rows_in_memory_every": int(log.meta.get("decimation", 1)),  # 0: none
             "backend": self.simulation.log.meta.get("backend"),
             "simulated_time": self.simulation.simulated_time,
             "wall_time": self.simulation.wall_time,
@@ -596,17 +596,22 @@ def run_experiment(
         ) / (config.dt_flight + config.dt_stance)
         every = max(1, math.ceil(steps / memory_rows)) if memory_rows else 0
         offset = [0]
-        last_time = [math.nan]
+        ends: list[dict[str, np.ndarray]] = []  # the first and the last row
 
         def sink(chunk: dict[str, np.ndarray]) -> None:
             writer.write(chunk)
             meter(chunk)
+            n = len(chunk["t"])
+            if n == 0:
+                return
             if every:  # rows whose global index is a multiple of ``every``
                 first = (-offset[0]) % every
                 kept.append({k: v[first::every].copy() for k, v in chunk.items()})
-            offset[0] += len(chunk["t"])
-            if len(chunk["t"]):
-                last_time[0] = float(chunk["t"][-1])
+            if not ends:
+                ends.append({k: v[:1].copy() for k, v in chunk.items()})
+            last = {k: v[-1:].copy() for k, v in chunk.items()}
+            ends[1:] = [last] if (offset[0] + n - 1) % max(every, 1) or not every else []
+            offset[0] += n
 
         recorder = LogRecorder(sink=sink, chunk_rows=chunk_rows, params=robot.params)
         meter = _meter(robot, recorder.events)
@@ -619,7 +624,7 @@ def run_experiment(
     records = tuple(controller.records)
     if writer is not None:
         assert meter is not None
-        result = _with_kept_rows(result, kept, every, writer.rows, last_time[0])
+        result = _with_kept_rows(result, kept, ends, every, writer.rows)
         hops = hop_metrics(robot, meter, records, config.friction)
     else:
         hops = measure_hops(robot, result.log, records, config.friction)
@@ -662,17 +667,23 @@ def _judge_the_end(
 
 
 def _with_kept_rows(
-    result: SimulationResult, kept: list[dict[str, np.ndarray]], every: int, rows: int,
-    last_time: float,
+    result: SimulationResult, kept: list[dict[str, np.ndarray]],
+    ends: list[dict[str, np.ndarray]], every: int, rows: int,
 ) -> SimulationResult:
-    """``result`` with the decimated rows a streamed run kept in memory as its log."""
+    """``result`` with the rows a streamed run kept in memory as its log.
+
+    Every ``every``-th row (none when 0), plus the first and last rows, so that the log's
+    time span is the run's.
+    """
     log = result.log
-    if kept:
-        columns = {k: np.concatenate([c[k] for c in kept]) for k in kept[0]}
+    parts = kept if every else ends[:1]
+    parts = parts + ends[1:]
+    if parts:
+        columns = {k: np.concatenate([c[k] for c in parts]) for k in parts[0]}
     else:
         columns = {k: getattr(log, k)[:0] for k in _ROW_KEYS}
-    meta = {**log.meta, "rows": rows, "decimation": every or max(rows, 1)}
-    if not math.isnan(last_time):
-        meta["last_time"] = last_time
+    meta = {**log.meta, "rows": rows, "decimation": every}
+    if rows:
+        meta["last_time"] = float(columns["t"][-1])
     log = dataclasses.replace(log, **columns, meta=meta)
     return dataclasses.replace(result, log=log)

@@ -11,13 +11,13 @@ import math
 from dataclasses import dataclass, field
 from functools import cached_property
 from pathlib import Path
-from xml.etree import ElementTree
 
 import numpy as np
 import pinocchio as pin
 
 from pinhop.errors import ModelError
 from pinhop.paths import urdf_path
+from pinhop.validation import check_urdf
 
 #: Standard gravity used by the paper's simulations [m/s^2].
 STANDARD_GRAVITY = 9.81
@@ -232,11 +232,8 @@ def load_robot(urdf: str | Path | None = None, gravity: float = STANDARD_GRAVITY
         raise ModelError(f"URDF file not found: {path}")
     if not (isinstance(gravity, int | float) and math.isfinite(gravity) and gravity > 0.0):
         raise ModelError(f"gravity must be a positive finite number, got {gravity}")
-    try:
-        # parse first: urdfdom prints its own errors to stderr before Pinocchio raises
-        ElementTree.parse(path)
-    except ElementTree.ParseError as exc:
-        raise ModelError(f"{path}: not a valid XML/URDF file: {exc}") from exc
+    # check first: urdfdom prints its own errors to stderr before Pinocchio raises
+    check_urdf(path)  # UTF-8, XML, numeric attributes, supported joints (one-line errors)
     try:
         model = pin.buildModelFromUrdf(str(path), pin.JointModelPlanar())
         visual_model = pin.buildGeomFromUrdf(model, str(path), pin.GeometryType.VISUAL)
