@@ -151,7 +151,7 @@ def transition(hops: int = 20, factor: float = 1.2, **kwargs: object) -> Experim
     )
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, slots=True)
 class HopMetrics:
     """What one hop achieved (flight k and the stance that follows it). SI units, radians.
 
@@ -231,6 +231,7 @@ class ExperimentResult:
     stopped: str | None = None
     log_writer: StreamingNpzWriter | None = field(default=None, repr=False, compare=False)
     after_end: str | None = None
+    kept_arrays: dict[str, np.ndarray] | None = field(default=None, repr=False, compare=False)
 
     @property
     def log(self) -> SimulationLog:
@@ -244,6 +245,9 @@ class ExperimentResult:
         The overlays are those of :func:`planned_arrays`, of the log's length.
         """
         arrays = self.log.to_arrays()
+        if self.kept_arrays is not None:  # a streamed run: computed with the full records
+            arrays.update(self.kept_arrays)
+            return arrays
         arrays["theta3"] = body_angles(self.log.q)
         arrays.update(planned_arrays(self.log, self.records))
         return arrays
@@ -270,10 +274,6 @@ class ExperimentResult:
             return write_npz_atomic(path, self.log_arrays)
         if Path(path) != writer.path:
             raise ConfigurationError(f"this run's log streams to {writer.path}, not {path}")
-        overlays = _RecordIndex(self.records, _last_time(self))
-        writer.derived = lambda block: {
-            "theta3": body_angles(block["q"]), **overlays.arrays(block["t"])
-        }
         return writer.close(_tail_arrays(self.log))
 
     def summary(self) -> dict:
@@ -441,36 +441,43 @@ class _RecordIndex:
             lo = int(np.searchsorted(self.reach, t[0], side="left"))
             hi = int(np.searchsorted(self.starts, t[-1], side="right"))
             for record in self.records[lo:hi]:
-                self._fill(record, t, vx, foot, mu, th3)
+                _fill_overlays(record, t, self.t_end, vx, foot, mu, th3)
         return {"planned_vcom_x": vx, "planned_foot": foot, "planned_mu_G": mu,
                 "planned_theta3": th3}
 
-    def _fill(self, record: HopRecord, t: np.ndarray, vx: np.ndarray, foot: np.ndarray,
-              mu: np.ndarray, th3: np.ndarray) -> None:
-        plan = record.flight
-        end = record.touchdown_time if record.touchdown_time is not None else self.t_end
-        a = int(np.searchsorted(t, record.takeoff_time, side="left"))
-        b = int(np.searchsorted(t, min(end, record.takeoff_time + plan.T_fl), side="right"))
+
+def _empty_overlays(n: int) -> dict[str, np.ndarray]:
+    return {"planned_vcom_x": np.full(n, np.nan), "planned_foot": np.full((n, 2), np.nan),
+            "planned_mu_G": np.full(n, np.nan), "planned_theta3": np.full(n, np.nan)}
+
+
+def _fill_overlays(record: HopRecord, t: np.ndarray, t_end: float, vx: np.ndarray,
+                   foot: np.ndarray, mu: np.ndarray, th3: np.ndarray) -> None:
+    """Write record's planned values over the rows at ``t`` its intervals cover."""
+    plan = record.flight
+    end = record.touchdown_time if record.touchdown_time is not None else t_end
+    a = int(np.searchsorted(t, record.takeoff_time, side="left"))
+    b = int(np.searchsorted(t, min(end, record.takeoff_time + plan.T_fl), side="right"))
+    if b > a:
+        tau = np.clip(t[a:b] - record.takeoff_time, 0.0, plan.T_fl)
+        xf, yf = plan.foot(tau)
+        foot[a:b] = np.stack([xf, yf], axis=1)
+        vx[a:b] = plan.cog(tau, 1)[0]
+        mu[a:b] = plan.mu_G
+        th3[a:b] = plan.theta3(tau)
+    if record.stance is not None and record.touchdown_time is not None:
+        st = record.stance
+        a = int(np.searchsorted(t, record.touchdown_time, side="left"))
+        b = int(np.searchsorted(t, record.touchdown_time + st.duration, side="right"))
         if b > a:
-            tau = np.clip(t[a:b] - record.takeoff_time, 0.0, plan.T_fl)
-            xf, yf = plan.foot(tau)
-            foot[a:b] = np.stack([xf, yf], axis=1)
-            vx[a:b] = plan.cog(tau, 1)[0]
-            mu[a:b] = plan.mu_G
-            th3[a:b] = plan.theta3(tau)
-        if record.stance is not None and record.touchdown_time is not None:
-            st = record.stance
-            a = int(np.searchsorted(t, record.touchdown_time, side="left"))
-            b = int(np.searchsorted(t, record.touchdown_time + st.duration, side="right"))
-            if b > a:
-                tau = t[a:b] - record.touchdown_time
-                foot[a:b] = st.foothold
-                th3[a:b] = st.theta3(tau)
-                t12, t23, t1 = st.angles(tau, 0)
-                d12, d23, d1 = st.angles(tau, 1)
-                vx[a:b] = cog_velocity(  # time derivative of eqs. (1)-(2), foot at rest
-                    st.params, t12, t23, t1 + t12 + t23, 0.0, 0.0, d12, d23, d1 + d12 + d23
-                )[0]
+            tau = t[a:b] - record.touchdown_time
+            foot[a:b] = st.foothold
+            th3[a:b] = st.theta3(tau)
+            t12, t23, t1 = st.angles(tau, 0)
+            d12, d23, d1 = st.angles(tau, 1)
+            vx[a:b] = cog_velocity(  # time derivative of eqs. (1)-(2), foot at rest
+                st.params, t12, t23, t1 + t12 + t23, 0.0, 0.0, d12, d23, d1 + d12 + d23
+            )[0]
 
 
 def planned_arrays(log: SimulationLog, records: tuple[HopRecord, ...]) -> dict[str, np.ndarray]:
@@ -586,52 +593,36 @@ def run_experiment(
             return record.touchdown_time + settle
         return False
 
-    writer = meter = recorder = None
-    kept: list[dict[str, np.ndarray]] = []
-    every = 1
+    writer = stream = recorder = None
     if log_path is not None:
         writer = StreamingNpzWriter(log_path)
         steps = estimate * _STEPS_PER_SECOND_AT_DEFAULTS * (
             DEFAULT_DT_FLIGHT + DEFAULT_DT_STANCE
         ) / (config.dt_flight + config.dt_stance)
         every = max(1, math.ceil(steps / memory_rows)) if memory_rows else 0
-        offset = [0]
-        ends: list[dict[str, np.ndarray]] = []  # the first and the last row
-
-        def sink(chunk: dict[str, np.ndarray]) -> None:
-            writer.write(chunk)
-            meter(chunk)
-            n = len(chunk["t"])
-            if n == 0:
-                return
-            if every:  # rows whose global index is a multiple of ``every``
-                first = (-offset[0]) % every
-                kept.append({k: v[first::every].copy() for k, v in chunk.items()})
-            if not ends:
-                ends.append({k: v[:1].copy() for k, v in chunk.items()})
-            last = {k: v[-1:].copy() for k, v in chunk.items()}
-            ends[1:] = [last] if (offset[0] + n - 1) % max(every, 1) or not every else []
-            offset[0] += n
-
-        recorder = LogRecorder(sink=sink, chunk_rows=chunk_rows, params=robot.params)
-        meter = _meter(robot, recorder.events)
+        recorder = LogRecorder(chunk_rows=chunk_rows, params=robot.params)
+        stream = _Stream(writer, _meter(robot, recorder.events), controller, every)
+        recorder.sink = stream
     try:
         result = sim.run(controller, q0, v0, duration, stop=stop, recorder=recorder)
+        if stream is not None:
+            stream.finish()
     except BaseException:
         if writer is not None:
             writer.abort()
         raise
     records = tuple(controller.records)
-    if writer is not None:
-        assert meter is not None
-        result = _with_kept_rows(result, kept, ends, every, writer.rows)
-        hops = hop_metrics(robot, meter, records, config.friction)
+    kept = None
+    if stream is not None:
+        result, kept = stream.log(result)
+        hops = hop_metrics(robot, stream.meter, records, config.friction)
     else:
         hops = measure_hops(robot, result.log, records, config.friction)
     result, after_end = _judge_the_end(result, controller, records)
     return ExperimentResult(
         config=config, robot=robot, simulation=result, records=records, hops=hops,
         stopped=stopped[0] if stopped else None, log_writer=writer, after_end=after_end,
+        kept_arrays=kept,
     )
 
 
@@ -666,24 +657,148 @@ def _judge_the_end(
     return dataclasses.replace(result, log=log, failure=None), str(failure)
 
 
-def _with_kept_rows(
-    result: SimulationResult, kept: list[dict[str, np.ndarray]],
-    ends: list[dict[str, np.ndarray]], every: int, rows: int,
-) -> SimulationResult:
-    """``result`` with the rows a streamed run kept in memory as its log.
+@dataclass(frozen=True, slots=True)
+class PlanSummary:
+    """The numbers of a flight plan that its hop's metrics need (see :class:`CompactRecord`).
 
-    Every ``every``-th row (none when 0), plus the first and last rows, so that the log's
-    time span is the run's.
+    Attributes:
+        T_fl: Flight time [s].
+        mu_G: Angular momentum about the COG [kg m^2/s].
+        foot_apex: Highest planned foot height [m].
+        takeoff_foot: Take-off foot position [m].
+        touchdown_shape: The touch-down shape.
     """
-    log = result.log
-    parts = kept if every else ends[:1]
-    parts = parts + ends[1:]
-    if parts:
-        columns = {k: np.concatenate([c[k] for c in parts]) for k in parts[0]}
-    else:
-        columns = {k: getattr(log, k)[:0] for k in _ROW_KEYS}
-    meta = {**log.meta, "rows": rows, "decimation": every}
-    if rows:
-        meta["last_time"] = float(columns["t"][-1])
-    log = dataclasses.replace(log, **columns, meta=meta)
-    return dataclasses.replace(result, log=log)
+
+    T_fl: float  # noqa: N815 - the paper's symbol
+    mu_G: float  # noqa: N815 - the paper's symbol
+    foot_apex: float
+    takeoff_foot: tuple[float, float]
+    touchdown_shape: object
+
+
+@dataclass(frozen=True, slots=True)
+class StanceSummary:
+    """That a stance was planned after a hop, and its duration [s]."""
+
+    duration: float
+
+
+@dataclass(frozen=True, slots=True)
+class CompactRecord:
+    """A :class:`~pinhop.control.hopping.HopRecord` reduced to what its metrics need.
+
+    A streamed run (:func:`run_experiment` with ``log_path``) replaces each record by one of
+    these once its rows are logged and measured, so that memory does not grow with the plans
+    of every hop; the last record stays complete. ``touchdown_q``, ``touchdown_v`` and
+    ``predicted_v_plus`` are not kept.
+    """
+
+    index: int
+    objective: HopObjective
+    flight: PlanSummary
+    takeoff_time: float
+    touchdown_time: float | None
+    foothold: tuple[float, float] | None
+    stance: StanceSummary | None
+
+
+def _compact(record: HopRecord) -> CompactRecord:
+    plan = record.flight
+    takeoff_foot = (float(plan.takeoff_foot[0]), float(plan.takeoff_foot[1]))
+    summary = PlanSummary(float(plan.T_fl), float(plan.mu_G), float(plan.foot_apex),
+                          takeoff_foot, plan.touchdown_shape)
+    stance = None if record.stance is None else StanceSummary(float(record.stance.duration))
+    return CompactRecord(record.index, record.objective, summary, record.takeoff_time,
+                         record.touchdown_time, record.foothold, stance)
+
+
+def _span_end(record: HopRecord) -> float:
+    """The last time any overlay of ``record`` covers [s] (inf while it is in flight)."""
+    if record.touchdown_time is None:
+        return math.inf
+    stop = min(record.touchdown_time, record.takeoff_time + record.flight.T_fl)
+    if record.stance is not None:
+        stop = max(stop, record.touchdown_time + record.stance.duration)
+    return stop
+
+
+class _Stream:
+    """The sink of a streamed run: theta3 and the overlays per chunk, then log and meter.
+
+    A chunk is processed when the next one arrives (or at :meth:`finish`), so that the
+    controller has taken every event up to its last row: the overlays are then exactly
+    those of :func:`planned_arrays` over the whole log. Records whose intervals end before
+    the processed rows are compacted (:class:`CompactRecord`).
+    """
+
+    def __init__(self, writer: StreamingNpzWriter, meter: HopMeter,
+                 controller: HoppingController, every: int) -> None:
+        self.writer = writer
+        self.meter = meter
+        self.controller = controller
+        self.every = every
+        self.pending: dict[str, np.ndarray] | None = None
+        self.kept: list[dict[str, np.ndarray]] = []
+        self.ends: list[dict[str, np.ndarray]] = []  # the first and the last row
+        self.offset = 0
+        self.compacted = 0
+
+    def __call__(self, chunk: dict[str, np.ndarray]) -> None:
+        if self.pending is not None:
+            self._process(self.pending)
+        self.pending = chunk
+
+    def finish(self) -> None:
+        """Process the last chunk (after the run)."""
+        if self.pending is not None:
+            self._process(self.pending)
+            self.pending = None
+
+    def _process(self, chunk: dict[str, np.ndarray]) -> None:
+        t = chunk["t"]
+        n = len(t)
+        if n == 0:
+            return
+        rows = dict(chunk)
+        rows["theta3"] = body_angles(chunk["q"])
+        overlays = _empty_overlays(n)
+        records = self.controller.records
+        for record in records[self.compacted:]:
+            _fill_overlays(record, t, math.inf, *overlays.values())
+        rows.update(overlays)
+        self.writer.write(rows)
+        self.meter(rows)
+        every = self.every
+        if every:  # rows whose index in the whole log is a multiple of ``every``
+            first = (-self.offset) % every
+            self.kept.append({k: v[first::every].copy() for k, v in rows.items()})
+        if not self.ends:
+            self.ends.append({k: v[:1].copy() for k, v in rows.items()})
+        last_kept = every and (self.offset + n - 1) % every == 0
+        self.ends[1:] = [] if last_kept else [{k: v[-1:].copy() for k, v in rows.items()}]
+        self.offset += n
+        horizon = float(t[-1])
+        while self.compacted < len(records) - 1 and _span_end(records[self.compacted]) <= horizon:
+            records[self.compacted] = _compact(records[self.compacted])  # type: ignore[call-overload]
+            self.compacted += 1
+
+    def log(self, result: SimulationResult) -> tuple[SimulationResult, dict[str, np.ndarray]]:
+        """``result`` with the kept rows as its log, and their theta3 and overlays.
+
+        Every ``every``-th row (none when 0), plus the first and last rows, so that the
+        log's time span is the run's.
+        """
+        log = result.log
+        parts = (self.kept if self.every else self.ends[:1]) + self.ends[1:]
+        if parts:
+            columns = {k: np.concatenate([c[k] for c in parts]) for k in parts[0]}
+        else:
+            columns = {k: getattr(log, k)[:0] for k in _ROW_KEYS}
+            columns.update({"theta3": np.zeros(0), **_empty_overlays(0)})
+        extra = {k: columns.pop(k) for k in list(columns) if k not in _ROW_KEYS}
+        rows = self.writer.rows
+        meta = {**log.meta, "rows": rows, "decimation": self.every}
+        if rows:
+            meta["last_time"] = float(columns["t"][-1])
+        log = dataclasses.replace(log, **columns, meta=meta)
+        return dataclasses.replace(result, log=log), extra

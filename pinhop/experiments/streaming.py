@@ -207,7 +207,7 @@ class StreamingNpzWriter:
                     spill.unlink(missing_ok=True)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, slots=True)
 class TouchdownStats:
     """What the rows around one touch-down event say (the raw material of a hop's metrics).
 
