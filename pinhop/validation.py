@@ -76,7 +76,11 @@ def finite(
 
 @functools.cache
 def _field_kinds(cls: type) -> tuple[tuple[str, str, Any, bool], ...]:
-    """(name, kind, type, optional) per checked field of a dataclass: "number" or "instance"."""
+    """(name, kind, types, optional) per checked field of a dataclass.
+
+    kind "number": ``float``/``int`` annotations; "instance": classes (or unions of them)
+    other than ``bool``; anything else (generics, literals, protocols) is not checked here.
+    """
     import dataclasses
 
     try:
@@ -91,19 +95,26 @@ def _field_kinds(cls: type) -> tuple[tuple[str, str, Any, bool], ...]:
         if isinstance(hint, types.UnionType) or typing.get_origin(hint) is typing.Union:
             args = tuple(a for a in typing.get_args(hint) if a is not type(None))
             optional = len(args) != len(typing.get_args(hint))
-        if args and all(a in _NUMBER_TYPES for a in args):
+        if not args:
+            continue
+        if all(a in _NUMBER_TYPES for a in args):
             out.append((f.name, "number", float, optional))
-        elif len(args) == 1 and isinstance(args[0], type) and dataclasses.is_dataclass(args[0]):
-            out.append((f.name, "instance", args[0], optional))
+        elif all(isinstance(a, type) and a is not bool and not _is_protocol(a) for a in args):
+            out.append((f.name, "instance", args, optional))
     return tuple(out)
+
+
+def _is_protocol(cls: type) -> bool:
+    return bool(getattr(cls, "_is_protocol", False))
 
 
 def check_fields(obj: object) -> None:
     """Raise :class:`ConfigurationError` for a field of the wrong type or a non-finite number.
 
     For dataclasses: fields annotated ``float``, ``int``, ``float | int`` (optionally
-    ``| None``) must hold real finite numbers; fields annotated with a dataclass must hold
-    an instance of it. Other fields are left to the class's own checks.
+    ``| None``) must hold real finite numbers (not bools); fields annotated with classes
+    (``HopObjective``, ``str``, ``FootMotion | KickFactors | None``, ...) must hold an
+    instance of one. Other fields are left to the class's own checks.
     """
     cls = type(obj)
     for name, kind, expected, optional in _field_kinds(cls):
@@ -114,8 +125,25 @@ def check_fields(obj: object) -> None:
         if kind == "number":
             finite(label, value)
         elif not isinstance(value, expected):
+            names = " or ".join(t.__name__ for t in expected) + (" or None" if optional else "")
             raise ConfigurationError(
-                f"{label} must be a {expected.__name__}, got {type(value).__name__} {value!r}"
+                f"{label} must be a {names}, got {type(value).__name__} {value!r}"
+            )
+
+
+def check_types(owner: str, **values: tuple[object, type | tuple[type, ...]]) -> None:
+    """Raise :class:`ConfigurationError` unless each ``name=(value, types)`` matches.
+
+    ``float`` in ``types`` means a real finite number (not a bool).
+    """
+    for name, (value, expected) in values.items():
+        kinds = expected if isinstance(expected, tuple) else (expected,)
+        if float in kinds:
+            finite(f"{owner} {name}", value)
+        elif not isinstance(value, kinds):
+            names = " or ".join("None" if t is type(None) else t.__name__ for t in kinds)
+            raise ConfigurationError(
+                f"{owner} {name} must be a {names}, got {type(value).__name__}"
             )
 
 
@@ -137,7 +165,8 @@ def cli_number(
             number = finite("the value", value, low=low, high=high, low_open=low_open,
                             integer=integer)
         except ConfigurationError as exc:
-            raise argparse.ArgumentTypeError(str(exc).replace("the value ", "")) from None
+            message = str(exc).replace("the value ", "").rsplit(", got ", 1)[0]
+            raise argparse.ArgumentTypeError(f"{message}, got {text}") from None
         return int(number) if integer else number
 
     parse.__name__ = "integer" if integer else "number"

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import re
 import sys
 
 from pinhop.errors import PinhopError
@@ -36,10 +37,51 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+#: A value that argparse would take for an option although it is a number (list) like
+#: ``-1,0`` or ``-1e-3``.
+_NEGATIVE_VALUE = re.compile(r"^-(\d|\.\d)[\d.,eE+\- ]*$")
+
+
+def _value_options(parser: argparse.ArgumentParser) -> set[str]:
+    """The long options, of ``parser`` and its sub-commands, that take one value."""
+    found: set[str] = set()
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            for sub in action.choices.values():
+                found |= _value_options(sub)
+        elif action.nargs is None and action.option_strings:
+            found |= {o for o in action.option_strings if o.startswith("--")}
+    return found
+
+
+def join_negative_values(parser: argparse.ArgumentParser, argv: list[str]) -> list[str]:
+    """``--opt -1,0`` -> ``--opt=-1,0`` for options taking a value, as ``--help`` shows them.
+
+    argparse reads a token starting with ``-`` that is not a plain negative number as an
+    option, so ``--foot-velocity -1,0`` would fail with "expected one argument".
+    """
+    options = _value_options(parser)
+    out: list[str] = []
+    i = 0
+    while i < len(argv):
+        token = argv[i]
+        if token == "--":
+            out.extend(argv[i:])
+            break
+        if token in options and i + 1 < len(argv) and _NEGATIVE_VALUE.match(argv[i + 1]):
+            out.append(f"{token}={argv[i + 1]}")
+            i += 2
+            continue
+        out.append(token)
+        i += 1
+    return out
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``pinhop`` command; returns the process exit code."""
     parser = build_parser()
-    args = parser.parse_args(argv)
+    argv = list(sys.argv[1:] if argv is None else argv)
+    args = parser.parse_args(join_negative_values(parser, argv))
     try:
         return int(args.func(args) or 0)
     except PinhopError as exc:

@@ -4,8 +4,10 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 from pathlib import Path
 
+from pinhop.atomic import temporary_name
 from pinhop.calibrate import calibrate, write_urdf_with_ratios
 from pinhop.cli.plan import _floats
 from pinhop.errors import ConfigurationError
@@ -32,15 +34,46 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.set_defaults(func=run)
 
 
+def _target(text: str) -> Path:
+    """The checked ``--write-urdf`` path: a file name in an existing, writable folder."""
+    if not text.strip():
+        raise ConfigurationError("--write-urdf must name a file, got an empty string")
+    path = Path(text)
+    if path.is_dir() or text.endswith(("/", os.sep)):
+        raise ConfigurationError(f"--write-urdf {text}: is a folder; give a file name")
+    folder = path.parent
+    if not folder.is_dir():
+        raise ConfigurationError(
+            f"--write-urdf {text}: the folder {folder} does not exist (it is not created)"
+        )
+    if path.exists() and not os.access(path, os.W_OK):
+        raise ConfigurationError(f"--write-urdf {text}: the file exists and is not writable")
+    probe = folder / temporary_name("probe")
+    try:  # what the atomic write will do: a file in the folder (os.access lies for root)
+        probe.write_bytes(b"")
+        probe.unlink()
+    except OSError as exc:
+        raise ConfigurationError(
+            f"--write-urdf {text}: cannot write into the folder {folder}: {exc.strerror or exc}"
+        ) from None
+    return path
+
+
 def run(args: argparse.Namespace) -> int:
     """Run the fit and print it."""
-    robot = load_robot(args.urdf)
+    target = _target(args.write_urdf) if args.write_urdf is not None else None
     start = _floats("start", args.start, 3)
     if not all(0.0 < x < 1.0 for x in start):
         raise ConfigurationError(f"start ratios must lie in (0, 1), got {args.start}")
+    robot = load_robot(args.urdf)
     result = calibrate(robot.params, start=(start[0], start[1], start[2]))
-    if args.write_urdf:
-        write_urdf_with_ratios(robot.urdf, Path(args.write_urdf), result)
+    if target is not None:
+        try:
+            write_urdf_with_ratios(robot.urdf, target, result)
+        except OSError as exc:
+            raise ConfigurationError(
+                f"--write-urdf {target}: cannot write: {exc.strerror or exc}"
+            ) from None
     if args.json:
         print(json.dumps({
             "alpha": result.alpha,

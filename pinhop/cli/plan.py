@@ -38,23 +38,47 @@ from pinhop.planning.flight import (
     KickFactors,
     plan_flight,
 )
+from pinhop.validation import read_text
 
 #: name -> (number of values, help); values are floats, or lists of floats.
 _VECTOR_OPTIONS = {
-    "takeoff": (3, "take-off shape theta12,theta23,theta3 [deg] (default 42,-9.5,90)"),
-    "touchdown": (3, "touch-down shape theta12,theta23,theta3 [deg] (default 44,-42.5,80)"),
-    "takeoff_foot": (2, "take-off foot position x,y [m] (default 0,0)"),
-    "foot_velocity": (2, "touch-down foot velocity Xdot_F,Ydot_F [m/s] (default -1,0)"),
-    "foot_acceleration": (2, "touch-down foot acceleration [m/s^2] (default 0,-2g)"),
-    "kick": (4, "kick factors k1,k2,k3,k4 instead of the foot velocity/acceleration"),
+    "takeoff": (3, "take-off shape theta12,theta23,theta3 [deg], each in [-360, 360] "
+                   "(default 42,-9.5,90)"),
+    "touchdown": (3, "touch-down shape theta12,theta23,theta3 [deg], each in [-360, 360] "
+                     "(default 44,-42.5,80)"),
+    "takeoff_foot": (2, "take-off foot position x,y [m], each in [-1e4, 1e4] (default 0,0)"),
+    "foot_velocity": (2, "touch-down foot velocity Xdot_F,Ydot_F [m/s], each in [-50, 50] "
+                         "(default -1,0)"),
+    "foot_acceleration": (2, "touch-down foot acceleration [m/s^2], each in [-1000, 1000] "
+                             "(default 0,-2g)"),
+    "kick": (4, "kick factors k1,k2,k3,k4, each in [-100, 100], instead of the foot "
+                "velocity/acceleration (section 4.1: -1,0,0,2)"),
 }
 _SCALAR_OPTIONS = {
-    "velocity": "forward velocity nu [m/s] (default 1)",
-    "step_length": "step length lambda [m] (default 0.4)",
-    "step_height": "stepping height delta [m] (default 0)",
-    "clearance": "foot height at t* above the take-off foot [m] (default 0.05)",
-    "tolerance": "stop when |theta3_real - theta3_td| < this [rad] (default 1e-6)",
-    "ground_tolerance": "allowed dip of the foot below the ground [m] (default 0.001)",
+    "velocity": "forward velocity nu [m/s], in (0, 10] (default 1)",
+    "step_length": "step length lambda [m], in (0, 5] (default 0.4)",
+    "step_height": "stepping height delta [m], in [-2, 2] (default 0)",
+    "clearance": "foot height at t* above the take-off foot [m], in [0, 2] (default 0.05)",
+    "tolerance": "stop when |theta3_real - theta3_td| < this [rad], in (0, 0.1] "
+                 "(default 1e-6)",
+    "ground_tolerance": "allowed dip of the foot below the ground [m], in [0, 0.1] "
+                        "(default 0.001)",
+}
+#: name -> (low, high, low excluded): the ranges the planner is meant for (SI, degrees).
+_RANGES: dict[str, tuple[float, float, bool]] = {
+    "takeoff": (-360.0, 360.0, False),
+    "touchdown": (-360.0, 360.0, False),
+    "takeoff_foot": (-1e4, 1e4, False),
+    "foot_velocity": (-50.0, 50.0, False),
+    "foot_acceleration": (-1000.0, 1000.0, False),
+    "kick": (-100.0, 100.0, False),
+    "velocity": (0.0, 10.0, True),
+    "step_length": (0.0, 5.0, True),
+    "step_height": (-2.0, 2.0, False),
+    "clearance": (0.0, 2.0, False),
+    "tolerance": (0.0, 0.1, True),
+    "ground_tolerance": (0.0, 0.1, False),
+    "passes": (1.0, 1000.0, False),
 }
 _DEFAULTS: dict[str, Any] = {
     "velocity": 1.0,
@@ -92,12 +116,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         )
     parser.add_argument(
         "--clearance-time", dest="clearance_time", metavar="WHEN",
-        help="t*: 'midpoint' (T_fl/2, default), 'apex' (eq. 19) or a fraction of T_fl",
+        help="t*: 'midpoint' (T_fl/2, default), 'apex' (eq. 19) or a fraction of T_fl in "
+        "(0, 1)",
     )
     parser.add_argument("--update", dest="update", metavar="RULE",
                         help="theta3dot_td update: 'secant' (default) or 'paper'")
     parser.add_argument("--passes", dest="passes", metavar="N",
-                        help="most passes (default 2 for paper, 12 for secant)")
+                        help="most passes, 1 to 1000 (default 2 for paper, 12 for secant)")
     parser.add_argument("--zeta3-star", dest="zeta3_star", metavar="HOW",
                         help="zeta3* in the pull-up: 'approx' (paper, default) or 'previous'")
     parser.add_argument("--urdf", default=None, help="URDF to load (default: the shipped one)")
@@ -130,6 +155,12 @@ def _floats(name: str, value: Any, count: int | None = None) -> list[float]:
         out.append(number)
     if count is not None and len(out) != count:
         raise ConfigurationError(f"{name} needs {count} comma-separated numbers, got {len(out)}")
+    if name in _RANGES:
+        low, high, low_open = _RANGES[name]
+        for number in out:
+            if number < low or (low_open and number == low) or number > high:
+                where = f"({low:g}, {high:g}]" if low_open else f"[{low:g}, {high:g}]"
+                raise ConfigurationError(f"{name}: {number:g} is outside {where}")
     return out
 
 
@@ -138,9 +169,7 @@ def _inputs(args: argparse.Namespace) -> dict[str, Any]:
     if args.toml:
         path = Path(args.toml)
         try:
-            table = tomllib.loads(path.read_text())
-        except OSError as exc:
-            raise ConfigurationError(f"cannot read {path}: {exc.strerror}") from None
+            table = tomllib.loads(read_text(path, "TOML file"))
         except tomllib.TOMLDecodeError as exc:
             raise ConfigurationError(f"{path} is not valid TOML: {exc}") from None
         unknown = sorted(set(table) - _KEYS)
@@ -186,18 +215,21 @@ def build_request(args: argparse.Namespace, gravity: float) -> dict[str, Any]:
         )
         motion = FootMotion(xd, yd, xdd, ydd)
     when: Any = v["clearance_time"]
-    if isinstance(when, str) and when not in ("midpoint", "apex"):
+    if not (isinstance(when, str) and when in ("midpoint", "apex")):
         try:
             when = float(when)
-        except ValueError:
+        except (TypeError, ValueError):
+            when = math.nan
+        if isinstance(v["clearance_time"], bool) or not 0.0 < when < 1.0:
             raise ConfigurationError(
-                f"clearance_time must be 'midpoint', 'apex' or a fraction of T_fl, got {when!r}"
-            ) from None
+                "clearance_time must be 'midpoint', 'apex' or a fraction of T_fl in (0, 1), "
+                f"got {v['clearance_time']!r}"
+            )
     clearance = Clearance(_floats("clearance", v["clearance"], 1)[0], when)
     settings_kwargs: dict[str, Any] = {}
     for key in ("update", "zeta3_star"):
         if key in v:
-            if v[key] not in _CHOICES[key]:
+            if not isinstance(v[key], str) or v[key] not in _CHOICES[key]:
                 raise ConfigurationError(
                     f"{key} must be one of {', '.join(_CHOICES[key])}, got {v[key]!r}"
                 )

@@ -48,6 +48,7 @@ from pinhop.planning.impact import (
 )
 from pinhop.planning.sequence import HopSpec
 from pinhop.planning.stance import StancePlan, plan_stance, stance_time
+from pinhop.validation import check_fields
 
 FLIGHT, STANCE = 0, 1
 
@@ -161,6 +162,7 @@ class ControllerSettings:
 
     def __post_init__(self) -> None:
         """Validate the numbers."""
+        check_fields(self)  # types and finiteness (pinhop.validation)
         if not (math.isfinite(self.foothold_feedback) and 0.0 <= self.foothold_feedback <= 1.5):
             raise ConfigurationError(
                 f"foothold_feedback must be in [0, 1.5], got {self.foothold_feedback}"

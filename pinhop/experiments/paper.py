@@ -46,6 +46,7 @@ from pinhop.sim.simulator import (
     event_driven,
 )
 from pinhop.sim.terrain import FlatTerrain, Terrain
+from pinhop.validation import check_fields
 
 #: Duration after a touch-down excluded from the friction margin [s]: the foot lands with
 #: Xdot_F = -1 m/s (the paper's kick) and slides until the compliant ground's friction stops it.
@@ -87,7 +88,22 @@ class ExperimentConfig:
     friction: float = DEFAULT_FRICTION
 
     def __post_init__(self) -> None:
-        """Reject an empty hop list, foreign hop objects and bad numbers."""
+        """Reject an empty hop list, foreign hop objects, wrong types and bad numbers."""
+        if not isinstance(self.name, str) or not self.name:
+            raise ConfigurationError(f"experiment name must be a non-empty string, got {self.name!r}")
+        if isinstance(self.hops, list):  # a list of hops is as good as a tuple
+            object.__setattr__(self, "hops", tuple(self.hops))
+        if not isinstance(self.hops, tuple):
+            raise ConfigurationError(
+                f"experiment '{self.name}': hops must be a tuple of HopSpec, "
+                f"got {type(self.hops).__name__}"
+            )
+        check_fields(self)  # controller, ground: their classes; dt, friction: numbers
+        if not callable(getattr(self.terrain, "height", None)):
+            raise ConfigurationError(
+                f"experiment '{self.name}': terrain must be a Terrain (with height(x)), "
+                f"got {type(self.terrain).__name__}"
+            )
         if not self.hops:
             raise ConfigurationError(f"experiment '{self.name}' needs at least one hop")
         for k, hop in enumerate(self.hops):

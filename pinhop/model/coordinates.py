@@ -22,6 +22,7 @@ import pinocchio as pin
 
 from pinhop.errors import ConfigurationError
 from pinhop.model.robot import Robot, RobotParameters
+from pinhop.validation import check_fields
 
 
 @dataclass(frozen=True)
@@ -40,6 +41,7 @@ class Shape:
 
     def __post_init__(self) -> None:
         """Reject non-finite angles."""
+        check_fields(self)  # numbers (pinhop.validation)
         for name in ("theta12", "theta23", "theta3"):
             value = getattr(self, name)
             if not math.isfinite(value):

@@ -17,7 +17,7 @@ import pinocchio as pin
 
 from pinhop.errors import ModelError
 from pinhop.paths import urdf_path
-from pinhop.validation import check_urdf
+from pinhop.validation import check_fields, check_urdf
 
 #: Standard gravity used by the paper's simulations [m/s^2].
 STANDARD_GRAVITY = 9.81
@@ -47,6 +47,10 @@ class LinkParameters:
     inertia: float
     com_ratio: float
 
+    def __post_init__(self) -> None:
+        """Reject wrong types and non-finite numbers."""
+        check_fields(self)  # pinhop.validation
+
 
 @dataclass(frozen=True)
 class RobotParameters:
@@ -67,6 +71,10 @@ class RobotParameters:
     toe_length: float
     heel_length: float
     gravity: float = STANDARD_GRAVITY
+
+    def __post_init__(self) -> None:
+        """Reject wrong types and non-finite numbers."""
+        check_fields(self)  # pinhop.validation
 
     @property
     def links(self) -> tuple[LinkParameters, LinkParameters, LinkParameters]:

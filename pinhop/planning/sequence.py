@@ -46,6 +46,7 @@ from pinhop.planning.limits import (
     check_stance_limits,
 )
 from pinhop.planning.stance import StancePlan, plan_stance, stance_time
+from pinhop.validation import check_fields
 
 #: Largest tolerated distance between where the foot lands and the nominal foothold [m].
 FOOTHOLD_TOLERANCE = 1e-4
@@ -69,6 +70,10 @@ class HopSpec:
     touchdown: Shape
     foot_motion: FootMotion | KickFactors | None = None
     clearance: Clearance | None = None
+
+    def __post_init__(self) -> None:
+        """Reject fields of the wrong type."""
+        check_fields(self)  # pinhop.validation
 
 
 @dataclass(frozen=True)

@@ -38,6 +38,7 @@ import numpy as np
 
 from pinhop.errors import ConfigurationError
 from pinhop.sim.terrain import FlatTerrain, Terrain, surface_frame
+from pinhop.validation import check_fields
 
 #: Total mass of the Table I robot [kg], used only to document the default damping.
 _ROBOT_MASS = 11.661
@@ -65,6 +66,7 @@ class GroundParameters:
 
     def __post_init__(self) -> None:
         """Reject non-physical values."""
+        check_fields(self)  # types and finiteness (pinhop.validation)
         for name in ("stiffness", "tangential_stiffness"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0.0):

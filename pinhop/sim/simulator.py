@@ -100,6 +100,7 @@ from pinhop.sim.log import (
     SimulationLog,
 )
 from pinhop.sim.terrain import FlatTerrain, Terrain
+from pinhop.validation import check_fields, check_types
 
 #: Default step in flight [s]: the implicit PD keeps it stable; see bench/simulate.py.
 DEFAULT_DT_FLIGHT = 5.0e-4
@@ -158,6 +159,10 @@ class FailureCriteria:
     zmp_tolerance: float | None = 1e-3
     max_slip: float | None = 2e-3
     max_penetration: float | None = 0.02
+
+    def __post_init__(self) -> None:
+        """Reject wrong types and NaN (a NaN threshold would switch its check off)."""
+        check_fields(self)
 
 
 @dataclass(frozen=True)
@@ -251,6 +256,9 @@ class Simulator:
         control_period: float | None = DEFAULT_CONTROL_PERIOD,
         backend: str = "auto",
     ) -> None:
+        check_types("Simulator", robot=(robot, Robot), dt_flight=(dt_flight, float),
+                    dt_stance=(dt_stance, float), ground=(ground, (GroundParameters, type(None))),
+                    failure=(failure, (FailureCriteria, type(None))))
         if backend not in _BACKENDS:
             raise ConfigurationError(
                 f"Simulator backend must be one of {list(_BACKENDS)}, got {backend!r}"

@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 from typing import Protocol, runtime_checkable
 
 from pinhop.errors import ConfigurationError
+from pinhop.validation import check_fields, finite
 
 
 @runtime_checkable
@@ -56,6 +57,7 @@ class FlatTerrain:
 
     def __post_init__(self) -> None:
         """Reject a non-finite height."""
+        check_fields(self)  # a number (pinhop.validation)
         if not math.isfinite(self.level):
             raise ConfigurationError(f"FlatTerrain.level must be finite, got {self.level}")
 
@@ -86,6 +88,7 @@ class StepTerrain:
 
     def __init__(self, edges: Sequence[float], heights: Sequence[float]) -> None:
         """Validate and store the profile (raises :class:`ConfigurationError`)."""
+        _ = [finite("StepTerrain edge/height", v) for v in (*edges, *heights)]
         edge_values = tuple(float(e) for e in edges)
         height_values = tuple(float(h) for h in heights)
         if len(height_values) != len(edge_values) + 1:
