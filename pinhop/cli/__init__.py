@@ -12,6 +12,8 @@ import argparse
 import importlib
 import re
 import sys
+from collections.abc import Callable
+from typing import NoReturn
 
 from pinhop.errors import PinhopError
 
@@ -34,7 +36,21 @@ def build_parser() -> argparse.ArgumentParser:
                 continue
             raise
         module.register(subparsers)
+    for name, sub in subparsers.choices.items():
+        sub.error = _one_line_error(name)  # type: ignore[method-assign]
+    parser.error = _one_line_error("")  # type: ignore[method-assign]
     return parser
+
+
+def _one_line_error(command: str) -> Callable[[str], NoReturn]:
+    """A sub-command parser's ``error``: one line on stderr (no usage block), exit 2."""
+
+    def error(message: str) -> NoReturn:
+        prog = f"pinhop {command}" if command else "pinhop"
+        print(f"{prog}: error: {message} (see {prog} --help)", file=sys.stderr)
+        sys.exit(2)
+
+    return error
 
 
 #: A value that argparse would take for an option although it is a number (list) like

@@ -21,7 +21,6 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import sys
 import tomllib
 from pathlib import Path
 from typing import Any
@@ -128,11 +127,6 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--urdf", default=None, help="URDF to load (default: the shipped one)")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
 
-    def one_line_error(message: str) -> None:
-        print(f"pinhop plan: error: {message}", file=sys.stderr)
-        sys.exit(2)
-
-    parser.error = one_line_error  # type: ignore[method-assign]
     parser.set_defaults(func=run)
 
 

@@ -616,9 +616,9 @@ def run_experiment(
             DEFAULT_DT_FLIGHT + DEFAULT_DT_STANCE
         ) / (config.dt_flight + config.dt_stance)
         every = max(1, math.ceil(steps / memory_rows)) if memory_rows else 0
-        recorder = LogRecorder(chunk_rows=chunk_rows, params=robot.params)
-        stream = _Stream(writer, _meter(robot, recorder.events), controller, every)
-        recorder.sink = stream
+        stream = _Stream(writer, controller, every)
+        recorder = LogRecorder(sink=stream, chunk_rows=chunk_rows, params=robot.params)
+        stream.meter = _meter(robot, recorder.events)
     try:
         result = sim.run(controller, q0, v0, duration, stop=stop, recorder=recorder)
         if stream is not None:
@@ -747,10 +747,10 @@ class _Stream:
     the processed rows are compacted (:class:`CompactRecord`).
     """
 
-    def __init__(self, writer: StreamingNpzWriter, meter: HopMeter,
-                 controller: HoppingController, every: int) -> None:
+    def __init__(self, writer: StreamingNpzWriter, controller: HoppingController,
+                 every: int) -> None:
         self.writer = writer
-        self.meter = meter
+        self.meter: HopMeter  # set once the recorder (whose events it reads) exists
         self.controller = controller
         self.every = every
         self.pending: dict[str, np.ndarray] | None = None
