@@ -1,7 +1,7 @@
 """Soak test of section 4.1: a long closed-loop run in bounded memory, looking for drift.
 
-Runs :func:`pinhop.experiments.paper.steady_state` for 20 hops (``--repeat`` times, the
-median real-time factor is the reference), 1,000 hops and ``--hops`` flights (default
+Runs :func:`pinhop.experiments.paper.steady_state` for 20 hops (``--repeat`` times before
+and as many after the long runs; the median real-time factor is the reference), 1,000 hops and ``--hops`` flights (default
 10,000), each in a fresh Python process (so that each peak RSS is that length's own), the
 log streamed to ``log.npz`` in a temporary folder as ``pinhop run`` does (every row; with
 ``--memory-rows 0`` by default no rows are kept in memory besides the chunk in flight). It
@@ -11,8 +11,10 @@ prints, for the long run,
   (hop, value) over the hops after the start transient (``--skip``, default 3) [deg/hop,
   m/hop];
 * the smallest and largest step length and how many leave 0.40 +- 5 mm;
-* the real-time factor of the simulation (simulated time / the simulator's wall time) and
-  the whole run's wall time (planning, measurement and the log written included);
+* the real-time factor of the simulation (simulated time / the simulator's wall time), the
+  same per CPU second of the process (simulated time / CPU time of the run: insensitive
+  to other processes on a shared machine, where wall times are not comparable) and the
+  whole run's wall time (planning, measurement and the log written included);
 * the peak RSS (``ru_maxrss`` of the worker process) and the log file's size;
 
 and, as its last line, one JSON object with ``hops``, ``realtime_factor``,
@@ -77,10 +79,10 @@ def worker(hops: int, skip: int, memory_rows: int) -> dict:
 
     with tempfile.TemporaryDirectory(prefix="pinhop-soak-") as folder:
         path = Path(folder) / "log.npz"
-        start = time.perf_counter()
+        start, cpu_start = time.perf_counter(), time.process_time()
         result = run_experiment(steady_state(hops), progress=False, log_path=path,
                                 memory_rows=memory_rows)
-        ran = time.perf_counter()
+        ran, cpu = time.perf_counter(), time.process_time() - cpu_start
         result.write_log(path)
         written = time.perf_counter()
         size = path.stat().st_size
@@ -98,6 +100,8 @@ def worker(hops: int, skip: int, memory_rows: int) -> dict:
         "simulated_time": sim.simulated_time,
         "sim_wall_time": sim.wall_time,
         "realtime_factor": sim.realtime_factor,
+        "run_cpu_time": cpu,
+        "realtime_factor_cpu": sim.simulated_time / cpu,
         "run_wall_time": ran - start,
         "log_write_time": written - ran,
         "log_rows": rows,
@@ -141,10 +145,13 @@ def main(argv: list[str] | None = None) -> int:
         print(json.dumps(worker(args.hops, args.skip, args.memory_rows)))
         return 0
 
+    # the 20-hop reference before and after the long runs: the machine's load may change
     short = [_spawn(20, args.skip, args.memory_rows) for _ in range(args.repeat)]
-    rtf_20 = statistics.median(r["realtime_factor"] for r in short)
     middle = _spawn(1000, args.skip, args.memory_rows)
     long = _spawn(args.hops, args.skip, args.memory_rows)
+    short += [_spawn(20, args.skip, args.memory_rows) for _ in range(args.repeat)]
+    rtf_20 = statistics.median(r["realtime_factor"] for r in short)
+    rtf_cpu_20 = statistics.median(r["realtime_factor_cpu"] for r in short)
     for run in (*short, middle, long):
         print(f"{run['hops_asked']:6d} hops: {run['simulated_time']:8.1f} s simulated in "
               f"{run['sim_wall_time']:7.2f} s ({run['realtime_factor']:5.1f}x real time), "
@@ -162,6 +169,8 @@ def main(argv: list[str] | None = None) -> int:
         "completed": bool(long["completed"] and long["hops"] == args.hops),
         "realtime_factor_within_20_percent":
             abs(long["realtime_factor"] / rtf_20 - 1.0) <= RTF_TOLERANCE,
+        "realtime_factor_per_cpu_second_within_20_percent":
+            abs(long["realtime_factor_cpu"] / rtf_cpu_20 - 1.0) <= RTF_TOLERANCE,
         "peak_rss_below_300_mb": long["peak_rss_mb"] < RSS_LIMIT_MB,
         "peak_rss_not_above_1000_hops":
             long["peak_rss_mb"] <= (1.0 + RSS_TOLERANCE) * middle["peak_rss_mb"],
@@ -175,6 +184,9 @@ def main(argv: list[str] | None = None) -> int:
         "realtime_factor": long["realtime_factor"],
         "realtime_factor_20_hops": rtf_20,
         "realtime_factor_ratio": long["realtime_factor"] / rtf_20,
+        "realtime_factor_cpu": long["realtime_factor_cpu"],
+        "realtime_factor_cpu_20_hops": rtf_cpu_20,
+        "load_average": os.getloadavg(),
         "peak_rss_mb": long["peak_rss_mb"],
         "peak_rss_mb_1000_hops": middle["peak_rss_mb"],
         "peak_rss_mb_20_hops": statistics.median(r["peak_rss_mb"] for r in short),

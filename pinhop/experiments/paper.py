@@ -15,10 +15,11 @@ from __future__ import annotations
 import json
 import math
 import dataclasses
-from collections.abc import Callable
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import asdict, dataclass, field
 from functools import cached_property
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -33,7 +34,7 @@ from pinhop.sim.ground import GroundParameters
 from pinhop.experiments.streaming import (
     HopMeter,
     StreamingNpzWriter,
-    TouchdownStats,
+    S,
     event_arrays,
 )
 from pinhop.experiments.streaming import body_angles as body_angles
@@ -230,7 +231,7 @@ class ExperimentResult:
         robot: The robot simulated.
         simulation: The simulator's result (log, failure, timing).
         records: The controller's per-hop plans and touch-down measurements.
-        hops: Measured metrics, one per completed flight.
+        hops: Measured metrics, one per completed flight (a :class:`HopTable`).
         stopped: Why the run was stopped before its end from outside (e.g. "SIGINT"), None
             when it was not.
         log_writer: The writer the full log was streamed to (see :func:`run_experiment`);
@@ -243,7 +244,7 @@ class ExperimentResult:
     robot: Robot
     simulation: SimulationResult
     records: tuple[HopRecord, ...]
-    hops: tuple[HopMetrics, ...]
+    hops: Sequence[HopMetrics]
     stopped: str | None = None
     log_writer: StreamingNpzWriter | None = field(default=None, repr=False, compare=False)
     after_end: str | None = None
@@ -342,8 +343,8 @@ def _json_number(value: object) -> object:
 
 
 def measure_hops(
-    robot: Robot, log: SimulationLog, records: tuple[HopRecord, ...], friction: float
-) -> tuple[HopMetrics, ...]:
+    robot: Robot, log: SimulationLog, records: Sequence[HopRecord], friction: float
+) -> HopTable:
     """Per-hop metrics from the simulation log and the controller's records.
 
     Time linear in the log's length (one pass of a :class:`HopMeter`).
@@ -359,67 +360,103 @@ def _meter(robot: Robot, events: object) -> HopMeter:
 
 
 def hop_metrics(
-    robot: Robot, meter: HopMeter, records: tuple[HopRecord, ...], friction: float
-) -> tuple[HopMetrics, ...]:
+    robot: Robot, meter: HopMeter, records: Sequence[HopRecord], friction: float
+) -> HopTable:
     """Per-hop metrics from a :class:`HopMeter` that has seen every row, and the records.
 
     Each record is matched to the last touch-down event at or before the controller's own
     touch-down time (the controller switches on the first observation at or after the
     event and ignores contacts early in a flight).
     """
-    stats: list[TouchdownStats] = meter.finish()
+    stats = meter.finish()
     if meter.first_foot is None:
-        return ()
+        return HopTable(np.empty((0, len(_HOP_FIELDS))))
     touchdowns = [e for e in meter.events if e.kind == TOUCHDOWN]
     touchdown_times = np.array([e.time for e in touchdowns], dtype=float)
     l_f1, l_f2 = robot.params.toe_length, robot.params.heel_length
     previous_foot = meter.first_foot.copy()
-    out = []
+    table = np.empty((len(records), len(_HOP_FIELDS)))
+    count = 0
     for k, record in enumerate(records):
         if record.touchdown_time is None:
             break
-        candidates = np.nonzero(touchdown_times <= record.touchdown_time + 1e-9)[0]
-        if candidates.size == 0 or int(candidates[-1]) >= len(stats):
+        j = int(np.searchsorted(touchdown_times, record.touchdown_time + 1e-9, side="right")) - 1
+        if j < 0 or j >= len(stats):
             break
-        j = int(candidates[-1])
         st = stats[j]
-        if st.flight_rows == 0:
+        if st[S["flight_rows"]] == 0:
             break
         plan = record.flight
         foot = np.asarray(touchdowns[j].foot, dtype=float)
-        zmp_min, zmp_max, ratio = st.zmp_min, st.zmp_max, st.friction_ratio
+        zmp_min, zmp_max, ratio = st[S["zmp_min"]], st[S["zmp_max"]], st[S["friction_ratio"]]
         if record.stance is None:  # the run ends here: no planned stance to measure
             zmp_min = zmp_max = ratio = math.nan
         zmp_margin = (
             math.nan if math.isnan(zmp_min) else min(zmp_min + l_f2, l_f1 - zmp_max)
         )
-        out.append(
-            HopMetrics(
-                index=k,
-                takeoff_time=st.takeoff_time,
-                touchdown_time=st.touchdown_time,
-                step_length=float(foot[0] - previous_foot[0]),
-                step_height=float(foot[1] - previous_foot[1]),
-                step_length_planned=record.objective.step_length,
-                flight_velocity=st.flight_velocity,
-                flight_velocity_planned=record.objective.velocity,
-                foot_apex=st.foot_apex - float(previous_foot[1]),
-                foot_apex_planned=float(plan.foot_apex - plan.takeoff_foot[1]),
-                theta3_touchdown=st.theta3_touchdown,
-                theta3_touchdown_planned=plan.touchdown_shape.theta3,
-                mu_G=st.mu_G,
-                mu_G_planned=plan.mu_G,
-                flight_time=st.touchdown_time - st.takeoff_time,
-                flight_time_planned=plan.T_fl,
-                zmp_min=zmp_min,
-                zmp_max=zmp_max,
-                zmp_margin=zmp_margin,
-                friction_ratio=ratio,
-                friction_margin=friction - ratio,
-            )
+        t_up, t_down = st[S["takeoff_time"]], st[S["touchdown_time"]]
+        table[count] = (
+            k, t_up, t_down,
+            foot[0] - previous_foot[0], foot[1] - previous_foot[1],
+            record.objective.step_length,
+            st[S["flight_velocity"]], record.objective.velocity,
+            st[S["foot_apex"]] - previous_foot[1], plan.foot_apex - plan.takeoff_foot[1],
+            st[S["theta3_touchdown"]], plan.touchdown_shape.theta3,
+            st[S["mu_G"]], plan.mu_G,
+            t_down - t_up, plan.T_fl,
+            zmp_min, zmp_max, zmp_margin, ratio, friction - ratio,
         )
+        count += 1
         previous_foot = foot
-    return tuple(out)
+    return HopTable(table[:count].copy())
+
+
+_HOP_FIELDS = tuple(f.name for f in dataclasses.fields(HopMetrics))
+
+
+class HopTable(Sequence[HopMetrics]):
+    """Per-hop metrics stored column-wise: a read-only sequence of :class:`HopMetrics`.
+
+    One float64 row per hop (168 bytes), so that a run of any length keeps its metrics in
+    little memory; indexing and iteration give :class:`HopMetrics` objects.
+
+    Args:
+        rows: (n, 21) array in the field order of :class:`HopMetrics`.
+    """
+
+    __slots__ = ("_rows",)
+
+    def __init__(self, rows: np.ndarray) -> None:
+        rows = np.asarray(rows, dtype=float).reshape(-1, len(_HOP_FIELDS))
+        rows.flags.writeable = False
+        self._rows = rows
+
+    def __len__(self) -> int:
+        return int(self._rows.shape[0])
+
+    def __getitem__(self, index: int | slice) -> Any:  # HopMetrics, or a HopTable for slices
+        if isinstance(index, slice):
+            return HopTable(self._rows[index])
+        row = self._rows[index].tolist()
+        return HopMetrics(int(row[0]), *row[1:])
+
+    def __iter__(self) -> Iterator[HopMetrics]:
+        for row in self._rows.tolist():
+            yield HopMetrics(int(row[0]), *row[1:])
+
+    def __eq__(self, other: object) -> bool:
+        if not isinstance(other, Sequence) or len(other) != len(self):
+            return NotImplemented if not isinstance(other, Sequence) else False
+        return all(a == b for a, b in zip(self, other, strict=True))
+
+    __hash__ = None  # type: ignore[assignment]
+
+    def column(self, name: str) -> np.ndarray:
+        """One field for every hop, e.g. ``column("step_length")`` (read-only)."""
+        return self._rows[:, _HOP_FIELDS.index(name)]
+
+    def __repr__(self) -> str:
+        return f"HopTable({len(self)} hops)"
 
 
 class _RecordIndex:

@@ -24,7 +24,6 @@ import math
 import os
 import zipfile
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -207,33 +206,17 @@ class StreamingNpzWriter:
                     spill.unlink(missing_ok=True)
 
 
-@dataclass(frozen=True, slots=True)
-class TouchdownStats:
-    """What the rows around one touch-down event say (the raw material of a hop's metrics).
-
-    Attributes:
-        takeoff_time: The last take-off before the touch-down, or the log's start [s].
-        touchdown_time: The event's time [s].
-        flight_rows: Number of flight rows between the two.
-        flight_velocity: Mean forward COG velocity over those rows [m/s].
-        foot_apex: Highest foot height over those rows (absolute) [m].
-        mu_G: Mean angular momentum over those rows [kg m^2/s].
-        theta3_touchdown: Body angle at the first row at or after the touch-down [rad].
-        zmp_min: Smallest ZMP over the loaded stance rows up to the next take-off [m].
-        zmp_max: Largest ZMP over them [m].
-        friction_ratio: Largest |R_x| / R_y over them after the impact window [-].
-    """
-
-    takeoff_time: float
-    touchdown_time: float
-    flight_rows: int
-    flight_velocity: float
-    foot_apex: float
-    mu_G: float  # noqa: N815 - the paper's symbol
-    theta3_touchdown: float
-    zmp_min: float
-    zmp_max: float
-    friction_ratio: float
+#: Columns of :attr:`HopMeter.stats`, one row per touch-down event:
+#: the last take-off before it (or the log's start) [s], its time [s], the number of flight
+#: rows between, their mean forward COG velocity [m/s], highest foot height [m] and mean
+#: angular momentum [kg m^2/s], theta3 at the first row at or after the touch-down [rad];
+#: over the loaded stance rows up to the next take-off: the smallest and largest ZMP [m]
+#: and, after the impact window, the largest |R_x| / R_y [-].
+STAT_COLUMNS = (
+    "takeoff_time", "touchdown_time", "flight_rows", "flight_velocity", "foot_apex", "mu_G",
+    "theta3_touchdown", "zmp_min", "zmp_max", "friction_ratio",
+)
+S = {name: i for i, name in enumerate(STAT_COLUMNS)}
 
 
 class HopMeter:
@@ -263,20 +246,21 @@ class HopMeter:
         self.weight = float(weight)
         self.loaded_fraction = float(loaded_fraction)
         self.impact_window = float(impact_window)
-        self.stats: list[TouchdownStats] = []
+        self._stats = np.empty((64, len(STAT_COLUMNS)))
+        self.measured = 0  # touch-downs measured (rows of the stats table)
         self.first_foot: np.ndarray | None = None
         self.start_time = math.nan
         self.rows = 0
         self._pending: dict[str, np.ndarray] | None = None
         self._seen = 0
-        self._touchdowns: list[float] = []
-        self._takeoffs: list[float] = []
+        self._touchdowns: list[float] = []  # not yet measured
+        self._takeoffs: list[float] = []  # the ones a touch-down still to measure may need
+        self._last_takeoff = math.nan  # the latest take-off dropped from that list
 
     @property
-    def touchdown_times(self) -> np.ndarray:
-        """Times of the touch-down events seen so far [s]."""
-        self._scan_events()
-        return np.array(self._touchdowns, dtype=float)
+    def stats(self) -> np.ndarray:
+        """The statistics of the touch-downs measured so far, (n, len(STAT_COLUMNS))."""
+        return self._stats[: self.measured]
 
     def __call__(self, chunk: Mapping[str, np.ndarray]) -> None:
         """Take one chunk of consecutive rows (needs ``q`` or ``theta3`` and the meter keys)."""
@@ -297,7 +281,7 @@ class HopMeter:
         self.rows += n
         self._measure(final=False)
 
-    def finish(self) -> list[TouchdownStats]:
+    def finish(self) -> np.ndarray:
         """Close the hops still open at the log's end; returns every touch-down's stats."""
         self._measure(final=True)
         return self.stats
@@ -314,30 +298,47 @@ class HopMeter:
         rows = self._pending
         if rows is None:
             return
-        takeoffs = np.array(self._takeoffs, dtype=float)
         t = rows["t"]
         keep = 0
-        while len(self.stats) < len(self._touchdowns):
-            t_down = self._touchdowns[len(self.stats)]
-            earlier = takeoffs[takeoffs < t_down]
-            t_up = float(earlier[-1]) if earlier.size else self.start_time
-            later = takeoffs[takeoffs > t_down]
-            if later.size:
-                t_next = float(later[0])
+        done = 0
+        for t_down in self._touchdowns:
+            takeoffs = self._takeoffs
+            earlier = [x for x in takeoffs if x < t_down]
+            t_up = earlier[-1] if earlier else self._last_takeoff
+            if math.isnan(t_up):
+                t_up = self.start_time
+            later = [x for x in takeoffs if x > t_down]
+            if later:
+                t_next = later[0]
                 if not final and t[-1] < t_next:
                     break  # the stance's rows have not all arrived
             elif final:
                 t_next = float(t[-1])
             else:
                 break
-            self.stats.append(self._stats(rows, t_up, t_down, t_next))
+            self._append(self._stats_row(rows, t_up, t_down, t_next))
+            done += 1
             keep = max(keep, int(np.searchsorted(t, t_next, side="left")))
+            # later touch-downs need only take-offs from this one's next on
+            dropped = [x for x in takeoffs if x < t_next]
+            if dropped:
+                self._last_takeoff = dropped[-1]
+            self._takeoffs = [x for x in takeoffs if x >= t_next]
+        del self._touchdowns[:done]
         if keep:  # drop the rows no later hop needs (a copy, so their memory is released)
             rows = {k: v[keep:].copy() for k, v in rows.items()}
         self._pending = rows
 
-    def _stats(self, rows: dict[str, np.ndarray], t_up: float, t_down: float,
-               t_next: float) -> TouchdownStats:
+    def _append(self, row: list[float]) -> None:
+        if self.measured == len(self._stats):
+            grown = np.empty((2 * len(self._stats), len(STAT_COLUMNS)))
+            grown[: self.measured] = self._stats
+            self._stats = grown
+        self._stats[self.measured] = row
+        self.measured += 1
+
+    def _stats_row(self, rows: dict[str, np.ndarray], t_up: float, t_down: float,
+                   t_next: float) -> list[float]:
         t, phase = rows["t"], rows["phase"]
         a = int(np.searchsorted(t, t_up, side="left"))
         b = int(np.searchsorted(t, t_down, side="right"))
@@ -366,8 +367,7 @@ class HopMeter:
             float(np.max(np.abs(grf[settled, 0]) / grf[settled, 1]))
             if settled.any() else math.nan
         )
-        return TouchdownStats(t_up, t_down, count, velocity, apex, mu, theta3,
-                              zmp_min, zmp_max, ratio)
+        return [t_up, t_down, count, velocity, apex, mu, theta3, zmp_min, zmp_max, ratio]
 
 
 def body_angles(q: np.ndarray) -> np.ndarray:
@@ -388,8 +388,8 @@ def event_arrays(events: Sequence[ContactEvent]) -> dict[str, np.ndarray]:
 __all__ = [
     "BLOCK_ROWS",
     "HopMeter",
+    "STAT_COLUMNS",
     "StreamingNpzWriter",
-    "TouchdownStats",
     "body_angles",
     "event_arrays",
     "TAKEOFF",
