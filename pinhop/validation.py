@@ -262,7 +262,11 @@ def check_urdf(path: str | Path) -> ElementTree.Element:
                     f"{path}: {_where(element, parents)} {attribute}=\"{raw}\" must be "
                     f"{count} finite number{'s' if count > 1 else ''}"
                 )
-    for joint in root.findall("joint"):
+    joints = root.findall("joint")
+    for required in _SUPPORTED_JOINTS:
+        if not any(j.get("name") == required for j in joints):
+            raise ModelError(f"{path}: required joint '{required}' is missing")
+    for joint in joints:
         name, kind = joint.get("name"), joint.get("type")
         expected = _SUPPORTED_JOINTS.get(name or "")
         if expected is None:

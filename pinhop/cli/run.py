@@ -19,7 +19,6 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
-import math
 import sys
 from collections.abc import Callable
 from pathlib import Path
@@ -210,7 +209,7 @@ def _run(args: argparse.Namespace, config: ExperimentConfig, out: Path,
               file=sys.stderr)
         return guard.exit_code
     if args.json:
-        print(json.dumps(_json_safe(result.summary()), allow_nan=False))
+        print(json.dumps(json.loads((out / "summary.json").read_text(encoding="utf-8"))))
     else:
         print(result.table())
         sim = result.simulation
@@ -227,13 +226,3 @@ def _run(args: argparse.Namespace, config: ExperimentConfig, out: Path,
                     continue
                 print(f"  {path}")
     return 0 if result.ok else 1
-
-
-def _json_safe(value: object) -> object:
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    if isinstance(value, dict):
-        return {k: _json_safe(v) for k, v in value.items()}
-    if isinstance(value, list | tuple):
-        return [_json_safe(v) for v in value]
-    return value

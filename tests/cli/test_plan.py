@@ -94,14 +94,20 @@ def test_table_output(capsys):
 @pytest.mark.parametrize(
     "argv, message",
     [
-        (["--velocity", "0"], "cannot hop in place"),
+        (["--velocity", "0"], "velocity: 0 is outside (0, 10]"),
+        (["--velocity", "1e9"], "velocity: 1e+09 is outside (0, 10]"),
+        (["--velocity", "-1"], "velocity: -1 is outside"),  # a negative value, as typed
         (["--velocity", "fast"], "not a number"),
         (["--takeoff", "42,-9.5"], "needs 3"),
         (["--update", "newton"], "update must be one of"),
         (["--passes", "1.5"], "positive integer"),
         (["--clearance", "0.5"], "no real solution"),
         (["--clearance-time", "later"], "clearance_time"),
-        (["--step-length=-0.3"], "not ahead of the take-off COG"),
+        (["--step-length=-0.3"], "step_length: -0.3 is outside (0, 5]"),
+        (["--step-length", "0.05"], "not ahead of the take-off COG"),
+        (["--kick", "-1,0,0,200"], "kick: 200 is outside [-100, 100]"),
+        (["--passes", "5000"], "passes: 5000 is outside [1, 1000]"),
+        (["--clearance-time", "1.5"], "fraction of T_fl in (0, 1)"),
         (["--kick=-1,0,0,2", "--foot-velocity=-1,0"], "not both"),
         (["--toml", "/nonexistent/hop.toml"], "cannot read"),
     ],
