@@ -86,7 +86,7 @@ def worker(hops: int, skip: int, memory_rows: int) -> dict:
         result.write_log(path)
         written = time.perf_counter()
         size = path.stat().st_size
-        rows = int(result.log.meta["rows"])
+        rows = int(result.log.meta["file_rows"])
         check = _check_npz(path, rows)
     theta3 = np.degrees([h.theta3_touchdown for h in result.hops])
     steps = np.array([h.step_length for h in result.hops])

@@ -97,6 +97,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         f"{MAX_WALL_TIME:g}; 0: no limit)",
     )
     parser.add_argument(
+        "--log-every", type=cli_number(1, 10_000, integer=True), default=1, metavar="K",
+        help="write every K-th step to log.npz, 1 to 10000 (default 1: every step; the hops "
+        "are measured on every step)",
+    )
+    parser.add_argument(
         "--no-viz", action="store_true", help="write only log.npz and summary.json"
     )
     parser.add_argument(
@@ -185,7 +190,7 @@ def _run(args: argparse.Namespace, config: ExperimentConfig, out: Path,
     try:
         result = run_experiment(
             config, progress=False if args.quiet else None, backend=args.backend,
-            interrupt=guard.reason, log_path=out / "log.npz",
+            interrupt=guard.reason, log_path=out / "log.npz", log_every=args.log_every,
         )
     except KeyboardInterrupt:
         print(f"pinhop run: interrupted twice ({guard.reason()}) before the run could stop; "

@@ -2,15 +2,17 @@
 
 While a :class:`SignalGuard` is active, the first signal only records a stop request,
 which the run polls (:func:`pinhop.experiments.paper.run_experiment`'s ``interrupt``) and
-answers by stopping at its next step; a second signal, or any signal while the outputs are
-written (:meth:`SignalGuard.phase` ``"writing"``), raises ``KeyboardInterrupt`` at once
-(temporary files are removed by :mod:`pinhop.atomic`); while the summary is written
-(``"summary"``) signals are only recorded, so the summary always lands.
+answers by stopping at its next step (and a first signal while the log is written lets it
+finish); a second signal, or any signal while a figure or the playback is written,
+raises ``KeyboardInterrupt`` at once (temporary files are removed by :mod:`pinhop.atomic`);
+while the summary is written (``"summary"``) signals are only recorded, so the summary
+always lands.
 """
 
 from __future__ import annotations
 
 import signal
+import threading
 from types import FrameType, TracebackType
 from typing import Any
 
@@ -27,6 +29,8 @@ class SignalGuard:
         self._previous: dict[int, Any] = {}
 
     def __enter__(self) -> SignalGuard:
+        if threading.current_thread() is not threading.main_thread():
+            return self  # signals reach the main thread only: nothing to install
         for sig in HANDLED:
             self._previous[sig] = signal.signal(sig, self._handle)
         return self
@@ -42,7 +46,7 @@ class SignalGuard:
 
     def _handle(self, signum: int, frame: FrameType | None) -> None:
         self.received.append(signal.Signals(signum))
-        if self.mode == "writing" or (self.mode == "simulating" and len(self.received) > 1):
+        if self.mode == "writing" or (self.mode != "summary" and len(self.received) > 1):
             raise KeyboardInterrupt(signal.Signals(signum).name)
 
     def reason(self) -> str | None:
@@ -50,8 +54,13 @@ class SignalGuard:
         return self.received[0].name if self.received else None
 
     def phase(self, name: str) -> None:
-        """Enter a phase: "simulating", "summary" (signals deferred) or any output's name."""
-        self.mode = name if name in ("simulating", "summary") else "writing"
+        """Enter a phase: "simulating", "log", "summary" or any other output's name.
+
+        While simulating and while the log is written a first signal is only recorded (the
+        log is what a stopped run is for); while the summary is written every signal is;
+        while any other output is written, a signal abandons it.
+        """
+        self.mode = name if name in ("simulating", "log", "summary") else "writing"
 
     @property
     def exit_code(self) -> int:

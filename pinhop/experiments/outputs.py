@@ -63,6 +63,8 @@ def write_outputs(
     Raises:
         ConfigurationError: ``out_dir`` exists and is not a folder.
         KeyboardInterrupt: Re-raised after the summary when the writing was interrupted.
+        Exception: The first output writer's error, re-raised after the other outputs and
+            the summary (``outputs_failed``) were written.
     """
     out = Path(out_dir)
     if out.exists() and not out.is_dir():
@@ -76,6 +78,7 @@ def write_outputs(
         for name, writer in output_writers():
             steps.append((name, lambda writer=writer: list(writer(result, out))))
     interrupted: tuple[str, BaseException] | None = None
+    failed: dict[str, Exception] = {}
     missing: list[str] = []
     for name, step in steps:
         if interrupted is not None:
@@ -86,8 +89,11 @@ def write_outputs(
             if on_phase is not None:
                 on_phase(name)
             written[name] = step()
-        except KeyboardInterrupt as exc:
-            interrupted = (name, exc)
+        except (KeyboardInterrupt, Exception) as exc:
+            if isinstance(exc, KeyboardInterrupt):
+                interrupted = (name, exc)
+            else:  # the other outputs and the summary are still written, then it is raised
+                failed[name] = exc
             missing.append(name)
             partial = sorted(_files(out) - before)
             if partial:
@@ -104,9 +110,14 @@ def write_outputs(
         name: [str(p.relative_to(out)) for p in paths] for name, paths in written.items()
     }
     summary["outputs_missing"] = missing
+    if failed:
+        summary["completed"] = False
+        summary["outputs_failed"] = {name: f"{type(e).__name__}: {e}" for name, e in failed.items()}
     if on_phase is not None:
         on_phase("summary")
     written["summary"] = [write_json_atomic(out / "summary.json", summary)]
     if interrupted is not None:
         raise interrupted[1]
+    if failed:
+        raise next(iter(failed.values()))
     return written

@@ -307,7 +307,8 @@ class ExperimentResult:
                 "reason": self.stopped, "time": _last_time(self),
             },
             "after_last_touchdown": self.after_end,
-            "log_rows": int(log.meta.get("rows", len(log))),
+            "log_rows": int(log.meta.get("file_rows", log.meta.get("rows", len(log)))),
+            "log_every": int(log.meta.get("log_every", 1)),
             "log_rows_in_memory_every": int(log.meta.get("decimation", 1)),  # 0: none
             "backend": self.simulation.log.meta.get("backend"),
             "simulated_time": self.simulation.simulated_time,
@@ -584,6 +585,7 @@ def run_experiment(
     log_path: str | Path | None = None,
     memory_rows: int = DEFAULT_MEMORY_ROWS,
     chunk_rows: int = 65536,
+    log_every: int = 1,
 ) -> ExperimentResult:
     """Run ``config`` closed loop and measure every hop.
 
@@ -608,6 +610,8 @@ def run_experiment(
             k = ceil(estimated steps / ``memory_rows``) (``log.meta["decimation"]``).
         memory_rows: With ``log_path``: most rows kept in memory (0: none).
         chunk_rows: With ``log_path``: rows per chunk.
+        log_every: With ``log_path``: write every ``log_every``-th step to the file (1:
+            every step; the hops are measured on every step regardless).
 
     Returns:
         The result with its per-hop metrics.
@@ -616,6 +620,8 @@ def run_experiment(
         raise ConfigurationError(f"interrupt must be callable, got {type(interrupt).__name__}")
     if isinstance(memory_rows, bool) or not isinstance(memory_rows, int) or memory_rows < 0:
         raise ConfigurationError(f"memory_rows must be an integer >= 0, got {memory_rows!r}")
+    if isinstance(log_every, bool) or not isinstance(log_every, int) or log_every < 1:
+        raise ConfigurationError(f"log_every must be an integer >= 1, got {log_every!r}")
     robot = robot if robot is not None else load_robot()
     controller = HoppingController(robot, list(config.hops), config.controller)
     q0, v0 = controller.initial_state()
@@ -653,7 +659,7 @@ def run_experiment(
             DEFAULT_DT_FLIGHT + DEFAULT_DT_STANCE
         ) / (config.dt_flight + config.dt_stance)
         every = max(1, math.ceil(steps / memory_rows)) if memory_rows else 0
-        stream = _Stream(writer, controller, every)
+        stream = _Stream(writer, controller, every, log_every)
         recorder = LogRecorder(sink=stream, chunk_rows=chunk_rows, params=robot.params)
         stream.meter = _meter(robot, recorder.events)
     try:
@@ -785,8 +791,9 @@ class _Stream:
     """
 
     def __init__(self, writer: StreamingNpzWriter, controller: HoppingController,
-                 every: int) -> None:
+                 every: int, log_every: int = 1) -> None:
         self.writer = writer
+        self.log_every = log_every
         self.meter: HopMeter  # set once the recorder (whose events it reads) exists
         self.controller = controller
         self.every = every
@@ -819,7 +826,11 @@ class _Stream:
         for record in records[self.compacted:]:
             _fill_overlays(record, t, math.inf, *overlays.values())
         rows.update(overlays)
-        self.writer.write(rows)
+        if self.log_every == 1:
+            self.writer.write(rows)
+        else:  # the file's rows: those whose index in the whole log is a multiple
+            first = (-self.offset) % self.log_every
+            self.writer.write({k: v[first::self.log_every] for k, v in rows.items()})
         self.meter(rows)
         every = self.every
         if every:  # rows whose index in the whole log is a multiple of ``every``
@@ -849,8 +860,9 @@ class _Stream:
             columns = {k: getattr(log, k)[:0] for k in _ROW_KEYS}
             columns.update({"theta3": np.zeros(0), **_empty_overlays(0)})
         extra = {k: columns.pop(k) for k in list(columns) if k not in _ROW_KEYS}
-        rows = self.writer.rows
-        meta = {**log.meta, "rows": rows, "decimation": self.every}
+        rows = self.offset
+        meta = {**log.meta, "rows": rows, "decimation": self.every,
+                "log_every": self.log_every, "file_rows": self.writer.rows}
         if rows:
             meta["last_time"] = float(columns["t"][-1])
         log = dataclasses.replace(log, **columns, meta=meta)

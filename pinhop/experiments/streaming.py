@@ -71,6 +71,7 @@ class StreamingNpzWriter:
         self._spills: dict[str, tuple[Path, Any]] = {}
         self._layout: dict[str, tuple[np.dtype, tuple[int, ...]]] = {}
         self._closed = False
+        self._written: Path | None = None
 
     def __call__(self, chunk: Mapping[str, np.ndarray]) -> None:
         """Append one chunk of rows (the sink interface)."""
@@ -108,13 +109,18 @@ class StreamingNpzWriter:
             arrays: Further (small) arrays to store, e.g. the events and meta.
 
         Returns:
-            The path written.
+            The path written (a second call writes nothing and returns it again).
         """
+        if self._written is not None:
+            return self._written
+        if self._closed:
+            raise ConfigurationError(f"the log writer of {self.path} was aborted")
         try:
             for _, stream in self._spills.values():
                 stream.close()
             with atomic_path(self.path) as tmp:
                 self._write_archive(tmp, dict(arrays or {}))
+            self._written = self.path
         finally:
             self.abort()
         return self.path

@@ -147,3 +147,53 @@ def test_a_signal_while_the_outputs_are_written_keeps_the_summary_honest(
     assert summary["outputs"]["figures (incomplete)"] == ["figures/first.png"]
     assert not (out / "figures" / "second.png").exists()
     assert len(SimulationLog.load(out / "log.npz")) > 100
+
+
+def test_the_guard_defers_a_first_signal_while_simulating_and_logging():
+    from pinhop.cli.signals import SignalGuard
+
+    with SignalGuard() as guard:
+        for phase in ("simulating", "log"):
+            guard.received.clear()
+            guard.phase(phase)
+            os.kill(os.getpid(), signal.SIGTERM)
+            time.sleep(0.01)  # the handler runs between bytecodes
+            assert guard.reason() == "SIGTERM"  # recorded, nothing raised
+            with pytest.raises(KeyboardInterrupt):  # a second one is obeyed at once
+                os.kill(os.getpid(), signal.SIGINT)
+                time.sleep(1)
+        guard.phase("figures")
+        guard.received.clear()
+        with pytest.raises(KeyboardInterrupt):  # a figure is abandoned at the first
+            os.kill(os.getpid(), signal.SIGINT)
+            time.sleep(1)
+        guard.phase("summary")
+        os.kill(os.getpid(), signal.SIGINT)
+        os.kill(os.getpid(), signal.SIGTERM)
+        time.sleep(0.01)
+        assert [s.name for s in guard.received] == ["SIGINT", "SIGINT", "SIGTERM"]
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # restored
+
+
+def test_a_failing_output_writer_costs_neither_the_others_nor_the_summary(tmp_path,
+                                                                          monkeypatch):
+    def broken(result, out_dir):
+        raise ValueError("no figure today")
+
+    def playback(result, out_dir):
+        path = Path(out_dir) / "playback.html"
+        path.write_text("<html></html>")
+        return [path]
+
+    monkeypatch.setattr(outputs, "output_writers", lambda: [("figures", broken),
+                                                            ("playback", playback)])
+    from pinhop.experiments.paper import run_experiment, steady_state
+
+    result = run_experiment(steady_state(1), progress=False)
+    with pytest.raises(ValueError, match="no figure today"):
+        outputs.write_outputs(result, tmp_path)
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["completed"] is False
+    assert summary["outputs_failed"] == {"figures": "ValueError: no figure today"}
+    assert summary["outputs"]["playback"] == ["playback.html"]
+    assert summary["outputs_missing"] == ["figures"]

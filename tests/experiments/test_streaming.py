@@ -141,3 +141,21 @@ def test_the_writer_refuses_inconsistent_chunks_and_cleans_up(tmp_path):
     with np.load(tmp_path / "y.npz") as npz:
         np.testing.assert_array_equal(npz["t"], np.arange(12.0))
         assert npz["phase"].dtype == np.int8 and str(npz["meta_json"]) == "{}"
+
+
+def test_log_every_writes_a_documented_fraction_of_the_steps(tmp_path, pair):
+    memory, _, _ = pair
+    config = memory.config
+    path = tmp_path / "log.npz"
+    thin = run_experiment(config, progress=False, log_path=path, chunk_rows=CHUNK, log_every=7)
+    thin.write_log(path)
+    assert thin.write_log(path) == path  # a second call writes nothing
+    expected = memory.log_arrays
+    with np.load(path) as npz:
+        for key in ("t", "q", "theta3", "planned_foot", "zmp_valid"):
+            np.testing.assert_array_equal(npz[key], expected[key][::7], err_msg=key)
+    summary = thin.summary()
+    assert summary["log_every"] == 7
+    assert summary["log_rows"] == math.ceil(len(memory.log) / 7)
+    # the hops are measured on every step, as without thinning
+    assert summary["hops"] == memory.summary()["hops"]
