@@ -1,11 +1,11 @@
 """Soak test of section 4.1: a long closed-loop run in bounded memory, looking for drift.
 
 Runs :func:`pinhop.experiments.paper.steady_state` for 20 hops (``--repeat`` times before
-and as many after the long runs; the median real-time factor is the reference), 1,000 hops and ``--hops`` flights (default
-10,000), each in a fresh Python process (so that each peak RSS is that length's own), the
-log streamed to ``log.npz`` in a temporary folder as ``pinhop run`` does (every row; with
-``--memory-rows 0`` by default no rows are kept in memory besides the chunk in flight). It
-prints, for the long run,
+and as many after the long runs; the median real-time factor is the reference), 1,000 hops
+and ``--hops`` flights (default 10,000), each in a fresh Python process (so that each peak
+RSS is that length's own), the log streamed to ``log.npz`` in a temporary folder as
+``pinhop run`` does (every row; with ``--memory-rows 0`` by default no rows are kept in
+memory besides the chunk in flight). It prints, for the long run,
 
 * the trend of theta3 at touch-down and of the step length: least-squares lines through
   (hop, value) over the hops after the start transient (``--skip``, default 3) [deg/hop,

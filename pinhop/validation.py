@@ -68,7 +68,8 @@ def finite(
     if integer and number != int(number):
         raise ConfigurationError(f"{name} must be a whole number, got {value!r}")
     if low is not None and (number < low or (low_open and number == low)):
-        raise ConfigurationError(f"{name} must be {'>' if low_open else '>='} {low:g}, got {value!r}")
+        relation = ">" if low_open else ">="
+        raise ConfigurationError(f"{name} must be {relation} {low:g}, got {value!r}")
     if high is not None and number > high:
         raise ConfigurationError(f"{name} must be <= {high:g}, got {value!r}")
     return number

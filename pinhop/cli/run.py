@@ -216,7 +216,7 @@ def _run(args: argparse.Namespace, config: ExperimentConfig, out: Path,
     if args.json:
         print(json.dumps(json.loads((out / "summary.json").read_text(encoding="utf-8"))))
     else:
-        print(result.table())
+        print(result.table(limit=40))
         sim = result.simulation
         print(
             f"\n{config.name}: {len(result.hops)} hops, {sim.simulated_time:.2f} s simulated in "

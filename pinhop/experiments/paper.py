@@ -91,7 +91,9 @@ class ExperimentConfig:
     def __post_init__(self) -> None:
         """Reject an empty hop list, foreign hop objects, wrong types and bad numbers."""
         if not isinstance(self.name, str) or not self.name:
-            raise ConfigurationError(f"experiment name must be a non-empty string, got {self.name!r}")
+            raise ConfigurationError(
+                f"experiment name must be a non-empty string, got {self.name!r}"
+            )
         if isinstance(self.hops, list):  # a list of hops is as good as a tuple
             object.__setattr__(self, "hops", tuple(self.hops))
         if not isinstance(self.hops, tuple):
@@ -144,17 +146,24 @@ class ExperimentConfig:
         }
 
 
+#: Most hops of :func:`steady_state` and :func:`transition` (a run of 1e6 hops simulates
+#: about 4.5 days; beyond, the hop list alone would take gigabytes).
+MAX_HOPS = 1_000_000
+
+
 def steady_state(hops: int = 20, **kwargs: object) -> ExperimentConfig:
     """Section 4.1: ``hops`` identical hops at 1 m/s, 0.4 m, 0 m."""
-    if not isinstance(hops, int) or hops < 1:
-        raise ConfigurationError(f"hops must be an integer >= 1, got {hops!r}")
+    if isinstance(hops, bool) or not isinstance(hops, int) or not 1 <= hops <= MAX_HOPS:
+        raise ConfigurationError(f"hops must be an integer in [1, {MAX_HOPS}], got {hops!r}")
     return ExperimentConfig(name="steady", hops=(PAPER_HOP,) * hops, **kwargs)  # type: ignore[arg-type]
 
 
 def transition(hops: int = 20, factor: float = 1.2, **kwargs: object) -> ExperimentConfig:
     """Section 4.2: one hop as 4.1, then step length and velocity times ``factor``."""
-    if not isinstance(hops, int) or hops < 2:
-        raise ConfigurationError(f"the transition needs an integer >= 2 hops, got {hops!r}")
+    if isinstance(hops, bool) or not isinstance(hops, int) or not 2 <= hops <= MAX_HOPS:
+        raise ConfigurationError(
+            f"the transition needs an integer number of hops in [2, {MAX_HOPS}], got {hops!r}"
+        )
     if not (math.isfinite(factor) and factor > 0.0):
         raise ConfigurationError(f"factor must be positive, got {factor}")
     o = PAPER_OBJECTIVE
@@ -317,14 +326,28 @@ class ExperimentResult:
             "hops": [{k: _json_number(v) for k, v in asdict(h).items()} for h in self.hops],
         }
 
-    def table(self) -> str:
-        """Per-hop metrics as a text table (mm, degrees and % at this user-facing edge)."""
+    def table(self, limit: int | None = None) -> str:
+        """Per-hop metrics as a text table (mm, degrees and % at this user-facing edge).
+
+        Args:
+            limit: Show at most this many hops (the first and last halves) and a line
+                saying how many were left out; None shows every hop.
+        """
+        hops: Sequence[HopMetrics] = self.hops
+        skipped = 0
+        if limit is not None and len(hops) > limit:
+            head = max(limit // 2, 1)
+            tail = max(limit - head, 1)
+            skipped = len(hops) - head - tail
+            hops = [*hops[:head], *hops[len(hops) - tail:]]
         lines = [
             f"{'hop':>3} {'step [mm]':>10} {'v [m/s]':>8} {'apex [mm]':>10} {'plan [mm]':>10} "
             f"{'th3_td [deg]':>12} {'mu_G':>8} {'mu_plan':>8} {'ZMP mrg [mm]':>12} "
             f"{'fric mrg':>8}"
         ]
-        for h in self.hops:
+        for h in hops:
+            if skipped and h.index == hops[max(limit // 2, 1)].index:  # type: ignore[operator]
+                lines.append(f"... {skipped} hops not shown (all in summary.json)")
             lines.append(
                 f"{h.index:3d} {1e3 * h.step_length:10.2f} {h.flight_velocity:8.4f} "
                 f"{1e3 * h.foot_apex:10.2f} {1e3 * h.foot_apex_planned:10.2f} "
@@ -558,13 +581,15 @@ def _tail_arrays(log: SimulationLog) -> dict[str, np.ndarray]:
     meta = dict(log.meta)
     meta.pop("decimation", None)
     arrays["meta_json"] = np.array(json.dumps(meta, sort_keys=True))
-    return {k: v for k, v in arrays.items() if k not in _ROW_KEYS}
+    return {k: v for k, v in arrays.items() if k not in _row_keys(log)}
 
 
-#: The per-row keys of the log schema (:mod:`pinhop.sim.log`).
-_ROW_KEYS = (
-    "t", "q", "v", "tau", "phase", "com", "vcom", "mu_G", "foot", "grf", "zmp", "zmp_valid",
-)
+def _row_keys(log: SimulationLog) -> tuple[str, ...]:
+    """The per-row arrays of ``log`` (the schema's, and any a newer simulator adds)."""
+    return tuple(
+        f.name for f in dataclasses.fields(log) if isinstance(getattr(log, f.name), np.ndarray)
+    )
+
 
 #: In-memory rows of a streamed run (:func:`run_experiment` with ``log_path``) at most:
 #: the figures and playback see every k-th step, k = ceil(estimated steps / this).
@@ -843,7 +868,8 @@ class _Stream:
         self.offset += n
         horizon = float(t[-1])
         while self.compacted < len(records) - 1 and _span_end(records[self.compacted]) <= horizon:
-            records[self.compacted] = _compact(records[self.compacted])  # type: ignore[call-overload]
+            compact = _compact(records[self.compacted])
+            records[self.compacted] = compact  # type: ignore[call-overload]
             self.compacted += 1
 
     def log(self, result: SimulationResult) -> tuple[SimulationResult, dict[str, np.ndarray]]:
@@ -857,9 +883,9 @@ class _Stream:
         if parts:
             columns = {k: np.concatenate([c[k] for c in parts]) for k in parts[0]}
         else:
-            columns = {k: getattr(log, k)[:0] for k in _ROW_KEYS}
+            columns = {k: getattr(log, k)[:0] for k in _row_keys(log)}
             columns.update({"theta3": np.zeros(0), **_empty_overlays(0)})
-        extra = {k: columns.pop(k) for k in list(columns) if k not in _ROW_KEYS}
+        extra = {k: columns.pop(k) for k in list(columns) if k not in _row_keys(log)}
         rows = self.offset
         meta = {**log.meta, "rows": rows, "decimation": self.every,
                 "log_every": self.log_every, "file_rows": self.writer.rows}
