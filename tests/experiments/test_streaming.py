@@ -159,3 +159,17 @@ def test_log_every_writes_a_documented_fraction_of_the_steps(tmp_path, pair):
     assert summary["log_rows"] == math.ceil(len(memory.log) / 7)
     # the hops are measured on every step, as without thinning
     assert summary["hops"] == memory.summary()["hops"]
+
+
+def test_the_python_backend_streams_the_same_log(tmp_path):
+    config = steady_state(2)
+    memory = run_experiment(config, progress=False, backend="python")
+    path = tmp_path / "log.npz"
+    streamed = run_experiment(config, progress=False, backend="python", log_path=path,
+                              chunk_rows=CHUNK)
+    streamed.write_log(path)
+    with np.load(path) as npz:
+        for key, value in memory.log_arrays.items():
+            if key != "meta_json":
+                np.testing.assert_array_equal(npz[key], value, err_msg=key)
+    assert streamed.ok and len(streamed.hops) == 2
