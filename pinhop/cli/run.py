@@ -28,7 +28,13 @@ from pinhop.cli.signals import SignalGuard
 from pinhop.control.hopping import ControllerSettings, TrackingGains
 from pinhop.errors import ConfigurationError, SimulationError
 from pinhop.experiments.outputs import write_outputs
-from pinhop.experiments.paper import ExperimentConfig, run_experiment, steady_state, transition
+from pinhop.experiments.paper import (
+    DEFAULT_MEMORY_ROWS,
+    ExperimentConfig,
+    run_experiment,
+    steady_state,
+    transition,
+)
 from pinhop.sim.ground import GroundParameters
 from pinhop.validation import cli_number
 
@@ -191,6 +197,7 @@ def _run(args: argparse.Namespace, config: ExperimentConfig, out: Path,
         result = run_experiment(
             config, progress=False if args.quiet else None, backend=args.backend,
             interrupt=guard.reason, log_path=out / "log.npz", log_every=args.log_every,
+            memory_rows=0 if args.no_viz else DEFAULT_MEMORY_ROWS,  # rows for the figures
         )
     except KeyboardInterrupt:
         print(f"pinhop run: interrupted twice ({guard.reason()}) before the run could stop; "
