@@ -37,6 +37,7 @@ from typing import Protocol, runtime_checkable
 import numpy as np
 
 from pinhop.errors import ConfigurationError
+from pinhop.validation import check_fields
 
 #: Names of the actuated joints, in the order of every array of a :class:`JointCommand`.
 JOINT_NAMES = ("ankle", "knee", "hip")
@@ -440,6 +441,9 @@ class SinkageCompensation:
     foothold: tuple[float, float]
     lever_a: float
     lever_b: float
+
+    def __post_init__(self) -> None:
+        check_fields(self)  # pinhop.validation: finite levers
 
     def apply(
         self, q: np.ndarray, q_ref: np.ndarray, v_ref: np.ndarray

@@ -167,6 +167,10 @@ class Robot:
     urdf: Path
     frame_ids: dict[str, int] = field(default_factory=dict)
 
+    def __post_init__(self) -> None:
+        """Reject fields of the wrong type."""
+        check_fields(self)  # pinhop.validation
+
     @property
     def ankle_frame(self) -> int:
         """Frame index of the ankle point F (the point contact of the paper's flight model)."""

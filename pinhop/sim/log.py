@@ -222,6 +222,8 @@ class LogRecorder:
     ) -> None:
         if sink is not None and not callable(sink):
             raise ConfigurationError(f"sink must be callable, got {type(sink).__name__}")
+        if isinstance(capacity, bool) or not isinstance(capacity, int) or capacity < 0:
+            raise ConfigurationError(f"capacity must be an integer >= 0, got {capacity!r}")
         if isinstance(chunk_rows, bool) or not isinstance(chunk_rows, int) or chunk_rows < 16:
             raise ConfigurationError(f"chunk_rows must be an integer >= 16, got {chunk_rows!r}")
         self.sink = sink
