@@ -173,3 +173,38 @@ def test_the_python_backend_streams_the_same_log(tmp_path):
             if key != "meta_json":
                 np.testing.assert_array_equal(npz[key], value, err_msg=key)
     assert streamed.ok and len(streamed.hops) == 2
+
+
+def test_overlays_of_a_block_touch_only_the_records_around_it(pair, monkeypatch):
+    """Linear time: a block of rows evaluates the plans of the hops it spans, not all."""
+    from pinhop.experiments import paper
+
+    memory, _, _ = pair
+    calls = []
+    real = paper._fill_overlays
+    monkeypatch.setattr(paper, "_fill_overlays",
+                        lambda record, *args: (calls.append(record.index), real(record, *args)))
+    t = memory.log.t
+    index = paper._RecordIndex(memory.records, float(t[-1]))
+    middle = t[len(t) // 2: len(t) // 2 + 50]  # 50 rows inside one hop
+    index.arrays(middle)
+    assert 1 <= len(calls) <= 2, calls
+    calls.clear()
+    index.arrays(t)
+    assert sorted(calls) == [r.index for r in memory.records]  # each record once
+
+
+def test_the_meter_keeps_only_the_current_hop(pair):
+    """Bounded memory: after each chunk the meter holds the rows since the last take-off."""
+    from pinhop.experiments.paper import _meter
+
+    memory, _, _ = pair
+    arrays = memory.log.to_arrays()
+    meter = _meter(memory.robot, memory.log.events)
+    n = len(memory.log)
+    longest_hop = max(np.diff(np.searchsorted(memory.log.t, memory.log.event_times(1))))
+    for start in range(0, n, CHUNK):
+        meter({k: arrays[k][start:start + CHUNK] for k in (
+            "t", "q", "phase", "foot", "grf", "zmp", "zmp_valid", "vcom", "mu_G")})
+        assert len(meter._pending["t"]) <= CHUNK + longest_hop
+    assert len(meter.finish()) == len(memory.log.event_times(0))
