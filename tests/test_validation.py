@@ -12,13 +12,16 @@ import numpy as np
 import pytest
 
 from pinhop.control.hopping import ControllerSettings, TrackingGains
+from pinhop.control.interface import SinkageCompensation
 from pinhop.errors import ConfigurationError
 from pinhop.experiments.paper import PAPER_HOP, ExperimentConfig, run_experiment
+from pinhop.experiments.streaming import HopMeter, StreamingNpzWriter
 from pinhop.model.coordinates import Shape
 from pinhop.model.robot import LinkParameters, load_robot
 from pinhop.planning.flight import Clearance, FlightSettings, FootMotion, HopObjective, KickFactors
 from pinhop.planning.sequence import HopSpec
 from pinhop.sim.ground import GroundParameters
+from pinhop.sim.log import LogRecorder
 from pinhop.sim.simulator import FailureCriteria, Simulator
 from pinhop.sim.terrain import FlatTerrain, StepTerrain
 from pinhop.validation import check_fields, finite
@@ -62,6 +65,12 @@ CASES = {
     "simulator ground str": (lambda: Simulator(load_robot(), ground="x"), "ground"),
     "run interrupt": (
         lambda: run_experiment(ExperimentConfig("x", (PAPER_HOP,)), interrupt=3), "interrupt"),
+    "writer path": (lambda: StreamingNpzWriter(3), "path"),
+    "meter weight": (lambda: HopMeter([], "heavy", 0.2, 0.01), "weight"),
+    "recorder capacity": (lambda: LogRecorder("big"), "capacity"),
+    "recorder chunk": (lambda: LogRecorder(chunk_rows=4, sink=print), "chunk_rows"),
+    "recorder sink": (lambda: LogRecorder(sink="disk"), "sink"),
+    "sinkage str": (lambda: SinkageCompensation((0.0, 0.0), "a", 0.1), "lever_a"),
     "run memory rows": (
         lambda: run_experiment(ExperimentConfig("x", (PAPER_HOP,)), memory_rows=-1),
         "memory_rows"),

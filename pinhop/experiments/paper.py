@@ -788,9 +788,9 @@ class CompactRecord:
 
 def _compact(record: HopRecord) -> CompactRecord:
     plan = record.flight
-    takeoff_foot = (float(plan.takeoff_foot[0]), float(plan.takeoff_foot[1]))
-    summary = PlanSummary(float(plan.T_fl), float(plan.mu_G), float(plan.foot_apex),
-                          takeoff_foot, plan.touchdown_shape)
+    takeoff_foot = plan.takeoff_foot  # the previous foothold's tuple: shared, not copied
+    summary = PlanSummary(plan.T_fl, plan.mu_G, plan.foot_apex, takeoff_foot,
+                          plan.touchdown_shape)
     stance = None if record.stance is None else StanceSummary(float(record.stance.duration))
     return CompactRecord(record.index, record.objective, summary, record.takeoff_time,
                          record.touchdown_time, record.foothold, stance)

@@ -32,6 +32,7 @@ import numpy as np
 from pinhop.atomic import atomic_path, temporary_name
 from pinhop.errors import ConfigurationError
 from pinhop.sim.log import TAKEOFF, TOUCHDOWN, ContactEvent
+from pinhop.validation import check_types
 
 #: Rows per block when the spills are copied into the archive and derived rows computed.
 BLOCK_ROWS = 65536
@@ -62,6 +63,9 @@ class StreamingNpzWriter:
         derived: Callable[[dict[str, np.ndarray]], dict[str, np.ndarray]] | None = None,
         compress: bool = True,
     ) -> None:
+        check_types("StreamingNpzWriter", path=(path, (str, os.PathLike)))
+        if derived is not None and not callable(derived):
+            raise ConfigurationError(f"derived must be callable, got {type(derived).__name__}")
         self.path = Path(path)
         if self.path.name == "":
             raise ConfigurationError(f"log path {path!r} has no file name")
@@ -248,6 +252,8 @@ class HopMeter:
         loaded_fraction: float,
         impact_window: float,
     ) -> None:
+        check_types("HopMeter", weight=(weight, float), loaded_fraction=(loaded_fraction, float),
+                    impact_window=(impact_window, float))
         self.events = events
         self.weight = float(weight)
         self.loaded_fraction = float(loaded_fraction)
