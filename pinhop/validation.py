@@ -139,6 +139,8 @@ def check_types(owner: str, **values: tuple[object, type | tuple[type, ...]]) ->
     """
     for name, (value, expected) in values.items():
         kinds = expected if isinstance(expected, tuple) else (expected,)
+        if value is None and type(None) in kinds:
+            continue
         if float in kinds:
             finite(f"{owner} {name}", value)
         elif not isinstance(value, kinds):

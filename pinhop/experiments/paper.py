@@ -12,9 +12,9 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
-import dataclasses
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import asdict, dataclass, field
 from functools import cached_property
@@ -25,19 +25,18 @@ import numpy as np
 
 from pinhop.control.hopping import ControllerSettings, HoppingController, HopRecord
 from pinhop.errors import ConfigurationError
+from pinhop.experiments.streaming import (
+    HopMeter,
+    S,
+    StreamingNpzWriter,
+)
+from pinhop.experiments.streaming import body_angles as body_angles
 from pinhop.model.analytic import cog_velocity
 from pinhop.model.robot import Robot, load_robot
 from pinhop.planning.flight import PAPER_OBJECTIVE, PAPER_TAKEOFF, PAPER_TOUCHDOWN, HopObjective
 from pinhop.planning.limits import DEFAULT_FRICTION
 from pinhop.planning.sequence import HopSpec
 from pinhop.sim.ground import GroundParameters
-from pinhop.experiments.streaming import (
-    HopMeter,
-    StreamingNpzWriter,
-    S,
-    event_arrays,
-)
-from pinhop.experiments.streaming import body_angles as body_angles
 from pinhop.sim.log import TOUCHDOWN, LogRecorder, SimulationLog
 from pinhop.sim.simulator import (
     DEFAULT_DT_FLIGHT,

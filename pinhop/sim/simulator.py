@@ -256,7 +256,8 @@ class Simulator:
         control_period: float | None = DEFAULT_CONTROL_PERIOD,
         backend: str = "auto",
     ) -> None:
-        check_types("Simulator", robot=(robot, Robot), dt_flight=(dt_flight, float),
+        check_types("Simulator", robot=(robot, Robot), dt=(dt, (float, type(None))),
+                    dt_flight=(dt_flight, float),
                     dt_stance=(dt_stance, float), ground=(ground, (GroundParameters, type(None))),
                     failure=(failure, (FailureCriteria, type(None))))
         if backend not in _BACKENDS:
