@@ -8,8 +8,7 @@ chunks (``dict[str, np.ndarray]`` of consecutive rows). Two consumers here:
   of the final ``log.npz`` (a zip64 archive with ``np.lib.format`` headers), so the file is
   exactly what :func:`numpy.savez_compressed` would write and every ``log.npz`` reader
   (:meth:`pinhop.sim.log.SimulationLog.load`, the figures) keeps working, while memory holds
-  one block at a time. Rows derived per row (``theta3``, the planned overlays) are computed
-  block by block while the archive is written.
+  one block at a time.
 * :class:`HopMeter` measures each hop (:class:`~pinhop.experiments.paper.HopMetrics`) from
   the rows around its touch-down and keeps only the rows since the last take-off: time
   linear in the run's length, memory of one hop.
@@ -23,7 +22,7 @@ from __future__ import annotations
 import math
 import os
 import zipfile
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -34,7 +33,7 @@ from pinhop.errors import ConfigurationError
 from pinhop.sim.log import TAKEOFF, TOUCHDOWN, ContactEvent
 from pinhop.validation import check_types
 
-#: Rows per block when the spills are copied into the archive and derived rows computed.
+#: Rows per block when the spills are copied into the archive.
 BLOCK_ROWS = 65536
 
 #: Columns the hop measurement needs (theta3 is added from ``q``).
@@ -50,26 +49,15 @@ class StreamingNpzWriter:
 
     Args:
         path: The ``.npz`` file to write.
-        derived: Optional ``derived(block) -> dict[str, np.ndarray]`` computing extra per-row
-            arrays from a block of rows (called once per block at :meth:`close`); each
-            result must have the block's number of rows.
         compress: Deflate the members (as ``savez_compressed``, level 1: about as small
             and several times faster); False stores them.
     """
 
-    def __init__(
-        self,
-        path: str | os.PathLike[str],
-        derived: Callable[[dict[str, np.ndarray]], dict[str, np.ndarray]] | None = None,
-        compress: bool = True,
-    ) -> None:
+    def __init__(self, path: str | os.PathLike[str], compress: bool = True) -> None:
         check_types("StreamingNpzWriter", path=(path, (str, os.PathLike)))
-        if derived is not None and not callable(derived):
-            raise ConfigurationError(f"derived must be callable, got {type(derived).__name__}")
         self.path = Path(path)
         if self.path.name == "":
             raise ConfigurationError(f"log path {path!r} has no file name")
-        self.derived = derived
         self.compress = bool(compress)
         self.rows = 0
         self._spills: dict[str, tuple[Path, Any]] = {}
@@ -107,7 +95,7 @@ class StreamingNpzWriter:
         self.rows += lengths.pop()
 
     def close(self, arrays: Mapping[str, Any] | None = None) -> Path:
-        """Write the archive (the rows, the derived rows, then ``arrays``) and clean up.
+        """Write the archive (the rows, then ``arrays``) and clean up.
 
         Args:
             arrays: Further (small) arrays to store, e.g. the events and meta.
@@ -145,8 +133,6 @@ class StreamingNpzWriter:
                              allowZip64=True) as archive:
             for key, (dtype, shape) in self._layout.items():
                 self._copy_spill(archive, key, dtype, shape)
-            if self.derived is not None:
-                self._write_derived(archive)
             for key, value in arrays.items():
                 with archive.open(f"{key}.npy", "w", force_zip64=True) as member:
                     np.lib.format.write_array(member, np.asanyarray(value), allow_pickle=False)
@@ -165,56 +151,6 @@ class StreamingNpzWriter:
             self._member_header(member, dtype, shape)
             while block := source.read(BLOCK_ROWS * max(row_bytes, 1)):
                 member.write(block)
-
-    def _blocks(self, keys: Sequence[str]) -> Any:
-        """Yield dicts of ``BLOCK_ROWS`` consecutive rows of ``keys`` read from the spills."""
-        streams = {key: open(self._spills[key][0], "rb") for key in keys}  # noqa: SIM115
-        try:
-            done = 0
-            while done < self.rows:
-                count = min(BLOCK_ROWS, self.rows - done)
-                block = {}
-                for key, stream in streams.items():
-                    dtype, shape = self._layout[key]
-                    flat = np.fromfile(stream, dtype=dtype, count=count * int(np.prod(shape)))
-                    block[key] = flat.reshape(count, *shape)
-                yield block
-                done += count
-        finally:
-            for stream in streams.values():
-                stream.close()
-
-    def _write_derived(self, archive: zipfile.ZipFile) -> None:
-        # one pass to learn the derived keys' layouts and spill them, one to copy them in
-        assert self.derived is not None
-        spills: dict[str, tuple[Path, Any]] = {}
-        layout: dict[str, tuple[np.dtype, tuple[int, ...]]] = {}
-        try:
-            for block in self._blocks(list(self._layout)):
-                n = len(next(iter(block.values())))
-                for key, value in self.derived(block).items():
-                    array = np.ascontiguousarray(value)
-                    if array.shape[0] != n:
-                        raise ConfigurationError(
-                            f"derived log key {key!r} has {array.shape[0]} rows for a block "
-                            f"of {n}"
-                        )
-                    if key not in spills:
-                        spill = self.path.parent / temporary_name(f"{self.path.stem}.{key}.bin")
-                        spills[key] = (spill, open(spill, "wb"))  # noqa: SIM115
-                        layout[key] = (array.dtype, array.shape[1:])
-                    array.tofile(spills[key][1])
-            for key, (spill, stream) in spills.items():
-                stream.close()
-                self._spills[key] = (spill, stream)
-                self._layout[key] = layout[key]
-                self._copy_spill(archive, key, *layout[key])
-        finally:
-            for key, (spill, stream) in spills.items():
-                stream.close()
-                if key not in self._spills:
-                    spill.unlink(missing_ok=True)
-
 
 #: Columns of :attr:`HopMeter.stats`, one row per touch-down event:
 #: the last take-off before it (or the log's start) [s], its time [s], the number of flight
@@ -388,21 +324,11 @@ def body_angles(q: np.ndarray) -> np.ndarray:
     return np.arctan2(q[:, 3], q[:, 2]) + q[:, 4] + q[:, 5]
 
 
-def event_arrays(events: Sequence[ContactEvent]) -> dict[str, np.ndarray]:
-    """The events under the log schema's keys (``event_time``, ``event_kind``, ``event_foot``)."""
-    return {
-        "event_time": np.array([e.time for e in events], dtype=float),
-        "event_kind": np.array([e.kind for e in events], dtype=np.int8),
-        "event_foot": np.array([e.foot for e in events], dtype=float).reshape(-1, 2),
-    }
-
-
 __all__ = [
     "BLOCK_ROWS",
     "HopMeter",
     "STAT_COLUMNS",
     "StreamingNpzWriter",
     "body_angles",
-    "event_arrays",
     "TAKEOFF",
 ]
