@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import math
 import os
+import weakref
 import zipfile
 from collections.abc import Mapping, Sequence
 from pathlib import Path
@@ -64,6 +65,8 @@ class StreamingNpzWriter:
         self._layout: dict[str, tuple[np.dtype, tuple[int, ...]]] = {}
         self._closed = False
         self._written: Path | None = None
+        # a writer dropped without close() or abort() (or left at exit) removes its spills
+        weakref.finalize(self, _remove_spills, self._spills)
 
     def __call__(self, chunk: Mapping[str, np.ndarray]) -> None:
         """Append one chunk of rows (the sink interface)."""
@@ -120,12 +123,7 @@ class StreamingNpzWriter:
     def abort(self) -> None:
         """Remove the spills (the destination is left as it was)."""
         self._closed = True
-        for spill, stream in self._spills.values():
-            try:
-                stream.close()
-            finally:
-                spill.unlink(missing_ok=True)
-        self._spills.clear()
+        _remove_spills(self._spills)
 
     def _write_archive(self, tmp: Path, arrays: dict[str, Any]) -> None:
         method = zipfile.ZIP_DEFLATED if self.compress else zipfile.ZIP_STORED
@@ -151,6 +149,15 @@ class StreamingNpzWriter:
             self._member_header(member, dtype, shape)
             while block := source.read(BLOCK_ROWS * max(row_bytes, 1)):
                 member.write(block)
+
+def _remove_spills(spills: dict[str, tuple[Path, Any]]) -> None:
+    for spill, stream in spills.values():
+        try:
+            stream.close()
+        finally:
+            spill.unlink(missing_ok=True)
+    spills.clear()
+
 
 #: Columns of :attr:`HopMeter.stats`, one row per touch-down event:
 #: the last take-off before it (or the log's start) [s], its time [s], the number of flight

@@ -208,3 +208,14 @@ def test_the_meter_keeps_only_the_current_hop(pair):
             "t", "q", "phase", "foot", "grf", "zmp", "zmp_valid", "vcom", "mu_G")})
         assert len(meter._pending["t"]) <= CHUNK + longest_hop
     assert len(meter.finish()) == len(memory.log.event_times(0))
+
+
+def test_a_writer_dropped_without_close_removes_its_spills(tmp_path):
+    import gc
+
+    writer = StreamingNpzWriter(tmp_path / "x.npz")
+    writer.write({"t": np.zeros(3)})
+    assert any(p.name.startswith(TMP_PREFIX) for p in tmp_path.iterdir())
+    del writer
+    gc.collect()
+    assert list(tmp_path.iterdir()) == []
