@@ -23,8 +23,8 @@ from pinhop.cli import main
 from pinhop.experiments import outputs
 from pinhop.sim.log import TAKEOFF, TOUCHDOWN, SimulationLog
 
-#: Long enough that the run is still simulating when the signal arrives (~100 s simulated).
-HOPS = 300
+#: Long enough that the run is still simulating when the signal arrives (~155 s simulated).
+HOPS = 400
 
 
 def _start(out: Path, *extra: str) -> subprocess.Popen:
