@@ -68,7 +68,7 @@ CASES = {
     "writer path": (lambda: StreamingNpzWriter(3), "path"),
     "meter weight": (lambda: HopMeter([], "heavy", 0.2, 0.01), "weight"),
     "recorder capacity": (lambda: LogRecorder("big"), "capacity"),
-    "recorder chunk": (lambda: LogRecorder(chunk_rows=4, sink=print), "chunk_rows"),
+    "recorder chunk": (lambda: LogRecorder(chunk_rows="many", sink=print), "chunk_rows"),
     "recorder sink": (lambda: LogRecorder(sink="disk"), "sink"),
     "sinkage str": (lambda: SinkageCompensation((0.0, 0.0), "a", 0.1), "lever_a"),
     "run memory rows": (

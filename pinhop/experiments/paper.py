@@ -43,8 +43,8 @@ from pinhop.sim.simulator import (
     DEFAULT_DT_STANCE,
     SimulationResult,
     Simulator,
-    event_driven,
 )
+from pinhop.sim.stop import Polling, StopCondition
 from pinhop.sim.terrain import FlatTerrain, Terrain
 from pinhop.validation import check_fields
 
@@ -624,8 +624,8 @@ def run_experiment(
         progress: Show a progress bar (None: automatic).
         backend: Simulation backend, ``"auto"``, ``"native"`` or ``"python"``
             (:class:`~pinhop.sim.simulator.Simulator`).
-        interrupt: Polled where the simulator polls its stop condition (every step on the
-            python backend, at contact events and controller calls on the native one); a
+        interrupt: Polled with the run's stop condition (``Polling.AT_CHUNKS``: at each
+            contact event and controller call, and at least every ``chunk_rows`` steps); a
             non-empty answer (the reason, e.g. "SIGINT") stops the run there, with
             ``result.stopped`` set to it.
         log_path: Stream the log to this ``.npz`` file in chunks of ``chunk_rows`` rows
@@ -663,8 +663,7 @@ def run_experiment(
     settle = 0.02  # s of stance logged after the last touch-down, for its footfall
     stopped: list[str] = []
 
-    @event_driven
-    def stop(observation: object, events: object) -> float | bool:
+    def condition(observation: object, events: object) -> float | bool:
         if interrupt is not None:
             reason = interrupt()
             if reason:
@@ -676,6 +675,10 @@ def run_experiment(
             return record.touchdown_time + settle
         return False
 
+    # polled at the events and at least at every log chunk (pinhop.sim.stop): the end time
+    # is exact, and a signal's interrupt is seen within a chunk of steps
+    stop = StopCondition(condition, Polling.AT_CHUNKS)
+
     writer = stream = recorder = None
     if log_path is not None:
         writer = StreamingNpzWriter(log_path)
@@ -684,7 +687,8 @@ def run_experiment(
         ) / (config.dt_flight + config.dt_stance)
         every = max(1, math.ceil(steps / memory_rows)) if memory_rows else 0
         stream = _Stream(writer, controller, every, log_every)
-        recorder = LogRecorder(sink=stream, chunk_rows=chunk_rows, params=robot.params)
+        recorder = LogRecorder(sink=stream, chunk_rows=chunk_rows)
+        recorder.begin(robot.params)  # the backend does it too; the sink needs it first
         stream.meter = _meter(robot, recorder.events)
     try:
         result = sim.run(controller, q0, v0, duration, stop=stop, recorder=recorder)

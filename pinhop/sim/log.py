@@ -21,6 +21,8 @@ grf            (N, 2)     ground reaction force R on the foot [N]
 zmp            (N,)       ZMP ahead of the ankle, tau_A / R_y [m]; NaN where ``zmp_valid``
                           is False (flight, or R_y = 0)
 zmp_valid      (N,)       bool mask of the rows where ``zmp`` is defined
+saturated      (N, 3)     bool: the drive of (ankle, knee, hip) was at its torque-speed limit
+                          (the ankle's torque is the ground's: always False)
 event_time     (E,)       times of the contact events [s]
 event_kind     (E,)       0 touch-down, 1 take-off
 event_foot     (E, 2)     foot position at the event [m]
@@ -43,12 +45,14 @@ from typing import Any
 import numpy as np
 
 from pinhop.atomic import write_npz_atomic
-from pinhop.errors import ConfigurationError, SimulationError
+from pinhop.errors import SimulationError
 from pinhop.model.analytic import angular_momentum, cog_position, cog_velocity
 from pinhop.model.robot import RobotParameters
+from pinhop.sim.native.layout import ENUMS
+from pinhop.validation import check_types
 
-TOUCHDOWN = 0
-TAKEOFF = 1
+TOUCHDOWN = ENUMS["EVENT_TOUCHDOWN"]
+TAKEOFF = ENUMS["EVENT_TAKEOFF"]
 EVENT_NAMES = {TOUCHDOWN: "touch-down", TAKEOFF: "take-off"}
 
 
@@ -104,8 +108,15 @@ _ROW_FIELDS: dict[str, tuple[int, ...]] = {
     "grf": (2,),
     "zmp": (),
     "zmp_valid": (),
+    "saturated": (3,),
 }
-_DTYPES = {"phase": np.int8, "zmp_valid": np.bool_}
+_DTYPES = {"phase": np.int8, "zmp_valid": np.bool_, "saturated": np.bool_}
+#: Row keys a log file must have (``saturated`` came later: older files get False).
+_REQUIRED = tuple(name for name in _ROW_FIELDS if name != "saturated")
+
+
+def _no_saturation() -> np.ndarray:
+    return np.zeros((0, 3), dtype=np.bool_)
 
 
 @dataclass(frozen=True)
@@ -124,6 +135,7 @@ class SimulationLog:
     grf: np.ndarray
     zmp: np.ndarray
     zmp_valid: np.ndarray
+    saturated: np.ndarray = field(default_factory=_no_saturation)
     events: tuple[ContactEvent, ...] = ()
     failure: FailureReport | None = None
     meta: dict[str, Any] = field(default_factory=dict)
@@ -167,10 +179,11 @@ class SimulationLog:
         if not path.is_file():
             raise SimulationError(f"simulation log not found: {path}")
         with np.load(path, allow_pickle=False) as archive:
-            missing = [k for k in (*_ROW_FIELDS, "event_time", "meta_json") if k not in archive]
+            missing = [k for k in (*_REQUIRED, "event_time", "meta_json") if k not in archive]
             if missing:
                 raise SimulationError(f"{path}: not a pinhop simulation log (missing {missing})")
-            rows = {name: archive[name] for name in _ROW_FIELDS}
+            rows = {name: archive[name] for name in _ROW_FIELDS if name in archive}
+            rows.setdefault("saturated", np.zeros((len(rows["t"]), 3), dtype=np.bool_))
             events = tuple(
                 ContactEvent(float(t), int(k), np.asarray(f))
                 for t, k, f in zip(
@@ -189,62 +202,74 @@ class SimulationLog:
         return cls(**rows, events=events, failure=failure, meta=meta)
 
 
-_RECORDED = ("t", "q", "v", "tau", "phase", "foot", "grf", "zmp", "zmp_valid")
+_RECORDED = ("t", "q", "v", "tau", "phase", "foot", "grf", "zmp", "zmp_valid", "saturated")
+#: A sink takes one chunk of consecutive complete rows under the schema's row keys.
+Sink = Callable[[dict[str, np.ndarray]], None]
 
 
 class LogRecorder:
-    """Growable row buffers for a run; :meth:`finish` makes the :class:`SimulationLog`.
+    """Row buffers for a run; :meth:`finish` makes the :class:`SimulationLog`.
 
-    Only the state, torques and contact are recorded per step; the COG position and
-    velocity and the angular momentum are computed once, vectorised, by :meth:`finish`
-    (eqs. (1)-(3) of :mod:`pinhop.model.analytic`, which agree with Pinocchio's
-    ``centerOfMass`` and ``computeCentroidalMomentum`` to 1e-15).
+    Only the state, torques, contact and saturation are recorded per step; the COG position
+    and velocity and the angular momentum are computed vectorised, per chunk or by
+    :meth:`finish` (eqs. (1)-(3) of :mod:`pinhop.model.analytic`, which agree with
+    Pinocchio's ``centerOfMass`` and ``computeCentroidalMomentum`` to 1e-15).
 
-    With a ``sink`` the buffers hold at most ``chunk_rows`` rows: each full chunk (the
-    schema's row keys, derived ``com``, ``vcom``, ``mu_G`` included) goes to the sink and is
-    forgotten, so memory stays bounded however long the run; :meth:`finish` hands over the
-    rest and returns a log with empty rows but complete events, failure and meta.
+    Rows come in chunks of ``chunk_rows``: a backend that writes rows itself asks for the
+    room up to the end of the current chunk (:meth:`writable`) and returns control to the
+    recorder there (:meth:`commit`). With a ``sink``, each full chunk is handed to it (a
+    dict of the schema's row keys, ``com``, ``vcom`` and ``mu_G`` included) and forgotten,
+    so memory stays bounded; :meth:`finish` then flushes the rest to the sink and returns a
+    log with empty rows (and the complete events, failure and meta).
 
     Args:
         capacity: Initial number of rows (the buffers double when full).
-        sink: Optional callable taking one ``dict[str, np.ndarray]`` of consecutive rows.
-        chunk_rows: Rows per chunk handed to ``sink``.
-        params: Robot parameters for the derived rows (set by the simulator when None).
+        sink: Optional consumer of chunks of rows.
+        chunk_rows: Rows per chunk (>= 1).
     """
 
     def __init__(
-        self,
-        capacity: int = 4096,
-        *,
-        sink: Callable[[dict[str, np.ndarray]], object] | None = None,
-        chunk_rows: int = 65536,
-        params: RobotParameters | None = None,
+        self, capacity: int = 4096, *, sink: Sink | None = None, chunk_rows: int = 65536
     ) -> None:
-        if sink is not None and not callable(sink):
-            raise ConfigurationError(f"sink must be callable, got {type(sink).__name__}")
-        if isinstance(capacity, bool) or not isinstance(capacity, int) or capacity < 0:
-            raise ConfigurationError(f"capacity must be an integer >= 0, got {capacity!r}")
-        if isinstance(chunk_rows, bool) or not isinstance(chunk_rows, int) or chunk_rows < 16:
-            raise ConfigurationError(f"chunk_rows must be an integer >= 16, got {chunk_rows!r}")
+        check_types("LogRecorder", capacity=(capacity, int), chunk_rows=(chunk_rows, int),
+                    sink=(sink, (Callable, type(None))))
+        if int(chunk_rows) < 1:
+            raise SimulationError(f"LogRecorder chunk_rows must be >= 1, got {chunk_rows}")
+        self.chunk_rows = int(chunk_rows)
         self.sink = sink
-        self.chunk_rows = chunk_rows
-        self.params = params
-        self.rows_flushed = 0
-        self._size = 0
-        self._capacity = chunk_rows if sink is not None else max(int(capacity), 16)
+        self._size = 0  # rows in the buffers
+        self._flushed = 0  # rows handed to the sink
+        capacity = max(int(capacity), 16)
+        if sink is not None:
+            capacity = min(capacity, self.chunk_rows)
+        self._capacity = capacity
         self._buffers: dict[str, np.ndarray] = {
             name: np.zeros((self._capacity, *_ROW_FIELDS[name]), dtype=_DTYPES.get(name, float))
             for name in _RECORDED
         }
         self.events: list[ContactEvent] = []
+        self._params: RobotParameters | None = None
 
     def __len__(self) -> int:
+        """Rows recorded so far (those handed to the sink included)."""
+        return self._flushed + self._size
+
+    @property
+    def capacity(self) -> int:
+        """Rows the buffers hold before they grow (at most ``chunk_rows`` with a sink)."""
+        return self._capacity
+
+    @property
+    def buffered(self) -> int:
+        """Rows currently held in the buffers (not yet handed to a sink)."""
         return self._size
 
+    def begin(self, params: RobotParameters) -> None:
+        """The robot of the run (the derived COG rows of a chunk need it)."""
+        self._params = params
+
     def reserve(self, rows: int) -> None:
-        """Make room for ``rows`` more rows (doubling, or with a sink: flushing a chunk)."""
-        if self.sink is not None and self._size + rows > self._capacity and self._size:
-            self.flush()
+        """Make room for ``rows`` more rows (the buffers double as often as needed)."""
         capacity = self._capacity
         while self._size + rows > capacity:
             capacity *= 2
@@ -256,17 +281,25 @@ class LogRecorder:
             self._buffers[name] = grown
         self._capacity = capacity
 
-    def flush(self) -> None:
-        """Hand the buffered rows to the sink (with the derived rows) and empty the buffers."""
-        if self.sink is None or self._size == 0:
-            return
-        if self.params is None:
-            raise ConfigurationError("a LogRecorder with a sink needs params before a flush")
-        self.sink(self._rows(self.params))
-        self.rows_flushed += self._size
-        self._size = 0
-        for name in ("zmp", "zmp_valid"):  # append() sets these only where defined
-            self._buffers[name][:] = 0
+    def writable(self) -> tuple[dict[str, np.ndarray], int, int]:
+        """Buffers with room up to the end of the current chunk, for a writer of rows.
+
+        Returns:
+            ``(buffers, start, limit)``: the raw buffers (keys as :data:`_RECORDED`), the
+            buffer row the next row goes to, and the buffer row at which the chunk ends;
+            the writer fills rows ``start .. limit - 1`` and reports with :meth:`commit`.
+        """
+        room = self.chunk_rows - len(self) % self.chunk_rows
+        self.reserve(room)
+        return self._buffers, self._size, self._size + room
+
+    def commit(self, size: int) -> None:
+        """A writer filled the buffer rows up to ``size``; a full chunk goes to the sink."""
+        if not self._size <= size <= self._capacity:
+            raise SimulationError(f"LogRecorder.commit: {size} rows outside the buffers")
+        self._size = int(size)
+        if self.sink is not None and self._size and len(self) % self.chunk_rows == 0:
+            self._flush()
 
     def append(
         self,
@@ -278,6 +311,7 @@ class LogRecorder:
         foot: np.ndarray,
         grf: np.ndarray,
         zmp: float | None,
+        saturated: np.ndarray | None = None,
     ) -> None:
         """Add one row (``zmp`` None where undefined)."""
         if self._size == self._capacity:
@@ -294,10 +328,12 @@ class LogRecorder:
         if zmp is not None:
             b["zmp"][i] = zmp
             b["zmp_valid"][i] = True
-        self._size += 1
+        if saturated is not None:
+            b["saturated"][i] = saturated
+        self.commit(i + 1)
 
     def _rows(self, params: RobotParameters) -> dict[str, np.ndarray]:
-        """Copies of the buffered rows, with the derived ``com``, ``vcom`` and ``mu_G``."""
+        """The buffered rows with the derived COG rows (copies)."""
         rows = {name: buffer[: self._size].copy() for name, buffer in self._buffers.items()}
         rows["zmp"][~rows["zmp_valid"]] = math.nan
         q, v = rows["q"], rows["v"]
@@ -313,6 +349,15 @@ class LogRecorder:
         rows["mu_G"] = mu_g.reshape(-1)
         return rows
 
+    def _flush(self) -> None:
+        if self._params is None:
+            raise SimulationError("LogRecorder: begin(params) must come before rows reach a sink")
+        assert self.sink is not None
+        self.sink(self._rows(self._params))
+        self._flushed += self._size
+        self._size = 0
+        self._buffers["zmp_valid"][:] = False  # append() sets it only where the ZMP exists
+
     def finish(
         self,
         params: RobotParameters,
@@ -321,11 +366,12 @@ class LogRecorder:
     ) -> SimulationLog:
         """The rows so far as a :class:`SimulationLog` (copies of the buffers).
 
-        With a sink, the remaining rows go to the sink and the log's rows are empty.
+        With a sink, the remaining rows go to it and the log's rows are empty.
         """
+        self._params = params
         if self.sink is not None:
-            self.params = self.params or params
-            self.flush()
+            if self._size:
+                self._flush()
         rows = self._rows(params)
         return SimulationLog(
             **rows,

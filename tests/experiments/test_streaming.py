@@ -109,12 +109,13 @@ def test_the_recorder_hands_over_bounded_chunks():
 
     chunks = []
     recorder = LogRecorder(sink=lambda c: chunks.append({k: v.copy() for k, v in c.items()}),
-                           chunk_rows=16, params=load_robot().params)
+                           chunk_rows=16)
+    recorder.begin(load_robot().params)
     q = np.array([0.0, 0.0, 1.0, 0.0, 0.3, -0.2])
     for i in range(50):
         recorder.append(0.001 * i, q, np.zeros(5), np.zeros(5), i % 2 == 0, q[:2], np.zeros(2),
                         0.01 if i % 2 == 0 else None)
-        assert len(recorder) <= 16
+        assert recorder.buffered <= 16
     log = recorder.finish(load_robot().params)
     assert len(log) == 0 and [len(c["t"]) for c in chunks] == [16, 16, 16, 2]
     t = np.concatenate([c["t"] for c in chunks])
