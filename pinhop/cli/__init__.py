@@ -20,7 +20,8 @@ from typing import NoReturn
 from pinhop.errors import PinhopError
 
 #: Sub-command modules, in the order ``--help`` lists them.
-_COMMANDS = ("pinhop.cli.info", "pinhop.cli.plan", "pinhop.cli.calibrate", "pinhop.cli.run")
+_COMMANDS = ("pinhop.cli.info", "pinhop.cli.plan", "pinhop.cli.calibrate", "pinhop.cli.run",
+             "pinhop.cli.sweep", "pinhop.cli.map")
 
 
 def build_parser() -> argparse.ArgumentParser:

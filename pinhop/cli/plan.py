@@ -26,6 +26,7 @@ from pathlib import Path
 from typing import Any
 
 from pinhop.errors import ConfigurationError
+from pinhop.feasibility.guard import request_spec, require_feasible
 from pinhop.model.coordinates import Shape
 from pinhop.model.robot import load_robot
 from pinhop.planning.flight import (
@@ -54,7 +55,8 @@ _VECTOR_OPTIONS = {
                 "velocity/acceleration (section 4.1: -1,0,0,2)"),
 }
 _SCALAR_OPTIONS = {
-    "velocity": "forward velocity nu [m/s], in (0, 10] (default 1)",
+    "velocity": "forward velocity nu [m/s], in (0, 1e10] (default 1; what the robot can do "
+                "is checked separately, see --allow-infeasible)",
     "step_length": "step length lambda [m], in (0, 5] (default 0.4)",
     "step_height": "stepping height delta [m], in [-2, 2] (default 0)",
     "clearance": "foot height at t* above the take-off foot [m], in [0, 2] (default 0.05)",
@@ -71,7 +73,9 @@ _RANGES: dict[str, tuple[float, float, bool]] = {
     "foot_velocity": (-50.0, 50.0, False),
     "foot_acceleration": (-1000.0, 1000.0, False),
     "kick": (-100.0, 100.0, False),
-    "velocity": (0.0, 10.0, True),
+    # the planner's arithmetic stays finite to ~1e100 m/s; the robot's limits are the
+    # feasibility guard's (pinhop.feasibility), not a range
+    "velocity": (0.0, 1e10, True),
     "step_length": (0.0, 5.0, True),
     "step_height": (-2.0, 2.0, False),
     "clearance": (0.0, 2.0, False),
@@ -126,6 +130,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                         help="zeta3* in the pull-up: 'approx' (paper, default) or 'previous'")
     parser.add_argument("--urdf", default=None, help="URDF to load (default: the shipped one)")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
+    parser.add_argument(
+        "--allow-infeasible", action="store_true",
+        help="plan a hop that violates the robot's limits (default: refuse it, exit 2)",
+    )
 
     parser.set_defaults(func=run)
 
@@ -275,6 +283,8 @@ def run(args: argparse.Namespace) -> int:
     robot = load_robot(args.urdf)
     request = build_request(args, robot.params.gravity)
     plan = plan_flight(robot, **request)
+    if not args.allow_infeasible:  # the robot's limits (pinhop.feasibility.guard)
+        require_feasible(robot, request_spec(request))
     if args.json:
         print(json.dumps(plan_to_json(plan)))
         return 0

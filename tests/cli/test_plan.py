@@ -94,8 +94,8 @@ def test_table_output(capsys):
 @pytest.mark.parametrize(
     "argv, message",
     [
-        (["--velocity", "0"], "velocity: 0 is outside (0, 10]"),
-        (["--velocity", "1e9"], "velocity: 1e+09 is outside (0, 10]"),
+        (["--velocity", "0"], "velocity: 0 is outside (0, 1e+10]"),
+        (["--velocity", "1e12"], "velocity: 1e+12 is outside (0, 1e+10]"),
         (["--velocity", "-1"], "velocity: -1 is outside"),  # a negative value, as typed
         (["--velocity", "fast"], "not a number"),
         (["--takeoff", "42,-9.5"], "needs 3"),
