@@ -9,16 +9,17 @@ PYTHON ?= $(shell command -v python3.11 2>/dev/null || command -v python3)
 
 install: $(VENV)/.installed
 
-$(VENV)/.installed: pyproject.toml hatch_build.py pinhop/sim/native/fastloop.cpp pinhop/sim/native/build.py
+# the core (pinhop) and, beside it, its visualisation (pinhop-viz, import name pinhop_viz)
+$(VENV)/.installed: pyproject.toml viz/pyproject.toml hatch_build.py pinhop/sim/native/fastloop.cpp pinhop/sim/native/build.py
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --upgrade pip
-	$(PY) -m pip install -e ".[test]"
+	$(PY) -m pip install -e ".[test]" -e viz
 	touch $@
 
 install-dev: $(VENV)/.installed-dev
 
 $(VENV)/.installed-dev: $(VENV)/.installed pyproject.toml
-	$(PY) -m pip install -e ".[dev]"
+	$(PY) -m pip install -e ".[dev]" -e viz
 	touch $@
 
 demo: $(VENV)/.installed
@@ -30,7 +31,7 @@ test: $(VENV)/.installed
 
 lint: $(VENV)/.installed-dev
 	$(VENV)/bin/ruff check .
-	$(VENV)/bin/mypy pinhop viz --ignore-missing-imports
+	$(VENV)/bin/mypy pinhop viz/pinhop_viz --ignore-missing-imports
 
 bench: $(VENV)/.installed
 	@set -e; for script in bench/*.py; do \

@@ -70,7 +70,7 @@ def simulate_theta3(robot, plan: FlightPlan, rtol: float) -> float:
         a_free = pin.aba(model, data, q, v, zero).copy()
         minv = pin.computeMinverse(model, data, q)
         minv = np.triu(minv) + np.triu(minv, 1).T
-        zdd12, zdd23 = plan.joint_angles(t, 2)
+        zdd12, zdd23 = plan.knee_hip_angles(t, 2)
         # computed torque: the knee and hip torques that give the planned joint accelerations
         tau = np.linalg.solve(minv[3:, 3:], np.array([zdd12, zdd23]) - a_free[3:])
         a = a_free + minv[:, 3:] @ tau

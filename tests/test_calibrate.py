@@ -37,7 +37,7 @@ def test_fit_reproduces_the_four_numbers_exactly(fit):
 
 
 def test_fit_agrees_with_the_errata(fit):
-    # ERRATA.md: alpha ~ 0.839, beta ~ 0.392, gamma ~ 0.020 (three decimals)
+    # docs/ERRATA.md: alpha ~ 0.839, beta ~ 0.392, gamma ~ 0.020 (three decimals)
     assert fit.ratios == pytest.approx((0.839, 0.392, 0.020), abs=5e-4)
 
 

@@ -1,8 +1,11 @@
-"""The wheel carries the URDF inside the package, and an installed copy loads it.
+"""The wheels: the core carries the URDF inside the package, and an installed copy loads it.
 
 Builds the wheel from this checkout, installs it into a bare target directory, and
 loads the URDF from there in a fresh interpreter whose working directory is neither the
 checkout nor the install, so only ``pinhop.paths`` (resolving from ``__file__``) can find it.
+The core wheel holds no top-level name but ``pinhop`` (the visualisation is its own
+distribution, ``pinhop-viz`` in ``viz/``, import name ``pinhop_viz``), does not require
+meshcat or matplotlib, and its CLI plans and runs with both of them unimportable.
 """
 
 from __future__ import annotations
@@ -56,6 +59,22 @@ def _run(
     return result
 
 
+def _top_level_names(names: list[str]) -> set[str]:
+    """Top-level import names of a wheel (its ``*.dist-info`` folder left out)."""
+    tops = {name.split("/", 1)[0] for name in names}
+    return {top.removesuffix(".py") for top in tops if not top.endswith(".dist-info")}
+
+
+def _metadata(wheel: zipfile.ZipFile, field: str) -> list[str]:
+    """Values of one field of the wheel's METADATA (e.g. ``Requires-Dist``)."""
+    meta = next(n for n in wheel.namelist() if n.endswith(".dist-info/METADATA"))
+    prefix = f"{field}: "
+    return [
+        line[len(prefix):] for line in wheel.read(meta).decode().splitlines()
+        if line.startswith(prefix)
+    ]
+
+
 def test_wheel_ships_urdf_and_installed_copy_loads_it(repo_root: Path, tmp_path: Path) -> None:
     wheel_dir = tmp_path / "wheel"
     target = tmp_path / "site"
@@ -87,6 +106,19 @@ def test_wheel_ships_urdf_and_installed_copy_loads_it(repo_root: Path, tmp_path:
         assert wheel.read(WHEEL_URDF) == source_urdf.read_bytes(), (
             "the URDF in the wheel differs from urdf/planar_hopper.urdf"
         )
+        assert _top_level_names(names) == {"pinhop"}, (
+            f"the core wheel installs top-level names {sorted(_top_level_names(names))}"
+        )
+        required = _metadata(wheel, "Requires-Dist")
+        runtime = [r for r in required if "extra ==" not in r]
+        for package in ("meshcat", "matplotlib", "example-robot-data", "example_robot_data"):
+            assert not any(r.startswith(package) for r in runtime), (
+                f"the core requires {package}: {runtime}"
+            )
+        points = next(n for n in names if n.endswith(".dist-info/entry_points.txt"))
+        assert "pinhop.outputs" not in wheel.read(points).decode(), (
+            "the core wheel registers output writers; they belong to pinhop-viz"
+        )
 
     _run([*pip, "install", "--no-deps", "--target", str(target), str(wheels[0])])
 
@@ -117,3 +149,48 @@ def test_wheel_ships_urdf_and_installed_copy_loads_it(repo_root: Path, tmp_path:
         # the wheel's compiled backend loads from the install (not from the checkout)
         assert found["native"] is None, found["native"]
         assert found["native_file"].startswith(str(target)), found["native_file"]
+
+
+# Runs the installed core's CLI with the visualisation's dependencies made unimportable.
+_CORE_CLI = textwrap.dedent(
+    """
+    import sys
+    for name in ("meshcat", "matplotlib", "pinhop_viz", "viz"):
+        sys.modules[name] = None  # import raises ImportError
+    from pinhop.cli import main
+    sys.exit(main(sys.argv[1:]))
+    """
+)
+
+
+def test_core_cli_plans_and_runs_without_the_visualisation(tmp_path: Path) -> None:
+    """``pinhop plan`` and ``pinhop run --no-viz`` need neither meshcat nor matplotlib."""
+    plan = _run([sys.executable, "-c", _CORE_CLI, "plan", "--json"], cwd=tmp_path)
+    assert json.loads(plan.stdout)["T_fl"] > 0.0, plan.stdout
+    out = tmp_path / "run"
+    _run(
+        [sys.executable, "-c", _CORE_CLI, "run", "steady", "--hops", "2", "--no-viz",
+         "--quiet", "--out", str(out)],
+        cwd=tmp_path,
+    )
+    assert (out / "summary.json").is_file() and (out / "log.npz").is_file()
+
+
+def test_viz_wheel_holds_pinhop_viz_and_its_entry_points(repo_root: Path, tmp_path: Path) -> None:
+    """pinhop-viz: one top-level name, meshcat and matplotlib required, writers registered."""
+    wheel_dir = tmp_path / "wheel"
+    _run([sys.executable, "-m", "pip", "wheel", "--no-deps", "-w", str(wheel_dir),
+          str(repo_root / "viz")])
+    wheels = sorted(wheel_dir.glob("pinhop_viz-*.whl"))
+    assert len(wheels) == 1, f"expected one pinhop_viz wheel, found {wheels}"
+    with zipfile.ZipFile(wheels[0]) as wheel:
+        names = wheel.namelist()
+        assert _top_level_names(names) == {"pinhop_viz"}, sorted(_top_level_names(names))
+        required = " ".join(_metadata(wheel, "Requires-Dist"))
+        for package in ("pinhop", "meshcat", "matplotlib"):
+            assert package in required, f"pinhop-viz does not require {package}: {required}"
+        points = next(n for n in names if n.endswith(".dist-info/entry_points.txt"))
+        text = wheel.read(points).decode()
+    assert "[pinhop.outputs]" in text, text
+    assert "pinhop_viz.outputs:write_run_figures" in text, text
+    assert "pinhop_viz.outputs:write_run_playback" in text, text

@@ -327,9 +327,9 @@ class HoppingController:
 
     def _flight_references(self, plan: FlightPlan) -> ReferenceTable:
         times, step = _grid(plan.T_fl, self.settings.reference_step)
-        z12, z23 = plan.joint_angles(times, 0)
-        d12, d23 = plan.joint_angles(times, 1)
-        a12, a23 = plan.joint_angles(times, 2)
+        z12, z23 = plan.knee_hip_angles(times, 0)
+        d12, d23 = plan.knee_hip_angles(times, 1)
+        a12, a23 = plan.knee_hip_angles(times, 2)
         th3 = plan.theta3(times, 0)
         d3 = plan.theta3(times, 1)
         xf, yf = plan.foot(times, 0)

@@ -1,8 +1,8 @@
 """The paper's two experiments (section 4), run closed loop on the compliant ground.
 
-* :func:`steady_state` -- section 4.1: nu = 1 m/s, lambda = 0.4 m, delta = 0, the paper's
+* :func:`steady_state_config` -- section 4.1: nu = 1 m/s, lambda = 0.4 m, delta = 0, the paper's
   take-off and touch-down shapes, hop after hop;
-* :func:`transition` -- section 4.2: a first hop as in 4.1, the next with step length and
+* :func:`transition_config` -- section 4.2: a first hop as in 4.1, the next with step length and
   velocity +20 % in one hop, then steady at the new values.
 
 :func:`run_experiment` executes an :class:`ExperimentConfig` with the
@@ -19,6 +19,7 @@ from functools import cached_property
 import numpy as np
 
 from pinhop.control.hopping import ControllerSettings, HoppingController, HopRecord
+from pinhop.deprecation import deprecated_alias
 from pinhop.errors import ConfigurationError
 from pinhop.model.analytic import cog_velocity
 from pinhop.model.robot import Robot, load_robot
@@ -116,15 +117,15 @@ class ExperimentConfig:
         }
 
 
-def steady_state(hops: int = 20, **kwargs: object) -> ExperimentConfig:
-    """Section 4.1: ``hops`` identical hops at 1 m/s, 0.4 m, 0 m."""
+def steady_state_config(hops: int = 20, **kwargs: object) -> ExperimentConfig:
+    """The configuration of section 4.1: ``hops`` identical hops at 1 m/s, 0.4 m, 0 m."""
     if not isinstance(hops, int) or hops < 1:
         raise ConfigurationError(f"hops must be an integer >= 1, got {hops!r}")
     return ExperimentConfig(name="steady", hops=(PAPER_HOP,) * hops, **kwargs)  # type: ignore[arg-type]
 
 
-def transition(hops: int = 20, factor: float = 1.2, **kwargs: object) -> ExperimentConfig:
-    """Section 4.2: one hop as 4.1, then step length and velocity times ``factor``."""
+def transition_config(hops: int = 20, factor: float = 1.2, **kwargs: object) -> ExperimentConfig:
+    """The configuration of section 4.2: one hop as 4.1, then step and velocity x ``factor``."""
     if not isinstance(hops, int) or hops < 2:
         raise ConfigurationError(f"the transition needs an integer >= 2 hops, got {hops!r}")
     if not (math.isfinite(factor) and factor > 0.0):
@@ -138,6 +139,11 @@ def transition(hops: int = 20, factor: float = 1.2, **kwargs: object) -> Experim
     return ExperimentConfig(
         name="transition", hops=(PAPER_HOP,) + (changed,) * (hops - 1), **kwargs  # type: ignore[arg-type]
     )
+
+
+#: Deprecated names (they read as computations but return a configuration), kept one release.
+steady_state = deprecated_alias(steady_state_config, "steady_state")
+transition = deprecated_alias(transition_config, "transition")
 
 
 @dataclass(frozen=True)

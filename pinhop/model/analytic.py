@@ -3,7 +3,7 @@
 Every function takes the parameters read from the URDF (:class:`RobotParameters`), so the
 equations and Pinocchio share one source of truth. Functions accept floats or numpy arrays
 (they broadcast). Equation numbers refer to the paper; where the paper is misprinted
-(ERRATA.md item 1) the corrected form is the default and the printed form is kept under a
+(docs/ERRATA.md item 1) the corrected form is the default and the printed form is kept under a
 name saying so, so that a test can show it is wrong.
 
 Angles: theta1 = theta3 - theta23 - theta12 and theta2 = theta3 - theta23.
@@ -215,7 +215,7 @@ def angular_momentum(
 ) -> ArrayLike:
     """Angular momentum about the COG, eq. (3) with the corrected signs [kg m^2/s].
 
-    ``mu_G = A3 theta3dot - A23 theta23dot - A12 theta12dot`` (ERRATA.md item 1).
+    ``mu_G = A3 theta3dot - A23 theta23dot - A12 theta12dot`` (docs/ERRATA.md item 1).
     """
     a3, a23, a12 = momentum_coefficients(params, theta12, theta23)
     return a3 * theta3dot - a23 * theta23dot - a12 * theta12dot
@@ -267,7 +267,7 @@ def theta3_rate(
     theta12dot: ArrayLike,
     theta23dot: ArrayLike,
 ) -> ArrayLike:
-    """Body rate from the Chaplygin form, eq. (16) corrected (ERRATA.md item 2) [rad/s].
+    """Body rate from the Chaplygin form, eq. (16) corrected (docs/ERRATA.md item 2) [rad/s].
 
     ``theta3dot = (mu_G + A23 theta23dot + A12 theta12dot) / A3``; the right-hand side does not
     depend on theta3, which is what lets eq. (17) integrate it.

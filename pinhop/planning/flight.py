@@ -8,7 +8,7 @@ quintic steer functions theta12(t), theta23(t), the foot pull-up correction (18)
 body angle theta3(t) obtained by integrating the Chaplygin form (16)-(17). The touch-down body
 rate theta3dot_td is iterated until the integrated body angle lands on the desired one.
 
-Reading of the paper (and of ERRATA.md) that this module implements:
+Reading of the paper (and of docs/ERRATA.md) that this module implements:
 
 * Signs of eqs. (3) and (16) as corrected in ERRATA items 1-2 (via ``A3, A23, A12``).
 * The take-off foot is at ``takeoff_foot = (x0, y0)`` (the paper: the origin) with zero
@@ -36,6 +36,7 @@ from __future__ import annotations
 
 import math
 import numbers
+import warnings
 from dataclasses import dataclass
 from functools import cached_property, lru_cache
 from typing import Any, NamedTuple
@@ -635,10 +636,13 @@ class FlightPlan:
         out = memo[key] = (gx - dx, gy - dy)
         return out
 
-    def joint_angles(
+    def knee_hip_angles(
         self, t: float | np.ndarray, derivative: int = 0
     ) -> tuple[np.ndarray, np.ndarray]:
-        """Corrected steer functions (zeta12, zeta23) of eqs. (20)-(21), or their derivatives.
+        """Knee and hip: the corrected steer functions (zeta12, zeta23) of eqs. (20)-(21).
+
+        Two joints, not the three (ankle, knee, hip) of a command: in flight the ankle
+        angle theta1 follows from theta3 (:meth:`theta3`).
 
         Args:
             t: Time(s) in [0, T_fl] [s].
@@ -647,6 +651,18 @@ class FlightPlan:
         t = _as_time_array(t, self.T_fl)
         z12, z23 = self._angles_on(t, self._memo(t), derivative)
         return np.array(z12), np.array(z23)
+
+    def joint_angles(
+        self, t: float | np.ndarray, derivative: int = 0
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Deprecated alias of :meth:`knee_hip_angles` (one release): (knee, hip) only."""
+        warnings.warn(
+            "FlightPlan.joint_angles is deprecated: use knee_hip_angles (it returns "
+            "(knee, hip), not the (ankle, knee, hip) of a command)",
+            DeprecationWarning,
+            stacklevel=2,
+        )
+        return self.knee_hip_angles(t, derivative)
 
     def theta3(self, t: float | np.ndarray, derivative: int = 0) -> np.ndarray:
         """Body angle theta3 along the plan, eqs. (16)-(17), or its first two derivatives.

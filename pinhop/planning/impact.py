@@ -8,7 +8,7 @@ negligible.
 Two independent solutions are provided and tested against each other:
 
 * :func:`impact_newton_euler` -- the paper's Newton-Euler percussion equations per link, read
-  as ERRATA.md item 4 says: link 1 (lower leg) receives ``P_F`` at F from the ground and
+  as docs/ERRATA.md item 4 says: link 1 (lower leg) receives ``P_F`` at F from the ground and
   ``-P_K`` at K, link 2 receives ``P_K`` at K and ``-P_H`` at H, link 3 receives ``P_H`` at H;
   moments are ``r x P`` with ``r`` from the link's own COG ``G_i`` to the joint. Nine scalar
   equations, nine unknowns (three post-impact rates, three planar percussions), solved as one
@@ -159,7 +159,7 @@ def impact_newton_euler(
         I2 (w2+ - w2-) = (K - G2) x P_K - (H - G2) x P_H
         I3 (w3+ - w3-) = (H - G3) x P_H
 
-    with ``w1 = theta1dot``, ``w2 = theta2dot``, ``w3 = theta3dot`` (ERRATA.md item 4).
+    with ``w1 = theta1dot``, ``w2 = theta2dot``, ``w3 = theta3dot`` (docs/ERRATA.md item 4).
 
     Args:
         robot: The robot (its parameters give lengths, masses, inertias, COM ratios).

@@ -6,7 +6,7 @@ With the foot fixed at F the equations of motion are ``M a + h = tau + J^T R`` w
 ``R = (R_x, R_y)`` the ground reaction (world axes). For a planned ``(q, v, a)`` these are five
 linear equations in the five unknowns (tau_A, tau_knee, tau_hip, R_x, R_y).
 
-ZMP sign convention (derived in ERRATA.md, tested statically): the massless foot is acted on by
+ZMP sign convention (derived in docs/ERRATA.md, tested statically): the massless foot is acted on by
 the ground (R at the ZMP, on the ground at ``x_ZMP`` ahead of the ankle) and by the ankle
 actuator (``-tau_A``); its moment balance about F is ``x_ZMP R_y - tau_A = 0``, so
 ``x_ZMP = tau_A / R_y`` and the foot stays flat while ``-l_F2 <= x_ZMP <= l_F1``, i.e.

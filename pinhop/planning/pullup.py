@@ -4,12 +4,12 @@ Two correction functions ``C_ij(t) = K_ij f(t)`` are added to the flight polynom
 the foot reaches a chosen height at ``t*`` while every boundary value at take-off and
 touch-down is kept (the eight conditions listed below eq. (21)). The gains K12, K23 come from
 eqs. (26)-(27), reduced to a quadratic in ``X2 = sin(alpha2)`` whose linear term is the
-corrected ``2 X2 A2 B1^2 C1`` (ERRATA.md item 3).
+corrected ``2 X2 A2 B1^2 C1`` (docs/ERRATA.md item 3).
 
 The quadratic has two roots and each root two arcsin branches. Only a branch that keeps the
 knee bent the same way as at take-off and touch-down is physically acceptable: the
 smallest-|K| branch flips the knee through the straight leg and drives the foot into the
-ground (ERRATA.md, "Root choice in the foot pull-up"). :func:`pullup_gains` takes the
+ground (docs/ERRATA.md, "Root choice in the foot pull-up"). :func:`pullup_gains` takes the
 knee-preserving branch with the smallest correction and fails clearly when there is none.
 
 Note on notation: ``alpha1, alpha2`` here are the paper's angles of eqs. (26)-(27), not the

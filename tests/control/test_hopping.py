@@ -140,8 +140,8 @@ def test_flight_references_are_the_plan_at_grid_points(robot):
     times = _grid(refs)
     assert refs.duration == plan.T_fl
     assert times[-1] == pytest.approx(plan.T_fl, rel=1e-12)  # the grid spans the flight
-    z12, z23 = plan.joint_angles(times)
-    d12, d23 = plan.joint_angles(times, 1)
+    z12, z23 = plan.knee_hip_angles(times)
+    d12, d23 = plan.knee_hip_angles(times, 1)
     th3, d3 = plan.theta3(times), plan.theta3(times, 1)
     want_q = np.stack([th3 - z23 - z12, z12, z23], axis=1)
     want_v = np.stack([d3 - d23 - d12, d12, d23], axis=1)
@@ -164,9 +164,9 @@ def test_flight_feedforward_reproduces_planned_accelerations(robot):
     controller = _started(robot)
     plan, refs = controller.records[0].flight, controller._refs
     times = _grid(refs)
-    z12, z23 = plan.joint_angles(times)
-    d12, d23 = plan.joint_angles(times, 1)
-    a12, a23 = plan.joint_angles(times, 2)
+    z12, z23 = plan.knee_hip_angles(times)
+    d12, d23 = plan.knee_hip_angles(times, 1)
+    a12, a23 = plan.knee_hip_angles(times, 2)
     th3, d3, dd3 = plan.theta3(times), plan.theta3(times, 1), plan.theta3(times, 2)
     xf, yf = plan.foot(times)
     vxf, vyf = plan.foot(times, 1)

@@ -80,9 +80,9 @@ def test_flight_feedforward_is_the_floating_base_inverse_dynamics(robot):
     plan = controller._first_flight
     table = controller._flight_references(plan)
     times = np.linspace(0.0, plan.T_fl, table.q_ref.shape[0])
-    z12, z23 = plan.joint_angles(times, 0)
-    d12, d23 = plan.joint_angles(times, 1)
-    a12, a23 = plan.joint_angles(times, 2)
+    z12, z23 = plan.knee_hip_angles(times, 0)
+    d12, d23 = plan.knee_hip_angles(times, 1)
+    a12, a23 = plan.knee_hip_angles(times, 2)
     th3, d3 = plan.theta3(times, 0), plan.theta3(times, 1)
     (xf, yf), (vxf, vyf) = plan.foot(times, 0), plan.foot(times, 1)
     data = robot.create_data()

@@ -14,7 +14,7 @@ from pinhop.errors import ConfigurationError, ModelError
 from pinhop.model.coordinates import check_configuration, paper_to_q
 from pinhop.model.robot import Robot, load_robot
 
-# Table I of the paper, as printed (I in kg m^2, ERRATA.md item 5), and the foot of sec. 2.
+# Table I of the paper, as printed (I in kg m^2, docs/ERRATA.md item 5), and the foot of sec. 2.
 TABLE_I = {
     "lower_leg": {"length": 0.342, "mass": 1.781, "inertia": 0.0138},
     "upper_leg": {"length": 0.308, "mass": 1.373, "inertia": 0.0218},

@@ -69,7 +69,7 @@ def simulate_flight(robot, plan, times):
         # q = q0 (+) dq on the configuration manifold; dq evolves by dq' = J^-1 v
         q = pin.integrate(model, q0, dq)
         jac = pin.dIntegrate(model, q0, dq, pin.ArgumentPosition.ARG1)
-        zdd12, zdd23 = plan.joint_angles(np.array([t]), 2)
+        zdd12, zdd23 = plan.knee_hip_angles(np.array([t]), 2)
         a = np.zeros(nv)
         a[3], a[4] = zdd12[0], zdd23[0]
         bias = pin.rnea(model, data, q, v, a)  # M a_joints + h, with a_base = 0
@@ -168,7 +168,7 @@ def test_section_4_1_pullup_keeps_the_knee_bent(paper_plan):
     # ERRATA: K12 ~ +64 deg, K23 ~ -39 deg (given to the degree)
     assert abs(math.degrees(paper_plan.K12) - 64.0) < 1.0, math.degrees(paper_plan.K12)
     assert abs(math.degrees(paper_plan.K23) + 39.0) < 1.0, math.degrees(paper_plan.K23)
-    z12, _ = paper_plan.joint_angles(np.linspace(0.0, paper_plan.T_fl, 201))
+    z12, _ = paper_plan.knee_hip_angles(np.linspace(0.0, paper_plan.T_fl, 201))
     assert z12.min() > 0.0
 
 
@@ -337,7 +337,7 @@ def test_quintics_are_the_boundary_polynomials(converged_plan):
             )
     # and at t*, zeta = theta^fl + K with the same rate
     ts = np.array([plan.t_star])
-    z12, z23 = plan.joint_angles(ts)
+    z12, z23 = plan.knee_hip_angles(ts)
     np.testing.assert_allclose(
         [z12[0] - plan.theta12_polynomial.evaluate(ts)[0],
          z23[0] - plan.theta23_polynomial.evaluate(ts)[0]],
@@ -351,7 +351,7 @@ def test_derivatives_are_consistent(converged_plan):
     h = 1e-6
     # central differences: truncation ~ h^2 * third derivative (~1e4 rad/s^3) ~ 1e-8, roundoff
     # ~ 1e-16 / h ~ 1e-10 on angles, times the acceleration scale for the second derivatives
-    for fn, scale in ((plan.joint_angles, 1.0), (plan.foot, 1.0)):
+    for fn, scale in ((plan.knee_hip_angles, 1.0), (plan.foot, 1.0)):
         for d in (0, 1):
             plus, minus, mid = fn(t + h, d), fn(t - h, d), fn(t, d + 1)
             for k in range(2):
@@ -366,7 +366,7 @@ def test_derivatives_are_consistent(converged_plan):
     # vectorised over any shape
     grid = np.linspace(0, plan.T_fl, 12).reshape(3, 4)
     assert plan.theta3(grid).shape == (3, 4)
-    assert plan.joint_angles(grid)[0].shape == (3, 4)
+    assert plan.knee_hip_angles(grid)[0].shape == (3, 4)
     assert plan.foot(grid)[1].shape == (3, 4)
 
 
@@ -535,7 +535,7 @@ def test_times_outside_the_flight(converged_plan):
     with pytest.raises(ConfigurationError):
         converged_plan.foot(np.array([-0.1, 0.0]))
     for bad in (math.nan, math.inf, -math.inf):
-        for method in (converged_plan.joint_angles, converged_plan.theta3, converged_plan.foot,
+        for method in (converged_plan.knee_hip_angles, converged_plan.theta3, converged_plan.foot,
                        converged_plan.cog):
             with pytest.raises(ConfigurationError, match=r"\[0, T_fl"):
                 method(np.array([0.0, bad]))
@@ -545,7 +545,7 @@ def _evaluations(plan, t):
     """Every trajectory method at every order on ``t``, in a fixed order."""
     out = []
     for d in (0, 1, 2):
-        out.extend(plan.joint_angles(t, d))
+        out.extend(plan.knee_hip_angles(t, d))
         out.append(plan.theta3(t, d))
         out.extend(plan.foot(t, d))
         out.extend(plan.cog(t, d))
@@ -563,7 +563,7 @@ def test_repeated_evaluations_equal_fresh_ones(robot):
         return plan_flight(robot, PAPER_OBJECTIVE, PAPER_TAKEOFF, PAPER_TOUCHDOWN)
 
     t = np.linspace(0.0, fresh().T_fl, 37)
-    calls = [(name, d) for d in (0, 1, 2) for name in ("joint_angles", "theta3", "foot", "cog")]
+    calls = [(name, d) for d in (0, 1, 2) for name in ("knee_hip_angles", "theta3", "foot", "cog")]
     reference = []
     for name, d in calls:
         value = getattr(fresh(), name)(t, d)
@@ -591,7 +591,7 @@ def test_boundary_states_equal_the_trajectories_at_the_ends(converged_plan):
         t = np.array([time])
         assert boundary.time == time
         for d, field in enumerate(("position", "velocity", "acceleration")):
-            z12, z23 = plan.joint_angles(t, d)
+            z12, z23 = plan.knee_hip_angles(t, d)
             assert getattr(boundary.theta12, field) == z12[0], field
             assert getattr(boundary.theta23, field) == z23[0], field
             assert getattr(boundary.theta3, field) == plan.theta3(t, d)[0], field
@@ -620,7 +620,7 @@ def test_fractional_clearance_time(robot):
     plan = plan_flight(robot, PAPER_OBJECTIVE, PAPER_TAKEOFF, PAPER_TOUCHDOWN,
                        clearance=Clearance(0.05, 0.45))
     assert plan.t_star == pytest.approx(0.45 * plan.T_fl, rel=1e-14)
-    z12, _ = plan.joint_angles(plan.t_star, 1)
+    z12, _ = plan.knee_hip_angles(plan.t_star, 1)
     # f'(t*) = 0: the corrected rate at t* is the uncorrected one
     assert z12 == pytest.approx(plan.theta12_polynomial.evaluate(plan.t_star, 1), abs=1e-12)
     check_against_simulation(robot, plan, "t* = 0.45 T_fl")

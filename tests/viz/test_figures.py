@@ -9,10 +9,7 @@ import matplotlib
 import matplotlib.image
 import numpy as np
 import pytest
-
-from pinhop.errors import ConfigurationError
-from pinhop.model.coordinates import paper_to_q
-from viz.figures import (
+from pinhop_viz.figures import (
     HOP_COLUMNS,
     MAX_PLOT_POINTS,
     make_figures,
@@ -20,6 +17,9 @@ from viz.figures import (
     plot_indices,
     write_figures,
 )
+
+from pinhop.errors import ConfigurationError
+from pinhop.model.coordinates import paper_to_q
 
 T_FLIGHT = T_STANCE = 0.2  # [s]
 NAMES = [

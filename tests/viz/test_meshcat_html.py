@@ -22,12 +22,12 @@ import numpy as np
 import pinocchio as pin
 import pytest
 import umsgpack
+from pinhop_viz.meshcat_html import PAPER_TO_MESHCAT, paper_to_meshcat, record_html
 from scipy import ndimage
 
 from pinhop.errors import ConfigurationError
 from pinhop.model.coordinates import paper_to_q
 from pinhop.model.robot import load_robot
-from viz.meshcat_html import PAPER_TO_MESHCAT, paper_to_meshcat, record_html
 
 # Take-off and touch-down shapes of section 4.1 (theta12, theta23, theta3) [deg].
 TAKE_OFF = np.radians([42.0, -9.5, 90.0])

@@ -1,6 +1,6 @@
-"""viz's writers for pinhop runs, registered under the ``pinhop.outputs`` entry points.
+"""pinhop_viz's writers for pinhop runs, registered under the ``pinhop.outputs`` entry points.
 
-pinhop calls them after a run (``pinhop run ...``) without importing viz by name.
+pinhop calls them after a run (``pinhop run ...``) without importing pinhop_viz by name.
 """
 
 from __future__ import annotations
@@ -11,8 +11,8 @@ from pathlib import Path
 import numpy as np
 
 from pinhop.experiments.paper import ExperimentResult
-from viz.figures import write_figures
-from viz.meshcat_html import record_html
+from pinhop_viz.figures import write_figures
+from pinhop_viz.meshcat_html import record_html
 
 
 def _hop_rows(result: ExperimentResult) -> list[dict]:
