@@ -38,6 +38,7 @@ from pinhop.control.interface import (
     joint_positions,
 )
 from pinhop.errors import ConfigurationError, InfeasibleHopError
+from pinhop.model.analytic import chain_inverse_dynamics
 from pinhop.model.robot import Robot
 from pinhop.planning.flight import FlightPlan, FlightSettings, HopObjective, plan_flight
 from pinhop.planning.impact import (
@@ -327,65 +328,39 @@ class HoppingController:
 
     def _flight_references(self, plan: FlightPlan) -> ReferenceTable:
         times, step = _grid(plan.T_fl, self.settings.reference_step)
-        z12, z23 = plan.knee_hip_angles(times, 0)
-        d12, d23 = plan.knee_hip_angles(times, 1)
-        a12, a23 = plan.knee_hip_angles(times, 2)
-        th3 = plan.theta3(times, 0)
-        d3 = plan.theta3(times, 1)
-        xf, yf = plan.foot(times, 0)
-        vxf, vyf = plan.foot(times, 1)
-        th1 = th3 - z23 - z12
-        q_ref = np.stack([th1, z12, z23], axis=1)
+        sampled = plan.sample(times)
+        (z12, z23, th3), (d12, d23, d3), (a12, a23, a3) = sampled.angles
+        q_ref = np.stack([th3 - z23 - z12, z12, z23], axis=1)
         v_ref = np.stack([d3 - d23 - d12, d12, d23], axis=1)
         tau = np.zeros_like(q_ref)
         if self.settings.gains.feedforward:
-            # The computed torque of the flying robot at every grid point: the per-point
-            # part (M, h) from Pinocchio, the 3 x 3 base solves batched (the same algebra as
-            # floating_base_inverse_dynamics, a test compares them).
-            model, data = self.robot.model, self._data
-            n = times.size
-            c1, s1 = np.cos(th1), np.sin(th1)
-            qs = np.stack([xf, yf, c1, s1, z12, z23], axis=1)
-            # ankle velocity in the lower-leg frame: R(theta1)^T (xdot_F, ydot_F)
-            vs = np.stack(
-                [c1 * vxf + s1 * vyf, -s1 * vxf + c1 * vyf, v_ref[:, 0], d12, d23], axis=1
-            )
-            mass = np.empty((n, model.nv, model.nv))
-            bias = np.empty((n, model.nv))
-            crba, nle = pin.crba, pin.nonLinearEffects
-            for i in range(n):
-                mass[i] = crba(model, data, qs[i])
-                bias[i] = nle(model, data, qs[i], vs[i])
-            upper = np.triu(np.ones((model.nv, model.nv), dtype=bool))
-            mass = np.where(upper, mass, np.swapaxes(mass, 1, 2))  # crba fills the upper half
-            a_joint = np.stack([a12, a23], axis=1)
-            rhs = np.einsum("nij,nj->ni", mass[:, :3, 3:], a_joint) + bias[:, :3]
-            a_base = -np.linalg.solve(mass[:, :3, :3], rhs[:, :, None])[:, :, 0]
-            tau[:, 1:] = (
-                np.einsum("nij,nj->ni", mass[:, 3:, :3], a_base)
-                + np.einsum("nij,nj->ni", mass[:, 3:, 3:], a_joint)
-                + bias[:, 3:]
+            # The computed torque of the flying robot at every grid point, batched: the plan
+            # keeps the COG ballistic and mu_G constant, so with the plan's own foot
+            # acceleration the base rows of the inverse dynamics vanish and the knee and hip
+            # rows are the floating-base torques (tests compare with
+            # floating_base_inverse_dynamics).
+            _, tau[:, 1], tau[:, 2] = chain_inverse_dynamics(
+                self.robot.params, (z12, z23, th3), (d12, d23, d3), (a12, a23, a3),
+                sampled.foot_acceleration,
             )
         return ReferenceTable(plan.T_fl, step, q_ref, v_ref, tau)
 
     def _stance_references(self, plan: StancePlan) -> ReferenceTable:
         times, step = _grid(plan.duration, self.settings.reference_step)
-        t12, t23, t1 = plan.angles(times, 0)
-        d12, d23, d1 = plan.angles(times, 1)
+        (t12, t23, t1), (d12, d23, d1), (a12, a23, a1) = (
+            plan.angles(times, d) for d in (0, 1, 2)
+        )
         q_ref = np.stack([t1, t12, t23], axis=1)
         v_ref = np.stack([d1, d12, d23], axis=1)
         tau = np.zeros_like(q_ref)
         if self.settings.gains.feedforward:
-            # The ankle F is the root joint's origin, so the contact Jacobian is
-            # (R(theta1), 0): the stance inverse dynamics M a + h = tau + J^T R has the
-            # actuated torques equal to the last three rows of RNEA (the first two give R).
-            # That is stance_inverse_dynamics without its 5 x 5 solve and input checks (the
-            # plan's states are finite by construction; a test compares the two).
-            model, data = self.robot.model, self._data
-            qs, vs, accs = plan.state(times)
-            rnea = pin.rnea
-            for i in range(times.size):
-                tau[i] = rnea(model, data, qs[i], vs[i], accs[i])[2:5]
+            # The foot stands still: the stance inverse dynamics' actuated rows, batched
+            # (those of stance_inverse_dynamics without its checks; a test compares them).
+            tau[:, 0], tau[:, 1], tau[:, 2] = chain_inverse_dynamics(
+                self.robot.params,
+                (t12, t23, t1 + t12 + t23), (d12, d23, d1 + d12 + d23),
+                (a12, a23, a1 + a12 + a23),
+            )
         return ReferenceTable(plan.duration, step, q_ref, v_ref, tau)
 
     def _start_flight(self, plan: FlightPlan, spec: HopSpec, time: float) -> None:

@@ -287,3 +287,66 @@ def theta3_rate_as_printed(
     """Eq. (16) exactly as printed (``-`` signs). Wrong; kept so tests can show it."""
     a3, a23, a12 = momentum_coefficients(params, theta12, theta23)
     return (mu_G - a23 * theta23dot - a12 * theta12dot) / a3
+
+
+def chain_inverse_dynamics(
+    params: RobotParameters,
+    angles: tuple[ArrayLike, ArrayLike, ArrayLike],
+    rates: tuple[ArrayLike, ArrayLike, ArrayLike],
+    accelerations: tuple[ArrayLike, ArrayLike, ArrayLike],
+    foot_acceleration: tuple[ArrayLike, ArrayLike] = (0.0, 0.0),
+) -> tuple[ArrayLike, ArrayLike, ArrayLike]:
+    """Joint torques (ankle, knee, hip) that move the chain as given, Newton-Euler [N m].
+
+    The torque at a joint equals the sum, over the links beyond it, of ``I_i theta_i'' +
+    (G_i - joint) x m_i (a_Gi - g)``, with every link's COM acceleration ``a_Gi`` from the
+    foot's acceleration and the absolute angles' rates and accelerations (eqs. 1-2 per link).
+    That is Pinocchio's RNEA torque on the ankle (the planar root's rotation), knee and hip
+    when the foot moves as given; for a free flight whose plan keeps the COG ballistic and
+    the angular momentum constant (eqs. 10-11, 16), the base rows of RNEA vanish and these
+    are the flight torques. Vectorised over arrays of states (one numpy pass instead of one
+    Pinocchio call per state); tests compare it with ``pin.rnea``.
+
+    Args:
+        params: Robot parameters (lengths, masses, inertias, COM ratios, gravity).
+        angles: (theta12, theta23, theta3) [rad].
+        rates: Their first derivatives [rad/s].
+        accelerations: Their second derivatives [rad/s^2].
+        foot_acceleration: (Xddot_F, Yddot_F) of the ankle point F [m/s^2].
+
+    Returns:
+        (tau_ankle, tau_knee, tau_hip) [N m], broadcast like the inputs.
+    """
+    t1, t2, t3 = _absolute_angles(*angles)
+    w2 = rates[2] - rates[1]
+    e2 = accelerations[2] - accelerations[1]
+    absolute = (
+        (t1, w2 - rates[0], e2 - accelerations[0]),
+        (t2, w2, e2),
+        (t3, rates[2], accelerations[2]),
+    )
+    g = params.gravity
+    jx: ArrayLike = 0.0  # the link's proximal joint, relative to F [m]
+    jy: ArrayLike = 0.0
+    jax, jay = foot_acceleration
+    joints: list[tuple[ArrayLike, ArrayLike]] = []
+    terms: list[tuple[ArrayLike, ArrayLike, ArrayLike, ArrayLike, ArrayLike]] = []
+    for link, (theta, rate, acc) in zip(params.links, absolute, strict=True):
+        c, s = np.cos(theta), np.sin(theta)
+        # d2/dt2 of (cos, sin)(theta): (-s acc - c rate^2, c acc - s rate^2)
+        ux, uy = -s * acc - c * rate * rate, c * acc - s * rate * rate
+        r = link.com_ratio * link.length
+        m = link.mass
+        joints.append((jx, jy))
+        # position of G_i and m_i (a_Gi - g), g = (0, -g)
+        terms.append((jx + r * c, jy + r * s, m * (jax + r * ux), m * (jay + r * uy + g),
+                      link.inertia * acc))
+        jx, jy = jx + link.length * c, jy + link.length * s
+        jax, jay = jax + link.length * ux, jay + link.length * uy
+    torques: list[ArrayLike] = []
+    for j, (px, py) in enumerate(joints):
+        total: ArrayLike = 0.0
+        for gx, gy, fx, fy, spin in terms[j:]:
+            total = total + spin + (gx - px) * fy - (gy - py) * fx
+        torques.append(total)
+    return torques[0], torques[1], torques[2]

@@ -86,6 +86,10 @@ _CHECK_INTEGRATION = _legendre_antiderivatives(_CHECK_S, QUADRATURE_NODES) @ _IN
 _CHECK_POWERS = np.vander(_CHECK_S, 6, increasing=True)
 #: Nodes of the accurate quadrature behind FlightPlan.theta3(t), mapped to [0, t].
 _DENSE_NODES, _DENSE_WEIGHTS = _unit_gauss_legendre(24)
+#: Nodes per grid interval of the cumulative quadrature behind FlightPlan.sample: on the
+#: controller's 2 ms intervals 4 nodes integrate eq. (16) to round-off.
+PIECE_NODES = 4
+_PIECE_NODES, _PIECE_WEIGHTS = _unit_gauss_legendre(PIECE_NODES)
 
 
 def _partial_weights(s_star: float) -> tuple[float, ...]:
@@ -439,6 +443,21 @@ def _as_time_array(t: float | np.ndarray, duration: float) -> np.ndarray:
     return arr
 
 
+class FlightSamples(NamedTuple):
+    """A flight plan sampled on a grid (:meth:`FlightPlan.sample`).
+
+    Attributes:
+        times: The grid [s], shape (n,).
+        angles: For derivative orders 0, 1, 2: rows (zeta12, zeta23, theta3), shape (3, n)
+            [rad, rad/s, rad/s^2].
+        foot_acceleration: (Xddot_F, Yddot_F) [m/s^2], each shape (n,).
+    """
+
+    times: np.ndarray
+    angles: tuple[np.ndarray, np.ndarray, np.ndarray]
+    foot_acceleration: tuple[np.ndarray, np.ndarray]
+
+
 @dataclass(frozen=True, eq=False)
 class FlightPlan:
     """The result of :func:`plan_flight`: everything the robot does in one flight phase.
@@ -680,6 +699,37 @@ class FlightPlan:
         if derivative == 0 and not isinstance(out, np.ndarray):
             return out  # a numpy scalar for one time given as a number
         return np.array(out)
+
+    def sample(self, times: np.ndarray) -> FlightSamples:
+        """Everything a tracking controller needs on an ascending grid, in one pass.
+
+        The angles and their first two derivatives (eqs. 20-21), theta3 and its two
+        derivatives (eqs. 16-17) and the foot acceleration. theta3 is integrated piece by
+        piece between consecutive grid times (a 4-node Gauss-Legendre rule per piece,
+        summed), which on a grid of millisecond steps agrees with :meth:`theta3` to
+        round-off (~1e-13 rad) at a sixth of its cost.
+
+        Args:
+            times: Ascending times in [0, T_fl] [s], shape (n,).
+        """
+        t = _as_time_array(times, self.T_fl)
+        if t.ndim != 1 or (t.size > 1 and not np.all(np.diff(t) >= 0.0)):
+            raise ConfigurationError("FlightPlan.sample needs a 1-D ascending array of times")
+        starts = np.concatenate(([0.0], t[:-1]))
+        widths = t - starts
+        nodes = starts[:, None] + widths[:, None] * _PIECE_NODES
+        (z12, z23), (zd12, zd23) = self._corrected_angles(nodes, (0, 1))
+        rate = analytic.theta3_rate(self.params, self.mu_G, z12, z23, zd12, zd23)  # eq. (16)
+        theta3 = self.takeoff_shape.theta3 + np.cumsum(widths * (rate @ _PIECE_WEIGHTS))
+        memo: dict = {("theta3", 0): theta3}
+        angles = [self._angles_on(t, memo, d) for d in (0, 1, 2)]
+        rates3 = [theta3, self._theta3_on(t, memo, 1), self._theta3_on(t, memo, 2)]
+        foot_acc = self._foot_on(t, memo, 2)
+        return FlightSamples(
+            t,
+            tuple(np.stack((a[0], a[1], th)) for a, th in zip(angles, rates3, strict=True)),
+            (np.asarray(foot_acc[0]), np.asarray(foot_acc[1])),
+        )
 
     def cog(self, t: float | np.ndarray, derivative: int = 0) -> tuple[np.ndarray, np.ndarray]:
         """Global COG (X_G, Y_G) on its parabola, eqs. (10)-(11), or its derivatives (7)-(8)."""

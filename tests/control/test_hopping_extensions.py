@@ -15,7 +15,7 @@ import pytest
 
 from pinhop.control.hopping import ControllerSettings, HoppingController
 from pinhop.control.interface import ContactInfo, Observation
-from pinhop.experiments.paper import run_experiment, transition
+from pinhop.experiments.paper import run_experiment, transition_config
 from pinhop.model.analytic import cog_position
 from pinhop.model.robot import load_robot
 from pinhop.planning.flight import PAPER_OBJECTIVE, PAPER_TAKEOFF, PAPER_TOUCHDOWN
@@ -91,9 +91,9 @@ def test_foothold_loop_removes_the_step_length_bias():
     Thresholds: the loop-off bias measured here is about +3.5 mm per step at 1.2 m/s;
     with the loop the steady steps stay within 1.5 mm of 0.48 m.
     """
-    off = run_experiment(transition(6, controller=ControllerSettings(foothold_feedback=0.0)),
+    off = run_experiment(transition_config(6, controller=ControllerSettings(foothold_feedback=0.0)),
                          progress=False)
-    on = run_experiment(transition(6), progress=False)
+    on = run_experiment(transition_config(6), progress=False)
     assert off.ok and on.ok
     bias_off = np.mean([h.step_length for h in off.hops[2:]]) - 0.48
     steady_on = np.array([h.step_length for h in on.hops[3:]]) - 0.48

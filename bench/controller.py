@@ -1,0 +1,154 @@
+"""The controller's share of the closed loop, this checkout against an older revision.
+
+Runs the section 4.1 closed loop (20 hops, the default simulator and backend) in fresh
+interpreters, alternately on this checkout and on an old revision (``--old``: a checkout of
+it, e.g. ``git worktree add /tmp/old d2ceb7f`` with its native loop built by
+``python -m pinhop.sim.native.build``), best of ``--repeat`` runs each, and prints:
+
+* the real-time factor (simulated seconds per wall second) of each and their ratio;
+* the controller's wall time (every call into it: planning, references, schedules) and its
+  share of the run's wall time;
+* how far the new run's footfalls and step lengths are from the old run's (results must not
+  change beyond round-off unless a change is deliberate).
+
+The last line is one JSON object with these numbers. Timings on a shared machine are noisy:
+the two revisions run interleaved and the minimum of each is kept.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import numpy as np
+
+HERE = Path(__file__).resolve().parent.parent
+
+# Runs inside one revision (PYTHONPATH = its checkout): uses only APIs both revisions have.
+_PROBE = textwrap.dedent(
+    """
+    import json, sys, time
+    import numpy as np
+    from pinhop.control.hopping import HoppingController
+    from pinhop.experiments import paper
+    from pinhop.model.robot import load_robot
+    from pinhop.sim.log import TOUCHDOWN
+    from pinhop.sim.simulator import Simulator, event_driven
+
+    hops, repeat, experiment = int(sys.argv[1]), int(sys.argv[2]), sys.argv[3]
+    make = getattr(paper, experiment + "_config", None) or getattr(paper, experiment)
+    robot = load_robot()
+
+    class Timed:
+        def __init__(self, inner):
+            self.inner, self.seconds = inner, 0.0
+        def reset(self, observation):
+            self.inner.reset(observation)
+        def command(self, observation):
+            start = time.perf_counter()
+            try:
+                return self.inner.command(observation)
+            finally:
+                self.seconds += time.perf_counter() - start
+        def schedule(self, observation):
+            start = time.perf_counter()
+            try:
+                return self.inner.schedule(observation)
+            finally:
+                self.seconds += time.perf_counter() - start
+
+    def once():
+        config = make(hops)
+        start = time.perf_counter()
+        controller = HoppingController(robot, list(config.hops), config.controller)
+        setup = time.perf_counter() - start
+        q0, v0 = controller.initial_state()
+        timed = Timed(controller)
+        seen = [0, 0]
+
+        @event_driven
+        def stop(observation, events):
+            if len(events) != seen[0]:
+                seen[1] += sum(1 for e in events[seen[0]:] if e.kind == TOUCHDOWN)
+                seen[0] = len(events)
+            return seen[1] >= hops
+
+        result = Simulator(robot, progress=False).run(timed, q0, v0, 60.0, stop=stop)
+        feet = [r.foothold for r in controller.records if r.foothold is not None]
+        return {
+            "wall_s": result.wall_time + setup,
+            "controller_s": timed.seconds + setup,
+            "simulated_s": float(result.log.t[-1] - result.log.t[0]),
+            "footholds": np.asarray(feet).tolist(),
+            "failure": None if result.failure is None else str(result.failure),
+        }
+
+    once()  # warm up (imports, the compiled model, caches)
+    runs = [once() for _ in range(repeat)]
+    print(json.dumps(runs))
+    """
+)
+
+
+def _probe(tree: Path, hops: int, repeat: int, experiment: str) -> list[dict]:
+    env = {**os.environ, "PYTHONPATH": str(tree)}
+    out = subprocess.run(
+        [sys.executable, "-c", _PROBE, str(hops), str(repeat), experiment],
+        capture_output=True, text=True, env=env, cwd=tree, timeout=900,
+    )
+    if out.returncode != 0:
+        raise SystemExit(f"probe in {tree} failed:\n{out.stderr}")
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def _best(runs: list[dict]) -> dict:
+    return min(runs, key=lambda r: r["wall_s"])
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--old", type=Path, required=True, help="checkout of the old revision")
+    parser.add_argument("--hops", type=int, default=20)
+    parser.add_argument("--repeat", type=int, default=5, help="runs per round (best is kept)")
+    parser.add_argument("--rounds", type=int, default=3, help="interleaved rounds")
+    parser.add_argument("--experiment", choices=("steady_state", "transition"),
+                        default="steady_state")
+    args = parser.parse_args(argv)
+    runs: dict[str, list[dict]] = {"old": [], "new": []}
+    for _ in range(args.rounds):
+        for name, tree in (("old", args.old.resolve()), ("new", HERE)):
+            runs[name].extend(_probe(tree, args.hops, args.repeat, args.experiment))
+    best = {name: _best(r) for name, r in runs.items()}
+    summary: dict[str, object] = {"experiment": args.experiment, "hops": args.hops}
+    for name, run in best.items():
+        rtf = run["simulated_s"] / run["wall_s"]
+        share = run["controller_s"] / run["wall_s"]
+        summary[name] = {"realtime_factor": rtf, "wall_s": run["wall_s"],
+                         "controller_s": run["controller_s"], "controller_share": share}
+        print(f"{name}: {run['simulated_s']:.3f} s simulated in {run['wall_s'] * 1e3:.1f} ms "
+              f"({rtf:.1f}x real time), controller {run['controller_s'] * 1e3:.1f} ms "
+              f"({100 * share:.0f} % of the wall time)")
+    old, new = best["old"], best["new"]
+    ratio = (new["simulated_s"] / new["wall_s"]) / (old["simulated_s"] / old["wall_s"])
+    controller_ratio = old["controller_s"] / new["controller_s"]
+    feet_old, feet_new = np.asarray(old["footholds"]), np.asarray(new["footholds"])
+    n = min(len(feet_old), len(feet_new))
+    moved = float(np.abs(feet_new[:n] - feet_old[:n]).max()) if n else float("nan")
+    steps_moved = float(np.abs(np.diff(feet_new[:n, 0]) - np.diff(feet_old[:n, 0])).max())
+    summary.update(realtime_factor_ratio=ratio, controller_speedup=controller_ratio,
+                   footholds=(len(feet_old), len(feet_new)), foothold_change_m=moved,
+                   step_length_change_m=steps_moved,
+                   failures=(old["failure"], new["failure"]))
+    print(f"new/old real-time factor: {ratio:.2f}x; controller {controller_ratio:.2f}x faster")
+    print(f"footholds ({n}) moved by at most {moved:.3g} m, step lengths by {steps_moved:.3g} m")
+    print(json.dumps(summary))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
