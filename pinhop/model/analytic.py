@@ -11,6 +11,8 @@ Angles: theta1 = theta3 - theta23 - theta12 and theta2 = theta3 - theta23.
 
 from __future__ import annotations
 
+import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import lru_cache
 
@@ -184,12 +186,61 @@ def momentum_coefficients(
     params: RobotParameters, theta12: ArrayLike, theta23: ArrayLike
 ) -> tuple[ArrayLike, ArrayLike, ArrayLike]:
     """The coefficients (A3, A23, A12) of eq. (3) [kg m^2]; they do not depend on theta3."""
-    k = momentum_constants(params)
-    c12, c23, c123 = np.cos(theta12), np.cos(theta23), np.cos(theta12 + theta23)
-    a3 = k.d1 + k.d2 + k.d3 + 2 * k.e12 * c12 + 2 * k.e23 * c23 + 2 * k.e13 * c123
-    a23 = k.d1 + k.d2 + 2 * k.e12 * c12 + k.e23 * c23 + k.e13 * c123
-    a12 = k.d1 + k.e12 * c12 + k.e13 * c123
-    return a3, a23, a12
+    return momentum_coefficients_of(momentum_constants(params), theta12, theta23)
+
+
+def momentum_coefficients_of(
+    k: MomentumConstants, theta12: ArrayLike, theta23: ArrayLike
+) -> tuple[ArrayLike, ArrayLike, ArrayLike]:
+    """(A3, A23, A12) of eq. (3) from the constants ``k`` (hot paths keep ``k`` at hand)."""
+    pp = k.e12 * np.cos(theta12)
+    rr = k.e13 * np.cos(theta12 + theta23)
+    ss = pp + k.e23 * np.cos(theta23) + rr
+    return k.d1 + k.d2 + k.d3 + ss + ss, k.d1 + k.d2 + ss + pp, k.d1 + pp + rr
+
+
+def theta3_rates(
+    k: MomentumConstants,
+    mu_G: float,
+    theta12: Sequence[float],
+    theta23: Sequence[float],
+    theta12dot: Sequence[float],
+    theta23dot: Sequence[float],
+) -> list[float]:
+    """Eq. (16) at a few states given as lists of floats (``math``, no numpy) [rad/s].
+
+    :func:`theta3_rate_of` for the flight planner's hot path, where the arrays are a dozen
+    long and numpy's per-call cost exceeds the arithmetic; a test holds the two equal. In
+    normalised time pass ``mu_G T`` and s-derivatives (the result is then dtheta3/ds).
+    """
+    cos = math.cos
+    d1, e12, e13, e23 = k.d1, k.e12, k.e13, k.e23
+    d23 = d1 + k.d2
+    d3 = d23 + k.d3
+    # A12 = d1 + pp + rr, A23 = d1 + d2 + ss + pp, A3 = d1 + d2 + d3 + 2 ss (eq. 3)
+    return [
+        (mu_G + (d23 + ss + pp) * v23 + (d1 + pp + rr) * v12) / (d3 + ss + ss)
+        for z12, z23, v12, v23 in zip(theta12, theta23, theta12dot, theta23dot, strict=True)
+        for pp in (e12 * cos(z12),)
+        for rr in (e13 * cos(z12 + z23),)
+        for ss in (pp + e23 * cos(z23) + rr,)
+    ]
+
+
+def absolute_momentum_coefficients(
+    k: MomentumConstants, theta12: float, theta23: float
+) -> tuple[float, float, float]:
+    """(m1, m2, m3) with mu_G = m1 theta1dot + m2 theta2dot + m3 theta3dot [kg m^2].
+
+    Eq. (3) (corrected) in the absolute rates: m1 = A12, m2 = A23 - A12, m3 = A3 - A23.
+    Plain floats (``math``): the flight planner's boundary systems (7)-(9).
+    """
+    c12, c23, c123 = math.cos(theta12), math.cos(theta23), math.cos(theta12 + theta23)
+    return (
+        k.d1 + k.e12 * c12 + k.e13 * c123,
+        k.d2 + k.e12 * c12 + k.e23 * c23,
+        k.d3 + k.e23 * c23 + k.e13 * c123,
+    )
 
 
 def momentum_coefficient_gradients(
@@ -272,7 +323,24 @@ def theta3_rate(
     ``theta3dot = (mu_G + A23 theta23dot + A12 theta12dot) / A3``; the right-hand side does not
     depend on theta3, which is what lets eq. (17) integrate it.
     """
-    a3, a23, a12 = momentum_coefficients(params, theta12, theta23)
+    return theta3_rate_of(momentum_constants(params), mu_G, theta12, theta23, theta12dot,
+                          theta23dot)
+
+
+def theta3_rate_of(
+    k: MomentumConstants,
+    mu_G: ArrayLike,
+    theta12: ArrayLike,
+    theta23: ArrayLike,
+    theta12dot: ArrayLike,
+    theta23dot: ArrayLike,
+) -> ArrayLike:
+    """Eq. (16) from the constants ``k`` [rad/s].
+
+    In normalised time s = t / T, pass ``mu_G T`` and the s-derivatives: the result is then
+    dtheta3/ds.
+    """
+    a3, a23, a12 = momentum_coefficients_of(k, theta12, theta23)
     return (mu_G + a23 * theta23dot + a12 * theta12dot) / a3
 
 

@@ -23,6 +23,26 @@ class BoundaryState:
     acceleration: float
 
 
+def quintic_coefficients(
+    x0: float, v0: float, a0: float, x1: float, v1: float, a1: float
+) -> tuple[float, float, float, float, float, float]:
+    """Coefficients c_0..c_5 in s = t / T of the quintic meeting the boundary values.
+
+    The values are in normalised units: ``v = xdot T`` and ``a = xddot T^2`` at s = 0 (``x0,
+    v0, a0``) and s = 1 (``x1, v1, a1``). The closed form of the 3 x 3 solve for c3, c4, c5.
+    """
+    c2 = 0.5 * a0
+    r0 = x1 - (x0 + v0 + c2)
+    r1 = v1 - (v0 + 2.0 * c2)
+    r2 = a1 - 2.0 * c2
+    return (
+        x0, v0, c2,
+        10.0 * r0 - 4.0 * r1 + 0.5 * r2,
+        -15.0 * r0 + 7.0 * r1 - r2,
+        6.0 * r0 - 3.0 * r1 + 0.5 * r2,
+    )
+
+
 @dataclass(frozen=True)
 class QuinticPolynomial:
     """x(t) = sum_k c_k (t / T)^k on [0, T], meeting six boundary values.
@@ -47,17 +67,10 @@ class QuinticPolynomial:
         if not (math.isfinite(duration) and duration > 0.0):
             raise InfeasibleHopError(f"polynomial duration must be positive, got {duration} s")
         T = duration
-        x0, v0, a0 = start.position, start.velocity * T, start.acceleration * T * T
-        x1, v1, a1 = end.position, end.velocity * T, end.acceleration * T * T
-        # closed form of the 3 x 3 solve for c3, c4, c5 with s in [0, 1]
-        c0, c1, c2 = x0, v0, 0.5 * a0
-        r0 = x1 - (c0 + c1 + c2)
-        r1 = v1 - (c1 + 2 * c2)
-        r2 = a1 - 2 * c2
-        c3 = 10 * r0 - 4 * r1 + 0.5 * r2
-        c4 = -15 * r0 + 7 * r1 - r2
-        c5 = 6 * r0 - 3 * r1 + 0.5 * r2
-        return cls(duration=T, coefficients=(c0, c1, c2, c3, c4, c5))
+        return cls(duration=T, coefficients=quintic_coefficients(
+            start.position, start.velocity * T, start.acceleration * T * T,
+            end.position, end.velocity * T, end.acceleration * T * T,
+        ))
 
     def evaluate(self, t: float | np.ndarray, derivative: int = 0) -> float | np.ndarray:
         """Value (``derivative = 0``), rate (1) or second derivative (2) at time(s) ``t``."""
@@ -65,7 +78,7 @@ class QuinticPolynomial:
         s = np.asarray(t, dtype=float) / T if not isinstance(t, float) else t / T
         return self._at_normalised(s, derivative)
 
-    def _evaluate_orders(
+    def evaluate_orders(
         self, t: float | np.ndarray, derivatives: tuple[int, ...]
     ) -> list[float | np.ndarray]:
         """``[evaluate(t, d) for d in derivatives]``, normalising the time once."""

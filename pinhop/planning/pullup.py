@@ -48,10 +48,10 @@ def correction_profile(
     Returns:
         f, f' or f'' at ``t``, same shape as ``t``.
     """
-    return _correction_profiles(t, duration, t_star, (derivative,))[0]
+    return correction_profiles(t, duration, t_star, (derivative,))[0]
 
 
-def _correction_profiles(
+def correction_profiles(
     t: float | np.ndarray, duration: float, t_star: float, derivatives: tuple[int, ...]
 ) -> list[float | np.ndarray]:
     """``[correction_profile(t, duration, t_star, d) for d in derivatives]``, sharing powers."""

@@ -76,6 +76,6 @@ def test_orders_evaluated_together_equal_each_alone():
     for start, end, T in _random_states(rng, 5):
         poly = QuinticPolynomial.from_boundary(start, end, T)
         t = np.linspace(0.0, T, 11)
-        for got, d in zip(poly._evaluate_orders(t, (2, 0, 1)), (2, 0, 1), strict=True):
+        for got, d in zip(poly.evaluate_orders(t, (2, 0, 1)), (2, 0, 1), strict=True):
             np.testing.assert_array_equal(got, poly.evaluate(t, d), err_msg=f"derivative {d}")
-        assert poly._evaluate_orders(0.5 * T, (1,))[0] == poly.evaluate(0.5 * T, 1)
+        assert poly.evaluate_orders(0.5 * T, (1,))[0] == poly.evaluate(0.5 * T, 1)

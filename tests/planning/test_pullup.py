@@ -18,7 +18,7 @@ from pinhop.planning.flight import (
     plan_flight,
 )
 from pinhop.planning.pullup import (
-    _correction_profiles,
+    correction_profiles,
     correction_profile,
     pullup_candidates,
     pullup_gains,
@@ -164,10 +164,10 @@ def test_orders_evaluated_together_equal_each_alone():
     T, ts = 0.2, 0.07
     t = np.linspace(0.0, T, 23)
     for orders in ((0, 1), (1, 0), (2, 0, 1), (1, 1)):
-        together = _correction_profiles(t, T, ts, orders)
+        together = correction_profiles(t, T, ts, orders)
         for d, got in zip(orders, together, strict=True):
             np.testing.assert_array_equal(got, correction_profile(t, T, ts, d), err_msg=str(orders))
-        assert _correction_profiles(0.05, T, ts, orders)[0] == correction_profile(0.05, T, ts,
+        assert correction_profiles(0.05, T, ts, orders)[0] == correction_profile(0.05, T, ts,
                                                                                 orders[0])
     with pytest.raises(ValueError):
-        _correction_profiles(t, T, ts, (0, 3))
+        correction_profiles(t, T, ts, (0, 3))

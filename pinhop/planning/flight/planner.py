@@ -1,0 +1,609 @@
+"""The flight planner of section 3.2.3: from objective locomotion parameters to joint trajectories.
+
+Given the take-off and touch-down shapes and the next hop's objectives (forward velocity nu,
+step length lambda, stepping height delta), :func:`plan_flight` computes everything the robot
+does in flight: the flight time (12), the COG parabola (10)-(13), the angular momentum about
+the COG, the boundary rates and accelerations of the joints (7)-(9) and (4)-(6), the two
+quintic steer functions theta12(t), theta23(t), the foot pull-up correction (18)-(27), and the
+body angle theta3(t) obtained by integrating the Chaplygin form (16)-(17). The touch-down body
+rate theta3dot_td is iterated until the integrated body angle lands on the desired one.
+
+Reading of the paper (and of docs/ERRATA.md) that this module implements:
+
+* Signs of eqs. (3) and (16) as corrected in ERRATA items 1-2 (via ``A3, A23, A12``).
+* The take-off foot is at ``takeoff_foot = (x0, y0)`` (the paper: the origin) with zero
+  velocity and zero acceleration; the foothold is ``(x0 + lambda, y0 + delta)``.
+* The clearance target is ``Y_F* = y0 + Clearance.foot_height`` at ``t*`` (the paper's
+  absolute Y_F* with y0 = 0); ``t* = T_fl / 2`` by default (section 4.1), or eq. (19).
+* Eq. (25) is used as printed, i.e. with ``Ydot_G(t*) = 0`` (eq. 18) even when t* = T_fl/2,
+  with ``Ydot_F* = 0`` and ``c cos(zeta3*) zeta3dot* ~ 0``; ``zeta3*, zeta3dot*`` are
+  approximated by the uncorrected plan's ``theta3*, theta3dot*`` (the paper) or, from the
+  second pass on, by the previous pass's corrected plan (``zeta3_star="previous"``).
+* "n = 2" (section 4.1) means: pass 1 uses estimate (15), pass 2 uses one update
+  ``theta3dot_td += (theta3_td - theta3_real) / T_fl``; the plan returned is pass 2's.
+
+Numerics (the planner's hot path, section 4.1 in about 80 us, see bench/plan_flight.py): plain
+Python floats with ``math`` (small numpy arrays cost more in call overhead than they save),
+the 3 x 3 solves of (7)-(9) and (4)-(6) by inverses computed once per plan, and per pass one
+small matrix product evaluating both quintics at all quadrature nodes. Eq. (17) uses a fixed
+14-node Gauss-Legendre rule on [0, T_fl] (~1e-10 rad), theta3* a 7-node rule on [0, t*]. The
+final plan is checked (foot height, knee, joint limits) on a 64-point grid clustered at the
+ends, with theta3 there from the Legendre interpolant of the integrand at the nodes (~1e-6
+rad). :meth:`FlightPlan.theta3` integrates eq. (16) afresh for each t (24 nodes, ~1e-13 rad).
+"""
+
+from __future__ import annotations
+
+import math
+from operator import mul
+from typing import NamedTuple
+
+import numpy as np
+
+from pinhop.errors import ConfigurationError, InfeasibleHopError
+from pinhop.model import analytic
+from pinhop.model.coordinates import Shape
+from pinhop.model.robot import Robot, RobotParameters
+from pinhop.planning.flight.flight_plan import FlightPlan
+from pinhop.planning.flight.grids import (
+    CHECK_POINTS,
+    HALF_PROFILE,
+    ClearanceProfile,
+    clearance_profile,
+    fraction_profile,
+    refine_extremum,
+)
+from pinhop.planning.flight.inputs import (
+    Clearance,
+    ClearanceTime,
+    FlightSettings,
+    FootMotion,
+    HopObjective,
+    KickFactors,
+    Update,
+    Zeta3Star,
+)
+from pinhop.planning.flight.joint_limits import JointLimits
+from pinhop.planning.flight.outputs import FlightPass
+from pinhop.planning.polynomials import QuinticPolynomial, quintic_coefficients
+from pinhop.planning.pullup import pullup_gains
+
+_DEFAULT_CLEARANCE = Clearance()
+_DEFAULT_SETTINGS = FlightSettings()
+
+
+def _invert3(
+    m11: float, m12: float, m13: float,
+    m21: float, m22: float, m23: float,
+    m31: float, m32: float, m33: float,
+) -> tuple[float, ...] | None:
+    """Inverse of a 3 x 3 matrix (row-major tuple) by cofactors; None if near singular."""
+    c11 = m22 * m33 - m23 * m32
+    c12 = m23 * m31 - m21 * m33
+    c13 = m21 * m32 - m22 * m31
+    det = m11 * c11 + m12 * c12 + m13 * c13
+    scale = (abs(m11) + abs(m12) + abs(m13)) * (abs(m21) + abs(m22) + abs(m23)) * (
+        abs(m31) + abs(m32) + abs(m33)
+    )
+    if not abs(det) > 1e-10 * scale:
+        return None
+    inv = 1.0 / det
+    return (
+        c11 * inv, (m13 * m32 - m12 * m33) * inv, (m12 * m23 - m13 * m22) * inv,
+        c12 * inv, (m11 * m33 - m13 * m31) * inv, (m13 * m21 - m11 * m23) * inv,
+        c13 * inv, (m12 * m31 - m11 * m32) * inv, (m11 * m22 - m12 * m21) * inv,
+    )
+
+
+class _End(NamedTuple):
+    """One end of the flight: the rows of eqs. (7)-(9) and (4)-(6) there (absolute rates).
+
+    Attributes:
+        inverse: Inverse of the 3 x 3 system (rows (-l s), (l c), (m)), row-major.
+        lc: (a cos theta1, b cos theta2, c cos theta3) [m].
+        ls: (a sin theta1, b sin theta2, c sin theta3) [m].
+        esin: (e12 sin theta12, e23 sin theta23, e13 sin(theta12 + theta23)) [kg m^2].
+
+    The lever terms are eqs. (1)-(2) too: sum(lc), sum(ls) is the vector from F to G.
+    """
+
+    inverse: tuple[float, ...]
+    lc: tuple[float, float, float]
+    ls: tuple[float, float, float]
+    esin: tuple[float, float, float]
+
+
+class _Flight(NamedTuple):
+    """Everything a pass needs that does not depend on theta3dot_td (built once per plan)."""
+
+    T: float
+    takeoff: _End
+    touchdown: _End
+    forcing: tuple[tuple[float, float], tuple[float, float]]  # of (4)-(5) at both ends
+    shapes: tuple[float, float, float, float, float, float]  # theta12, 23, 3 at both ends
+    takeoff_rates: tuple[float, ...]  # u^to = base + mu * column, eqs. (7)-(9)
+    touchdown_rates: tuple[float, ...]  # u1, u2, mu affine in theta3dot_td, eqs. (7)-(9)
+    pullup: tuple[float, float, float, float, float]  # a, b, c, Y_G(t*) - y_target, knee sign
+    constants: analytic.MomentumConstants
+    profile: ClearanceProfile
+
+
+class _Pass(NamedTuple):
+    """One evaluated pass: the plan for one theta3dot_td."""
+
+    w: float  # theta3dot_td [rad/s]
+    mu: float  # mu_G [kg m^2/s]
+    residual: float  # theta3_real - theta3_td [rad]
+    theta3_real: float
+    coefficients: tuple[tuple[float, ...], tuple[float, ...]]  # the two quintics, in s
+    gains: tuple[float, float]  # K12, K23
+    integrand: list[float]  # dtheta3/ds at the N nodes (corrected plan)
+    at_star: tuple[float, float, float, float]  # theta12*, theta23*, their s-rates
+
+
+def _boundary_accelerations(
+    end: _End, forcing: tuple[float, float], u1: float, u2: float, u3: float
+) -> tuple[float, float, float]:
+    """Eqs. (4)-(6) at one end: the absolute angular accelerations from the rates u_i.
+
+    ``forcing``: the velocity-independent right-hand sides of (4)-(5), (-Xddot_F, -g -
+    Yddot_F) [m/s^2].
+    """
+    lc1, lc2, lc3 = end.lc
+    ls1, ls2, ls3 = end.ls
+    es12, es23, es13 = end.esin
+    sq1, sq2, sq3 = u1 * u1, u2 * u2, u3 * u3
+    k1 = forcing[0] + lc1 * sq1 + lc2 * sq2 + lc3 * sq3
+    k2 = forcing[1] + ls1 * sq1 + ls2 * sq2 + ls3 * sq3
+    r12, r23 = u2 - u1, u3 - u2
+    h12, h23, h13 = es12 * r12, es23 * r23, es13 * (r12 + r23)
+    k3 = (h12 + h13) * u1 + (h12 + h23) * u2 + (h23 + h13) * u3  # -sum mdot_i u_i
+    i11, i12, i13, i21, i22, i23, i31, i32, i33 = end.inverse
+    return (
+        i11 * k1 + i12 * k2 + i13 * k3,
+        i21 * k1 + i22 * k2 + i23 * k3,
+        i31 * k1 + i32 * k2 + i33 * k3,
+    )
+
+
+def _steer_quintics(
+    flight: _Flight, w: float
+) -> tuple[float, tuple[float, ...], tuple[float, ...]]:
+    """mu_G and the quintics theta12^fl(s), theta23^fl(s) for theta3dot_td = w."""
+    T = flight.T
+    T2 = T * T
+    u1d0, u1dw, u2d0, u2dw, mud0, mudw = flight.touchdown_rates
+    bo1, bo2, bo3, io13, io23, io33 = flight.takeoff_rates
+    u1d, u2d = u1d0 + u1dw * w, u2d0 + u2dw * w  # eqs. (7)-(9) at touch-down
+    mu = mud0 + mudw * w
+    u1o, u2o, u3o = bo1 + io13 * mu, bo2 + io23 * mu, bo3 + io33 * mu  # and at take-off
+    forcing_o, forcing_d = flight.forcing
+    eo1, eo2, eo3 = _boundary_accelerations(flight.takeoff, forcing_o, u1o, u2o, u3o)
+    ed1, ed2, ed3 = _boundary_accelerations(flight.touchdown, forcing_d, u1d, u2d, w)
+    p12o, p23o, _, p12d, p23d, _ = flight.shapes
+    knee = quintic_coefficients(
+        p12o, (u2o - u1o) * T, (eo2 - eo1) * T2, p12d, (u2d - u1d) * T, (ed2 - ed1) * T2
+    )
+    hip = quintic_coefficients(
+        p23o, (u3o - u2o) * T, (eo3 - eo2) * T2, p23d, (w - u2d) * T, (ed3 - ed2) * T2
+    )
+    return mu, knee, hip
+
+
+def _evaluate_pass(flight: _Flight, w: float, zeta3_star: tuple[float, float] | None) -> _Pass:
+    """Plan for theta3dot_td = w: quintics, pull-up (eqs. 22-27) and eq. (17).
+
+    ``zeta3_star``: (zeta3*, zeta3dot*) to use in eqs. (23), (25); ``None`` for the paper's
+    approximation by the uncorrected plan's theta3*, theta3dot*.
+    """
+    T = flight.T
+    prof = flight.profile
+    k = flight.constants
+    mu, knee, hip = _steer_quintics(flight, w)
+    # both joints at every node, per unit s: values and rates at the N nodes, then at the
+    # M nodes on [0, s*] and at s*
+    rows = np.array((knee, hip)) @ prof.evaluation
+    row12, row23 = rows.tolist()
+    n = prof.nodes
+    m = 2 * n + prof.star_nodes + 1  # the rates on [0, s*] start here
+    muT = mu * T
+    p3o = flight.shapes[2]
+    x12s, x23s, v12s, v23s = row12[m - 1], row23[m - 1], row12[-1], row23[-1]
+    if zeta3_star is None:
+        # eq. (16) along the uncorrected plan up to t*: theta3* (the paper's zeta3*)
+        rate = analytic.theta3_rates(
+            k, muT, row12[2 * n:m], row23[2 * n:m], row12[m:], row23[m:]
+        )
+        zeta3 = p3o + sum(map(mul, prof.star_weights, rate))  # (the last rate is at s*)
+        zeta3d = rate[-1] / T
+    else:
+        zeta3, zeta3d = zeta3_star
+    # foot pull-up, eqs. (22)-(27) with Ydot_F* = 0 and c cos(zeta3*) zeta3dot* ~ 0
+    a, b, c, height, knee_sign = flight.pullup
+    K12, K23 = pullup_gains(
+        a, b,
+        height - c * math.sin(zeta3),  # C1
+        a * (zeta3d - (v12s + v23s) / T),  # B1
+        b * (zeta3d - v23s / T),  # B2
+        zeta3, x12s, x23s, knee_sign,
+    )
+    # eq. (17) along the corrected trajectories zeta12, zeta23 (eqs. 20-21)
+    f, df = prof.f, prof.df
+    integrand = analytic.theta3_rates(
+        k, muT,
+        [x + K12 * y for x, y in zip(row12[:n], f)],  # noqa: B905 (lengths fixed by prof)
+        [x + K23 * y for x, y in zip(row23[:n], f)],  # noqa: B905
+        [x + K12 * y for x, y in zip(row12[n:2 * n], df)],  # noqa: B905
+        [x + K23 * y for x, y in zip(row23[n:2 * n], df)],  # noqa: B905
+    )
+    theta3_real = p3o + sum(map(mul, prof.weights, integrand))
+    return _Pass(
+        w, mu, theta3_real - flight.shapes[5], theta3_real, (knee, hip), (K12, K23), integrand,
+        (x12s, x23s, v12s, v23s),
+    )
+
+
+def _corrected_star(flight: _Flight, result: _Pass) -> tuple[float, float]:
+    """(zeta3*, zeta3dot*) of a pass's corrected plan (f = 1, df/dt = 0 at t*)."""
+    x12s, x23s, v12s, v23s = result.at_star
+    K12, K23 = result.gains
+    zeta3 = flight.shapes[2] + math.fsum(
+        x * y for x, y in zip(flight.profile.w_star, result.integrand, strict=True)
+    )
+    (rate,) = analytic.theta3_rates(
+        flight.constants, result.mu * flight.T, (x12s + K12,), (x23s + K23,), (v12s,), (v23s,)
+    )
+    zeta3d = rate / flight.T
+    return zeta3, zeta3d
+
+
+def _iterate(
+    flight: _Flight, settings: FlightSettings, w: float
+) -> tuple[_Pass, list[FlightPass]]:
+    """The theta3dot_td iteration (section 3.2.3): passes until converged or the limit."""
+    previous = settings.zeta3_star == Zeta3Star.PREVIOUS
+    secant = settings.update == Update.SECANT
+    limit, tol, T = settings.pass_limit, settings.tolerance, flight.T
+    history: list[FlightPass] = []
+    star: tuple[float, float] | None = None
+    w_prev = r_prev = 0.0
+    while True:
+        result = _evaluate_pass(flight, w, star)
+        residual = result.residual
+        if not math.isfinite(residual):
+            raise InfeasibleHopError(
+                f"pass {len(history) + 1}: the integrated body angle is not finite "
+                f"(theta3dot_td = {w!r} rad/s)"
+            )
+        history.append(FlightPass(w, residual, result.mu))
+        if abs(residual) < tol or len(history) >= limit:
+            break
+        if previous:
+            star = _corrected_star(flight, result)
+        if secant and len(history) > 1 and residual != r_prev:
+            w_next = w - residual * (w - w_prev) / (residual - r_prev)
+        else:
+            w_next = w - residual / T  # the paper's update
+        w_prev, r_prev, w = w, residual, w_next
+    if secant and not abs(residual) < tol:
+        raise InfeasibleHopError(
+            f"the theta3dot_td iteration did not converge in {limit} passes "
+            f"(|theta3_real - theta3_td| = {abs(residual):.3g} rad > {tol:g} rad)"
+        )
+    return result, history
+
+
+class _Extremes(NamedTuple):
+    foot_apex_time: float
+    foot_apex: float
+    foot_min_time: float
+    foot_min: float
+
+
+def _check_plan(
+    flight: _Flight,
+    result: _Pass,
+    levers: np.ndarray,
+    cog_takeoff: tuple[float, float, float],
+    ground: float,
+    settings: FlightSettings,
+    limits: JointLimits | None,
+) -> _Extremes:
+    """The final plan on the check grid: foot height, knee sign, joint limits."""
+    T = flight.T
+    m = CHECK_POINTS
+    yg_o, yd_o, g = cog_takeoff
+    numbers_in = [*result.coefficients[0], *result.coefficients[1], *result.gains,
+                  *result.integrand, flight.shapes[2], yg_o, yd_o * T, 0.5 * g * T * T]
+    rows = flight.profile.check @ np.array(numbers_in)
+    sines = np.sin(rows[: 3 * m])  # of theta1, theta2, theta3
+    sines.shape = (3, m)
+    grid = rows[3 * m:]  # Y_G, zeta12, zeta23
+    grid.shape = (3, m)
+    grid[0] -= levers @ sines  # the foot height Y_G - (eq. 2 offset)
+    lows = grid.argmin(1).tolist()
+    highs = grid.argmax(1).tolist()
+    y_foot = grid[0].tolist()
+    foot_min_time, foot_min = refine_extremum(T, y_foot, lows[0])
+    foot_apex_time, foot_apex = refine_extremum(T, y_foot, highs[0])
+    if foot_min < ground - settings.ground_tolerance:
+        raise InfeasibleHopError(
+            f"the planned foot goes {ground - foot_min:.4g} m below the ground "
+            f"(foot height {foot_min:.4f} m at t = {foot_min_time:.4f} s, ground at "
+            f"{ground:.4f} m, tolerance {settings.ground_tolerance:g} m)"
+        )
+    z12min, z23min = grid.item(1, lows[1]), grid.item(2, lows[2])
+    z12max, z23max = grid.item(1, highs[1]), grid.item(2, highs[2])
+    if (z12min if flight.pullup[4] > 0.0 else -z12max) <= 0.0:
+        raise InfeasibleHopError(
+            "the corrected knee trajectory passes through the straight leg during flight "
+            f"(zeta12 spans [{math.degrees(z12min):.2f}, {math.degrees(z12max):.2f}] deg)"
+        )
+    if limits is not None:
+        limits.check_trajectory((z12min, z12max), (z23min, z23max))
+    return _Extremes(foot_apex_time, foot_apex, foot_min_time, foot_min)
+
+
+def _resolve_foot_motion(
+    foot_motion: FootMotion | KickFactors | None,
+    default: FootMotion,
+    cog_velocity: tuple[float, float],
+    g: float,
+) -> FootMotion:
+    """The touch-down foot motion: given, from kick factors, or the default (section 4.1)."""
+    if foot_motion is None:
+        return default
+    if isinstance(foot_motion, KickFactors):
+        return FootMotion.from_kick_factors(
+            foot_motion.k1, foot_motion.k2, foot_motion.k3, foot_motion.k4, cog_velocity,
+            (0.0, -g),
+        )
+    if isinstance(foot_motion, FootMotion):
+        return foot_motion.resolved(g)
+    raise ConfigurationError(
+        f"foot_motion must be FootMotion, KickFactors or None, got {foot_motion!r}"
+    )
+
+
+def _clearance_profile(clearance: Clearance, yd_o: float, g: float, T: float) -> ClearanceProfile:
+    """The profile of the clearance time t* (midpoint, COG apex eq. (19), or a fraction)."""
+    mode = clearance.time
+    if mode is None or mode == ClearanceTime.MIDPOINT:
+        return HALF_PROFILE
+    if mode == ClearanceTime.APEX:
+        s_apex = yd_o / (g * T)  # eq. (19)
+        if not 0.0 < s_apex < 1.0:
+            raise InfeasibleHopError(
+                f"clearance at the COG apex (eq. 19): t* = {s_apex * T:.4f} s is outside "
+                f"the flight (0, {T:.4f}) s; use t* = T_fl/2"
+            )
+        return clearance_profile(s_apex)
+    return HALF_PROFILE if mode == 0.5 else fraction_profile(float(mode))
+
+
+def _end(
+    params: RobotParameters, k: analytic.MomentumConstants, shape: Shape, which: str
+) -> _End:
+    """The boundary system of eqs. (7)-(9), (4)-(6) at one end (``which``: for messages)."""
+    a, b, c = params.cog_lever_a, params.cog_lever_b, params.cog_lever_c
+    p12, p23, p3 = shape.theta12, shape.theta23, shape.theta3
+    t1, t2 = p3 - p23 - p12, p3 - p23
+    s1, c1, s2, c2, s3, c3 = (
+        math.sin(t1), math.cos(t1), math.sin(t2), math.cos(t2), math.sin(p3), math.cos(p3)
+    )
+    m1, m2, m3 = analytic.absolute_momentum_coefficients(k, p12, p23)
+    inverse = _invert3(-a * s1, -b * s2, -c * s3, a * c1, b * c2, c * c3, m1, m2, m3)
+    if inverse is None:
+        raise InfeasibleHopError(
+            f"unreachable configuration: at {which} the COG velocity and the angular "
+            "momentum do not determine the joint rates (eqs. (7)-(9) are singular)"
+        )
+    return _End(
+        inverse,
+        (a * c1, b * c2, c * c3),
+        (a * s1, b * s2, c * s3),
+        (k.e12 * math.sin(p12), k.e23 * math.sin(p23), k.e13 * math.sin(p12 + p23)),
+    )
+
+
+class FlightPlanner:
+    """Plans flights for one robot; constants are computed once and reused across plans.
+
+    Args:
+        robot_or_params: A loaded :class:`Robot` (joint limits are then checked against the
+            URDF) or bare :class:`RobotParameters` (no joint-limit check).
+    """
+
+    def __init__(self, robot_or_params: Robot | RobotParameters) -> None:
+        if isinstance(robot_or_params, Robot):
+            params = robot_or_params.params
+            self.limits: JointLimits | None = JointLimits.from_robot(robot_or_params)
+        elif isinstance(robot_or_params, RobotParameters):
+            params = robot_or_params
+            self.limits = None
+        else:
+            raise ConfigurationError(
+                "plan_flight needs a Robot or RobotParameters, "
+                f"got {type(robot_or_params).__name__}"
+            )
+        self.params = params
+        self._constants = analytic.momentum_constants(params)
+        self._levers = np.array([params.cog_lever_a, params.cog_lever_b, params.cog_lever_c])
+        self._default_motion = FootMotion.section_4_1(params.gravity)
+
+    def plan(
+        self,
+        objective: HopObjective,
+        takeoff: Shape,
+        touchdown: Shape,
+        foot_motion: FootMotion | KickFactors | None = None,
+        clearance: Clearance | None = None,
+        settings: FlightSettings | None = None,
+        takeoff_foot: tuple[float, float] = (0.0, 0.0),
+        theta3dot_td_guess: float | None = None,
+    ) -> FlightPlan:
+        """Plan one flight; see :func:`plan_flight`."""
+        clearance, settings, (x0, y0) = self._checked_inputs(
+            objective, takeoff, touchdown, clearance, settings, takeoff_foot
+        )
+        params, g = self.params, self.params.gravity
+        nu = objective.velocity
+        start = _end(params, self._constants, takeoff, "take-off")
+        end = _end(params, self._constants, touchdown, "touch-down")
+        # eqs. (1)-(2): G at take-off and touch-down, the foothold (x0 + lambda, y0 + delta)
+        dx_o, dy_o = sum(start.lc), sum(start.ls)
+        dx_d, dy_d = sum(end.lc), sum(end.ls)
+        xg_o, yg_o = x0 + dx_o, y0 + dy_o
+        yf_d = y0 + objective.step_height
+        xg_d, yg_d = x0 + objective.step_length + dx_d, yf_d + dy_d
+        if xg_d <= xg_o:
+            raise InfeasibleHopError(
+                f"the touch-down COG (X_G = {xg_d:.4f} m) is not ahead of the take-off COG "
+                f"(X_G = {xg_o:.4f} m): with nu > 0 the flight time (12) would be "
+                f"non-positive; lengthen the step or change the shapes"
+            )
+        T = (xg_d - xg_o) / nu  # eq. (12)
+        yd_o = (yg_d - yg_o) / T + 0.5 * g * T  # eq. (13)
+        yd_d = yd_o - g * T  # eq. (8) at touch-down
+        hop_height = yd_o * yd_o / (2.0 * g) if yd_o > 0.0 else 0.0  # eq. (14)
+        motion = _resolve_foot_motion(foot_motion, self._default_motion, (nu, yd_d), g)
+        prof = _clearance_profile(clearance, yd_o, g, T)
+        t_star = prof.s_star * T
+        y_target = y0 + clearance.foot_height
+        flight = self._flight(
+            T, (start, end), takeoff, touchdown, motion, prof,
+            (nu, yd_o, yd_d),
+            yg_o + yd_o * t_star - 0.5 * g * t_star * t_star - y_target,  # eq. (23): Y_G(t*)
+        )
+        w = (touchdown.theta3 - takeoff.theta3) / T  # eq. (15)
+        if theta3dot_td_guess is not None:
+            if not math.isfinite(theta3dot_td_guess):
+                raise ConfigurationError(
+                    f"theta3dot_td_guess must be finite, got {theta3dot_td_guess!r}"
+                )
+            w = float(theta3dot_td_guess)
+        result, history = _iterate(flight, settings, w)
+        extremes = _check_plan(
+            flight, result, self._levers, (yg_o, yd_o, g), min(y0, yf_d), settings, self.limits
+        )
+        return FlightPlan(
+            objective=objective,
+            takeoff_shape=takeoff,
+            touchdown_shape=touchdown,
+            takeoff_foot=(x0, y0),
+            foot_motion=motion,
+            T_fl=T,
+            Ydot_G_to=yd_o,
+            hop_height=hop_height,
+            mu_G=result.mu,
+            theta3dot_td=result.w,
+            K12=result.gains[0],
+            K23=result.gains[1],
+            t_star=t_star,
+            foot_target=y_target,
+            theta3_touchdown_real=result.theta3_real,
+            residual=result.residual,
+            passes=len(history),
+            converged=abs(result.residual) < settings.tolerance,
+            history=tuple(history),
+            foot_apex=extremes.foot_apex,
+            foot_apex_time=extremes.foot_apex_time,
+            foot_min=extremes.foot_min,
+            foot_min_time=extremes.foot_min_time,
+            theta12_polynomial=QuinticPolynomial(T, result.coefficients[0]),
+            theta23_polynomial=QuinticPolynomial(T, result.coefficients[1]),
+            params=params,
+            cog_takeoff=(xg_o, yg_o),
+        )
+
+    def _checked_inputs(
+        self,
+        objective: HopObjective,
+        takeoff: Shape,
+        touchdown: Shape,
+        clearance: Clearance | None,
+        settings: FlightSettings | None,
+        takeoff_foot: tuple[float, float],
+    ) -> tuple[Clearance, FlightSettings, tuple[float, float]]:
+        """Types, the take-off foot, the knee's bend and the shapes' joint limits."""
+        if not isinstance(objective, HopObjective):
+            raise ConfigurationError(f"objective must be a HopObjective, got {objective!r}")
+        if not isinstance(takeoff, Shape) or not isinstance(touchdown, Shape):
+            raise ConfigurationError("takeoff and touchdown must be Shape instances")
+        clearance = _DEFAULT_CLEARANCE if clearance is None else clearance
+        settings = _DEFAULT_SETTINGS if settings is None else settings
+        if not isinstance(clearance, Clearance) or not isinstance(settings, FlightSettings):
+            raise ConfigurationError(
+                "clearance must be a Clearance and settings a FlightSettings (or None)"
+            )
+        try:
+            x0, y0 = (float(v) for v in takeoff_foot)
+        except (TypeError, ValueError):
+            raise ConfigurationError(
+                f"takeoff_foot must be two numbers (x0, y0) [m], got {takeoff_foot!r}"
+            ) from None
+        if not (math.isfinite(x0) and math.isfinite(y0)):
+            raise ConfigurationError(f"takeoff_foot must be finite, got {takeoff_foot!r}")
+        if self.limits is not None:
+            self.limits.check_shape("take-off", takeoff)
+            self.limits.check_shape("touch-down", touchdown)
+        if takeoff.theta12 * touchdown.theta12 <= 0.0:
+            raise InfeasibleHopError(
+                f"unreachable configuration: the knee must bend the same way at take-off "
+                f"({math.degrees(takeoff.theta12):.2f} deg) and touch-down "
+                f"({math.degrees(touchdown.theta12):.2f} deg), and not be straight"
+            )
+        return clearance, settings, (x0, y0)
+
+    def _flight(
+        self,
+        T: float,
+        ends: tuple[_End, _End],
+        takeoff: Shape,
+        touchdown: Shape,
+        motion: FootMotion,
+        profile: ClearanceProfile,
+        cog_rates: tuple[float, float, float],
+        height_at_star: float,
+    ) -> _Flight:
+        """The per-plan constants: both boundary systems and the touch-down rates' map."""
+        params, k = self.params, self._constants
+        a, b, c = params.cog_lever_a, params.cog_lever_b, params.cog_lever_c
+        nu, yd_o, yd_d = cog_rates
+        start, end = ends
+        io = start.inverse
+        # take-off rates, eqs. (7)-(9) at t = 0 with a zero foot velocity: u = base + mu * col
+        takeoff_rates = (
+            io[0] * nu + io[1] * yd_o, io[3] * nu + io[4] * yd_o, io[6] * nu + io[7] * yd_o,
+            io[2], io[5], io[8],
+        )
+        # touch-down rates, eqs. (7)-(8) at T for u1, u2 given u3 = theta3dot_td: affine in it
+        p12d, p23d, p3d = touchdown.theta12, touchdown.theta23, touchdown.theta3
+        det_d = a * b * math.sin(p12d)  # zero for a straight knee
+        if abs(det_d) < 1e-9 * a * b:
+            raise InfeasibleHopError(
+                "unreachable configuration: with the knee straight or folded flat at touch-down "
+                f"(theta12 = {math.degrees(p12d):.2f} deg) eqs. (7)-(8) do not fix the leg rates"
+            )
+        t1d, t2d = p3d - p23d - p12d, p3d - p23d
+        c1d, s1d, c2d, s2d = end.lc[0] / a, end.ls[0] / a, end.lc[1] / b, end.ls[1] / b
+        rx, ry = nu - motion.xdot, yd_d - motion.ydot
+        u1d0 = b * (c2d * rx + s2d * ry) / det_d
+        u1dw = b * c * math.sin(p3d - t2d) / det_d
+        u2d0 = -a * (c1d * rx + s1d * ry) / det_d
+        u2dw = -a * c * math.sin(p3d - t1d) / det_d
+        m1d, m2d, m3d = analytic.absolute_momentum_coefficients(k, p12d, p23d)
+        touchdown_rates = (
+            u1d0, u1dw, u2d0, u2dw,
+            m1d * u1d0 + m2d * u2d0,  # eq. (9) at touch-down
+            m1d * u1dw + m2d * u2dw + m3d,
+        )
+        knee_sign = 1.0 if takeoff.theta12 > 0.0 else -1.0
+        g = params.gravity
+        forcing = ((0.0, -g), (-motion.xddot, -g - motion.yddot))  # the take-off foot rests
+        return _Flight(
+            T, start, end, forcing,
+            (takeoff.theta12, takeoff.theta23, takeoff.theta3, p12d, p23d, p3d),
+            takeoff_rates, touchdown_rates, (a, b, c, height_at_star, knee_sign), k, profile,
+        )
+
