@@ -27,7 +27,6 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
-import pinocchio as pin
 
 from pinhop.control.interface import (
     CommandSchedule,
@@ -41,19 +40,15 @@ from pinhop.errors import ConfigurationError, InfeasibleHopError
 from pinhop.model.analytic import chain_inverse_dynamics
 from pinhop.model.robot import Robot
 from pinhop.planning.flight import FlightPlan, FlightSettings, HopObjective, plan_flight
-from pinhop.planning.impact import (
-    ImpactMethod,
-    compute_impact,
-    post_impact_acceleration,
-    touchdown_torques,
-)
+from pinhop.planning.impact import ImpactMethod
 from pinhop.planning.sequence import HopSpec
-from pinhop.planning.stance import StancePlan, plan_stance, stance_time
+from pinhop.planning.stance import StancePlan
+from pinhop.planning.touchdown import plan_touchdown
 
 FLIGHT, STANCE = 0, 1
 
 #: Impact models the controller can use to predict the post-impact state.
-IMPACT_METHODS = ("newton-euler", "kkt-2d", "proximal-3d")
+IMPACT_METHODS = tuple(m.value for m in ImpactMethod)
 
 #: Largest correction the foothold loop may add to a commanded step length [m]
 #: (anti-windup: it is meant to trim biases of a few millimetres).
@@ -154,7 +149,7 @@ class ControllerSettings:
     truncate_ankle: bool = True
     zmp_margin: float = 0.95
     min_flight_fraction: float = 0.5
-    impact_method: ImpactMethod = "newton-euler"
+    impact_method: ImpactMethod | str = ImpactMethod.NEWTON_EULER
     flight_settings: FlightSettings | None = None
     touchdown_clearance: float = 3e-4
     foothold_feedback: float = 0.7
@@ -170,10 +165,9 @@ class ControllerSettings:
             raise ConfigurationError(
                 f"touchdown_clearance must be in [0, 0.01) m, got {self.touchdown_clearance}"
             )
-        if self.impact_method not in IMPACT_METHODS:
-            raise ConfigurationError(
-                f"impact_method must be one of {IMPACT_METHODS}, got {self.impact_method!r}"
-            )
+        object.__setattr__(
+            self, "impact_method", ImpactMethod.parse(self.impact_method, "impact_method")
+        )
         if not (math.isfinite(self.reference_step) and 0.0 < self.reference_step <= 0.02):
             raise ConfigurationError(
                 f"reference_step must be in (0, 0.02] s, got {self.reference_step}"
@@ -400,30 +394,25 @@ class HoppingController:
             return
         # the foot is on the ground: plan from where it is, with its velocity removed
         q[0], q[1] = foot
-        impact = compute_impact(
-            self.robot, q, v, self.settings.impact_method, require_compression=False
-        )
-        record.predicted_v_plus = impact.v_plus
-        q_td, v_td, a_td = record.flight.touchdown_state_q_v_a()
-        tau_td = touchdown_torques(self.robot, q_td, v_td, a_td)
-        a_plus = post_impact_acceleration(self.robot, q, impact.v_plus, tau_td)
         nxt = self._plan_flight(spec, foot)
-        takeoff = nxt.takeoff_state_q_v_a()
-        pin.centerOfMass(self.robot.model, self._data, q)
-        x_cog_td = float(self._data.com[0][0])
-        pin.centerOfMass(self.robot.model, self._data, takeoff[0])
-        x_cog_to = float(self._data.com[0][0])
-        duration = stance_time(  # eq. (28)
-            x_cog_td, x_cog_to, record.objective.velocity, spec.objective.velocity
-        )
+        held = None
+        if self.settings.gains.feedforward and self._refs is not None:
+            # the flight's last feed-forward is the touch-down inverse dynamics already
+            held = np.zeros(self.robot.model.nv)
+            held[3:] = self._refs.tau_ff[-1, 1:]
         try:
-            stance = plan_stance(self.robot, (q, impact.v_plus, a_plus), takeoff, duration)
+            touchdown = plan_touchdown(
+                self.robot, q, v, record.flight, nxt, impact_method=self.settings.impact_method,
+                require_compression=False, held_torques=held,
+            )
         except InfeasibleHopError as exc:
             raise InfeasibleHopError(f"stance after hop {record.index}: {exc}") from exc
-        record.stance = stance
+        record.predicted_v_plus = touchdown.impact.v_plus
+        record.stance = touchdown.stance
         self._next_flight = nxt
         self._next_spec = spec
-        self._refs = self._stance_references(stance)
+        assert touchdown.stance is not None
+        self._refs = self._stance_references(touchdown.stance)
 
     # -- Controller protocol ---------------------------------------------------------------
 

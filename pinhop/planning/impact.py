@@ -39,9 +39,16 @@ from pinhop.errors import ConfigurationError, ContactError
 from pinhop.model.coordinates import check_configuration, paper_to_v, q_to_paper, v_to_paper
 from pinhop.model.dynamics import point_jacobian
 from pinhop.model.robot import Robot
+from pinhop.options import Option
 from pinhop.planning.stance import ankle_contact_3d, checked_state, stance_forward_dynamics
 
-ImpactMethod = Literal["newton-euler", "kkt-2d", "proximal-3d"]
+
+class ImpactMethod(Option):
+    """The impact models (see the module docstring); the plain strings are accepted too."""
+
+    NEWTON_EULER = "newton-euler"
+    KKT_2D = "kkt-2d"
+    PROXIMAL_3D = "proximal-3d"
 
 #: Regularisation of the 3-D proximal contact; the error it causes scales with it.
 DEFAULT_PROXIMAL_MU = 1e-12
@@ -343,7 +350,7 @@ def compute_impact(
     robot: Robot,
     q: np.ndarray,
     v_minus: np.ndarray,
-    method: ImpactMethod = "newton-euler",
+    method: ImpactMethod | str = ImpactMethod.NEWTON_EULER,
     require_compression: bool = True,
 ) -> ImpactResult:
     """The touch-down impact by the chosen method (see the module docstring).
@@ -358,13 +365,10 @@ def compute_impact(
     Returns:
         The impact result.
     """
-    if method == "newton-euler":
+    method = ImpactMethod.parse(method, "impact method")
+    if method == ImpactMethod.NEWTON_EULER:
         return impact_newton_euler(robot, q, v_minus, require_compression)
-    if method in ("kkt-2d", "proximal-3d"):
-        return impact_pinocchio(robot, q, v_minus, method, require_compression)
-    raise ConfigurationError(
-        f"impact method must be 'newton-euler', 'kkt-2d' or 'proximal-3d', got {method!r}"
-    )
+    return impact_pinocchio(robot, q, v_minus, method.value, require_compression)  # type: ignore[arg-type]
 
 
 def touchdown_torques(

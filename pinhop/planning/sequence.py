@@ -20,8 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from pinhop.errors import ConfigurationError, InfeasibleHopError
-from pinhop.model.analytic import cog_position
-from pinhop.model.coordinates import Shape, q_to_paper
+from pinhop.model.coordinates import Shape
 from pinhop.model.robot import Robot
 from pinhop.planning.flight import (
     Clearance,
@@ -32,20 +31,15 @@ from pinhop.planning.flight import (
     KickFactors,
     plan_flight,
 )
-from pinhop.planning.impact import (
-    ImpactMethod,
-    ImpactResult,
-    compute_impact,
-    post_impact_acceleration,
-    touchdown_torques,
-)
+from pinhop.planning.impact import ImpactMethod, ImpactResult
 from pinhop.planning.limits import (
     DEFAULT_FRICTION,
     ActuatorLimits,
     LimitReport,
     check_stance_limits,
 )
-from pinhop.planning.stance import StancePlan, plan_stance, stance_time
+from pinhop.planning.stance import StancePlan
+from pinhop.planning.touchdown import plan_touchdown
 
 #: Largest tolerated distance between where the foot lands and the nominal foothold [m].
 FOOTHOLD_TOLERANCE = 1e-4
@@ -104,20 +98,12 @@ class PlannedHop:
     limits: LimitReport | None
 
 
-def _cog_x(robot: Robot, q: np.ndarray) -> float:
-    pose = q_to_paper(q)
-    x, _ = cog_position(
-        robot.params, pose.x_foot, pose.y_foot, pose.theta12, pose.theta23, pose.theta3
-    )
-    return float(x)
-
-
 def plan_hops(
     robot: Robot,
     hops: list[HopSpec],
     takeoff_foot: tuple[float, float] = (0.0, 0.0),
     settings: FlightSettings | None = None,
-    impact_method: ImpactMethod = "newton-euler",
+    impact_method: ImpactMethod | str = ImpactMethod.NEWTON_EULER,
     ankle_torque: float = 0.0,
     check_limits: bool = True,
     actuator_limits: ActuatorLimits | None = None,
@@ -185,26 +171,18 @@ def plan_hops(
 
     planned = []
     for k, (spec, flight) in enumerate(zip(hops, flights, strict=True)):
-        q_td, v_td, a_td = flight.touchdown_state_q_v_a()
-        impact = compute_impact(robot, q_td, v_td, impact_method)
-        tau = touchdown_torques(robot, q_td, v_td, a_td, ankle_torque)
-        a_plus = post_impact_acceleration(robot, q_td, impact.v_plus, tau)
-        stance = duration = report = None
-        if k + 1 < len(hops):
-            nxt = flights[k + 1]
-            takeoff = nxt.takeoff_state_q_v_a()
-            duration = stance_time(  # eq. (28)
-                _cog_x(robot, q_td),
-                _cog_x(robot, takeoff[0]),
-                spec.objective.velocity,
-                hops[k + 1].objective.velocity,
+        q_td, v_td, _ = flight.touchdown_state_q_v_a()
+        nxt = flights[k + 1] if k + 1 < len(hops) else None
+        try:
+            touchdown = plan_touchdown(
+                robot, q_td, v_td, flight, nxt, impact_method=impact_method,
+                ankle_torque=ankle_torque,
             )
-            try:
-                stance = plan_stance(robot, (q_td, impact.v_plus, a_plus), takeoff, duration)
-            except InfeasibleHopError as exc:
-                raise InfeasibleHopError(f"stance after hop {k}: {exc}") from exc
-            if check_limits:
-                report = check_stance_limits(robot, stance, actuator_limits, friction)
+        except InfeasibleHopError as exc:
+            raise InfeasibleHopError(f"stance after hop {k}: {exc}") from exc
+        report = None
+        if check_limits and touchdown.stance is not None:
+            report = check_stance_limits(robot, touchdown.stance, actuator_limits, friction)
         planned.append(
             PlannedHop(
                 index=k,
@@ -213,11 +191,11 @@ def plan_hops(
                 foothold=landings[k],
                 foothold_error=errors[k],
                 flight=flight,
-                impact=impact,
-                touchdown_torques=tau,
-                post_impact_acceleration=a_plus,
-                stance=stance,
-                stance_time=duration,
+                impact=touchdown.impact,
+                touchdown_torques=touchdown.held_torques,
+                post_impact_acceleration=touchdown.post_impact_acceleration,
+                stance=touchdown.stance,
+                stance_time=touchdown.stance_time,
                 limits=report,
             )
         )

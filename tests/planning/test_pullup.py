@@ -18,8 +18,8 @@ from pinhop.planning.flight import (
     plan_flight,
 )
 from pinhop.planning.pullup import (
-    correction_profiles,
     correction_profile,
+    correction_profiles,
     pullup_candidates,
     pullup_gains,
 )

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import warnings
 from dataclasses import dataclass
@@ -361,8 +362,17 @@ class FlightPlan:
         return q, v, a
 
     def takeoff_state_q_v_a(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Pinocchio (q, v, a) at take-off: foot fixed (zero velocity and acceleration)."""
-        return self._q_v_a(self.takeoff)
+        """Pinocchio (q, v, a) at take-off: foot fixed (zero velocity and acceleration).
+
+        The foot's velocity and acceleration are zero by construction (eqs. (7)-(9) and
+        (4)-(6) at t = 0); they are set to exact zeros rather than to the ~1e-16 m/s that
+        G's velocity minus eqs. (1)-(2)'s rate leaves, which would otherwise decide whether
+        a simulator starts the foot pressing on or lifting off the ground.
+        """
+        b = self.takeoff
+        return self._q_v_a(dataclasses.replace(
+            b, foot_velocity=(0.0, 0.0), foot_acceleration=(0.0, 0.0)
+        ))
 
     def touchdown_state_q_v_a(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Pinocchio (q, v, a) just before touch-down, as the plan reaches it."""

@@ -1,0 +1,111 @@
+"""The touch-down pipeline: impact -> held torques -> eq. (28) -> stance (sections 3.3-3.4).
+
+One function, :func:`plan_touchdown`, used by the hop sequencer (on the planned touch-down
+state) and by the hopping controller (on the measured one, the foot put on its foothold):
+
+1. the impact (section 3.3) gives the post-impact velocity;
+2. the torques are held at their touch-down values (the flight's last inverse dynamics, plus
+   the chosen ankle torque), which with the foot fixed gives the post-impact accelerations
+   (docs/ERRATA.md, "Initial stance accelerations");
+3. eq. (28) gives the stance time from the COG positions at touch-down and at the next
+   take-off and the two flights' velocities;
+4. the stance quintics join the post-impact state to the next flight's take-off state.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from pinhop.model.analytic import cog_position
+from pinhop.model.coordinates import q_to_paper
+from pinhop.model.robot import Robot, RobotParameters
+from pinhop.planning.flight import FlightPlan
+from pinhop.planning.impact import (
+    ImpactMethod,
+    ImpactResult,
+    compute_impact,
+    post_impact_acceleration,
+    touchdown_torques,
+)
+from pinhop.planning.stance import StancePlan, plan_stance, stance_time
+
+
+@dataclass(frozen=True)
+class Touchdown:
+    """What happens at one touch-down and the stance that follows it.
+
+    Attributes:
+        impact: The impact (post-impact velocity, percussions).
+        held_torques: Generalized forces held at impact ``(0, 0, tau_A, knee, hip)`` [N m].
+        post_impact_acceleration: Pinocchio acceleration right after impact.
+        stance_time: T_st from eq. (28) [s]; ``None`` without a next flight.
+        stance: Stance to the next flight's take-off; ``None`` without a next flight.
+    """
+
+    impact: ImpactResult
+    held_torques: np.ndarray
+    post_impact_acceleration: np.ndarray
+    stance_time: float | None
+    stance: StancePlan | None
+
+
+def cog_x(params: RobotParameters, q: np.ndarray) -> float:
+    """X_G of a Pinocchio configuration, eq. (1) [m]."""
+    pose = q_to_paper(q)
+    x, _ = cog_position(params, pose.x_foot, pose.y_foot, pose.theta12, pose.theta23,
+                        pose.theta3)
+    return float(x)
+
+
+def plan_touchdown(
+    robot: Robot,
+    q: np.ndarray,
+    v: np.ndarray,
+    flight: FlightPlan,
+    next_flight: FlightPlan | None = None,
+    *,
+    impact_method: ImpactMethod | str = ImpactMethod.NEWTON_EULER,
+    ankle_torque: float = 0.0,
+    require_compression: bool = True,
+    held_torques: np.ndarray | None = None,
+) -> Touchdown:
+    """Impact, held torques, post-impact accelerations and the stance to ``next_flight``.
+
+    Args:
+        robot: The robot.
+        q: Configuration at touch-down, the foot on its foothold.
+        v: Velocity just before the impact.
+        flight: The flight that ends here (its touch-down state gives the held torques).
+        next_flight: The flight the stance leads to; ``None``: no stance (the last hop).
+        impact_method: The impact model.
+        ankle_torque: Ankle torque held after impact [N m] (the ankle is idle in flight).
+        require_compression: Raise :class:`~pinhop.errors.ContactError` unless the ground
+            pushes (P_F^y > 0).
+        held_torques: The held generalized forces if the caller has them already (a
+            controller's last flight feed-forward, the same inverse dynamics); ``None``:
+            computed from ``flight``'s touch-down state and ``ankle_torque``.
+
+    Returns:
+        The :class:`Touchdown`.
+
+    Raises:
+        InfeasibleHopError: T_st <= 0 or the stance cannot reach the next take-off.
+        ContactError: ``require_compression`` and the ground would have to pull.
+    """
+    impact = compute_impact(robot, q, v, impact_method, require_compression)
+    if held_torques is None:
+        held_torques = touchdown_torques(robot, *flight.touchdown_state_q_v_a(), ankle_torque)
+    a_plus = post_impact_acceleration(robot, q, impact.v_plus, held_torques)
+    if next_flight is None:
+        return Touchdown(impact, held_torques, a_plus, None, None)
+    takeoff = next_flight.takeoff_state_q_v_a()
+    duration = stance_time(  # eq. (28)
+        cog_x(robot.params, q),
+        cog_x(robot.params, takeoff[0]),
+        flight.objective.velocity,
+        next_flight.objective.velocity,
+    )
+    stance = plan_stance(robot, (q, impact.v_plus, a_plus), takeoff, duration)
+    return Touchdown(impact, held_torques, a_plus, duration, stance)
