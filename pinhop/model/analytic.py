@@ -206,21 +206,47 @@ def theta3_rates(
     theta23: Sequence[float],
     theta12dot: Sequence[float],
     theta23dot: Sequence[float],
+    correction: tuple[float, float, Sequence[float], Sequence[float]] | None = None,
 ) -> list[float]:
     """Eq. (16) at a few states given as lists of floats (``math``, no numpy) [rad/s].
 
     :func:`theta3_rate_of` for the flight planner's hot path, where the arrays are a dozen
     long and numpy's per-call cost exceeds the arithmetic; a test holds the two equal. In
     normalised time pass ``mu_G T`` and s-derivatives (the result is then dtheta3/ds).
+
+    Args:
+        k: The constants of eq. (3).
+        mu_G: Angular momentum about the COG [kg m^2/s].
+        theta12: Knee angles [rad].
+        theta23: Hip angles [rad].
+        theta12dot: Knee rates [rad/s].
+        theta23dot: Hip rates [rad/s].
+        correction: ``(K12, K23, f, fdot)``: evaluate along the corrected angles of eqs.
+            (20)-(21), ``zeta_ij = theta_ij + K_ij f`` with rates ``theta_ijdot + K_ij fdot``
+            (``f``, ``fdot`` at the same states).
     """
     cos = math.cos
     d1, e12, e13, e23 = k.d1, k.e12, k.e13, k.e23
     d23 = d1 + k.d2
     d3 = d23 + k.d3
     # A12 = d1 + pp + rr, A23 = d1 + d2 + ss + pp, A3 = d1 + d2 + d3 + 2 ss (eq. 3)
+    if correction is None:
+        return [
+            (mu_G + (d23 + ss + pp) * v23 + (d1 + pp + rr) * v12) / (d3 + ss + ss)
+            for z12, z23, v12, v23 in zip(theta12, theta23, theta12dot, theta23dot)  # noqa: B905
+            for pp in (e12 * cos(z12),)
+            for rr in (e13 * cos(z12 + z23),)
+            for ss in (pp + e23 * cos(z23) + rr,)
+        ]
+    K12, K23, f, fdot = correction
     return [
-        (mu_G + (d23 + ss + pp) * v23 + (d1 + pp + rr) * v12) / (d3 + ss + ss)
-        for z12, z23, v12, v23 in zip(theta12, theta23, theta12dot, theta23dot, strict=True)
+        (mu_G + (d23 + ss + pp) * (v23 + K23 * fd) + (d1 + pp + rr) * (v12 + K12 * fd))
+        / (d3 + ss + ss)
+        for x12, x23, v12, v23, fi, fd in zip(  # noqa: B905
+            theta12, theta23, theta12dot, theta23dot, f, fdot
+        )
+        for z12 in (x12 + K12 * fi,)
+        for z23 in (x23 + K23 * fi,)
         for pp in (e12 * cos(z12),)
         for rr in (e13 * cos(z12 + z23),)
         for ss in (pp + e23 * cos(z23) + rr,)

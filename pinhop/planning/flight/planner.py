@@ -228,13 +228,9 @@ def _evaluate_pass(flight: _Flight, w: float, zeta3_star: tuple[float, float] | 
         zeta3, x12s, x23s, knee_sign,
     )
     # eq. (17) along the corrected trajectories zeta12, zeta23 (eqs. 20-21)
-    f, df = prof.f, prof.df
     integrand = analytic.theta3_rates(
-        k, muT,
-        [x + K12 * y for x, y in zip(row12[:n], f)],  # noqa: B905 (lengths fixed by prof)
-        [x + K23 * y for x, y in zip(row23[:n], f)],  # noqa: B905
-        [x + K12 * y for x, y in zip(row12[n:2 * n], df)],  # noqa: B905
-        [x + K23 * y for x, y in zip(row23[n:2 * n], df)],  # noqa: B905
+        k, muT, row12[:n], row23[:n], row12[n:2 * n], row23[n:2 * n],
+        (K12, K23, prof.f, prof.df),
     )
     theta3_real = p3o + sum(map(mul, prof.weights, integrand))
     return _Pass(
