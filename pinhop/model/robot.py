@@ -7,6 +7,7 @@ never typed in a second time.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
 from functools import cached_property
@@ -135,7 +136,7 @@ class RobotParameters:
         return "\n".join(rows)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class Robot:
     """The loaded robot: Pinocchio model, geometry and the paper's parameters.
 
@@ -145,19 +146,44 @@ class Robot:
     the lower-leg frame (Pinocchio's convention for the planar joint). Use
     :mod:`pinhop.model.coordinates` to convert from and to the paper's coordinates.
 
+    One source of truth: :attr:`params` follows the model. The links' lengths, masses,
+    inertias and COM ratios are read from the URDF at load; gravity is read from
+    ``model.gravity`` at every access, so after ``robot.model.gravity`` changes the planners
+    (which key their caches on the parameters) use the new g. Robots compare by identity.
+
     Attributes:
         model: Pinocchio model, gravity along -Y.
         visual_model: Pinocchio geometry model of the visual shapes.
-        params: The paper's parameters read from ``model``.
+        loaded_params: The parameters read from the URDF at load (with the load's gravity).
         urdf: Path of the URDF loaded.
         frame_ids: Frame indices by name (ankle = "foot", "toe", "heel", links, "body_top").
     """
 
     model: pin.Model
     visual_model: pin.GeometryModel
-    params: RobotParameters
+    loaded_params: RobotParameters
     urdf: Path
     frame_ids: dict[str, int] = field(default_factory=dict)
+
+    @property
+    def params(self) -> RobotParameters:
+        """The paper's parameters, with the gravity the model has now.
+
+        Raises:
+            ModelError: ``model.gravity`` no longer points along -Y (the paper's model).
+        """
+        current = self.__dict__.get("_params", self.loaded_params)
+        gx, gy, gz = self.model.gravity.linear.tolist()
+        if -gy == current.gravity and gx == 0.0 and gz == 0.0:
+            return current
+        if not (gx == 0.0 and gz == 0.0 and math.isfinite(gy) and gy < 0.0):
+            raise ModelError(
+                f"robot.model.gravity must point along -Y with a finite magnitude, got "
+                f"({gx}, {gy}, {gz}) m/s^2"
+            )
+        current = dataclasses.replace(current, gravity=-gy)
+        self.__dict__["_params"] = current  # derived data, not a field (the robot is frozen)
+        return current
 
     @property
     def ankle_frame(self) -> int:
@@ -287,5 +313,6 @@ def load_robot(urdf: str | Path | None = None, gravity: float = STANDARD_GRAVITY
         gravity=gravity,
     )
     return Robot(
-        model=model, visual_model=visual_model, params=params, urdf=path, frame_ids=frame_ids
+        model=model, visual_model=visual_model, loaded_params=params, urdf=path,
+        frame_ids=frame_ids,
     )

@@ -206,3 +206,58 @@ def test_theta3_rate_eq_16(robot: Robot, batch: Batch) -> None:
     printed = analytic.theta3_rate_as_printed(robot.params, batch.mu_G, t12, t23, t12d, t23d)
     error = np.abs(printed - t3d).max()
     assert error > 0.1, f"printed eq. (16) is off by only {error:.3g} rad/s"
+
+
+def test_chain_inverse_dynamics_is_rnea(robot: Robot, paper_states: list) -> None:
+    """Newton-Euler of the planar chain, vectorised, equals Pinocchio's RNEA (ankle, knee,
+    hip rows) on every random state, the foot accelerating; and on all states at once."""
+    model, data = robot.model, robot.create_data()
+    reference = np.array([pin.rnea(model, data, s.q, s.v, s.a)[2:5] for s in paper_states])
+    p = np.array([s.p for s in paper_states])
+    pd = np.array([s.pdot for s in paper_states])
+    pdd = np.array([s.pddot for s in paper_states])
+    got = np.array(analytic.chain_inverse_dynamics(
+        robot.params, (p[:, 2], p[:, 3], p[:, 4]), (pd[:, 2], pd[:, 3], pd[:, 4]),
+        (pdd[:, 2], pdd[:, 3], pdd[:, 4]), (pdd[:, 0], pdd[:, 1]),
+    )).T
+    assert_batch_close(got, reference, RTOL, "chain_inverse_dynamics vs rnea")
+    one = analytic.chain_inverse_dynamics(
+        robot.params, tuple(p[0, 2:]), tuple(pd[0, 2:]), tuple(pdd[0, 2:]), tuple(pdd[0, :2])
+    )
+    np.testing.assert_allclose(one, reference[0], rtol=0, atol=1e-10 * np.abs(reference).max())
+
+
+def test_theta3_rates_on_lists_equal_the_vectorised_form(robot: Robot, paper_states: list) -> None:
+    k = analytic.momentum_constants(robot.params)
+    p = np.array([s.p for s in paper_states])
+    pd = np.array([s.pdot for s in paper_states])
+    mu = 0.3
+    vectorised = analytic.theta3_rate(robot.params, mu, p[:, 2], p[:, 3], pd[:, 2], pd[:, 3])
+    lists = analytic.theta3_rates(k, mu, *(a.tolist() for a in (p[:, 2], p[:, 3], pd[:, 2],
+                                                                 pd[:, 3])))
+    np.testing.assert_allclose(lists, vectorised, rtol=1e-14, atol=1e-14)
+    # the corrected form is the plain form on the corrected angles (eqs. 20-21)
+    f = np.linspace(0.0, 1.0, len(p))
+    fd = np.linspace(-2.0, 2.0, len(p))
+    corrected = analytic.theta3_rates(
+        k, mu, p[:, 2].tolist(), p[:, 3].tolist(), pd[:, 2].tolist(), pd[:, 3].tolist(),
+        (0.2, -0.3, f.tolist(), fd.tolist()),
+    )
+    plain = analytic.theta3_rate(
+        robot.params, mu, p[:, 2] + 0.2 * f, p[:, 3] - 0.3 * f, pd[:, 2] + 0.2 * fd,
+        pd[:, 3] - 0.3 * fd,
+    )
+    np.testing.assert_allclose(corrected, plain, rtol=1e-13, atol=1e-13)
+
+
+def test_absolute_momentum_coefficients_give_eq_3(robot: Robot, batch: Batch) -> None:
+    """mu_G = m1 theta1dot + m2 theta2dot + m3 theta3dot equals Pinocchio's momentum."""
+    k = analytic.momentum_constants(robot.params)
+    got = []
+    for p, pd in zip(batch.p, batch.pdot, strict=True):
+        m1, m2, m3 = analytic.absolute_momentum_coefficients(k, p[2], p[3])
+        w3 = pd[4]
+        w2 = w3 - pd[3]
+        w1 = w2 - pd[2]
+        got.append(m1 * w1 + m2 * w2 + m3 * w3)
+    assert_batch_close(np.array(got), batch.mu_G, RTOL, "eq. (3) in absolute rates")

@@ -630,3 +630,24 @@ def test_early_clearance_time_drives_the_foot_into_the_ground(robot):
     # with t* far from T_fl/2 the linear factor of f(t) swings the correction negative late in
     # the flight: the planner reports it instead of returning a colliding plan
     _raises(robot, "below the ground", clearance=Clearance(0.05, 0.3))
+
+
+def test_grid_samples_equal_the_trajectories(converged_plan):
+    """FlightPlan.sample (the controller's one pass) agrees with the single evaluations:
+    the angles exactly, theta3 integrated piecewise to round-off."""
+    plan = converged_plan
+    t = np.linspace(0.0, plan.T_fl, 101)
+    sampled = plan.sample(t)
+    for d in (0, 1, 2):
+        z12, z23 = plan.knee_hip_angles(t, d)
+        rows = sampled.angles[d]
+        np.testing.assert_allclose(rows[0], z12, rtol=0, atol=1e-14, err_msg=f"zeta12 ({d})")
+        np.testing.assert_allclose(rows[1], z23, rtol=0, atol=1e-14, err_msg=f"zeta23 ({d})")
+        # theta3 from 24-node rules on [0, t] vs 4-node pieces summed: both ~1e-13 rad
+        np.testing.assert_allclose(rows[2], plan.theta3(t, d), rtol=0, atol=1e-12,
+                                   err_msg=f"theta3 ({d})")
+    ax, ay = plan.foot(t, 2)
+    np.testing.assert_allclose(sampled.foot_acceleration[0], ax, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(sampled.foot_acceleration[1], ay, rtol=0, atol=1e-9)
+    with pytest.raises(ConfigurationError, match="ascending"):
+        plan.sample(t[::-1])

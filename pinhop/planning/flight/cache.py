@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+from functools import lru_cache
+from weakref import WeakKeyDictionary
+
 from pinhop.model.coordinates import Shape
 from pinhop.model.robot import Robot, RobotParameters
 from pinhop.planning.flight.flight_plan import FlightPlan
@@ -14,19 +17,31 @@ from pinhop.planning.flight.inputs import (
 )
 from pinhop.planning.flight.planner import FlightPlanner
 
-_PLANNERS: dict[int, tuple[object, FlightPlanner]] = {}
+#: One planner per robot, held weakly: it goes with the robot (no id() reuse).
+_ROBOT_PLANNERS: WeakKeyDictionary[Robot, FlightPlanner] = WeakKeyDictionary()
+
+
+@lru_cache(maxsize=32)
+def _planner_for_params(params: RobotParameters) -> FlightPlanner:
+    return FlightPlanner(params)
 
 
 def planner_for(robot_or_params: Robot | RobotParameters) -> FlightPlanner:
-    """A cached :class:`FlightPlanner` for this robot (or parameter set) object."""
-    entry = _PLANNERS.get(id(robot_or_params))
-    if entry is not None and entry[0] is robot_or_params:
-        return entry[1]
-    planner = FlightPlanner(robot_or_params)
-    if len(_PLANNERS) > 64:
-        _PLANNERS.clear()
-    _PLANNERS[id(robot_or_params)] = (robot_or_params, planner)
-    return planner
+    """The shared :class:`FlightPlanner` of this robot or parameter set.
+
+    A robot's planner is rebuilt when its parameters change (``robot.params`` follows the
+    model's gravity); parameter sets share planners by value.
+    """
+    if isinstance(robot_or_params, Robot):
+        params = robot_or_params.params
+        planner = _ROBOT_PLANNERS.get(robot_or_params)
+        if planner is None or planner.params is not params:
+            planner = FlightPlanner(robot_or_params)
+            _ROBOT_PLANNERS[robot_or_params] = planner
+        return planner
+    if isinstance(robot_or_params, RobotParameters):
+        return _planner_for_params(robot_or_params)
+    return FlightPlanner(robot_or_params)  # raises the ConfigurationError naming the type
 
 
 def plan_flight(
