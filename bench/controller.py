@@ -11,8 +11,10 @@ it, e.g. ``git worktree add /tmp/old d2ceb7f`` with its native loop built by
 * how far the new run's footfalls and step lengths are from the old run's (results must not
   change beyond round-off unless a change is deliberate).
 
-The last line is one JSON object with these numbers. Timings on a shared machine are noisy:
-the two revisions run interleaved and the minimum of each is kept.
+The last line is one JSON object with these numbers. Times are the process's CPU time
+(``time.process_time``), not wall time: on a shared machine other processes inflate wall
+time by a varying factor; the two revisions run interleaved and the minimum of each is kept.
+"Wall time" below means this CPU time of the (single-threaded) run.
 """
 
 from __future__ import annotations
@@ -44,29 +46,31 @@ _PROBE = textwrap.dedent(
     make = getattr(paper, experiment + "_config", None) or getattr(paper, experiment)
     robot = load_robot()
 
+    clock = time.process_time  # CPU time: the machine is shared, wall time is not ours
+
     class Timed:
         def __init__(self, inner):
             self.inner, self.seconds = inner, 0.0
         def reset(self, observation):
             self.inner.reset(observation)
         def command(self, observation):
-            start = time.perf_counter()
+            start = clock()
             try:
                 return self.inner.command(observation)
             finally:
-                self.seconds += time.perf_counter() - start
+                self.seconds += clock() - start
         def schedule(self, observation):
-            start = time.perf_counter()
+            start = clock()
             try:
                 return self.inner.schedule(observation)
             finally:
-                self.seconds += time.perf_counter() - start
+                self.seconds += clock() - start
 
     def once():
         config = make(hops)
-        start = time.perf_counter()
+        start = clock()
         controller = HoppingController(robot, list(config.hops), config.controller)
-        setup = time.perf_counter() - start
+        setup = clock() - start
         q0, v0 = controller.initial_state()
         timed = Timed(controller)
         seen = [0, 0]
@@ -78,10 +82,12 @@ _PROBE = textwrap.dedent(
                 seen[0] = len(events)
             return seen[1] >= hops
 
+        start = clock()
         result = Simulator(robot, progress=False).run(timed, q0, v0, 60.0, stop=stop)
+        cpu = clock() - start
         feet = [r.foothold for r in controller.records if r.foothold is not None]
         return {
-            "wall_s": result.wall_time + setup,
+            "wall_s": cpu + setup,  # CPU seconds of the run (see the module docstring)
             "controller_s": timed.seconds + setup,
             "simulated_s": float(result.log.t[-1] - result.log.t[0]),
             "footholds": np.asarray(feet).tolist(),

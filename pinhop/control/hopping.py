@@ -309,7 +309,8 @@ class HoppingController:
         # lowest planned foot height over the last quarter of the flight (the landing dip)
         times = np.linspace(0.75 * nominal.T_fl, nominal.T_fl, 64)
         landing = foot[1] + spec.objective.step_height
-        dip = max(0.0, landing - float(np.min(nominal.foot(times)[1])))
+        heights = nominal.sample(times, orders=(), foot=(0,)).foot[0][1]
+        dip = max(0.0, landing - float(np.min(heights)))
         raised = dataclasses.replace(
             commanded, step_height=commanded.step_height + dip + clearance
         )
@@ -335,7 +336,7 @@ class HoppingController:
             # floating_base_inverse_dynamics).
             _, tau[:, 1], tau[:, 2] = chain_inverse_dynamics(
                 self.robot.params, (z12, z23, th3), (d12, d23, d3), (a12, a23, a3),
-                sampled.foot_acceleration,
+                sampled.foot[0],
             )
         return ReferenceTable(plan.T_fl, step, q_ref, v_ref, tau)
 

@@ -370,6 +370,35 @@ def theta3_rate_of(
     return (mu_G + a23 * theta23dot + a12 * theta12dot) / a3
 
 
+def theta3_acceleration(
+    k: MomentumConstants,
+    theta3dot: ArrayLike,
+    theta12: ArrayLike,
+    theta23: ArrayLike,
+    theta12dot: ArrayLike,
+    theta23dot: ArrayLike,
+    theta12ddot: ArrayLike,
+    theta23ddot: ArrayLike,
+) -> ArrayLike:
+    """Time derivative of eq. (16) with mu_G constant (eq. 6): theta3ddot [rad/s^2].
+
+    ``theta3dot`` is eq. (16)'s value at the same state (:func:`theta3_rate_of`).
+    """
+    a3, a23, a12 = momentum_coefficients_of(k, theta12, theta23)
+    s12, s23, s123 = np.sin(theta12), np.sin(theta23), np.sin(theta12 + theta23)
+    # d/dt of A3, A23, A12 (their gradients, momentum_coefficient_gradients, times the rates)
+    e12d, e13d, e23d = k.e12 * s12 * theta12dot, k.e13 * s123 * (theta12dot + theta23dot), (
+        k.e23 * s23 * theta23dot
+    )
+    a3dot = -2.0 * (e12d + e13d + e23d)
+    a23dot = -2.0 * e12d - e13d - e23d
+    a12dot = -e12d - e13d
+    return (
+        a23 * theta23ddot + a12 * theta12ddot + a23dot * theta23dot + a12dot * theta12dot
+        - a3dot * theta3dot
+    ) / a3
+
+
 def theta3_rate_as_printed(
     params: RobotParameters,
     mu_G: ArrayLike,

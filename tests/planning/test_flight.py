@@ -633,21 +633,28 @@ def test_early_clearance_time_drives_the_foot_into_the_ground(robot):
 
 
 def test_grid_samples_equal_the_trajectories(converged_plan):
-    """FlightPlan.sample (the controller's one pass) agrees with the single evaluations:
-    the angles exactly, theta3 integrated piecewise to round-off."""
+    """FlightPlan.sample (the controller's one pass) agrees with the single evaluations to
+    round-off: the angles through a power basis, theta3 integrated piecewise."""
     plan = converged_plan
     t = np.linspace(0.0, plan.T_fl, 101)
     sampled = plan.sample(t)
     for d in (0, 1, 2):
         z12, z23 = plan.knee_hip_angles(t, d)
         rows = sampled.angles[d]
-        np.testing.assert_allclose(rows[0], z12, rtol=0, atol=1e-14, err_msg=f"zeta12 ({d})")
-        np.testing.assert_allclose(rows[1], z23, rtol=0, atol=1e-14, err_msg=f"zeta23 ({d})")
+        # the same polynomials through their power basis: round-off of the largest value
+        for got, want, name in ((rows[0], z12, "zeta12"), (rows[1], z23, "zeta23")):
+            np.testing.assert_allclose(got, want, rtol=0, atol=1e-14 * max(1.0, np.abs(want).max()),
+                                       err_msg=f"{name} ({d})")
         # theta3 from 24-node rules on [0, t] vs 4-node pieces summed: both ~1e-13 rad
         np.testing.assert_allclose(rows[2], plan.theta3(t, d), rtol=0, atol=1e-12,
                                    err_msg=f"theta3 ({d})")
     ax, ay = plan.foot(t, 2)
-    np.testing.assert_allclose(sampled.foot_acceleration[0], ax, rtol=0, atol=1e-9)
-    np.testing.assert_allclose(sampled.foot_acceleration[1], ay, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(sampled.foot[0][0], ax, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(sampled.foot[0][1], ay, rtol=0, atol=1e-9)
+    # a grid that starts late: theta3 there by the 24-node rule, then piecewise
+    late = np.linspace(0.75 * plan.T_fl, plan.T_fl, 64)
+    x, y = plan.sample(late, orders=(), foot=(0,)).foot[0]
+    np.testing.assert_allclose(y, plan.foot(late)[1], rtol=0, atol=1e-13)
+    np.testing.assert_allclose(x, plan.foot(late)[0], rtol=0, atol=1e-13)
     with pytest.raises(ConfigurationError, match="ascending"):
         plan.sample(t[::-1])

@@ -27,6 +27,12 @@ from pinhop.planning.polynomials import BoundaryState, QuinticPolynomial
 from pinhop.planning.pullup import correction_profiles
 
 
+#: d^k/ds^k of s^j = factor * s^(j-k): the factors for j = k..5, per order k.
+_DERIVATIVE_FACTORS = (
+    np.ones(6), np.arange(1.0, 6.0), np.array([2.0, 6.0, 12.0, 20.0]),
+)
+
+
 def as_time_array(t: float | np.ndarray, duration: float) -> np.ndarray:
     """``t`` as a float array, checked to lie in [0, T_fl] (up to rounding)."""
     arr = np.asarray(t, dtype=float)
@@ -166,15 +172,10 @@ class FlightPlan:
             zd12, zd23 = self._angles_on(t, memo, 1)
             rate = self._theta3_on(t, memo, 1)
             zdd12, zdd23 = self._angles_on(t, memo, 2)
-            a3, a23, a12 = analytic.momentum_coefficients(self.params, z12, z23)
-            (g3a, g3b), (g23a, g23b), (g12a, g12b) = analytic.momentum_coefficient_gradients(
-                self.params, z12, z23
+            out = analytic.theta3_acceleration(  # d/dt of eq. (16) with mu_G constant (eq. 6)
+                analytic.momentum_constants(self.params), rate, z12, z23, zd12, zd23, zdd12,
+                zdd23,
             )
-            a3dot = g3a * zd12 + g3b * zd23
-            a23dot = g23a * zd12 + g23b * zd23
-            a12dot = g12a * zd12 + g12b * zd23
-            # d/dt of eq. (16) with mu_G constant (eq. 6)
-            out = (a23 * zdd23 + a12 * zdd12 + a23dot * zd23 + a12dot * zd12 - a3dot * rate) / a3
         else:
             raise ValueError(f"derivative must be 0, 1 or 2, got {derivative}")
         memo[key] = out
@@ -269,36 +270,78 @@ class FlightPlan:
             return out  # a numpy scalar for one time given as a number
         return np.array(out)
 
-    def sample(self, times: np.ndarray) -> FlightSamples:
-        """Everything a tracking controller needs on an ascending grid, in one pass.
+    def sample(
+        self,
+        times: np.ndarray,
+        orders: tuple[int, ...] = (0, 1, 2),
+        foot: tuple[int, ...] = (2,),
+    ) -> FlightSamples:
+        """The plan on an ascending grid in one pass (what a tracking controller tabulates).
 
-        The angles and their first two derivatives (eqs. 20-21), theta3 and its two
-        derivatives (eqs. 16-17) and the foot acceleration. theta3 is integrated piece by
-        piece between consecutive grid times (a 4-node Gauss-Legendre rule per piece,
-        summed), which on a grid of millisecond steps agrees with :meth:`theta3` to
-        round-off (~1e-13 rad) at a sixth of its cost.
+        The corrected angles zeta12, zeta23 (eqs. 20-21) with theta3 (eqs. 16-17) for each
+        derivative order in ``orders``, and the foot point for each order in ``foot``.
+        theta3 is integrated piece by piece between consecutive grid times (a 4-node
+        Gauss-Legendre rule per piece, summed; the first time by :meth:`theta3`'s rule),
+        which on a grid of millisecond steps agrees with :meth:`theta3` to round-off (~1e-13
+        rad) at a fraction of its cost.
 
         Args:
             times: Ascending times in [0, T_fl] [s], shape (n,).
+            orders: Derivative orders (0, 1, 2) of the angles to return.
+            foot: Derivative orders (0, 1, 2) of the foot point to return.
         """
         t = as_time_array(times, self.T_fl)
-        if t.ndim != 1 or (t.size > 1 and not np.all(np.diff(t) >= 0.0)):
+        if t.ndim != 1 or t.size == 0 or (t.size > 1 and not np.all(np.diff(t) >= 0.0)):
             raise ConfigurationError("FlightPlan.sample needs a 1-D ascending array of times")
-        starts = np.concatenate(([0.0], t[:-1]))
-        widths = t - starts
-        nodes = starts[:, None] + widths[:, None] * PIECE_UNIT_NODES
-        (z12, z23), (zd12, zd23) = self._corrected_angles(nodes, (0, 1))
+        t0 = float(t[0])
+        base = self.takeoff_shape.theta3 if t0 == 0.0 else float(self._theta3_on(t0, {}, 0))
+        widths = np.diff(t)
+        nodes = (t[:-1, None] + widths[:, None] * PIECE_UNIT_NODES).ravel()
+        n = t.size
+        # eqs. (20)-(21) at the grid and the nodes at once: one small matrix product per order
+        angles = self._angles_by_basis(np.concatenate((t, nodes)), max(orders, default=1))
+        z12, z23 = angles[0][:, n:]
+        zd12, zd23 = angles[1][:, n:]
         rate = analytic.theta3_rate(self.params, self.mu_G, z12, z23, zd12, zd23)  # eq. (16)
-        theta3 = self.takeoff_shape.theta3 + np.cumsum(widths * (rate @ PIECE_UNIT_WEIGHTS))
+        theta3 = np.empty_like(t)
+        theta3[0] = 0.0
+        np.cumsum(widths * (rate.reshape(n - 1, -1) @ PIECE_UNIT_WEIGHTS), out=theta3[1:])
+        theta3 += base
         memo: dict = {("theta3", 0): theta3}
-        angles = [self._angles_on(t, memo, d) for d in (0, 1, 2)]
-        rates3 = [theta3, self._theta3_on(t, memo, 1), self._theta3_on(t, memo, 2)]
-        foot_acc = self._foot_on(t, memo, 2)
-        return FlightSamples(
-            t,
-            tuple(np.stack((a[0], a[1], th)) for a, th in zip(angles, rates3, strict=True)),
-            (np.asarray(foot_acc[0]), np.asarray(foot_acc[1])),
+        for d, rows in enumerate(angles):
+            memo[("angles", d)] = (rows[0, :n], rows[1, :n])
+        out = []
+        for d in orders:
+            z12d, z23d = self._angles_on(t, memo, d)
+            out.append(np.stack((z12d, z23d, self._theta3_on(t, memo, d))))
+        feet = []
+        for d in foot:
+            x, y = self._foot_on(t, memo, d)
+            feet.append((np.asarray(x), np.asarray(y)))
+        return FlightSamples(t, tuple(out), tuple(feet))
+
+    def _angles_by_basis(self, t: np.ndarray, top: int) -> list[np.ndarray]:
+        """Eqs. (20)-(21) and their derivatives up to ``top`` (>= 1) at ``t``, as (2, n) rows.
+
+        The quintics through their power basis (one product for both joints per order), the
+        pull-up profile through :func:`~pinhop.planning.pullup.correction_profiles`.
+        """
+        T = self.T_fl
+        orders = tuple(range(max(top, 1) + 1))
+        powers = np.vander(t / T, 6, increasing=True)
+        coefficients = np.array(
+            (self.theta12_polynomial.coefficients, self.theta23_polynomial.coefficients)
         )
+        gains = np.array(((self.K12,), (self.K23,)))
+        profiles = correction_profiles(t, T, self.t_star, orders)
+        out = []
+        for d, f in zip(orders, profiles, strict=True):
+            factors = _DERIVATIVE_FACTORS[d]
+            values = (coefficients[:, d:] * factors) @ powers[:, : 6 - d].T
+            if d:
+                values /= T**d
+            out.append(values + gains * f)
+        return out
 
     def cog(self, t: float | np.ndarray, derivative: int = 0) -> tuple[np.ndarray, np.ndarray]:
         """Global COG (X_G, Y_G) on its parabola, eqs. (10)-(11), or its derivatives (7)-(8)."""

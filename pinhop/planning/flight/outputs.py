@@ -56,11 +56,12 @@ class FlightSamples(NamedTuple):
 
     Attributes:
         times: The grid [s], shape (n,).
-        angles: For derivative orders 0, 1, 2: rows (zeta12, zeta23, theta3), shape (3, n)
+        angles: For each derivative order asked: rows (zeta12, zeta23, theta3), shape (3, n)
             [rad, rad/s, rad/s^2].
-        foot_acceleration: (Xddot_F, Yddot_F) [m/s^2], each shape (n,).
+        foot: For each foot derivative order asked: (X_F, Y_F) or their derivatives, each
+            shape (n,) [m, m/s, m/s^2].
     """
 
     times: np.ndarray
-    angles: tuple[np.ndarray, np.ndarray, np.ndarray]
-    foot_acceleration: tuple[np.ndarray, np.ndarray]
+    angles: tuple[np.ndarray, ...]
+    foot: tuple[tuple[np.ndarray, np.ndarray], ...]
