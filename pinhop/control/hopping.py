@@ -210,6 +210,22 @@ class HopRecord:
     stance: StancePlan | None = None
 
 
+def _grid_minimum(values: np.ndarray, where: np.ndarray) -> float:
+    """The minimum of a smooth function sampled on a uniform grid, among the ``where`` points.
+
+    The vertex of the parabola through the lowest point and its two neighbours.
+    """
+    masked = np.where(where, values, np.inf)
+    i = int(np.argmin(masked))
+    if i == 0 or i == values.size - 1 or not (where[i - 1] and where[i + 1]):
+        return float(values[i])
+    lo, mid, hi = float(values[i - 1]), float(values[i]), float(values[i + 1])
+    curvature = lo - 2.0 * mid + hi
+    if curvature <= 0.0:
+        return mid
+    return mid - (hi - lo) ** 2 / (8.0 * curvature)
+
+
 def _grid(duration: float, step: float) -> tuple[np.ndarray, float]:
     n = max(int(math.ceil(duration / step)), 2) + 1
     return np.linspace(0.0, duration, n), duration / (n - 1)
@@ -251,6 +267,9 @@ class HoppingController:
             self._hop_source = lambda k: specs[k] if k < len(specs) else None
         self._data = robot.create_data()
         self._step_correction = 0.0
+        #: Landing dip of the last flight flown per hop spec [m] (ControllerSettings.
+        #: touchdown_clearance): the next flight of the same spec is planned once with it.
+        self._landing_dips: dict[HopSpec, float] = {}
         g = self.settings.gains
         self._gain_arrays = tuple(
             np.array(x, dtype=float) for x in (g.flight_kp, g.flight_kd, g.stance_kp, g.stance_kd)
@@ -302,15 +321,18 @@ class HoppingController:
                 takeoff_foot=foot,
             )
 
-        nominal = plan(commanded)
         clearance = self.settings.touchdown_clearance
         if clearance == 0.0:
-            return nominal
-        # lowest planned foot height over the last quarter of the flight (the landing dip)
-        times = np.linspace(0.75 * nominal.T_fl, nominal.T_fl, 64)
-        landing = foot[1] + spec.objective.step_height
-        heights = nominal.sample(times, orders=(), foot=(0,)).foot[0][1]
-        dip = max(0.0, landing - float(np.min(heights)))
+            return plan(commanded)
+        # The landing dip (the lowest planned foot height over the last quarter of the flight
+        # below its landing height): that of the last flight flown for this spec, else from
+        # a plan to the foothold itself. One plan per hop in steady hopping.
+        dip = self._landing_dips.get(spec)
+        if dip is None:
+            nominal = plan(commanded)
+            times = np.linspace(0.75 * nominal.T_fl, nominal.T_fl, 64)
+            heights = nominal.sample(times, orders=(), foot=(0,)).foot[0][1]
+            dip = max(0.0, foot[1] + commanded.step_height - float(np.min(heights)))
         raised = dataclasses.replace(
             commanded, step_height=commanded.step_height + dip + clearance
         )
@@ -322,8 +344,12 @@ class HoppingController:
         return q.copy(), v.copy()
 
     def _flight_references(self, plan: FlightPlan) -> ReferenceTable:
+        return self._flight_table(plan)[0]
+
+    def _flight_table(self, plan: FlightPlan) -> tuple[ReferenceTable, float]:
+        """The flight's reference table, and the plan's landing dip measured on its grid."""
         times, step = _grid(plan.T_fl, self.settings.reference_step)
-        sampled = plan.sample(times)
+        sampled = plan.sample(times, foot=(2, 0))
         (z12, z23, th3), (d12, d23, d3), (a12, a23, a3) = sampled.angles
         q_ref = np.stack([th3 - z23 - z12, z12, z23], axis=1)
         v_ref = np.stack([d3 - d23 - d12, d12, d23], axis=1)
@@ -338,7 +364,10 @@ class HoppingController:
                 self.robot.params, (z12, z23, th3), (d12, d23, d3), (a12, a23, a3),
                 sampled.foot[0],
             )
-        return ReferenceTable(plan.T_fl, step, q_ref, v_ref, tau)
+        heights = sampled.foot[1][1]
+        landing = plan.takeoff_foot[1] + plan.objective.step_height
+        dip = max(0.0, landing - _grid_minimum(heights, times >= 0.75 * plan.T_fl))
+        return ReferenceTable(plan.T_fl, step, q_ref, v_ref, tau), dip
 
     def _stance_references(self, plan: StancePlan) -> ReferenceTable:
         times, step = _grid(plan.duration, self.settings.reference_step)
@@ -362,7 +391,7 @@ class HoppingController:
         self.phase = FLIGHT
         self._phase_start = time
         self._phase_key += 1
-        self._refs = self._flight_references(plan)
+        self._refs, self._landing_dips[spec] = self._flight_table(plan)
         self.records.append(HopRecord(
                 index=len(self.records), objective=spec.objective, flight=plan, takeoff_time=time
             ))
@@ -422,6 +451,7 @@ class HoppingController:
         self.records = []
         self.done = False
         self._step_correction = 0.0
+        self._landing_dips = {}
         self._hold_table = None
         self._schedule = None
         self._start_flight(self._first_flight, self._first_spec, observation.time)

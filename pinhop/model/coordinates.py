@@ -163,7 +163,7 @@ def check_configuration(robot: Robot, q: np.ndarray, v: np.ndarray | None = None
     q = np.asarray(q, dtype=float)
     if q.shape != (model.nq,):
         raise ConfigurationError(f"q must have shape ({model.nq},), got {q.shape}")
-    if not np.all(np.isfinite(q)):
+    if not np.isfinite(q).all():
         raise ConfigurationError(f"q contains NaN or infinity: {q}")
     norm = math.hypot(q[2], q[3])
     if abs(norm - 1.0) > 1e-9:
@@ -171,10 +171,9 @@ def check_configuration(robot: Robot, q: np.ndarray, v: np.ndarray | None = None
             f"q[2:4] = (cos theta1, sin theta1) must be a unit pair, its norm is {norm:.12g}; "
             "update planar configurations with pinocchio.integrate"
         )
-    for joint in ("knee", "hip"):
-        jid = model.getJointId(joint)
-        iq = model.joints[jid].idx_q
-        lo, hi = model.lowerPositionLimit[iq], model.upperPositionLimit[iq]
+    lower, upper = model.lowerPositionLimit, model.upperPositionLimit
+    for joint, iq in robot.limited_joints:
+        lo, hi = lower[iq], upper[iq]
         if not lo <= q[iq] <= hi:
             excess = q[iq] - hi if q[iq] > hi else lo - q[iq]
             raise ConfigurationError(
@@ -186,7 +185,7 @@ def check_configuration(robot: Robot, q: np.ndarray, v: np.ndarray | None = None
         v = np.asarray(v, dtype=float)
         if v.shape != (model.nv,):
             raise ConfigurationError(f"v must have shape ({model.nv},), got {v.shape}")
-        if not np.all(np.isfinite(v)):
+        if not np.isfinite(v).all():
             raise ConfigurationError(f"v contains NaN or infinity: {v}")
 
 

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import threading
 from dataclasses import dataclass, field
 from functools import cached_property
 from pathlib import Path
@@ -193,6 +194,28 @@ class Robot:
     def create_data(self) -> pin.Data:
         """A fresh Pinocchio data buffer for this model."""
         return self.model.createData()
+
+    def scratch_data(self) -> pin.Data:
+        """A data buffer this thread reuses (created once per thread and robot).
+
+        For functions that copy out what they need before returning (no result may be a
+        view into it): creating a ``pin.Data`` costs more than the algorithms run on it.
+        """
+        local = self.__dict__.get("_scratch")
+        if local is None:
+            local = self.__dict__.setdefault("_scratch", threading.local())
+        data = getattr(local, "data", None)
+        if data is None:
+            data = local.data = self.model.createData()
+        return data
+
+    @cached_property
+    def limited_joints(self) -> tuple[tuple[str, int], ...]:
+        """(name, index in q) of the joints with position limits (knee, hip)."""
+        model = self.model
+        return tuple(
+            (joint, int(model.joints[model.getJointId(joint)].idx_q)) for joint in JOINT_NAMES
+        )
 
     def __str__(self) -> str:
         """A readable summary with the parameter table."""

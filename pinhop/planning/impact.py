@@ -125,7 +125,7 @@ def _finish(
     method: str,
     require_compression: bool,
 ) -> ImpactResult:
-    data = robot.create_data()
+    data = robot.scratch_data()
     before = _kinetic_energy(robot, data, q, v_minus)
     after = _kinetic_energy(robot, data, q, v_plus)
     result = ImpactResult(

@@ -87,7 +87,7 @@ def stance_forward_dynamics(
     check_configuration(robot, q, v)
     tau = _check_generalized_force(robot, tau)
     model = robot.model
-    data = robot.create_data() if data is None else data
+    data = robot.scratch_data() if data is None else data
     nv = model.nv
     mass = pin.crba(model, data, q)
     mass = np.triu(mass) + np.triu(mass, 1).T
@@ -299,9 +299,9 @@ def _check_path(robot: Robot, plan: StancePlan) -> None:
     model = robot.model
     times = plan.sample_times()
     th12, th23, th1 = plan.angles(times)
-    for joint, values in (("knee", th12), ("hip", th23)):
-        iq = model.joints[model.getJointId(joint)].idx_q
-        lo, hi = model.lowerPositionLimit[iq], model.upperPositionLimit[iq]
+    lower, upper = model.lowerPositionLimit, model.upperPositionLimit
+    for (joint, iq), values in zip(robot.limited_joints, (th12, th23), strict=True):
+        lo, hi = lower[iq], upper[iq]
         bad = np.flatnonzero((values < lo) | (values > hi))
         if bad.size:
             k = int(bad[0])

@@ -26,7 +26,6 @@ from pinhop.planning.flight.outputs import FlightBoundary, FlightPass, FlightSam
 from pinhop.planning.polynomials import BoundaryState, QuinticPolynomial
 from pinhop.planning.pullup import correction_profiles
 
-
 #: d^k/ds^k of s^j = factor * s^(j-k): the factors for j = k..5, per order k.
 _DERIVATIVE_FACTORS = (
     np.ones(6), np.arange(1.0, 6.0), np.array([2.0, 6.0, 12.0, 20.0]),
