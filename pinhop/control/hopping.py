@@ -24,7 +24,6 @@ from __future__ import annotations
 import dataclasses
 import math
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -36,178 +35,33 @@ from pinhop.control.interface import (
     SinkageCompensation,
     joint_positions,
 )
+from pinhop.control.settings import (
+    IMPACT_METHODS,
+    MAX_STEP_CORRECTION,
+    ControllerSettings,
+    HopRecord,
+    TrackingGains,
+)
 from pinhop.errors import ConfigurationError, InfeasibleHopError
 from pinhop.model.analytic import chain_inverse_dynamics
 from pinhop.model.robot import Robot
-from pinhop.planning.flight import FlightPlan, FlightSettings, HopObjective, plan_flight
-from pinhop.planning.impact import ImpactMethod
+from pinhop.planning.flight import FlightPlan, HopObjective, plan_flight
 from pinhop.planning.sequence import HopSpec
 from pinhop.planning.stance import StancePlan
 from pinhop.planning.touchdown import plan_touchdown
 
 FLIGHT, STANCE = 0, 1
 
-#: Impact models the controller can use to predict the post-impact state.
-IMPACT_METHODS = tuple(m.value for m in ImpactMethod)
-
-#: Largest correction the foothold loop may add to a commanded step length [m]
-#: (anti-windup: it is meant to trim biases of a few millimetres).
-MAX_STEP_CORRECTION = 0.02
-
-
-@dataclass(frozen=True)
-class TrackingGains:
-    """PD gains of the actuator servos and the feed-forward switch.
-
-    Gains are ordered (ankle, knee, hip). In flight the ankle has nothing to move (massless
-    foot), so only knee and hip gains matter there.
-
-    Attributes:
-        flight_kp: Stiffness in flight [N m/rad].
-        flight_kd: Damping in flight [N m s/rad].
-        stance_kp: Stiffness in stance [N m/rad].
-        stance_kd: Damping in stance [N m s/rad].
-        feedforward: Add the inverse-dynamics torque of the plan to the PD torque.
-    """
-
-    flight_kp: tuple[float, float, float] = (0.0, 400.0, 400.0)
-    flight_kd: tuple[float, float, float] = (0.0, 8.0, 8.0)
-    stance_kp: tuple[float, float, float] = (1500.0, 1500.0, 1500.0)
-    stance_kd: tuple[float, float, float] = (40.0, 40.0, 40.0)
-    feedforward: bool = True
-
-    def __post_init__(self) -> None:
-        """Reject negative or malformed gains."""
-        for name in ("flight_kp", "flight_kd", "stance_kp", "stance_kd"):
-            value = getattr(self, name)
-            try:
-                valid = len(value) == 3 and all(
-                    math.isfinite(float(g)) and float(g) >= 0.0 for g in value
-                )
-            except (TypeError, ValueError):
-                valid = False
-            if not valid:
-                raise ConfigurationError(
-                    f"TrackingGains.{name} must be 3 finite gains >= 0 (ankle, knee, hip), "
-                    f"got {value}"
-                )
-
-    def scaled(self, scale: float) -> TrackingGains:
-        """These gains with every PD gain multiplied by ``scale`` (> 0)."""
-        if not (isinstance(scale, int | float) and math.isfinite(scale) and scale > 0.0):
-            raise ConfigurationError(f"gain scale must be a positive number, got {scale!r}")
-        return dataclasses.replace(
-            self,
-            flight_kp=tuple(scale * g for g in self.flight_kp),  # type: ignore[arg-type]
-            flight_kd=tuple(scale * g for g in self.flight_kd),  # type: ignore[arg-type]
-            stance_kp=tuple(scale * g for g in self.stance_kp),  # type: ignore[arg-type]
-            stance_kd=tuple(scale * g for g in self.stance_kd),  # type: ignore[arg-type]
-        )
-
-    @classmethod
-    def pure_pd(cls, scale: float = 1.0) -> TrackingGains:
-        """PD only (the paper's non-ideal actuators), default gains times ``scale``."""
-        return dataclasses.replace(cls().scaled(scale), feedforward=False)
-
-
-@dataclass(frozen=True)
-class ControllerSettings:
-    """Settings of :class:`HoppingController`.
-
-    Attributes:
-        gains: Servo gains and feed-forward switch.
-        reference_step: Grid step of the tabulated references [s].
-        truncate_ankle: Clip the ankle torque to keep the ZMP in the foot (section 3.4).
-        zmp_margin: Fraction of each foot half-length the truncation allows (1 = to the edge).
-        min_flight_fraction: Contacts before this fraction of T_fl are not touch-downs [-].
-        impact_method: Impact model used to predict the post-impact state.
-        flight_settings: Flight planner settings (``None``: converged secant update).
-        touchdown_clearance: Height above the foothold at which the executed flight plan
-            ends [m]. With the paper's Ydot_F^td = 0 and Yddot_F^td = -2 g the touch-down is a
-            local maximum of the planned foot height, so the plan dips ~0.1 mm below the
-            landing height just before T_fl while the foot still moves back at 1 m/s; a real
-            ground sees that dip as an early contact up to ~9 mm ahead of the foothold
-            (ERRATA, "touch-down foot motion"). The controller therefore plans each flight to
-            end this far plus the dip above the foothold; the foot then meets the ground a
-            fraction of a millisecond after T_fl, at the foothold.
-        foothold_feedback: Gain of an outer loop on foot placement [-], 0 to disable (the
-            paper's open-loop placement). The compliant ground gives the foot a small upward
-            velocity as it unloads at lift-off (about -dR_y/dt / k = 15 mm/s at k = 1e6 N/m),
-            which the rigid-ground planner cannot know; the robot then takes off slightly too
-            fast upwards and lands a few millimetres long, hop after hop. With a gain K > 0,
-            the step length commanded to the planner is corrected after every touch-down by
-            ``s <- s - K (measured step - objective step)``, which removes such a constant
-            bias within a few hops (an extension of the paper; disable it to compare). The
-            correction saturates at ``MAX_STEP_CORRECTION`` (anti-windup).
-        compensate_sinkage: In stance, move the references so that the COG follows the
-            plan in the world frame although the foot sinks into the compliant ground
-            (see :meth:`HoppingController._sinkage_compensation`).
-    """
-
-    gains: TrackingGains = field(default_factory=TrackingGains)
-    reference_step: float = 2e-3
-    truncate_ankle: bool = True
-    zmp_margin: float = 0.95
-    min_flight_fraction: float = 0.5
-    impact_method: ImpactMethod | str = ImpactMethod.NEWTON_EULER
-    flight_settings: FlightSettings | None = None
-    touchdown_clearance: float = 3e-4
-    foothold_feedback: float = 0.7
-    compensate_sinkage: bool = True
-
-    def __post_init__(self) -> None:
-        """Validate the numbers."""
-        if not (math.isfinite(self.foothold_feedback) and 0.0 <= self.foothold_feedback <= 1.5):
-            raise ConfigurationError(
-                f"foothold_feedback must be in [0, 1.5], got {self.foothold_feedback}"
-            )
-        if not (math.isfinite(self.touchdown_clearance) and 0.0 <= self.touchdown_clearance < 0.01):
-            raise ConfigurationError(
-                f"touchdown_clearance must be in [0, 0.01) m, got {self.touchdown_clearance}"
-            )
-        object.__setattr__(
-            self, "impact_method", ImpactMethod.parse(self.impact_method, "impact_method")
-        )
-        if not (math.isfinite(self.reference_step) and 0.0 < self.reference_step <= 0.02):
-            raise ConfigurationError(
-                f"reference_step must be in (0, 0.02] s, got {self.reference_step}"
-            )
-        if not 0.0 < self.zmp_margin <= 1.0:
-            raise ConfigurationError(f"zmp_margin must be in (0, 1], got {self.zmp_margin}")
-        if not 0.0 <= self.min_flight_fraction < 1.0:
-            raise ConfigurationError(
-                f"min_flight_fraction must be in [0, 1), got {self.min_flight_fraction}"
-            )
-
-
-@dataclass
-class HopRecord:
-    """What the controller planned and saw for one hop (flight k and the stance after it).
-
-    Attributes:
-        index: Hop number k.
-        objective: The hop's objectives as asked (the executed plan's own objective carries
-            the touch-down clearance and the foothold correction).
-        flight: Flight plan executed in flight k.
-        takeoff_time: Controller time of take-off [s].
-        touchdown_time: Time of the touch-down ending flight k [s], None until it happens.
-        foothold: Foot position measured at that touch-down [m].
-        touchdown_q: Measured configuration at touch-down.
-        touchdown_v: Measured velocity just before the impact.
-        predicted_v_plus: Post-impact velocity predicted by the impact model.
-        stance: Stance plan after flight k, None for the last hop.
-    """
-
-    index: int
-    objective: HopObjective
-    flight: FlightPlan
-    takeoff_time: float
-    touchdown_time: float | None = None
-    foothold: tuple[float, float] | None = None
-    touchdown_q: np.ndarray | None = None
-    touchdown_v: np.ndarray | None = None
-    predicted_v_plus: np.ndarray | None = None
-    stance: StancePlan | None = None
+__all__ = [
+    "FLIGHT",
+    "IMPACT_METHODS",
+    "MAX_STEP_CORRECTION",
+    "STANCE",
+    "ControllerSettings",
+    "HopRecord",
+    "HoppingController",
+    "TrackingGains",
+]
 
 
 def _grid_minimum(values: np.ndarray, where: np.ndarray) -> float:

@@ -38,7 +38,7 @@ import pinocchio as pin
 from pinhop.errors import ConfigurationError, ContactError
 from pinhop.model.coordinates import check_configuration, paper_to_v, q_to_paper, v_to_paper
 from pinhop.model.dynamics import point_jacobian
-from pinhop.model.robot import Robot
+from pinhop.model.robot import Robot, RobotParameters
 from pinhop.options import Option
 from pinhop.planning.stance import ankle_contact_3d, checked_state, stance_forward_dynamics
 
@@ -151,6 +151,39 @@ def _finish(
     return result
 
 
+def _link_geometry(
+    p: RobotParameters, q: np.ndarray
+) -> tuple[tuple[np.ndarray, ...], np.ndarray, list[np.ndarray]]:
+    """The link geometry of eqs. (1)-(2) for the impact equations.
+
+    Returns the points F, K, H, G1, G2, G3 relative to F, the map from the paper's rates to
+    the links' absolute rates, and each link's COG-velocity map (relative to the foot).
+    """
+    (l1, l2, l3) = (link.length for link in p.links)
+    pose = q_to_paper(q)
+    th3 = pose.theta3
+    th2 = th3 - pose.theta23
+    th1 = th2 - pose.theta12
+    e1, e2, e3 = (np.array([math.cos(t), math.sin(t)]) for t in (th1, th2, th3))
+    # points relative to F
+    knee = l1 * e1
+    hip = knee + l2 * e2
+    g1 = p.alpha * l1 * e1
+    g2 = knee + p.beta * l2 * e2
+    g3 = hip + p.gamma * l3 * e3
+    foot = np.zeros(2)
+    # absolute rates w = T (theta12dot, theta23dot, theta3dot)
+    rate_map = np.array([[-1.0, -1.0, 1.0], [0.0, -1.0, 1.0], [0.0, 0.0, 1.0]])
+    # COG velocities relative to the foot: V_Gi = sum_j w_j perp(lever_ij) = L_i w
+    levers = (
+        (g1 - foot, np.zeros(2), np.zeros(2)),
+        (knee - foot, g2 - knee, np.zeros(2)),
+        (knee - foot, hip - knee, g3 - hip),
+    )
+    maps = [np.column_stack([_perp(r) for r in row]) @ rate_map for row in levers]
+    return (foot, knee, hip, g1, g2, g3), rate_map, maps
+
+
 def impact_newton_euler(
     robot: Robot, q: np.ndarray, v_minus: np.ndarray, require_compression: bool = True
 ) -> ImpactResult:
@@ -183,31 +216,9 @@ def impact_newton_euler(
     """
     q, v_minus = _check_inputs(robot, q, v_minus)
     p = robot.params
-    (l1, l2, l3) = (link.length for link in p.links)
     (m1, m2, m3) = (link.mass for link in p.links)
     (i1, i2, i3) = (link.inertia for link in p.links)
-    pose = q_to_paper(q)
-    th3 = pose.theta3
-    th2 = th3 - pose.theta23
-    th1 = th2 - pose.theta12
-    e1, e2, e3 = (np.array([math.cos(t), math.sin(t)]) for t in (th1, th2, th3))
-    # points relative to F
-    knee = l1 * e1
-    hip = knee + l2 * e2
-    g1 = p.alpha * l1 * e1
-    g2 = knee + p.beta * l2 * e2
-    g3 = hip + p.gamma * l3 * e3
-    foot = np.zeros(2)
-
-    # absolute rates w = T (theta12dot, theta23dot, theta3dot)
-    rate_map = np.array([[-1.0, -1.0, 1.0], [0.0, -1.0, 1.0], [0.0, 0.0, 1.0]])
-    # COG velocities relative to the foot: V_Gi = sum_j w_j perp(lever_ij) = L_i w
-    levers = (
-        (g1 - foot, np.zeros(2), np.zeros(2)),
-        (knee - foot, g2 - knee, np.zeros(2)),
-        (knee - foot, hip - knee, g3 - hip),
-    )
-    link_velocity_maps = [np.column_stack([_perp(r) for r in row]) @ rate_map for row in levers]
+    (foot, knee, hip, g1, g2, g3), rate_map, link_velocity_maps = _link_geometry(p, q)
 
     before = v_to_paper(q, v_minus)
     rates_minus = np.array([before.theta12, before.theta23, before.theta3])

@@ -27,7 +27,7 @@ import numpy as np
 import pinocchio as pin
 
 from pinhop.errors import ConfigurationError
-from pinhop.model.robot import Robot
+from pinhop.model.robot import Robot, RobotParameters
 from pinhop.planning.stance import StancePlan, checked_state
 
 #: Coulomb friction coefficient between foot and ground used by default [-].
@@ -331,6 +331,63 @@ def stance_wrenches(
     return torques, reaction
 
 
+def _normal_force_margin(
+    r_y: np.ndarray,
+    times: np.ndarray,
+    duration: float,
+    reaction_rate: np.ndarray,
+    lift_off: bool,
+) -> np.ndarray:
+    """R_y compared with a linear release to zero at lift-off (or R_y itself) [N]."""
+    if lift_off:
+        # R_y -> 0 at take-off by design: compare it with a linear release so that the
+        # samples just before lift-off do not fake a vanishing margin; the value at T_st is
+        # the limit T_st * (-dR_y/dt)
+        release = 1.0 - times / duration
+        normal = np.empty_like(r_y)
+        normal[:-1] = r_y[:-1] / release[:-1]
+        normal[-1] = -reaction_rate[1] * duration
+    else:
+        normal = r_y
+    return normal
+
+
+def _limit_checks(
+    times: np.ndarray,
+    zmp: np.ndarray,
+    ratio: np.ndarray,
+    normal: np.ndarray,
+    torques: np.ndarray,
+    power: np.ndarray,
+    params: RobotParameters,
+    limits: ActuatorLimits,
+    friction: float,
+) -> tuple[LimitCheck, ...]:
+    """The worst value of each limited quantity over the samples, with its margin."""
+    checks = []
+    worst, at = _worst(zmp, times, largest=True)
+    checks.append(
+        LimitCheck("zmp_toe", worst, params.toe_length, params.toe_length - worst, at, "m")
+    )
+    worst, at = _worst(zmp, times, largest=False)
+    checks.append(
+        LimitCheck("zmp_heel", worst, -params.heel_length, worst + params.heel_length, at, "m")
+    )
+    worst, at = _worst(ratio, times, largest=True)
+    checks.append(LimitCheck("friction", worst, friction, friction - worst, at, "-"))
+    worst, at = _worst(normal, times, largest=False)
+    checks.append(LimitCheck("normal_force", worst, 0.0, worst, at, "N"))
+    for k, joint in enumerate(JOINTS):
+        worst, at = _worst(np.abs(torques[:, k]), times, largest=True)
+        cap = limits.torques[k]
+        checks.append(LimitCheck(f"{joint}_torque", worst, cap, cap - worst, at, "N m"))
+    for k, joint in enumerate(JOINTS):
+        worst, at = _worst(np.abs(power[:, k]), times, largest=True)
+        cap = limits.powers[k]
+        checks.append(LimitCheck(f"{joint}_power", worst, cap, cap - worst, at, "W"))
+    return tuple(checks)
+
+
 def check_stance_limits(
     robot: Robot,
     plan: StancePlan,
@@ -395,37 +452,8 @@ def check_stance_limits(
         else:
             zmp[-1] = ratio[-1] = math.nan
 
-    checks = []
-    worst, at = _worst(zmp, times, largest=True)
-    checks.append(
-        LimitCheck("zmp_toe", worst, params.toe_length, params.toe_length - worst, at, "m")
-    )
-    worst, at = _worst(zmp, times, largest=False)
-    checks.append(
-        LimitCheck("zmp_heel", worst, -params.heel_length, worst + params.heel_length, at, "m")
-    )
-    worst, at = _worst(ratio, times, largest=True)
-    checks.append(LimitCheck("friction", worst, friction, friction - worst, at, "-"))
-    if lift_off:
-        # R_y -> 0 at take-off by design: compare it with a linear release so that the
-        # samples just before lift-off do not fake a vanishing margin; the value at T_st is
-        # the limit T_st * (-dR_y/dt)
-        release = 1.0 - times / plan.duration
-        normal = np.empty_like(r_y)
-        normal[:-1] = r_y[:-1] / release[:-1]
-        normal[-1] = -reaction_rate[1] * plan.duration
-    else:
-        normal = r_y
-    worst, at = _worst(normal, times, largest=False)
-    checks.append(LimitCheck("normal_force", worst, 0.0, worst, at, "N"))
-    for k, joint in enumerate(JOINTS):
-        worst, at = _worst(np.abs(torques[:, k]), times, largest=True)
-        cap = limits.torques[k]
-        checks.append(LimitCheck(f"{joint}_torque", worst, cap, cap - worst, at, "N m"))
-    for k, joint in enumerate(JOINTS):
-        worst, at = _worst(np.abs(power[:, k]), times, largest=True)
-        cap = limits.powers[k]
-        checks.append(LimitCheck(f"{joint}_power", worst, cap, cap - worst, at, "W"))
+    normal = _normal_force_margin(r_y, times, plan.duration, reaction_rate, lift_off)
+    checks = _limit_checks(times, zmp, ratio, normal, torques, power, params, limits, friction)
     return LimitReport(
         times=times,
         torques=torques,

@@ -98,6 +98,47 @@ class PlannedHop:
     limits: LimitReport | None
 
 
+def _plan_flights(
+    robot: Robot,
+    hops: list[HopSpec],
+    foot: tuple[float, float],
+    settings: FlightSettings | None,
+) -> tuple[list[FlightPlan], list, list, list]:
+    """Each flight from where the previous one landed: (plans, starts, landings, errors)."""
+    flights: list[FlightPlan] = []
+    starts: list[tuple[float, float]] = []
+    landings: list[tuple[float, float]] = []
+    errors: list[tuple[float, float]] = []
+    for k, spec in enumerate(hops):
+        flight = plan_flight(
+            robot,
+            spec.objective,
+            spec.takeoff,
+            spec.touchdown,
+            foot_motion=spec.foot_motion,
+            clearance=spec.clearance,
+            settings=settings,
+            takeoff_foot=foot,
+        )
+        q_td = flight.touchdown_state_q_v_a()[0]
+        landing = (float(q_td[0]), float(q_td[1]))
+        nominal = (foot[0] + spec.objective.step_length, foot[1] + spec.objective.step_height)
+        error = (landing[0] - nominal[0], landing[1] - nominal[1])
+        if math.hypot(*error) > FOOTHOLD_TOLERANCE:
+            raise InfeasibleHopError(
+                f"hop {k}: the planned foot lands at ({landing[0]:.6f}, {landing[1]:.6f}) m, "
+                f"{math.hypot(*error):.3g} m from the foothold ({nominal[0]:.6f}, "
+                f"{nominal[1]:.6f}) m (tolerance {FOOTHOLD_TOLERANCE:g} m)"
+            )
+        flights.append(flight)
+        starts.append(foot)
+        landings.append(landing)
+        errors.append(error)
+        foot = landing
+
+    return flights, starts, landings, errors
+
+
 def plan_hops(
     robot: Robot,
     hops: list[HopSpec],
@@ -138,36 +179,7 @@ def plan_hops(
         raise ConfigurationError(f"takeoff_foot must be two finite numbers, got {takeoff_foot}")
 
     # the flights first: each starts where the previous one landed
-    flights: list[FlightPlan] = []
-    starts: list[tuple[float, float]] = []
-    landings: list[tuple[float, float]] = []
-    errors: list[tuple[float, float]] = []
-    for k, spec in enumerate(hops):
-        flight = plan_flight(
-            robot,
-            spec.objective,
-            spec.takeoff,
-            spec.touchdown,
-            foot_motion=spec.foot_motion,
-            clearance=spec.clearance,
-            settings=settings,
-            takeoff_foot=foot,
-        )
-        q_td = flight.touchdown_state_q_v_a()[0]
-        landing = (float(q_td[0]), float(q_td[1]))
-        nominal = (foot[0] + spec.objective.step_length, foot[1] + spec.objective.step_height)
-        error = (landing[0] - nominal[0], landing[1] - nominal[1])
-        if math.hypot(*error) > FOOTHOLD_TOLERANCE:
-            raise InfeasibleHopError(
-                f"hop {k}: the planned foot lands at ({landing[0]:.6f}, {landing[1]:.6f}) m, "
-                f"{math.hypot(*error):.3g} m from the foothold ({nominal[0]:.6f}, "
-                f"{nominal[1]:.6f}) m (tolerance {FOOTHOLD_TOLERANCE:g} m)"
-            )
-        flights.append(flight)
-        starts.append(foot)
-        landings.append(landing)
-        errors.append(error)
-        foot = landing
+    flights, starts, landings, errors = _plan_flights(robot, hops, foot, settings)
 
     planned = []
     for k, (spec, flight) in enumerate(zip(hops, flights, strict=True)):

@@ -35,7 +35,6 @@ rad). :meth:`FlightPlan.theta3` integrates eq. (16) afresh for each t (24 nodes,
 from __future__ import annotations
 
 import math
-from operator import mul
 from typing import NamedTuple
 
 import numpy as np
@@ -60,13 +59,10 @@ from pinhop.planning.flight.inputs import (
     FootMotion,
     HopObjective,
     KickFactors,
-    Update,
-    Zeta3Star,
 )
 from pinhop.planning.flight.joint_limits import JointLimits
-from pinhop.planning.flight.outputs import FlightPass
-from pinhop.planning.polynomials import QuinticPolynomial, quintic_coefficients
-from pinhop.planning.pullup import pullup_gains
+from pinhop.planning.flight.passes import FlightEnd, FlightProblem, PassResult, iterate
+from pinhop.planning.polynomials import QuinticPolynomial
 
 _DEFAULT_CLEARANCE = Clearance()
 _DEFAULT_SETTINGS = FlightSettings()
@@ -95,200 +91,6 @@ def _invert3(
     )
 
 
-class _End(NamedTuple):
-    """One end of the flight: the rows of eqs. (7)-(9) and (4)-(6) there (absolute rates).
-
-    Attributes:
-        inverse: Inverse of the 3 x 3 system (rows (-l s), (l c), (m)), row-major.
-        lc: (a cos theta1, b cos theta2, c cos theta3) [m].
-        ls: (a sin theta1, b sin theta2, c sin theta3) [m].
-        esin: (e12 sin theta12, e23 sin theta23, e13 sin(theta12 + theta23)) [kg m^2].
-
-    The lever terms are eqs. (1)-(2) too: sum(lc), sum(ls) is the vector from F to G.
-    """
-
-    inverse: tuple[float, ...]
-    lc: tuple[float, float, float]
-    ls: tuple[float, float, float]
-    esin: tuple[float, float, float]
-
-
-class _Flight(NamedTuple):
-    """Everything a pass needs that does not depend on theta3dot_td (built once per plan)."""
-
-    T: float
-    takeoff: _End
-    touchdown: _End
-    forcing: tuple[tuple[float, float], tuple[float, float]]  # of (4)-(5) at both ends
-    shapes: tuple[float, float, float, float, float, float]  # theta12, 23, 3 at both ends
-    takeoff_rates: tuple[float, ...]  # u^to = base + mu * column, eqs. (7)-(9)
-    touchdown_rates: tuple[float, ...]  # u1, u2, mu affine in theta3dot_td, eqs. (7)-(9)
-    pullup: tuple[float, float, float, float, float]  # a, b, c, Y_G(t*) - y_target, knee sign
-    constants: analytic.MomentumConstants
-    profile: ClearanceProfile
-
-
-class _Pass(NamedTuple):
-    """One evaluated pass: the plan for one theta3dot_td."""
-
-    w: float  # theta3dot_td [rad/s]
-    mu: float  # mu_G [kg m^2/s]
-    residual: float  # theta3_real - theta3_td [rad]
-    theta3_real: float
-    coefficients: tuple[tuple[float, ...], tuple[float, ...]]  # the two quintics, in s
-    gains: tuple[float, float]  # K12, K23
-    integrand: list[float]  # dtheta3/ds at the N nodes (corrected plan)
-    at_star: tuple[float, float, float, float]  # theta12*, theta23*, their s-rates
-
-
-def _boundary_accelerations(
-    end: _End, forcing: tuple[float, float], u1: float, u2: float, u3: float
-) -> tuple[float, float, float]:
-    """Eqs. (4)-(6) at one end: the absolute angular accelerations from the rates u_i.
-
-    ``forcing``: the velocity-independent right-hand sides of (4)-(5), (-Xddot_F, -g -
-    Yddot_F) [m/s^2].
-    """
-    lc1, lc2, lc3 = end.lc
-    ls1, ls2, ls3 = end.ls
-    es12, es23, es13 = end.esin
-    sq1, sq2, sq3 = u1 * u1, u2 * u2, u3 * u3
-    k1 = forcing[0] + lc1 * sq1 + lc2 * sq2 + lc3 * sq3
-    k2 = forcing[1] + ls1 * sq1 + ls2 * sq2 + ls3 * sq3
-    r12, r23 = u2 - u1, u3 - u2
-    h12, h23, h13 = es12 * r12, es23 * r23, es13 * (r12 + r23)
-    k3 = (h12 + h13) * u1 + (h12 + h23) * u2 + (h23 + h13) * u3  # -sum mdot_i u_i
-    i11, i12, i13, i21, i22, i23, i31, i32, i33 = end.inverse
-    return (
-        i11 * k1 + i12 * k2 + i13 * k3,
-        i21 * k1 + i22 * k2 + i23 * k3,
-        i31 * k1 + i32 * k2 + i33 * k3,
-    )
-
-
-def _steer_quintics(
-    flight: _Flight, w: float
-) -> tuple[float, tuple[float, ...], tuple[float, ...]]:
-    """mu_G and the quintics theta12^fl(s), theta23^fl(s) for theta3dot_td = w."""
-    T = flight.T
-    T2 = T * T
-    u1d0, u1dw, u2d0, u2dw, mud0, mudw = flight.touchdown_rates
-    bo1, bo2, bo3, io13, io23, io33 = flight.takeoff_rates
-    u1d, u2d = u1d0 + u1dw * w, u2d0 + u2dw * w  # eqs. (7)-(9) at touch-down
-    mu = mud0 + mudw * w
-    u1o, u2o, u3o = bo1 + io13 * mu, bo2 + io23 * mu, bo3 + io33 * mu  # and at take-off
-    forcing_o, forcing_d = flight.forcing
-    eo1, eo2, eo3 = _boundary_accelerations(flight.takeoff, forcing_o, u1o, u2o, u3o)
-    ed1, ed2, ed3 = _boundary_accelerations(flight.touchdown, forcing_d, u1d, u2d, w)
-    p12o, p23o, _, p12d, p23d, _ = flight.shapes
-    knee = quintic_coefficients(
-        p12o, (u2o - u1o) * T, (eo2 - eo1) * T2, p12d, (u2d - u1d) * T, (ed2 - ed1) * T2
-    )
-    hip = quintic_coefficients(
-        p23o, (u3o - u2o) * T, (eo3 - eo2) * T2, p23d, (w - u2d) * T, (ed3 - ed2) * T2
-    )
-    return mu, knee, hip
-
-
-def _evaluate_pass(flight: _Flight, w: float, zeta3_star: tuple[float, float] | None) -> _Pass:
-    """Plan for theta3dot_td = w: quintics, pull-up (eqs. 22-27) and eq. (17).
-
-    ``zeta3_star``: (zeta3*, zeta3dot*) to use in eqs. (23), (25); ``None`` for the paper's
-    approximation by the uncorrected plan's theta3*, theta3dot*.
-    """
-    T = flight.T
-    prof = flight.profile
-    k = flight.constants
-    mu, knee, hip = _steer_quintics(flight, w)
-    # both joints at every node, per unit s: values and rates at the N nodes, then at the
-    # M nodes on [0, s*] and at s*
-    rows = np.array((knee, hip)) @ prof.evaluation
-    row12, row23 = rows.tolist()
-    n = prof.nodes
-    m = 2 * n + prof.star_nodes + 1  # the rates on [0, s*] start here
-    muT = mu * T
-    p3o = flight.shapes[2]
-    x12s, x23s, v12s, v23s = row12[m - 1], row23[m - 1], row12[-1], row23[-1]
-    if zeta3_star is None:
-        # eq. (16) along the uncorrected plan up to t*: theta3* (the paper's zeta3*)
-        rate = analytic.theta3_rates(
-            k, muT, row12[2 * n:m], row23[2 * n:m], row12[m:], row23[m:]
-        )
-        zeta3 = p3o + sum(map(mul, prof.star_weights, rate))  # (the last rate is at s*)
-        zeta3d = rate[-1] / T
-    else:
-        zeta3, zeta3d = zeta3_star
-    # foot pull-up, eqs. (22)-(27) with Ydot_F* = 0 and c cos(zeta3*) zeta3dot* ~ 0
-    a, b, c, height, knee_sign = flight.pullup
-    K12, K23 = pullup_gains(
-        a, b,
-        height - c * math.sin(zeta3),  # C1
-        a * (zeta3d - (v12s + v23s) / T),  # B1
-        b * (zeta3d - v23s / T),  # B2
-        zeta3, x12s, x23s, knee_sign,
-    )
-    # eq. (17) along the corrected trajectories zeta12, zeta23 (eqs. 20-21)
-    integrand = analytic.theta3_rates(
-        k, muT, row12[:n], row23[:n], row12[n:2 * n], row23[n:2 * n],
-        (K12, K23, prof.f, prof.df),
-    )
-    theta3_real = p3o + sum(map(mul, prof.weights, integrand))
-    return _Pass(
-        w, mu, theta3_real - flight.shapes[5], theta3_real, (knee, hip), (K12, K23), integrand,
-        (x12s, x23s, v12s, v23s),
-    )
-
-
-def _corrected_star(flight: _Flight, result: _Pass) -> tuple[float, float]:
-    """(zeta3*, zeta3dot*) of a pass's corrected plan (f = 1, df/dt = 0 at t*)."""
-    x12s, x23s, v12s, v23s = result.at_star
-    K12, K23 = result.gains
-    zeta3 = flight.shapes[2] + math.fsum(
-        x * y for x, y in zip(flight.profile.w_star, result.integrand, strict=True)
-    )
-    (rate,) = analytic.theta3_rates(
-        flight.constants, result.mu * flight.T, (x12s + K12,), (x23s + K23,), (v12s,), (v23s,)
-    )
-    zeta3d = rate / flight.T
-    return zeta3, zeta3d
-
-
-def _iterate(
-    flight: _Flight, settings: FlightSettings, w: float
-) -> tuple[_Pass, list[FlightPass]]:
-    """The theta3dot_td iteration (section 3.2.3): passes until converged or the limit."""
-    previous = settings.zeta3_star == Zeta3Star.PREVIOUS
-    secant = settings.update == Update.SECANT
-    limit, tol, T = settings.pass_limit, settings.tolerance, flight.T
-    history: list[FlightPass] = []
-    star: tuple[float, float] | None = None
-    w_prev = r_prev = 0.0
-    while True:
-        result = _evaluate_pass(flight, w, star)
-        residual = result.residual
-        if not math.isfinite(residual):
-            raise InfeasibleHopError(
-                f"pass {len(history) + 1}: the integrated body angle is not finite "
-                f"(theta3dot_td = {w!r} rad/s)"
-            )
-        history.append(FlightPass(w, residual, result.mu))
-        if abs(residual) < tol or len(history) >= limit:
-            break
-        if previous:
-            star = _corrected_star(flight, result)
-        if secant and len(history) > 1 and residual != r_prev:
-            w_next = w - residual * (w - w_prev) / (residual - r_prev)
-        else:
-            w_next = w - residual / T  # the paper's update
-        w_prev, r_prev, w = w, residual, w_next
-    if secant and not abs(residual) < tol:
-        raise InfeasibleHopError(
-            f"the theta3dot_td iteration did not converge in {limit} passes "
-            f"(|theta3_real - theta3_td| = {abs(residual):.3g} rad > {tol:g} rad)"
-        )
-    return result, history
-
-
 class _Extremes(NamedTuple):
     foot_apex_time: float
     foot_apex: float
@@ -297,8 +99,8 @@ class _Extremes(NamedTuple):
 
 
 def _check_plan(
-    flight: _Flight,
-    result: _Pass,
+    flight: FlightProblem,
+    result: PassResult,
     levers: np.ndarray,
     cog_takeoff: tuple[float, float, float],
     ground: float,
@@ -379,7 +181,7 @@ def _clearance_profile(clearance: Clearance, yd_o: float, g: float, T: float) ->
 
 def _end(
     params: RobotParameters, k: analytic.MomentumConstants, shape: Shape, which: str
-) -> _End:
+) -> FlightEnd:
     """The boundary system of eqs. (7)-(9), (4)-(6) at one end (``which``: for messages)."""
     a, b, c = params.cog_lever_a, params.cog_lever_b, params.cog_lever_c
     p12, p23, p3 = shape.theta12, shape.theta23, shape.theta3
@@ -394,7 +196,7 @@ def _end(
             f"unreachable configuration: at {which} the COG velocity and the angular "
             "momentum do not determine the joint rates (eqs. (7)-(9) are singular)"
         )
-    return _End(
+    return FlightEnd(
         inverse,
         (a * c1, b * c2, c * c3),
         (a * s1, b * s2, c * s3),
@@ -478,7 +280,7 @@ class FlightPlanner:
                     f"theta3dot_td_guess must be finite, got {theta3dot_td_guess!r}"
                 )
             w = float(theta3dot_td_guess)
-        result, history = _iterate(flight, settings, w)
+        result, history = iterate(flight, settings, w)
         extremes = _check_plan(
             flight, result, self._levers, (yg_o, yd_o, g), min(y0, yf_d), settings, self.limits
         )
@@ -554,14 +356,14 @@ class FlightPlanner:
     def _flight(
         self,
         T: float,
-        ends: tuple[_End, _End],
+        ends: tuple[FlightEnd, FlightEnd],
         takeoff: Shape,
         touchdown: Shape,
         motion: FootMotion,
         profile: ClearanceProfile,
         cog_rates: tuple[float, float, float],
         height_at_star: float,
-    ) -> _Flight:
+    ) -> FlightProblem:
         """The per-plan constants: both boundary systems and the touch-down rates' map."""
         params, k = self.params, self._constants
         a, b, c = params.cog_lever_a, params.cog_lever_b, params.cog_lever_c
@@ -597,7 +399,7 @@ class FlightPlanner:
         knee_sign = 1.0 if takeoff.theta12 > 0.0 else -1.0
         g = params.gravity
         forcing = ((0.0, -g), (-motion.xddot, -g - motion.yddot))  # the take-off foot rests
-        return _Flight(
+        return FlightProblem(
             T, start, end, forcing,
             (takeoff.theta12, takeoff.theta23, takeoff.theta3, p12d, p23d, p3d),
             takeoff_rates, touchdown_rates, (a, b, c, height_at_star, knee_sign), k, profile,
