@@ -9,7 +9,9 @@ it, e.g. ``git worktree add /tmp/old d2ceb7f`` with its native loop built by
 * the controller's wall time (every call into it: planning, references, schedules) and its
   share of the run's wall time;
 * how far the new run's footfalls and step lengths are from the old run's (results must not
-  change beyond round-off unless a change is deliberate).
+  change beyond round-off unless a change is deliberate);
+* the flight planner alone (a converged section 4.1 plan, as in bench/plan_flight.py): CPU
+  microseconds per plan in each revision and their ratio.
 
 The last line is one JSON object with these numbers. Times are the process's CPU time
 (``time.process_time``), not wall time: on a shared machine other processes inflate wall
@@ -101,6 +103,40 @@ _PROBE = textwrap.dedent(
 )
 
 
+# The flight planner alone (bench/plan_flight.py's converged section 4.1 plan), CPU time.
+_PLANNER_PROBE = textwrap.dedent(
+    """
+    import json, sys, time
+    from pinhop.model.robot import load_robot
+    from pinhop.planning import flight as F
+    robot = load_robot()
+    def once():
+        return F.plan_flight(robot, F.PAPER_OBJECTIVE, F.PAPER_TAKEOFF, F.PAPER_TOUCHDOWN)
+    once()
+    best = float("inf")
+    for _ in range(int(sys.argv[1])):
+        start = time.process_time()
+        for _ in range(200):
+            once()
+        best = min(best, (time.process_time() - start) / 200)
+    plan = once()
+    print(json.dumps({"us_per_plan": best * 1e6, "theta3dot_td": plan.theta3dot_td,
+                      "mu_G": plan.mu_G, "foot_apex": plan.foot_apex}))
+    """
+)
+
+
+def _planner_probe(tree: Path, repeat: int) -> dict:
+    env = {**os.environ, "PYTHONPATH": str(tree)}
+    out = subprocess.run(
+        [sys.executable, "-c", _PLANNER_PROBE, str(repeat)],
+        capture_output=True, text=True, env=env, cwd=tree, timeout=900,
+    )
+    if out.returncode != 0:
+        raise SystemExit(f"planner probe in {tree} failed:\n{out.stderr}")
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
 def _probe(tree: Path, hops: int, repeat: int, experiment: str) -> list[dict]:
     env = {**os.environ, "PYTHONPATH": str(tree)}
     out = subprocess.run(
@@ -126,9 +162,11 @@ def main(argv: list[str] | None = None) -> int:
                         default="steady_state")
     args = parser.parse_args(argv)
     runs: dict[str, list[dict]] = {"old": [], "new": []}
+    planner: dict[str, list[dict]] = {"old": [], "new": []}
     for _ in range(args.rounds):
         for name, tree in (("old", args.old.resolve()), ("new", HERE)):
             runs[name].extend(_probe(tree, args.hops, args.repeat, args.experiment))
+            planner[name].append(_planner_probe(tree, args.repeat))
     best = {name: _best(r) for name, r in runs.items()}
     summary: dict[str, object] = {"experiment": args.experiment, "hops": args.hops}
     for name, run in best.items():
@@ -150,7 +188,17 @@ def main(argv: list[str] | None = None) -> int:
                    footholds=(len(feet_old), len(feet_new)), foothold_change_m=moved,
                    step_length_change_m=steps_moved,
                    failures=(old["failure"], new["failure"]))
+    plan_old = min(planner["old"], key=lambda r: r["us_per_plan"])
+    plan_new = min(planner["new"], key=lambda r: r["us_per_plan"])
+    summary["planner"] = {
+        "old_us": plan_old["us_per_plan"], "new_us": plan_new["us_per_plan"],
+        "new_over_old": plan_new["us_per_plan"] / plan_old["us_per_plan"],
+        "theta3dot_td_change": plan_new["theta3dot_td"] - plan_old["theta3dot_td"],
+    }
     print(f"new/old real-time factor: {ratio:.2f}x; controller {controller_ratio:.2f}x faster")
+    print(f"flight planner (section 4.1, converged): {plan_old['us_per_plan']:.1f} us old, "
+          f"{plan_new['us_per_plan']:.1f} us new ({summary['planner']['new_over_old']:.2f}x); "
+          f"theta3dot_td moved {summary['planner']['theta3dot_td_change']:.2g} rad/s")
     print(f"footholds ({n}) moved by at most {moved:.3g} m, step lengths by {steps_moved:.3g} m")
     print(json.dumps(summary))
     return 0

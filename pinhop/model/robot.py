@@ -170,19 +170,24 @@ class Robot:
     def params(self) -> RobotParameters:
         """The paper's parameters, with the gravity the model has now.
 
+        ``gravity`` is the magnitude of ``model.gravity`` (the planners take it along -Y; a
+        simulator may tilt the model's gravity to stand for a slope).
+
         Raises:
-            ModelError: ``model.gravity`` no longer points along -Y (the paper's model).
+            ModelError: ``model.gravity`` is zero or not finite.
         """
         current = self.__dict__.get("_params", self.loaded_params)
         gx, gy, gz = self.model.gravity.linear.tolist()
-        if -gy == current.gravity and gx == 0.0 and gz == 0.0:
+        if gx == 0.0 and gz == 0.0 and -gy == current.gravity:
             return current
-        if not (gx == 0.0 and gz == 0.0 and math.isfinite(gy) and gy < 0.0):
+        magnitude = math.sqrt(gx * gx + gy * gy + gz * gz)
+        if magnitude == current.gravity:
+            return current
+        if not (math.isfinite(magnitude) and magnitude > 0.0):
             raise ModelError(
-                f"robot.model.gravity must point along -Y with a finite magnitude, got "
-                f"({gx}, {gy}, {gz}) m/s^2"
+                f"robot.model.gravity must be finite and nonzero, got ({gx}, {gy}, {gz}) m/s^2"
             )
-        current = dataclasses.replace(current, gravity=-gy)
+        current = dataclasses.replace(current, gravity=magnitude)
         self.__dict__["_params"] = current  # derived data, not a field (the robot is frozen)
         return current
 

@@ -46,7 +46,7 @@ def test_parameters_and_plans_follow_the_model_gravity():
     assert after.T_fl == fresh.T_fl and after.mu_G == fresh.mu_G
     assert after.Ydot_G_to != before.Ydot_G_to
     assert after.foot_motion.yddot == -2.0 * 9.5
-    robot.model.gravity.linear = np.array([0.5, -9.5, 0.0])
+    robot.model.gravity.linear = np.array([0.0, 0.0, 0.0])
     with pytest.raises(ModelError, match="gravity"):
         _ = robot.params
 
