@@ -25,7 +25,7 @@ class Option(StrEnum):
                 and lists the choices.
         """
         try:
-            return cls(value)
+            return cls(value)  # type: ignore[arg-type]  # a wrong type is a ValueError too
         except ValueError:
             choices = ", ".join(repr(m.value) for m in cls)
             raise ConfigurationError(f"{name} must be one of {choices}, got {value!r}") from None

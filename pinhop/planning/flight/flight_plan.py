@@ -301,7 +301,9 @@ class FlightPlan:
         angles = self._angles_by_basis(np.concatenate((t, nodes)), max(orders, default=1))
         z12, z23 = angles[0][:, n:]
         zd12, zd23 = angles[1][:, n:]
-        rate = analytic.theta3_rate(self.params, self.mu_G, z12, z23, zd12, zd23)  # eq. (16)
+        rate = np.asarray(  # eq. (16)
+            analytic.theta3_rate(self.params, self.mu_G, z12, z23, zd12, zd23)
+        )
         theta3 = np.empty_like(t)
         theta3[0] = 0.0
         np.cumsum(widths * (rate.reshape(n - 1, -1) @ PIECE_UNIT_WEIGHTS), out=theta3[1:])

@@ -22,6 +22,8 @@ from pinhop.planning.flight.outputs import FlightPass
 from pinhop.planning.polynomials import quintic_coefficients
 from pinhop.planning.pullup import pullup_gains
 
+Sextuple = tuple[float, float, float, float, float, float]
+
 
 class FlightEnd(NamedTuple):
     """One end of the flight: the rows of eqs. (7)-(9) and (4)-(6) there (absolute rates).
@@ -63,7 +65,7 @@ class PassResult(NamedTuple):
     mu: float  # mu_G [kg m^2/s]
     residual: float  # theta3_real - theta3_td [rad]
     theta3_real: float
-    coefficients: tuple[tuple[float, ...], tuple[float, ...]]  # the two quintics, in s
+    coefficients: tuple[Sextuple, Sextuple]  # the two quintics, in s
     gains: tuple[float, float]  # K12, K23
     integrand: list[float]  # dtheta3/ds at the N nodes (corrected plan)
     at_star: tuple[float, float, float, float]  # theta12*, theta23*, their s-rates
@@ -96,7 +98,7 @@ def boundary_accelerations(
 
 def steer_quintics(
     flight: FlightProblem, w: float
-) -> tuple[float, tuple[float, ...], tuple[float, ...]]:
+) -> tuple[float, Sextuple, Sextuple]:
     """mu_G and the quintics theta12^fl(s), theta23^fl(s) for theta3dot_td = w."""
     T = flight.T
     T2 = T * T

@@ -398,7 +398,8 @@ class FlightPlanner:
         )
         knee_sign = 1.0 if takeoff.theta12 > 0.0 else -1.0
         g = params.gravity
-        forcing = ((0.0, -g), (-motion.xddot, -g - motion.yddot))  # the take-off foot rests
+        yddot = motion.yddot if motion.yddot is not None else -2.0 * g  # (resolved already)
+        forcing = ((0.0, -g), (-motion.xddot, -g - yddot))  # the take-off foot rests
         return FlightProblem(
             T, start, end, forcing,
             (takeoff.theta12, takeoff.theta23, takeoff.theta3, p12d, p23d, p3d),
