@@ -225,9 +225,7 @@ class HoppingController:
 
     def _stance_references(self, plan: StancePlan) -> ReferenceTable:
         times, step = _grid(plan.duration, self.settings.reference_step)
-        (t12, t23, t1), (d12, d23, d1), (a12, a23, a1) = (
-            plan.angles(times, d) for d in (0, 1, 2)
-        )
+        (t12, t23, t1), (d12, d23, d1), (a12, a23, a1) = plan.sample(times)
         q_ref = np.stack([t1, t12, t23], axis=1)
         v_ref = np.stack([d1, d12, d23], axis=1)
         tau = np.zeros_like(q_ref)

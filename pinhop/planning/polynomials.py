@@ -7,6 +7,7 @@ in powers of the normalised time s = t / T, which keeps the 6 x 6 solve well con
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -105,3 +106,36 @@ class QuinticPolynomial:
         return BoundaryState(
             float(self.evaluate(t)), float(self.evaluate(t, 1)), float(self.evaluate(t, 2))
         )
+
+
+#: d^k/ds^k of s^j = factor * s^(j-k): the factors for j = k..5, per order k.
+_DERIVATIVE_FACTORS = (np.ones(6), np.arange(1.0, 6.0), np.array([2.0, 6.0, 12.0, 20.0]))
+
+
+def evaluate_together(
+    polynomials: Sequence[QuinticPolynomial], t: np.ndarray, orders: Sequence[int]
+) -> list[np.ndarray]:
+    """Several quintics of one duration at times ``t``, one small matrix product per order.
+
+    Args:
+        polynomials: Quintics sharing their duration T.
+        t: Times [s], shape (n,).
+        orders: Derivative orders (0, 1, 2).
+
+    Returns:
+        One array per order, shape (len(polynomials), n): row i is polynomial i's values.
+    """
+    T = polynomials[0].duration
+    if any(p.duration != T for p in polynomials):
+        raise ValueError("evaluate_together needs polynomials of one duration")
+    coefficients = np.array([p.coefficients for p in polynomials])
+    powers = np.vander(np.asarray(t, dtype=float) / T, 6, increasing=True)
+    out = []
+    for d in orders:
+        if d not in (0, 1, 2):
+            raise ValueError(f"derivative must be 0, 1 or 2, got {d}")
+        values = (coefficients[:, d:] * _DERIVATIVE_FACTORS[d]) @ powers[:, : 6 - d].T
+        if d:
+            values /= T**d
+        out.append(values)
+    return out

@@ -21,7 +21,7 @@ from pinhop.model.analytic import cog_position
 from pinhop.model.coordinates import check_configuration, paper_to_q
 from pinhop.model.dynamics import point_bias_acceleration, point_jacobian
 from pinhop.model.robot import Robot, RobotParameters
-from pinhop.planning.polynomials import BoundaryState, QuinticPolynomial
+from pinhop.planning.polynomials import BoundaryState, QuinticPolynomial, evaluate_together
 
 State = tuple[np.ndarray, np.ndarray, np.ndarray]
 
@@ -190,6 +190,13 @@ class StancePlan:
         if derivative == 3:
             return tuple(_third_derivative(p, t) for p in polys)  # type: ignore[return-value]
         return tuple(np.asarray(p.evaluate(t, derivative)) for p in polys)  # type: ignore[return-value]
+
+    def sample(self, times: np.ndarray) -> list[np.ndarray]:
+        """Rows (theta12, theta23, theta1) at ``times`` for orders 0, 1, 2, shape (3, n) each.
+
+        :meth:`angles` for a whole grid at once (the quintics through their power basis).
+        """
+        return evaluate_together((self.theta12, self.theta23, self.theta1), times, (0, 1, 2))
 
     def theta3(self, t: float | np.ndarray, derivative: int = 0) -> np.ndarray:
         """Absolute body angle theta3 = theta1 + theta12 + theta23, or a derivative."""

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from pinhop.errors import InfeasibleHopError
-from pinhop.planning.polynomials import BoundaryState, QuinticPolynomial
+from pinhop.planning.polynomials import BoundaryState, QuinticPolynomial, evaluate_together
 
 
 def _random_states(rng, n):
@@ -79,3 +79,17 @@ def test_orders_evaluated_together_equal_each_alone():
         for got, d in zip(poly.evaluate_orders(t, (2, 0, 1)), (2, 0, 1), strict=True):
             np.testing.assert_array_equal(got, poly.evaluate(t, d), err_msg=f"derivative {d}")
         assert poly.evaluate_orders(0.5 * T, (1,))[0] == poly.evaluate(0.5 * T, 1)
+
+
+def test_quintics_evaluated_together_equal_each_alone():
+    rng = np.random.default_rng(3)
+    T = 0.37
+    polys = [QuinticPolynomial(T, tuple(rng.normal(size=6))) for _ in range(3)]
+    t = np.linspace(0.0, T, 41)
+    for d, rows in zip((0, 1, 2), evaluate_together(polys, t, (0, 1, 2)), strict=True):
+        for poly, row in zip(polys, rows, strict=True):
+            want = poly.evaluate(t, d)
+            np.testing.assert_allclose(row, want, rtol=0, atol=1e-13 * np.abs(want).max(),
+                                       err_msg=f"derivative {d}")
+    with pytest.raises(ValueError, match="one duration"):
+        evaluate_together([polys[0], QuinticPolynomial(1.0, (0.0,) * 6)], t, (0,))

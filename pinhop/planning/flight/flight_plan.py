@@ -23,13 +23,8 @@ from pinhop.planning.flight.grids import (
 )
 from pinhop.planning.flight.inputs import FootMotion, HopObjective
 from pinhop.planning.flight.outputs import FlightBoundary, FlightPass, FlightSamples
-from pinhop.planning.polynomials import BoundaryState, QuinticPolynomial
+from pinhop.planning.polynomials import BoundaryState, QuinticPolynomial, evaluate_together
 from pinhop.planning.pullup import correction_profiles
-
-#: d^k/ds^k of s^j = factor * s^(j-k): the factors for j = k..5, per order k.
-_DERIVATIVE_FACTORS = (
-    np.ones(6), np.arange(1.0, 6.0), np.array([2.0, 6.0, 12.0, 20.0]),
-)
 
 
 def as_time_array(t: float | np.ndarray, duration: float) -> np.ndarray:
@@ -327,22 +322,13 @@ class FlightPlan:
         The quintics through their power basis (one product for both joints per order), the
         pull-up profile through :func:`~pinhop.planning.pullup.correction_profiles`.
         """
-        T = self.T_fl
         orders = tuple(range(max(top, 1) + 1))
-        powers = np.vander(t / T, 6, increasing=True)
-        coefficients = np.array(
-            (self.theta12_polynomial.coefficients, self.theta23_polynomial.coefficients)
+        values = evaluate_together(
+            (self.theta12_polynomial, self.theta23_polynomial), t, orders
         )
         gains = np.array(((self.K12,), (self.K23,)))
-        profiles = correction_profiles(t, T, self.t_star, orders)
-        out = []
-        for d, f in zip(orders, profiles, strict=True):
-            factors = _DERIVATIVE_FACTORS[d]
-            values = (coefficients[:, d:] * factors) @ powers[:, : 6 - d].T
-            if d:
-                values /= T**d
-            out.append(values + gains * f)
-        return out
+        profiles = correction_profiles(t, self.T_fl, self.t_star, orders)
+        return [v + gains * f for v, f in zip(values, profiles, strict=True)]
 
     def cog(self, t: float | np.ndarray, derivative: int = 0) -> tuple[np.ndarray, np.ndarray]:
         """Global COG (X_G, Y_G) on its parabola, eqs. (10)-(11), or its derivatives (7)-(8)."""
