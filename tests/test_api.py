@@ -81,3 +81,15 @@ def test_joint_angles_is_a_deprecated_alias_of_knee_hip_angles() -> None:
     new = plan.knee_hip_angles(t, 1)
     np.testing.assert_array_equal(old[0], new[0])
     np.testing.assert_array_equal(old[1], new[1])
+
+
+def test_flight_plan_symbols_read_under_english_aliases() -> None:
+    plan = pinhop.plan_flight(
+        pinhop.load_robot(), pinhop.PAPER_OBJECTIVE, pinhop.PAPER_TAKEOFF, pinhop.PAPER_TOUCHDOWN
+    )
+    assert plan.flight_time == plan.T_fl
+    assert plan.takeoff_vertical_cog_velocity == plan.Ydot_G_to
+    assert plan.angular_momentum == plan.mu_G
+    assert plan.touchdown_body_rate == plan.theta3dot_td
+    assert plan.pullup_gains == (plan.K12, plan.K23)
+    assert plan.clearance_time == plan.t_star

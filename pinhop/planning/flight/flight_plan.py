@@ -44,6 +44,13 @@ class FlightPlan:
 
     All methods taking ``t`` are vectorised over arrays of times in [0, T_fl].
 
+    Names: the paper's symbol wherever the paper has one (``T_fl``, ``Ydot_G_to``, ``mu_G``,
+    ``theta3dot_td``, ``K12``, ``K23``, ``t_star``; the house style), English for what the
+    paper leaves unnamed (``foot_apex``, ``residual``, ...). Each symbol also reads under an
+    English alias (:attr:`flight_time`, :attr:`takeoff_vertical_cog_velocity`,
+    :attr:`angular_momentum`, :attr:`touchdown_body_rate`, :attr:`pullup_gains`,
+    :attr:`clearance_time`).
+
     Attributes:
         objective: The objectives planned for.
         takeoff_shape: Take-off shape (theta3 is reached exactly).
@@ -218,6 +225,38 @@ class FlightPlan:
                 )
         out = memo[key] = (gx - dx, gy - dy)
         return out
+
+    # -- English aliases of the paper's symbols ------------------------------------------
+
+    @property
+    def flight_time(self) -> float:
+        """:attr:`T_fl`, the flight time of eq. (12) [s]."""
+        return self.T_fl
+
+    @property
+    def takeoff_vertical_cog_velocity(self) -> float:
+        """:attr:`Ydot_G_to`, the COG's vertical take-off velocity of eq. (13) [m/s]."""
+        return self.Ydot_G_to
+
+    @property
+    def angular_momentum(self) -> float:
+        """:attr:`mu_G`, the angular momentum about the COG [kg m^2/s]."""
+        return self.mu_G
+
+    @property
+    def touchdown_body_rate(self) -> float:
+        """:attr:`theta3dot_td`, the touch-down body rate of the final pass [rad/s]."""
+        return self.theta3dot_td
+
+    @property
+    def pullup_gains(self) -> tuple[float, float]:
+        """(:attr:`K12`, :attr:`K23`), the foot pull-up gains [rad]."""
+        return self.K12, self.K23
+
+    @property
+    def clearance_time(self) -> float:
+        """:attr:`t_star`, the time of the clearance point [s]."""
+        return self.t_star
 
     def knee_hip_angles(
         self, t: float | np.ndarray, derivative: int = 0
