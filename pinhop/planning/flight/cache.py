@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 from functools import lru_cache
-from weakref import WeakKeyDictionary
 
 from pinhop.model.coordinates import Shape
 from pinhop.model.robot import Robot, RobotParameters
@@ -16,9 +15,6 @@ from pinhop.planning.flight.inputs import (
     KickFactors,
 )
 from pinhop.planning.flight.planner import FlightPlanner
-
-#: One planner per robot, held weakly: it goes with the robot (no id() reuse).
-_ROBOT_PLANNERS: WeakKeyDictionary[Robot, FlightPlanner] = WeakKeyDictionary()
 
 
 @lru_cache(maxsize=32)
@@ -33,11 +29,13 @@ def planner_for(robot_or_params: Robot | RobotParameters) -> FlightPlanner:
     model's gravity); parameter sets share planners by value.
     """
     if isinstance(robot_or_params, Robot):
+        # kept with the robot (derived data, like its parameters): it goes with the robot,
+        # so no id() can be reused for another one
         params = robot_or_params.params
-        planner = _ROBOT_PLANNERS.get(robot_or_params)
+        cache = robot_or_params.__dict__
+        planner = cache.get("_flight_planner")
         if planner is None or planner.params is not params:
-            planner = FlightPlanner(robot_or_params)
-            _ROBOT_PLANNERS[robot_or_params] = planner
+            planner = cache["_flight_planner"] = FlightPlanner(robot_or_params)
         return planner
     if isinstance(robot_or_params, RobotParameters):
         return _planner_for_params(robot_or_params)
