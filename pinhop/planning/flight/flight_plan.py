@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import dataclasses
 import math
 import warnings
 from dataclasses import dataclass
@@ -433,15 +432,20 @@ class FlightPlan:
     def takeoff_state_q_v_a(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Pinocchio (q, v, a) at take-off: foot fixed (zero velocity and acceleration).
 
-        The foot's velocity and acceleration are zero by construction (eqs. (7)-(9) and
-        (4)-(6) at t = 0); they are set to exact zeros rather than to the ~1e-16 m/s that
-        G's velocity minus eqs. (1)-(2)'s rate leaves, which would otherwise decide whether
-        a simulator starts the foot pressing on or lifting off the ground.
+        The foot stands at :attr:`takeoff_foot` with zero velocity and acceleration, as the
+        planner imposes (eqs. (7)-(9) and (4)-(6) at t = 0): exact values rather than what
+        G's motion minus eqs. (1)-(2) leaves (~1e-16), which would otherwise decide whether a
+        simulator starts the foot pressing on or lifting off the ground.
         """
-        b = self.takeoff
-        return self._q_v_a(dataclasses.replace(
-            b, foot_velocity=(0.0, 0.0), foot_acceleration=(0.0, 0.0)
-        ))
+        memo: dict = {}  # private: leaves the memo of the caller's grid in place
+        (p12, p23), (v12, v23), (a12, a23) = (
+            (float(x), float(y)) for x, y in (self._angles_on(0.0, memo, d) for d in (0, 1, 2))
+        )
+        th3, th3d, th3dd = (float(self._theta3_on(0.0, memo, d)) for d in (0, 1, 2))
+        q = paper_to_q(p12, p23, th3, *self.takeoff_foot)
+        v = paper_to_v(q, 0.0, 0.0, v12, v23, th3d)
+        a = paper_to_a(q, v, 0.0, 0.0, a12, a23, th3dd)
+        return q, v, a
 
     def touchdown_state_q_v_a(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Pinocchio (q, v, a) just before touch-down, as the plan reaches it."""
