@@ -36,7 +36,13 @@ import numpy as np
 import pinocchio as pin
 
 from pinhop.errors import ConfigurationError, ContactError
-from pinhop.model.coordinates import check_configuration, paper_to_v, q_to_paper, v_to_paper
+from pinhop.model.coordinates import (
+    PaperCoordinates,
+    check_configuration,
+    paper_to_v,
+    q_to_paper,
+    v_to_paper,
+)
 from pinhop.model.dynamics import point_jacobian
 from pinhop.model.robot import Robot, RobotParameters
 from pinhop.options import Option
@@ -102,16 +108,6 @@ def _check_inputs(robot: Robot, q: np.ndarray, v_minus: np.ndarray) -> tuple[np.
     return q, v_minus
 
 
-def _perp(r: np.ndarray) -> np.ndarray:
-    """K x r for a planar vector r (rotation by +90 degrees)."""
-    return np.array([-r[1], r[0]])
-
-
-def _cross(r: np.ndarray, p: np.ndarray) -> float:
-    """Z component of r x p."""
-    return float(r[0] * p[1] - r[1] * p[0])
-
-
 def _kinetic_energy(robot: Robot, data: pin.Data, q: np.ndarray, v: np.ndarray) -> float:
     return float(pin.computeKineticEnergy(robot.model, data, q, v))
 
@@ -151,37 +147,72 @@ def _finish(
     return result
 
 
-def _link_geometry(
-    p: RobotParameters, q: np.ndarray
-) -> tuple[tuple[np.ndarray, ...], np.ndarray, list[np.ndarray]]:
-    """The link geometry of eqs. (1)-(2) for the impact equations.
+def _newton_euler_system(
+    p: RobotParameters, pose: PaperCoordinates, before: PaperCoordinates
+) -> tuple[list[list[float]], list[float]]:
+    """The 9 x 9 linear system of section 3.3 (docs/ERRATA.md item 4) and its right side.
 
-    Returns the points F, K, H, G1, G2, G3 relative to F, the map from the paper's rates to
-    the links' absolute rates, and each link's COG-velocity map (relative to the foot).
+    Unknowns: the paper's rates after the impact (theta12dot, theta23dot, theta3dot), then
+    P_F, P_K, P_H; rows: each link's linear momentum (2 rows) and angular momentum about its
+    COG. ``before``: the rates just before the impact.
     """
     (l1, l2, l3) = (link.length for link in p.links)
-    pose = q_to_paper(q)
+    masses = [link.mass for link in p.links]
+    inertias = [link.inertia for link in p.links]
     th3 = pose.theta3
     th2 = th3 - pose.theta23
     th1 = th2 - pose.theta12
-    e1, e2, e3 = (np.array([math.cos(t), math.sin(t)]) for t in (th1, th2, th3))
-    # points relative to F
-    knee = l1 * e1
-    hip = knee + l2 * e2
-    g1 = p.alpha * l1 * e1
-    g2 = knee + p.beta * l2 * e2
-    g3 = hip + p.gamma * l3 * e3
-    foot = np.zeros(2)
-    # absolute rates w = T (theta12dot, theta23dot, theta3dot)
-    rate_map = np.array([[-1.0, -1.0, 1.0], [0.0, -1.0, 1.0], [0.0, 0.0, 1.0]])
-    # COG velocities relative to the foot: V_Gi = sum_j w_j perp(lever_ij) = L_i w
-    levers = (
-        (g1 - foot, np.zeros(2), np.zeros(2)),
-        (knee - foot, g2 - knee, np.zeros(2)),
-        (knee - foot, hip - knee, g3 - hip),
+    (c1, s1), (c2, s2), (c3, s3) = ((math.cos(t), math.sin(t)) for t in (th1, th2, th3))
+    # points relative to F, eqs. (1)-(2) link by link
+    kx, ky = l1 * c1, l1 * s1
+    hx, hy = kx + l2 * c2, ky + l2 * s2
+    g1x, g1y = p.alpha * l1 * c1, p.alpha * l1 * s1
+    g2x, g2y = kx + p.beta * l2 * c2, ky + p.beta * l2 * s2
+    g3x, g3y = hx + p.gamma * l3 * c3, hy + p.gamma * l3 * s3
+    # COG velocities relative to the foot: V_Gi = sum_k w_k perp(segment_ik) with the
+    # absolute rates w = T u of the paper's u = (theta12dot, theta23dot, theta3dot),
+    # T = [[-1, -1, 1], [0, -1, 1], [0, 0, 1]]; so V_Gi = L_i u with the columns of L_i
+    # (-P0, -P0 - P1, P0 + P1 + P2) of the perp'd segments P
+    segments = (
+        ((g1x, g1y), (0.0, 0.0), (0.0, 0.0)),
+        ((kx, ky), (g2x - kx, g2y - ky), (0.0, 0.0)),
+        ((kx, ky), (hx - kx, hy - ky), (g3x - hx, g3y - hy)),
     )
-    maps = [np.column_stack([_perp(r) for r in row]) @ rate_map for row in levers]
-    return (foot, knee, hip, g1, g2, g3), rate_map, maps
+    maps = []
+    for (a0x, a0y), (a1x, a1y), (a2x, a2y) in segments:
+        p0, p1, p2 = (-a0y, a0x), (-a1y, a1x), (-a2y, a2x)  # perp(r) = (-r_y, r_x)
+        maps.append(tuple(
+            (-p0[r], -p0[r] - p1[r], p0[r] + p1[r] + p2[r]) for r in (0, 1)
+        ))
+    u = (before.theta12, before.theta23, before.theta3)
+    w_minus = (-u[0] - u[1] + u[2], -u[1] + u[2], u[2])
+    foot_velocity = (before.x_foot, before.y_foot)
+    rate_rows = ((-1.0, -1.0, 1.0), (0.0, -1.0, 1.0), (0.0, 0.0, 1.0))
+    # unknowns: 0-2 rates after, 3-4 P_F, 5-6 P_K, 7-8 P_H
+    a_mat = [[0.0] * 9 for _ in range(9)]
+    rhs = [0.0] * 9
+    # linear momentum of each link: m_i V_Gi+ - (percussions) = m_i V_Gi-
+    for i, (mass, lmap) in enumerate(zip(masses, maps, strict=True)):
+        for r in (0, 1):
+            row = a_mat[2 * i + r]
+            row[0:3] = [mass * x for x in lmap[r]]
+            rhs[2 * i + r] = mass * (
+                foot_velocity[r] + lmap[r][0] * u[0] + lmap[r][1] * u[1] + lmap[r][2] * u[2]
+            )
+            row[3 + 2 * i + r] = -1.0  # link i receives + P_F, + P_K, + P_H
+            if i < 2:
+                row[5 + 2 * i + r] = 1.0  # and gives - P_K, - P_H to the next link
+    # angular momentum of each link about its own COG: I_i w_i+ - (moments) = I_i w_i-,
+    # the moment of P at r being r x P, d/dP (r x P) = (-r_y, r_x)
+    for i, inertia in enumerate(inertias):
+        a_mat[6 + i][0:3] = [inertia * x for x in rate_rows[i]]
+        rhs[6 + i] = inertia * w_minus[i]
+    a_mat[6][3:5] = [-g1y, g1x]  # -(F - G1) x
+    a_mat[6][5:7] = [-(ky - g1y), kx - g1x]  # (K - G1) x
+    a_mat[7][5:7] = [ky - g2y, -(kx - g2x)]  # -(K - G2) x
+    a_mat[7][7:9] = [-(hy - g2y), hx - g2x]  # (H - G2) x
+    a_mat[8][7:9] = [hy - g3y, -(hx - g3x)]  # -(H - G3) x
+    return a_mat, rhs
 
 
 def impact_newton_euler(
@@ -215,50 +246,8 @@ def impact_newton_euler(
         ContactError: ``P_F^y <= 0`` and ``require_compression`` is set.
     """
     q, v_minus = _check_inputs(robot, q, v_minus)
-    p = robot.params
-    (m1, m2, m3) = (link.mass for link in p.links)
-    (i1, i2, i3) = (link.inertia for link in p.links)
-    (foot, knee, hip, g1, g2, g3), rate_map, link_velocity_maps = _link_geometry(p, q)
-
-    before = v_to_paper(q, v_minus)
-    rates_minus = np.array([before.theta12, before.theta23, before.theta3])
-    w_minus = rate_map @ rates_minus
-    foot_velocity_minus = np.array([before.x_foot, before.y_foot])
-    v_g_minus = [foot_velocity_minus + lmap @ rates_minus for lmap in link_velocity_maps]
-
-    masses = (m1, m2, m3)
-    inertias = (i1, i2, i3)
-    a_mat = np.zeros((9, 9))
-    rhs = np.zeros(9)
-    eye = np.eye(2)
-    # columns: 0-2 rates, 3-4 P_F, 5-6 P_K, 7-8 P_H
+    a_mat, rhs = _newton_euler_system(robot.params, q_to_paper(q), v_to_paper(q, v_minus))
     pf, pk, ph = slice(3, 5), slice(5, 7), slice(7, 9)
-    # linear momentum of each link: m_i V_Gi+ - (percussions) = m_i V_Gi-
-    for i, (mass, lmap) in enumerate(zip(masses, link_velocity_maps, strict=True)):
-        rows = slice(2 * i, 2 * i + 2)
-        a_mat[rows, 0:3] = mass * lmap
-        rhs[rows] = mass * v_g_minus[i]
-    a_mat[0:2, pf] = -eye  # link 1: + P_F
-    a_mat[0:2, pk] = eye  # link 1: - P_K
-    a_mat[2:4, pk] = -eye  # link 2: + P_K
-    a_mat[2:4, ph] = eye  # link 2: - P_H
-    a_mat[4:6, ph] = -eye  # link 3: + P_H
-
-    def moment_row(r: np.ndarray) -> np.ndarray:
-        # d/dP of (r x P) = (-r_y, r_x)
-        return np.array([-r[1], r[0]])
-
-    # angular momentum of each link about its own COG: I_i w_i+ - (moments) = I_i w_i-
-    for i, inertia in enumerate(inertias):
-        row = 6 + i
-        a_mat[row, 0:3] = inertia * rate_map[i]
-        rhs[row] = inertia * w_minus[i]
-    a_mat[6, pf] = -moment_row(foot - g1)
-    a_mat[6, pk] = moment_row(knee - g1)
-    a_mat[7, pk] = -moment_row(knee - g2)
-    a_mat[7, ph] = moment_row(hip - g2)
-    a_mat[8, ph] = -moment_row(hip - g3)
-
     x = np.linalg.solve(a_mat, rhs)
     v_plus = paper_to_v(q, 0.0, 0.0, x[0], x[1], x[2])
     return _finish(

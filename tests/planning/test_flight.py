@@ -645,7 +645,7 @@ def test_grid_samples_equal_the_trajectories(converged_plan):
         for got, want, name in ((rows[0], z12, "zeta12"), (rows[1], z23, "zeta23")):
             np.testing.assert_allclose(got, want, rtol=0, atol=1e-14 * max(1.0, np.abs(want).max()),
                                        err_msg=f"{name} ({d})")
-        # theta3 from 24-node rules on [0, t] vs 4-node pieces summed: both ~1e-13 rad
+        # theta3 from 24-node rules on [0, t] vs 3-node pieces summed: both ~1e-13 rad
         np.testing.assert_allclose(rows[2], plan.theta3(t, d), rtol=0, atol=1e-12,
                                    err_msg=f"theta3 ({d})")
     ax, ay = plan.foot(t, 2)

@@ -312,7 +312,7 @@ class FlightPlan:
 
         The corrected angles zeta12, zeta23 (eqs. 20-21) with theta3 (eqs. 16-17) for each
         derivative order in ``orders``, and the foot point for each order in ``foot``.
-        theta3 is integrated piece by piece between consecutive grid times (a 4-node
+        theta3 is integrated piece by piece between consecutive grid times (a 3-node
         Gauss-Legendre rule per piece, summed; the first time by :meth:`theta3`'s rule),
         which on a grid of millisecond steps agrees with :meth:`theta3` to round-off (~1e-13
         rad) at a fraction of its cost.

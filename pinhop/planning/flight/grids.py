@@ -49,8 +49,8 @@ CHECK_POWERS = np.vander(CHECK_S, 6, increasing=True)
 #: Nodes of the accurate quadrature behind FlightPlan.theta3(t), mapped to [0, t].
 DENSE_NODES, DENSE_WEIGHTS = unit_gauss_legendre(24)
 #: Nodes per grid interval of the cumulative quadrature behind FlightPlan.sample: on the
-#: controller's 2 ms intervals 4 nodes integrate eq. (16) to round-off.
-PIECE_NODES = 4
+#: controller's 2 ms intervals 3 nodes integrate eq. (16) to round-off (error ~h^7 f^(6)).
+PIECE_NODES = 3
 PIECE_UNIT_NODES, PIECE_UNIT_WEIGHTS = unit_gauss_legendre(PIECE_NODES)
 
 
