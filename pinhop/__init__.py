@@ -29,8 +29,7 @@ from pinhop.errors import (
 )
 from pinhop.model.coordinates import Shape
 from pinhop.model.robot import Robot, RobotParameters, load_robot
-
-__version__ = "0.1.0"
+from pinhop.version import __version__
 
 #: Public name -> the module that defines it (imported on first access).
 _LAZY = {
@@ -63,6 +62,7 @@ _LAZY = {
 }
 
 __all__ = [
+    "__version__",
     "Clearance",
     "ConfigurationError",
     "ContactError",

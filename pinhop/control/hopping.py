@@ -43,6 +43,7 @@ from pinhop.control.settings import (
     TrackingGains,
 )
 from pinhop.errors import ConfigurationError, InfeasibleHopError
+from pinhop.feasibility.guard import SelectShapes, guarded_source
 from pinhop.model.analytic import chain_inverse_dynamics
 from pinhop.model.robot import Robot
 from pinhop.planning.flight import FlightPlan, HopObjective, plan_flight
@@ -95,6 +96,8 @@ class HoppingController:
             robot's foot, and its stance leads to hop k + 1's take-off.
         settings: Controller settings.
         takeoff_foot: Foot position at the first take-off [m].
+        shape_selector: Optional ``(k, spec, previous) -> spec`` choosing each hop's shapes
+            (e.g. :class:`pinhop.feasibility.query.ShapeSelector` over a feasibility table).
     """
 
     def __init__(
@@ -103,6 +106,7 @@ class HoppingController:
         hops: Sequence[HopSpec] | Callable[[int], HopSpec | None],
         settings: ControllerSettings | None = None,
         takeoff_foot: tuple[float, float] = (0.0, 0.0),
+        shape_selector: SelectShapes | None = None,
     ) -> None:
         """Plan the first flight (raises :class:`InfeasibleHopError` if it cannot)."""
         self.robot = robot
@@ -119,6 +123,10 @@ class HoppingController:
                         f"HoppingController: hops[{k}] must be a HopSpec, got {type(spec).__name__}"
                     )
             self._hop_source = lambda k: specs[k] if k < len(specs) else None
+        self._hop_source = guarded_source(  # shapes from a table; refuse infeasible hops
+            robot, self._hop_source, shape_selector, not self.settings.allow_infeasible,
+            None if callable(hops) else len(specs),
+        )
         self._data = robot.create_data()
         self._step_correction = 0.0
         #: Landing dip of the last flight flown per hop spec [m] (ControllerSettings.

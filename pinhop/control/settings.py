@@ -108,6 +108,8 @@ class ControllerSettings:
         compensate_sinkage: In stance, move the references so that the COG follows the
             plan in the world frame although the foot sinks into the compliant ground
             (see :meth:`HoppingController._sinkage_compensation`).
+        allow_infeasible: Fly hops that violate the robot's limits; by default each hop is
+            checked first (:func:`pinhop.feasibility.guard.require_feasible`).
     """
 
     gains: TrackingGains = field(default_factory=TrackingGains)
@@ -120,6 +122,7 @@ class ControllerSettings:
     touchdown_clearance: float = 3e-4
     foothold_feedback: float = 0.7
     compensate_sinkage: bool = True
+    allow_infeasible: bool = False
 
     def __post_init__(self) -> None:
         """Validate the numbers."""

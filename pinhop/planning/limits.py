@@ -45,8 +45,9 @@ class ActuatorLimits:
 
     Attributes:
         ankle_torque: Maximum |tau_A| [N m] (default 100, a smaller drive than knee/hip).
-        knee_torque: Maximum |tau_knee| [N m] (default 150, the URDF effort limit).
-        hip_torque: Maximum |tau_hip| [N m] (default 150, the URDF effort limit).
+        knee_torque: Maximum |tau_knee| [N m] (default 150; :meth:`from_robot` reads the
+            URDF effort limit, the one source the checks use by default).
+        hip_torque: Maximum |tau_hip| [N m] (default 150; :meth:`from_robot`: the URDF's).
         ankle_power: Maximum |tau_A theta1dot| [W] (default 1 kW).
         knee_power: Maximum |tau_knee theta12dot| [W] (default 1 kW).
         hip_power: Maximum |tau_hip theta23dot| [W] (default 1 kW).
@@ -65,6 +66,21 @@ class ActuatorLimits:
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0.0):
                 raise ConfigurationError(f"ActuatorLimits.{name} must be positive, got {value}")
+
+    @classmethod
+    def from_robot(cls, robot: Robot, **overrides: float) -> ActuatorLimits:
+        """The knee and hip torque limits of the URDF (``model.effortLimit``), the rest default.
+
+        Args:
+            robot: The robot.
+            **overrides: Other fields to set (e.g. ``ankle_torque``).
+        """
+        model = robot.model
+        efforts = {
+            f"{joint}_torque": float(model.effortLimit[model.joints[model.getJointId(joint)].idx_v])
+            for joint in ("knee", "hip")
+        }
+        return cls(**{**efforts, **overrides})
 
     @property
     def torques(self) -> tuple[float, float, float]:
@@ -403,7 +419,7 @@ def check_stance_limits(
     Args:
         robot: The robot (foot lengths from its parameters).
         plan: The planned stance.
-        limits: Actuator limits; :class:`ActuatorLimits` defaults if omitted.
+        limits: Actuator limits; omitted: the URDF efforts (:meth:`ActuatorLimits.from_robot`).
         friction: Coulomb friction coefficient f [-], positive.
         samples: Number of equally spaced samples over [0, T_st], at least 3.
 
@@ -413,7 +429,7 @@ def check_stance_limits(
     Raises:
         ConfigurationError: Bad ``friction`` or ``samples``.
     """
-    limits = ActuatorLimits() if limits is None else limits
+    limits = ActuatorLimits.from_robot(robot) if limits is None else limits
     if not (math.isfinite(friction) and friction > 0.0):
         raise ConfigurationError(f"friction coefficient must be positive, got {friction}")
     if samples < 3:
