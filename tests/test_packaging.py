@@ -116,7 +116,8 @@ def test_wheel_ships_urdf_and_installed_copy_loads_it(repo_root: Path, tmp_path:
                 f"the core requires {package}: {runtime}"
             )
         points = next(n for n in names if n.endswith(".dist-info/entry_points.txt"))
-        assert "pinhop.outputs" not in wheel.read(points).decode(), (
+        registered = wheel.read(points).decode()
+        assert "pinhop.outputs" not in registered and "pinhop.maps" not in registered, (
             "the core wheel registers output writers; they belong to pinhop-viz"
         )
 
@@ -194,3 +195,4 @@ def test_viz_wheel_holds_pinhop_viz_and_its_entry_points(repo_root: Path, tmp_pa
     assert "[pinhop.outputs]" in text, text
     assert "pinhop_viz.outputs:write_run_figures" in text, text
     assert "pinhop_viz.outputs:write_run_playback" in text, text
+    assert "[pinhop.maps]" in text and "pinhop_viz.maps:write_map" in text, text
