@@ -25,7 +25,7 @@ from pinhop.errors import ConfigurationError, InfeasibleHopError
 from pinhop.feasibility.guard import check_hop
 from pinhop.feasibility.table import FeasibilityTable
 from pinhop.model.coordinates import Shape
-from pinhop.model.robot import Robot
+from pinhop.model.robot import STANDARD_GRAVITY, Robot
 from pinhop.planning.flight import Clearance, FootMotion, HopObjective
 from pinhop.planning.sequence import HopSpec
 
@@ -111,7 +111,10 @@ class FeasibilityQuery:
         self.scales = np.array(scales if scales is not None else self._grid_scales(table))
         if self.scales.shape != (3,) or not np.all(self.scales > 0.0):
             raise ConfigurationError(f"query scales must be 3 positive numbers, got {scales}")
-        motion = foot_motion if foot_motion is not None else FootMotion()
+        # FootMotion() means -2 g of the robot; the table's default rows used standard gravity
+        motion = (foot_motion if foot_motion is not None else FootMotion()).resolved(
+            STANDARD_GRAVITY
+        )
         clear = clearance if clearance is not None else Clearance()
         frac = 0.5 if clear.time in (None, "midpoint") else clear.time
         if isinstance(frac, str):

@@ -7,7 +7,9 @@ never typed in a second time.
 
 from __future__ import annotations
 
+import dataclasses
 import math
+import threading
 from dataclasses import dataclass, field
 from functools import cached_property
 from pathlib import Path
@@ -135,7 +137,7 @@ class RobotParameters:
         return "\n".join(rows)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class Robot:
     """The loaded robot: Pinocchio model, geometry and the paper's parameters.
 
@@ -145,19 +147,49 @@ class Robot:
     the lower-leg frame (Pinocchio's convention for the planar joint). Use
     :mod:`pinhop.model.coordinates` to convert from and to the paper's coordinates.
 
+    One source of truth: :attr:`params` follows the model. The links' lengths, masses,
+    inertias and COM ratios are read from the URDF at load; gravity is read from
+    ``model.gravity`` at every access, so after ``robot.model.gravity`` changes the planners
+    (which key their caches on the parameters) use the new g. Robots compare by identity.
+
     Attributes:
         model: Pinocchio model, gravity along -Y.
         visual_model: Pinocchio geometry model of the visual shapes.
-        params: The paper's parameters read from ``model``.
+        loaded_params: The parameters read from the URDF at load (with the load's gravity).
         urdf: Path of the URDF loaded.
         frame_ids: Frame indices by name (ankle = "foot", "toe", "heel", links, "body_top").
     """
 
     model: pin.Model
     visual_model: pin.GeometryModel
-    params: RobotParameters
+    loaded_params: RobotParameters
     urdf: Path
     frame_ids: dict[str, int] = field(default_factory=dict)
+
+    @property
+    def params(self) -> RobotParameters:
+        """The paper's parameters, with the gravity the model has now.
+
+        ``gravity`` is the magnitude of ``model.gravity`` (the planners take it along -Y; a
+        simulator may tilt the model's gravity to stand for a slope).
+
+        Raises:
+            ModelError: ``model.gravity`` is zero or not finite.
+        """
+        current = self.__dict__.get("_params", self.loaded_params)
+        gx, gy, gz = self.model.gravity.linear.tolist()
+        if gx == 0.0 and gz == 0.0 and -gy == current.gravity:
+            return current
+        magnitude = math.sqrt(gx * gx + gy * gy + gz * gz)
+        if magnitude == current.gravity:
+            return current
+        if not (math.isfinite(magnitude) and magnitude > 0.0):
+            raise ModelError(
+                f"robot.model.gravity must be finite and nonzero, got ({gx}, {gy}, {gz}) m/s^2"
+            )
+        current = dataclasses.replace(current, gravity=magnitude)
+        self.__dict__["_params"] = current  # derived data, not a field (the robot is frozen)
+        return current
 
     @property
     def ankle_frame(self) -> int:
@@ -167,6 +199,28 @@ class Robot:
     def create_data(self) -> pin.Data:
         """A fresh Pinocchio data buffer for this model."""
         return self.model.createData()
+
+    def scratch_data(self) -> pin.Data:
+        """A data buffer this thread reuses (created once per thread and robot).
+
+        For functions that copy out what they need before returning (no result may be a
+        view into it): creating a ``pin.Data`` costs more than the algorithms run on it.
+        """
+        local = self.__dict__.get("_scratch")
+        if local is None:
+            local = self.__dict__.setdefault("_scratch", threading.local())
+        data = getattr(local, "data", None)
+        if data is None:
+            data = local.data = self.model.createData()
+        return data
+
+    @cached_property
+    def limited_joints(self) -> tuple[tuple[str, int], ...]:
+        """(name, index in q) of the joints with position limits (knee, hip)."""
+        model = self.model
+        return tuple(
+            (joint, int(model.joints[model.getJointId(joint)].idx_q)) for joint in JOINT_NAMES
+        )
 
     def __str__(self) -> str:
         """A readable summary with the parameter table."""
@@ -287,5 +341,6 @@ def load_robot(urdf: str | Path | None = None, gravity: float = STANDARD_GRAVITY
         gravity=gravity,
     )
     return Robot(
-        model=model, visual_model=visual_model, params=params, urdf=path, frame_ids=frame_ids
+        model=model, visual_model=visual_model, loaded_params=params, urdf=path,
+        frame_ids=frame_ids,
     )

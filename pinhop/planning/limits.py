@@ -6,7 +6,7 @@ With the foot fixed at F the equations of motion are ``M a + h = tau + J^T R`` w
 ``R = (R_x, R_y)`` the ground reaction (world axes). For a planned ``(q, v, a)`` these are five
 linear equations in the five unknowns (tau_A, tau_knee, tau_hip, R_x, R_y).
 
-ZMP sign convention (derived in ERRATA.md, tested statically): the massless foot is acted on by
+ZMP sign convention (derived in docs/ERRATA.md, tested statically): the massless foot is acted on by
 the ground (R at the ZMP, on the ground at ``x_ZMP`` ahead of the ankle) and by the ankle
 actuator (``-tau_A``); its moment balance about F is ``x_ZMP R_y - tau_A = 0``, so
 ``x_ZMP = tau_A / R_y`` and the foot stays flat while ``-l_F2 <= x_ZMP <= l_F1``, i.e.
@@ -27,7 +27,7 @@ import numpy as np
 import pinocchio as pin
 
 from pinhop.errors import ConfigurationError
-from pinhop.model.robot import Robot
+from pinhop.model.robot import Robot, RobotParameters
 from pinhop.planning.stance import StancePlan, checked_state
 
 #: Coulomb friction coefficient between foot and ground used by default [-].
@@ -45,8 +45,8 @@ class ActuatorLimits:
 
     Attributes:
         ankle_torque: Maximum |tau_A| [N m] (default 100, a smaller drive than knee/hip).
-        knee_torque: Maximum |tau_knee| [N m] (default 150; :meth:`from_robot`, which
-            :func:`check_stance_limits` uses when given no limits, takes the URDF effort).
+        knee_torque: Maximum |tau_knee| [N m] (default 150; :meth:`from_robot` reads the
+            URDF effort limit, the one source the checks use by default).
         hip_torque: Maximum |tau_hip| [N m] (default 150; :meth:`from_robot`: the URDF's).
         ankle_power: Maximum |tau_A theta1dot| [W] (default 1 kW).
         knee_power: Maximum |tau_knee theta12dot| [W] (default 1 kW).
@@ -68,19 +68,23 @@ class ActuatorLimits:
                 raise ConfigurationError(f"ActuatorLimits.{name} must be positive, got {value}")
 
     @classmethod
-    def from_robot(cls, robot: Robot) -> ActuatorLimits:
-        """The defaults with the knee and hip torques of the URDF (``effort``).
+    def from_robot(cls, robot: Robot, **overrides: float) -> ActuatorLimits:
+        """The knee and hip torque limits of the URDF (``model.effortLimit``), the rest default.
 
         The same efforts the simulator saturates at (:func:`pinhop.sim.setup.drive_limits`);
-        a joint without a finite effort keeps the default.
+        a joint without a finite effort (inf, or Pinocchio's unset) keeps the default.
+
+        Args:
+            robot: The robot.
+            **overrides: Other fields to set (e.g. ``ankle_torque``).
         """
         model = robot.model
         efforts = {}
         for joint in ("knee", "hip"):
             effort = float(model.effortLimit[model.joints[model.getJointId(joint)].idx_v])
-            if math.isfinite(effort) and 0.0 < effort < 1e300:
+            if math.isfinite(effort) and effort < 1e300:
                 efforts[f"{joint}_torque"] = effort
-        return cls(**efforts)
+        return cls(**{**efforts, **overrides})
 
     @property
     def torques(self) -> tuple[float, float, float]:
@@ -347,6 +351,63 @@ def stance_wrenches(
     return torques, reaction
 
 
+def _normal_force_margin(
+    r_y: np.ndarray,
+    times: np.ndarray,
+    duration: float,
+    reaction_rate: np.ndarray,
+    lift_off: bool,
+) -> np.ndarray:
+    """R_y compared with a linear release to zero at lift-off (or R_y itself) [N]."""
+    if lift_off:
+        # R_y -> 0 at take-off by design: compare it with a linear release so that the
+        # samples just before lift-off do not fake a vanishing margin; the value at T_st is
+        # the limit T_st * (-dR_y/dt)
+        release = 1.0 - times / duration
+        normal = np.empty_like(r_y)
+        normal[:-1] = r_y[:-1] / release[:-1]
+        normal[-1] = -reaction_rate[1] * duration
+    else:
+        normal = r_y
+    return normal
+
+
+def _limit_checks(
+    times: np.ndarray,
+    zmp: np.ndarray,
+    ratio: np.ndarray,
+    normal: np.ndarray,
+    torques: np.ndarray,
+    power: np.ndarray,
+    params: RobotParameters,
+    limits: ActuatorLimits,
+    friction: float,
+) -> tuple[LimitCheck, ...]:
+    """The worst value of each limited quantity over the samples, with its margin."""
+    checks = []
+    worst, at = _worst(zmp, times, largest=True)
+    checks.append(
+        LimitCheck("zmp_toe", worst, params.toe_length, params.toe_length - worst, at, "m")
+    )
+    worst, at = _worst(zmp, times, largest=False)
+    checks.append(
+        LimitCheck("zmp_heel", worst, -params.heel_length, worst + params.heel_length, at, "m")
+    )
+    worst, at = _worst(ratio, times, largest=True)
+    checks.append(LimitCheck("friction", worst, friction, friction - worst, at, "-"))
+    worst, at = _worst(normal, times, largest=False)
+    checks.append(LimitCheck("normal_force", worst, 0.0, worst, at, "N"))
+    for k, joint in enumerate(JOINTS):
+        worst, at = _worst(np.abs(torques[:, k]), times, largest=True)
+        cap = limits.torques[k]
+        checks.append(LimitCheck(f"{joint}_torque", worst, cap, cap - worst, at, "N m"))
+    for k, joint in enumerate(JOINTS):
+        worst, at = _worst(np.abs(power[:, k]), times, largest=True)
+        cap = limits.powers[k]
+        checks.append(LimitCheck(f"{joint}_power", worst, cap, cap - worst, at, "W"))
+    return tuple(checks)
+
+
 def check_stance_limits(
     robot: Robot,
     plan: StancePlan,
@@ -362,7 +423,7 @@ def check_stance_limits(
     Args:
         robot: The robot (foot lengths from its parameters).
         plan: The planned stance.
-        limits: Actuator limits (default: :meth:`ActuatorLimits.from_robot`).
+        limits: Actuator limits; omitted: the URDF efforts (:meth:`ActuatorLimits.from_robot`).
         friction: Coulomb friction coefficient f [-], positive.
         samples: Number of equally spaced samples over [0, T_st], at least 3.
 
@@ -411,37 +472,8 @@ def check_stance_limits(
         else:
             zmp[-1] = ratio[-1] = math.nan
 
-    checks = []
-    worst, at = _worst(zmp, times, largest=True)
-    checks.append(
-        LimitCheck("zmp_toe", worst, params.toe_length, params.toe_length - worst, at, "m")
-    )
-    worst, at = _worst(zmp, times, largest=False)
-    checks.append(
-        LimitCheck("zmp_heel", worst, -params.heel_length, worst + params.heel_length, at, "m")
-    )
-    worst, at = _worst(ratio, times, largest=True)
-    checks.append(LimitCheck("friction", worst, friction, friction - worst, at, "-"))
-    if lift_off:
-        # R_y -> 0 at take-off by design: compare it with a linear release so that the
-        # samples just before lift-off do not fake a vanishing margin; the value at T_st is
-        # the limit T_st * (-dR_y/dt)
-        release = 1.0 - times / plan.duration
-        normal = np.empty_like(r_y)
-        normal[:-1] = r_y[:-1] / release[:-1]
-        normal[-1] = -reaction_rate[1] * plan.duration
-    else:
-        normal = r_y
-    worst, at = _worst(normal, times, largest=False)
-    checks.append(LimitCheck("normal_force", worst, 0.0, worst, at, "N"))
-    for k, joint in enumerate(JOINTS):
-        worst, at = _worst(np.abs(torques[:, k]), times, largest=True)
-        cap = limits.torques[k]
-        checks.append(LimitCheck(f"{joint}_torque", worst, cap, cap - worst, at, "N m"))
-    for k, joint in enumerate(JOINTS):
-        worst, at = _worst(np.abs(power[:, k]), times, largest=True)
-        cap = limits.powers[k]
-        checks.append(LimitCheck(f"{joint}_power", worst, cap, cap - worst, at, "W"))
+    normal = _normal_force_margin(r_y, times, plan.duration, reaction_rate, lift_off)
+    checks = _limit_checks(times, zmp, ratio, normal, torques, power, params, limits, friction)
     return LimitReport(
         times=times,
         torques=torques,

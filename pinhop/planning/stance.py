@@ -21,7 +21,7 @@ from pinhop.model.analytic import cog_position
 from pinhop.model.coordinates import check_configuration, paper_to_q
 from pinhop.model.dynamics import point_bias_acceleration, point_jacobian
 from pinhop.model.robot import Robot, RobotParameters
-from pinhop.planning.polynomials import BoundaryState, QuinticPolynomial
+from pinhop.planning.polynomials import BoundaryState, QuinticPolynomial, evaluate_together
 
 State = tuple[np.ndarray, np.ndarray, np.ndarray]
 
@@ -87,7 +87,7 @@ def stance_forward_dynamics(
     check_configuration(robot, q, v)
     tau = _check_generalized_force(robot, tau)
     model = robot.model
-    data = robot.create_data() if data is None else data
+    data = robot.scratch_data() if data is None else data
     nv = model.nv
     mass = pin.crba(model, data, q)
     mass = np.triu(mass) + np.triu(mass, 1).T
@@ -190,6 +190,13 @@ class StancePlan:
         if derivative == 3:
             return tuple(_third_derivative(p, t) for p in polys)  # type: ignore[return-value]
         return tuple(np.asarray(p.evaluate(t, derivative)) for p in polys)  # type: ignore[return-value]
+
+    def sample(self, times: np.ndarray) -> list[np.ndarray]:
+        """Rows (theta12, theta23, theta1) at ``times`` for orders 0, 1, 2, shape (3, n) each.
+
+        :meth:`angles` for a whole grid at once (the quintics through their power basis).
+        """
+        return evaluate_together((self.theta12, self.theta23, self.theta1), times, (0, 1, 2))
 
     def theta3(self, t: float | np.ndarray, derivative: int = 0) -> np.ndarray:
         """Absolute body angle theta3 = theta1 + theta12 + theta23, or a derivative."""
@@ -299,9 +306,9 @@ def _check_path(robot: Robot, plan: StancePlan) -> None:
     model = robot.model
     times = plan.sample_times()
     th12, th23, th1 = plan.angles(times)
-    for joint, values in (("knee", th12), ("hip", th23)):
-        iq = model.joints[model.getJointId(joint)].idx_q
-        lo, hi = model.lowerPositionLimit[iq], model.upperPositionLimit[iq]
+    lower, upper = model.lowerPositionLimit, model.upperPositionLimit
+    for (joint, iq), values in zip(robot.limited_joints, (th12, th23), strict=True):
+        lo, hi = lower[iq], upper[iq]
         bad = np.flatnonzero((values < lo) | (values > hi))
         if bad.size:
             k = int(bad[0])
