@@ -1,6 +1,6 @@
 """Soak test of section 4.1: a long closed-loop run in bounded memory, looking for drift.
 
-Runs :func:`pinhop.experiments.paper.steady_state` for 20 hops (``--repeat`` times before
+Runs :func:`pinhop.experiments.paper.steady_state_config` for 20 hops (``--repeat`` times before
 and as many after the long runs; the median real-time factor is the reference), 1,000 hops
 and ``--hops`` flights (default 10,000), each in a fresh Python process (so that each peak
 RSS is that length's own), the log streamed to ``log.npz`` in a temporary folder as
@@ -75,12 +75,12 @@ def _check_npz(path: Path, rows: int) -> dict:
 
 def worker(hops: int, skip: int, memory_rows: int) -> dict:
     """One run of ``hops`` flights in this process; returns its numbers."""
-    from pinhop.experiments.paper import run_experiment, steady_state
+    from pinhop.experiments.paper import run_experiment, steady_state_config
 
     with tempfile.TemporaryDirectory(prefix="pinhop-soak-") as folder:
         path = Path(folder) / "log.npz"
         start, cpu_start = time.perf_counter(), time.process_time()
-        result = run_experiment(steady_state(hops), progress=False, log_path=path,
+        result = run_experiment(steady_state_config(hops), progress=False, log_path=path,
                                 memory_rows=memory_rows)
         ran, cpu = time.perf_counter(), time.process_time() - cpu_start
         result.write_log(path)

@@ -17,7 +17,8 @@ import pytest
 PACKAGE = Path(__file__).resolve().parent.parent / "pinhop"
 #: Layer of each top-level part of pinhop (a lower number may not import a higher one).
 LAYERS = {
-    "errors": 0, "atomic": 0, "paths": 0, "validation": 0,
+    "errors": 0, "atomic": 0, "paths": 0, "options": 0, "deprecation": 0, "version": 0,
+    "validation": 0,
     "model": 1, "planning": 2, "feasibility": 3, "control": 4, "sim": 5, "experiments": 6,
     "calibrate": 6, "cli": 7, "__main__": 8, "__init__": 8,
 }

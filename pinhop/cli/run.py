@@ -32,15 +32,15 @@ from pinhop.experiments.paper import (
     DEFAULT_MEMORY_ROWS,
     ExperimentConfig,
     run_experiment,
-    steady_state,
-    transition,
+    steady_state_config,
+    transition_config,
 )
 from pinhop.sim.ground import GroundParameters
 from pinhop.validation import cli_number
 
 _EXPERIMENTS: dict[str, Callable[..., ExperimentConfig]] = {
-    "steady": steady_state,
-    "transition": transition,
+    "steady": steady_state_config,
+    "transition": transition_config,
 }
 
 #: Ranges of the flags (what the simulator and controller are meant for).

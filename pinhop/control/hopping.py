@@ -24,10 +24,8 @@ from __future__ import annotations
 import dataclasses
 import math
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
 
 import numpy as np
-import pinocchio as pin
 
 from pinhop.control.interface import (
     CommandSchedule,
@@ -37,188 +35,50 @@ from pinhop.control.interface import (
     SinkageCompensation,
     joint_positions,
 )
+from pinhop.control.settings import (
+    IMPACT_METHODS,
+    MAX_STEP_CORRECTION,
+    ControllerSettings,
+    HopRecord,
+    TrackingGains,
+)
 from pinhop.errors import ConfigurationError, InfeasibleHopError
 from pinhop.feasibility.guard import SelectShapes, guarded_source
+from pinhop.model.analytic import chain_inverse_dynamics
 from pinhop.model.robot import Robot
-from pinhop.planning.flight import FlightPlan, FlightSettings, HopObjective, plan_flight
-from pinhop.planning.impact import (
-    ImpactMethod,
-    compute_impact,
-    post_impact_acceleration,
-    touchdown_torques,
-)
+from pinhop.planning.flight import FlightPlan, HopObjective, plan_flight
 from pinhop.planning.sequence import HopSpec
-from pinhop.planning.stance import StancePlan, plan_stance, stance_time
-from pinhop.validation import check_fields
+from pinhop.planning.stance import StancePlan
+from pinhop.planning.touchdown import plan_touchdown
 
 FLIGHT, STANCE = 0, 1
 
-#: Impact models the controller can use to predict the post-impact state.
-IMPACT_METHODS = ("newton-euler", "kkt-2d", "proximal-3d")
+__all__ = [
+    "FLIGHT",
+    "IMPACT_METHODS",
+    "MAX_STEP_CORRECTION",
+    "STANCE",
+    "ControllerSettings",
+    "HopRecord",
+    "HoppingController",
+    "TrackingGains",
+]
 
-#: Largest correction the foothold loop may add to a commanded step length [m]
-#: (anti-windup: it is meant to trim biases of a few millimetres).
-MAX_STEP_CORRECTION = 0.02
 
+def _grid_minimum(values: np.ndarray, where: np.ndarray) -> float:
+    """The minimum of a smooth function sampled on a uniform grid, among the ``where`` points.
 
-@dataclass(frozen=True)
-class TrackingGains:
-    """PD gains of the actuator servos and the feed-forward switch.
-
-    Gains are ordered (ankle, knee, hip). In flight the ankle has nothing to move (massless
-    foot), so only knee and hip gains matter there.
-
-    Attributes:
-        flight_kp: Stiffness in flight [N m/rad].
-        flight_kd: Damping in flight [N m s/rad].
-        stance_kp: Stiffness in stance [N m/rad].
-        stance_kd: Damping in stance [N m s/rad].
-        feedforward: Add the inverse-dynamics torque of the plan to the PD torque.
+    The vertex of the parabola through the lowest point and its two neighbours.
     """
-
-    flight_kp: tuple[float, float, float] = (0.0, 400.0, 400.0)
-    flight_kd: tuple[float, float, float] = (0.0, 8.0, 8.0)
-    stance_kp: tuple[float, float, float] = (1500.0, 1500.0, 1500.0)
-    stance_kd: tuple[float, float, float] = (40.0, 40.0, 40.0)
-    feedforward: bool = True
-
-    def __post_init__(self) -> None:
-        """Reject negative or malformed gains."""
-        for name in ("flight_kp", "flight_kd", "stance_kp", "stance_kd"):
-            value = getattr(self, name)
-            try:
-                valid = len(value) == 3 and all(
-                    math.isfinite(float(g)) and float(g) >= 0.0 for g in value
-                )
-            except (TypeError, ValueError):
-                valid = False
-            if not valid:
-                raise ConfigurationError(
-                    f"TrackingGains.{name} must be 3 finite gains >= 0 (ankle, knee, hip), "
-                    f"got {value}"
-                )
-
-    def scaled(self, scale: float) -> TrackingGains:
-        """These gains with every PD gain multiplied by ``scale`` (> 0)."""
-        if not (isinstance(scale, int | float) and math.isfinite(scale) and scale > 0.0):
-            raise ConfigurationError(f"gain scale must be a positive number, got {scale!r}")
-        return dataclasses.replace(
-            self,
-            flight_kp=tuple(scale * g for g in self.flight_kp),  # type: ignore[arg-type]
-            flight_kd=tuple(scale * g for g in self.flight_kd),  # type: ignore[arg-type]
-            stance_kp=tuple(scale * g for g in self.stance_kp),  # type: ignore[arg-type]
-            stance_kd=tuple(scale * g for g in self.stance_kd),  # type: ignore[arg-type]
-        )
-
-    @classmethod
-    def pure_pd(cls, scale: float = 1.0) -> TrackingGains:
-        """PD only (the paper's non-ideal actuators), default gains times ``scale``."""
-        return dataclasses.replace(cls().scaled(scale), feedforward=False)
-
-
-@dataclass(frozen=True)
-class ControllerSettings:
-    """Settings of :class:`HoppingController`.
-
-    Attributes:
-        gains: Servo gains and feed-forward switch.
-        reference_step: Grid step of the tabulated references [s].
-        truncate_ankle: Clip the ankle torque to keep the ZMP in the foot (section 3.4).
-        zmp_margin: Fraction of each foot half-length the truncation allows (1 = to the edge).
-        min_flight_fraction: Contacts before this fraction of T_fl are not touch-downs [-].
-        impact_method: Impact model used to predict the post-impact state.
-        flight_settings: Flight planner settings (``None``: converged secant update).
-        touchdown_clearance: Height above the foothold at which the executed flight plan
-            ends [m]. With the paper's Ydot_F^td = 0 and Yddot_F^td = -2 g the touch-down is a
-            local maximum of the planned foot height, so the plan dips ~0.1 mm below the
-            landing height just before T_fl while the foot still moves back at 1 m/s; a real
-            ground sees that dip as an early contact up to ~9 mm ahead of the foothold
-            (ERRATA, "touch-down foot motion"). The controller therefore plans each flight to
-            end this far plus the dip above the foothold; the foot then meets the ground a
-            fraction of a millisecond after T_fl, at the foothold.
-        foothold_feedback: Gain of an outer loop on foot placement [-], 0 to disable (the
-            paper's open-loop placement). The compliant ground gives the foot a small upward
-            velocity as it unloads at lift-off (about -dR_y/dt / k = 15 mm/s at k = 1e6 N/m),
-            which the rigid-ground planner cannot know; the robot then takes off slightly too
-            fast upwards and lands a few millimetres long, hop after hop. With a gain K > 0,
-            the step length commanded to the planner is corrected after every touch-down by
-            ``s <- s - K (measured step - objective step)``, which removes such a constant
-            bias within a few hops (an extension of the paper; disable it to compare). The
-            correction saturates at ``MAX_STEP_CORRECTION`` (anti-windup).
-        compensate_sinkage: In stance, move the references so that the COG follows the
-            plan in the world frame although the foot sinks into the compliant ground
-            (see :meth:`HoppingController._sinkage_compensation`).
-        allow_infeasible: Fly hops that violate the robot's limits; by default each hop is
-            checked first (:func:`pinhop.feasibility.guard.require_feasible`).
-    """
-
-    gains: TrackingGains = field(default_factory=TrackingGains)
-    reference_step: float = 2e-3
-    truncate_ankle: bool = True
-    zmp_margin: float = 0.95
-    min_flight_fraction: float = 0.5
-    impact_method: ImpactMethod = "newton-euler"
-    flight_settings: FlightSettings | None = None
-    touchdown_clearance: float = 3e-4
-    foothold_feedback: float = 0.7
-    compensate_sinkage: bool = True
-    allow_infeasible: bool = False
-
-    def __post_init__(self) -> None:
-        """Validate the numbers."""
-        check_fields(self)  # types and finiteness (pinhop.validation)
-        if not (math.isfinite(self.foothold_feedback) and 0.0 <= self.foothold_feedback <= 1.5):
-            raise ConfigurationError(
-                f"foothold_feedback must be in [0, 1.5], got {self.foothold_feedback}"
-            )
-        if not (math.isfinite(self.touchdown_clearance) and 0.0 <= self.touchdown_clearance < 0.01):
-            raise ConfigurationError(
-                f"touchdown_clearance must be in [0, 0.01) m, got {self.touchdown_clearance}"
-            )
-        if self.impact_method not in IMPACT_METHODS:
-            raise ConfigurationError(
-                f"impact_method must be one of {IMPACT_METHODS}, got {self.impact_method!r}"
-            )
-        if not (math.isfinite(self.reference_step) and 0.0 < self.reference_step <= 0.02):
-            raise ConfigurationError(
-                f"reference_step must be in (0, 0.02] s, got {self.reference_step}"
-            )
-        if not 0.0 < self.zmp_margin <= 1.0:
-            raise ConfigurationError(f"zmp_margin must be in (0, 1], got {self.zmp_margin}")
-        if not 0.0 <= self.min_flight_fraction < 1.0:
-            raise ConfigurationError(
-                f"min_flight_fraction must be in [0, 1), got {self.min_flight_fraction}"
-            )
-
-
-@dataclass
-class HopRecord:
-    """What the controller planned and saw for one hop (flight k and the stance after it).
-
-    Attributes:
-        index: Hop number k.
-        objective: The hop's objectives as asked (the executed plan's own objective carries
-            the touch-down clearance and the foothold correction).
-        flight: Flight plan executed in flight k.
-        takeoff_time: Controller time of take-off [s].
-        touchdown_time: Time of the touch-down ending flight k [s], None until it happens.
-        foothold: Foot position measured at that touch-down [m].
-        touchdown_q: Measured configuration at touch-down.
-        touchdown_v: Measured velocity just before the impact.
-        predicted_v_plus: Post-impact velocity predicted by the impact model.
-        stance: Stance plan after flight k, None for the last hop.
-    """
-
-    index: int
-    objective: HopObjective
-    flight: FlightPlan
-    takeoff_time: float
-    touchdown_time: float | None = None
-    foothold: tuple[float, float] | None = None
-    touchdown_q: np.ndarray | None = None
-    touchdown_v: np.ndarray | None = None
-    predicted_v_plus: np.ndarray | None = None
-    stance: StancePlan | None = None
+    masked = np.where(where, values, np.inf)
+    i = int(np.argmin(masked))
+    if i == 0 or i == values.size - 1 or not (where[i - 1] and where[i + 1]):
+        return float(values[i])
+    lo, mid, hi = float(values[i - 1]), float(values[i]), float(values[i + 1])
+    curvature = lo - 2.0 * mid + hi
+    if curvature <= 0.0:
+        return mid
+    return mid - (hi - lo) ** 2 / (8.0 * curvature)
 
 
 def _grid(duration: float, step: float) -> tuple[np.ndarray, float]:
@@ -269,6 +129,9 @@ class HoppingController:
         )
         self._data = robot.create_data()
         self._step_correction = 0.0
+        #: Landing dip of the last flight flown per hop spec [m] (ControllerSettings.
+        #: touchdown_clearance): the next flight of the same spec is planned once with it.
+        self._landing_dips: dict[HopSpec, float] = {}
         g = self.settings.gains
         self._gain_arrays = tuple(
             np.array(x, dtype=float) for x in (g.flight_kp, g.flight_kd, g.stance_kp, g.stance_kd)
@@ -320,14 +183,18 @@ class HoppingController:
                 takeoff_foot=foot,
             )
 
-        nominal = plan(commanded)
         clearance = self.settings.touchdown_clearance
         if clearance == 0.0:
-            return nominal
-        # lowest planned foot height over the last quarter of the flight (the landing dip)
-        times = np.linspace(0.75 * nominal.T_fl, nominal.T_fl, 64)
-        landing = foot[1] + spec.objective.step_height
-        dip = max(0.0, landing - float(np.min(nominal.foot(times)[1])))
+            return plan(commanded)
+        # The landing dip (the lowest planned foot height over the last quarter of the flight
+        # below its landing height): that of the last flight flown for this spec, else from
+        # a plan to the foothold itself. One plan per hop in steady hopping.
+        dip = self._landing_dips.get(spec)
+        if dip is None:
+            nominal = plan(commanded)
+            times = np.linspace(0.75 * nominal.T_fl, nominal.T_fl, 64)
+            heights = nominal.sample(times, orders=(), foot=(0,)).foot[0][1]
+            dip = max(0.0, foot[1] + commanded.step_height - float(np.min(heights)))
         raised = dataclasses.replace(
             commanded, step_height=commanded.step_height + dip + clearance
         )
@@ -339,73 +206,52 @@ class HoppingController:
         return q.copy(), v.copy()
 
     def _flight_references(self, plan: FlightPlan) -> ReferenceTable:
+        return self._flight_table(plan)[0]
+
+    def _flight_table(self, plan: FlightPlan) -> tuple[ReferenceTable, float]:
+        """The flight's reference table, and the plan's landing dip measured on its grid."""
         times, step = _grid(plan.T_fl, self.settings.reference_step)
-        z12, z23 = plan.joint_angles(times, 0)
-        d12, d23 = plan.joint_angles(times, 1)
-        a12, a23 = plan.joint_angles(times, 2)
-        th3 = plan.theta3(times, 0)
-        d3 = plan.theta3(times, 1)
-        xf, yf = plan.foot(times, 0)
-        vxf, vyf = plan.foot(times, 1)
-        th1 = th3 - z23 - z12
-        q_ref = np.stack([th1, z12, z23], axis=1)
+        sampled = plan.sample(times, foot=(2, 0))
+        (z12, z23, th3), (d12, d23, d3), (a12, a23, a3) = sampled.angles
+        q_ref = np.stack([th3 - z23 - z12, z12, z23], axis=1)
         v_ref = np.stack([d3 - d23 - d12, d12, d23], axis=1)
         tau = np.zeros_like(q_ref)
         if self.settings.gains.feedforward:
-            # The computed torque of the flying robot at every grid point: the per-point
-            # part (M, h) from Pinocchio, the 3 x 3 base solves batched (the same algebra as
-            # floating_base_inverse_dynamics, a test compares them).
-            model, data = self.robot.model, self._data
-            n = times.size
-            c1, s1 = np.cos(th1), np.sin(th1)
-            qs = np.stack([xf, yf, c1, s1, z12, z23], axis=1)
-            # ankle velocity in the lower-leg frame: R(theta1)^T (xdot_F, ydot_F)
-            vs = np.stack(
-                [c1 * vxf + s1 * vyf, -s1 * vxf + c1 * vyf, v_ref[:, 0], d12, d23], axis=1
+            # The computed torque of the flying robot at every grid point, batched: the plan
+            # keeps the COG ballistic and mu_G constant, so with the plan's own foot
+            # acceleration the base rows of the inverse dynamics vanish and the knee and hip
+            # rows are the floating-base torques (tests compare with
+            # floating_base_inverse_dynamics).
+            _, tau[:, 1], tau[:, 2] = chain_inverse_dynamics(
+                self.robot.params, (z12, z23, th3), (d12, d23, d3), (a12, a23, a3),
+                sampled.foot[0],
             )
-            mass = np.empty((n, model.nv, model.nv))
-            bias = np.empty((n, model.nv))
-            crba, nle = pin.crba, pin.nonLinearEffects
-            for i in range(n):
-                mass[i] = crba(model, data, qs[i])
-                bias[i] = nle(model, data, qs[i], vs[i])
-            upper = np.triu(np.ones((model.nv, model.nv), dtype=bool))
-            mass = np.where(upper, mass, np.swapaxes(mass, 1, 2))  # crba fills the upper half
-            a_joint = np.stack([a12, a23], axis=1)
-            rhs = np.einsum("nij,nj->ni", mass[:, :3, 3:], a_joint) + bias[:, :3]
-            a_base = -np.linalg.solve(mass[:, :3, :3], rhs[:, :, None])[:, :, 0]
-            tau[:, 1:] = (
-                np.einsum("nij,nj->ni", mass[:, 3:, :3], a_base)
-                + np.einsum("nij,nj->ni", mass[:, 3:, 3:], a_joint)
-                + bias[:, 3:]
-            )
-        return ReferenceTable(plan.T_fl, step, q_ref, v_ref, tau)
+        heights = sampled.foot[1][1]
+        landing = plan.takeoff_foot[1] + plan.objective.step_height
+        dip = max(0.0, landing - _grid_minimum(heights, times >= 0.75 * plan.T_fl))
+        return ReferenceTable(plan.T_fl, step, q_ref, v_ref, tau), dip
 
     def _stance_references(self, plan: StancePlan) -> ReferenceTable:
         times, step = _grid(plan.duration, self.settings.reference_step)
-        t12, t23, t1 = plan.angles(times, 0)
-        d12, d23, d1 = plan.angles(times, 1)
+        (t12, t23, t1), (d12, d23, d1), (a12, a23, a1) = plan.sample(times)
         q_ref = np.stack([t1, t12, t23], axis=1)
         v_ref = np.stack([d1, d12, d23], axis=1)
         tau = np.zeros_like(q_ref)
         if self.settings.gains.feedforward:
-            # The ankle F is the root joint's origin, so the contact Jacobian is
-            # (R(theta1), 0): the stance inverse dynamics M a + h = tau + J^T R has the
-            # actuated torques equal to the last three rows of RNEA (the first two give R).
-            # That is stance_inverse_dynamics without its 5 x 5 solve and input checks (the
-            # plan's states are finite by construction; a test compares the two).
-            model, data = self.robot.model, self._data
-            qs, vs, accs = plan.state(times)
-            rnea = pin.rnea
-            for i in range(times.size):
-                tau[i] = rnea(model, data, qs[i], vs[i], accs[i])[2:5]
+            # The foot stands still: the stance inverse dynamics' actuated rows, batched
+            # (those of stance_inverse_dynamics without its checks; a test compares them).
+            tau[:, 0], tau[:, 1], tau[:, 2] = chain_inverse_dynamics(
+                self.robot.params,
+                (t12, t23, t1 + t12 + t23), (d12, d23, d1 + d12 + d23),
+                (a12, a23, a1 + a12 + a23),
+            )
         return ReferenceTable(plan.duration, step, q_ref, v_ref, tau)
 
     def _start_flight(self, plan: FlightPlan, spec: HopSpec, time: float) -> None:
         self.phase = FLIGHT
         self._phase_start = time
         self._phase_key += 1
-        self._refs = self._flight_references(plan)
+        self._refs, self._landing_dips[spec] = self._flight_table(plan)
         self.records.append(HopRecord(
                 index=len(self.records), objective=spec.objective, flight=plan, takeoff_time=time
             ))
@@ -438,30 +284,25 @@ class HoppingController:
             return
         # the foot is on the ground: plan from where it is, with its velocity removed
         q[0], q[1] = foot
-        impact = compute_impact(
-            self.robot, q, v, self.settings.impact_method, require_compression=False
-        )
-        record.predicted_v_plus = impact.v_plus
-        q_td, v_td, a_td = record.flight.touchdown_state_q_v_a()
-        tau_td = touchdown_torques(self.robot, q_td, v_td, a_td)
-        a_plus = post_impact_acceleration(self.robot, q, impact.v_plus, tau_td)
         nxt = self._plan_flight(spec, foot)
-        takeoff = nxt.takeoff_state_q_v_a()
-        pin.centerOfMass(self.robot.model, self._data, q)
-        x_cog_td = float(self._data.com[0][0])
-        pin.centerOfMass(self.robot.model, self._data, takeoff[0])
-        x_cog_to = float(self._data.com[0][0])
-        duration = stance_time(  # eq. (28)
-            x_cog_td, x_cog_to, record.objective.velocity, spec.objective.velocity
-        )
+        held = None
+        if self.settings.gains.feedforward and self._refs is not None:
+            # the flight's last feed-forward is the touch-down inverse dynamics already
+            held = np.zeros(self.robot.model.nv)
+            held[3:] = self._refs.tau_ff[-1, 1:]
         try:
-            stance = plan_stance(self.robot, (q, impact.v_plus, a_plus), takeoff, duration)
+            touchdown = plan_touchdown(
+                self.robot, q, v, record.flight, nxt, impact_method=self.settings.impact_method,
+                require_compression=False, held_torques=held,
+            )
         except InfeasibleHopError as exc:
             raise InfeasibleHopError(f"stance after hop {record.index}: {exc}") from exc
-        record.stance = stance
+        record.predicted_v_plus = touchdown.impact.v_plus
+        record.stance = touchdown.stance
         self._next_flight = nxt
         self._next_spec = spec
-        self._refs = self._stance_references(stance)
+        assert touchdown.stance is not None
+        self._refs = self._stance_references(touchdown.stance)
 
     # -- Controller protocol ---------------------------------------------------------------
 
@@ -470,6 +311,7 @@ class HoppingController:
         self.records = []
         self.done = False
         self._step_correction = 0.0
+        self._landing_dips = {}
         self._hold_table = None
         self._schedule = None
         self._start_flight(self._first_flight, self._first_spec, observation.time)

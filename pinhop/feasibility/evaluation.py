@@ -163,6 +163,7 @@ def candidate_columns(candidates: list[Candidate], gravity: float) -> dict[str, 
                 "feasibility candidates take the foot motion as FootMotion (absolute), "
                 f"got {type(motion).__name__}"
             )
+        motion = motion.resolved(gravity)  # FootMotion(): -2 g of the robot
         clearance = c.clearance if c.clearance is not None else Clearance()
         when = clearance.time
         if when is None or when == "midpoint":

@@ -3,7 +3,7 @@
 Every function takes the parameters read from the URDF (:class:`RobotParameters`), so the
 equations and Pinocchio share one source of truth. Functions accept floats or numpy arrays
 (they broadcast). Equation numbers refer to the paper; where the paper is misprinted
-(ERRATA.md item 1) the corrected form is the default and the printed form is kept under a
+(docs/ERRATA.md item 1) the corrected form is the default and the printed form is kept under a
 name saying so, so that a test can show it is wrong.
 
 Angles: theta1 = theta3 - theta23 - theta12 and theta2 = theta3 - theta23.
@@ -11,6 +11,8 @@ Angles: theta1 = theta3 - theta23 - theta12 and theta2 = theta3 - theta23.
 
 from __future__ import annotations
 
+import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import lru_cache
 
@@ -184,12 +186,87 @@ def momentum_coefficients(
     params: RobotParameters, theta12: ArrayLike, theta23: ArrayLike
 ) -> tuple[ArrayLike, ArrayLike, ArrayLike]:
     """The coefficients (A3, A23, A12) of eq. (3) [kg m^2]; they do not depend on theta3."""
-    k = momentum_constants(params)
-    c12, c23, c123 = np.cos(theta12), np.cos(theta23), np.cos(theta12 + theta23)
-    a3 = k.d1 + k.d2 + k.d3 + 2 * k.e12 * c12 + 2 * k.e23 * c23 + 2 * k.e13 * c123
-    a23 = k.d1 + k.d2 + 2 * k.e12 * c12 + k.e23 * c23 + k.e13 * c123
-    a12 = k.d1 + k.e12 * c12 + k.e13 * c123
-    return a3, a23, a12
+    return momentum_coefficients_of(momentum_constants(params), theta12, theta23)
+
+
+def momentum_coefficients_of(
+    k: MomentumConstants, theta12: ArrayLike, theta23: ArrayLike
+) -> tuple[ArrayLike, ArrayLike, ArrayLike]:
+    """(A3, A23, A12) of eq. (3) from the constants ``k`` (hot paths keep ``k`` at hand)."""
+    pp = k.e12 * np.cos(theta12)
+    rr = k.e13 * np.cos(theta12 + theta23)
+    ss = pp + k.e23 * np.cos(theta23) + rr
+    return k.d1 + k.d2 + k.d3 + ss + ss, k.d1 + k.d2 + ss + pp, k.d1 + pp + rr
+
+
+def theta3_rates(
+    k: MomentumConstants,
+    mu_G: float,
+    theta12: Sequence[float],
+    theta23: Sequence[float],
+    theta12dot: Sequence[float],
+    theta23dot: Sequence[float],
+    correction: tuple[float, float, Sequence[float], Sequence[float]] | None = None,
+) -> list[float]:
+    """Eq. (16) at a few states given as lists of floats (``math``, no numpy) [rad/s].
+
+    :func:`theta3_rate_of` for the flight planner's hot path, where the arrays are a dozen
+    long and numpy's per-call cost exceeds the arithmetic; a test holds the two equal. In
+    normalised time pass ``mu_G T`` and s-derivatives (the result is then dtheta3/ds).
+
+    Args:
+        k: The constants of eq. (3).
+        mu_G: Angular momentum about the COG [kg m^2/s].
+        theta12: Knee angles [rad].
+        theta23: Hip angles [rad].
+        theta12dot: Knee rates [rad/s].
+        theta23dot: Hip rates [rad/s].
+        correction: ``(K12, K23, f, fdot)``: evaluate along the corrected angles of eqs.
+            (20)-(21), ``zeta_ij = theta_ij + K_ij f`` with rates ``theta_ijdot + K_ij fdot``
+            (``f``, ``fdot`` at the same states).
+    """
+    cos = math.cos
+    d1, e12, e13, e23 = k.d1, k.e12, k.e13, k.e23
+    d23 = d1 + k.d2
+    d3 = d23 + k.d3
+    # A12 = d1 + pp + rr, A23 = d1 + d2 + ss + pp, A3 = d1 + d2 + d3 + 2 ss (eq. 3)
+    if correction is None:
+        return [
+            (mu_G + (d23 + ss + pp) * v23 + (d1 + pp + rr) * v12) / (d3 + ss + ss)
+            for z12, z23, v12, v23 in zip(theta12, theta23, theta12dot, theta23dot)  # noqa: B905
+            for pp in (e12 * cos(z12),)
+            for rr in (e13 * cos(z12 + z23),)
+            for ss in (pp + e23 * cos(z23) + rr,)
+        ]
+    K12, K23, f, fdot = correction
+    return [
+        (mu_G + (d23 + ss + pp) * (v23 + K23 * fd) + (d1 + pp + rr) * (v12 + K12 * fd))
+        / (d3 + ss + ss)
+        for x12, x23, v12, v23, fi, fd in zip(  # noqa: B905
+            theta12, theta23, theta12dot, theta23dot, f, fdot
+        )
+        for z12 in (x12 + K12 * fi,)
+        for z23 in (x23 + K23 * fi,)
+        for pp in (e12 * cos(z12),)
+        for rr in (e13 * cos(z12 + z23),)
+        for ss in (pp + e23 * cos(z23) + rr,)
+    ]
+
+
+def absolute_momentum_coefficients(
+    k: MomentumConstants, theta12: float, theta23: float
+) -> tuple[float, float, float]:
+    """(m1, m2, m3) with mu_G = m1 theta1dot + m2 theta2dot + m3 theta3dot [kg m^2].
+
+    Eq. (3) (corrected) in the absolute rates: m1 = A12, m2 = A23 - A12, m3 = A3 - A23.
+    Plain floats (``math``): the flight planner's boundary systems (7)-(9).
+    """
+    c12, c23, c123 = math.cos(theta12), math.cos(theta23), math.cos(theta12 + theta23)
+    return (
+        k.d1 + k.e12 * c12 + k.e13 * c123,
+        k.d2 + k.e12 * c12 + k.e23 * c23,
+        k.d3 + k.e23 * c23 + k.e13 * c123,
+    )
 
 
 def momentum_coefficient_gradients(
@@ -215,7 +292,7 @@ def angular_momentum(
 ) -> ArrayLike:
     """Angular momentum about the COG, eq. (3) with the corrected signs [kg m^2/s].
 
-    ``mu_G = A3 theta3dot - A23 theta23dot - A12 theta12dot`` (ERRATA.md item 1).
+    ``mu_G = A3 theta3dot - A23 theta23dot - A12 theta12dot`` (docs/ERRATA.md item 1).
     """
     a3, a23, a12 = momentum_coefficients(params, theta12, theta23)
     return a3 * theta3dot - a23 * theta23dot - a12 * theta12dot
@@ -267,13 +344,59 @@ def theta3_rate(
     theta12dot: ArrayLike,
     theta23dot: ArrayLike,
 ) -> ArrayLike:
-    """Body rate from the Chaplygin form, eq. (16) corrected (ERRATA.md item 2) [rad/s].
+    """Body rate from the Chaplygin form, eq. (16) corrected (docs/ERRATA.md item 2) [rad/s].
 
     ``theta3dot = (mu_G + A23 theta23dot + A12 theta12dot) / A3``; the right-hand side does not
     depend on theta3, which is what lets eq. (17) integrate it.
     """
-    a3, a23, a12 = momentum_coefficients(params, theta12, theta23)
+    return theta3_rate_of(momentum_constants(params), mu_G, theta12, theta23, theta12dot,
+                          theta23dot)
+
+
+def theta3_rate_of(
+    k: MomentumConstants,
+    mu_G: ArrayLike,
+    theta12: ArrayLike,
+    theta23: ArrayLike,
+    theta12dot: ArrayLike,
+    theta23dot: ArrayLike,
+) -> ArrayLike:
+    """Eq. (16) from the constants ``k`` [rad/s].
+
+    In normalised time s = t / T, pass ``mu_G T`` and the s-derivatives: the result is then
+    dtheta3/ds.
+    """
+    a3, a23, a12 = momentum_coefficients_of(k, theta12, theta23)
     return (mu_G + a23 * theta23dot + a12 * theta12dot) / a3
+
+
+def theta3_acceleration(
+    k: MomentumConstants,
+    theta3dot: ArrayLike,
+    theta12: ArrayLike,
+    theta23: ArrayLike,
+    theta12dot: ArrayLike,
+    theta23dot: ArrayLike,
+    theta12ddot: ArrayLike,
+    theta23ddot: ArrayLike,
+) -> ArrayLike:
+    """Time derivative of eq. (16) with mu_G constant (eq. 6): theta3ddot [rad/s^2].
+
+    ``theta3dot`` is eq. (16)'s value at the same state (:func:`theta3_rate_of`).
+    """
+    a3, a23, a12 = momentum_coefficients_of(k, theta12, theta23)
+    s12, s23, s123 = np.sin(theta12), np.sin(theta23), np.sin(theta12 + theta23)
+    # d/dt of A3, A23, A12 (their gradients, momentum_coefficient_gradients, times the rates)
+    e12d, e13d, e23d = k.e12 * s12 * theta12dot, k.e13 * s123 * (theta12dot + theta23dot), (
+        k.e23 * s23 * theta23dot
+    )
+    a3dot = -2.0 * (e12d + e13d + e23d)
+    a23dot = -2.0 * e12d - e13d - e23d
+    a12dot = -e12d - e13d
+    return (
+        a23 * theta23ddot + a12 * theta12ddot + a23dot * theta23dot + a12dot * theta12dot
+        - a3dot * theta3dot
+    ) / a3
 
 
 def theta3_rate_as_printed(
@@ -287,3 +410,66 @@ def theta3_rate_as_printed(
     """Eq. (16) exactly as printed (``-`` signs). Wrong; kept so tests can show it."""
     a3, a23, a12 = momentum_coefficients(params, theta12, theta23)
     return (mu_G - a23 * theta23dot - a12 * theta12dot) / a3
+
+
+def chain_inverse_dynamics(
+    params: RobotParameters,
+    angles: tuple[ArrayLike, ArrayLike, ArrayLike],
+    rates: tuple[ArrayLike, ArrayLike, ArrayLike],
+    accelerations: tuple[ArrayLike, ArrayLike, ArrayLike],
+    foot_acceleration: tuple[ArrayLike, ArrayLike] = (0.0, 0.0),
+) -> tuple[ArrayLike, ArrayLike, ArrayLike]:
+    """Joint torques (ankle, knee, hip) that move the chain as given, Newton-Euler [N m].
+
+    The torque at a joint equals the sum, over the links beyond it, of ``I_i theta_i'' +
+    (G_i - joint) x m_i (a_Gi - g)``, with every link's COM acceleration ``a_Gi`` from the
+    foot's acceleration and the absolute angles' rates and accelerations (eqs. 1-2 per link).
+    That is Pinocchio's RNEA torque on the ankle (the planar root's rotation), knee and hip
+    when the foot moves as given; for a free flight whose plan keeps the COG ballistic and
+    the angular momentum constant (eqs. 10-11, 16), the base rows of RNEA vanish and these
+    are the flight torques. Vectorised over arrays of states (one numpy pass instead of one
+    Pinocchio call per state); tests compare it with ``pin.rnea``.
+
+    Args:
+        params: Robot parameters (lengths, masses, inertias, COM ratios, gravity).
+        angles: (theta12, theta23, theta3) [rad].
+        rates: Their first derivatives [rad/s].
+        accelerations: Their second derivatives [rad/s^2].
+        foot_acceleration: (Xddot_F, Yddot_F) of the ankle point F [m/s^2].
+
+    Returns:
+        (tau_ankle, tau_knee, tau_hip) [N m], broadcast like the inputs.
+    """
+    t1, t2, t3 = _absolute_angles(*angles)
+    w2 = rates[2] - rates[1]
+    e2 = accelerations[2] - accelerations[1]
+    absolute = (
+        (t1, w2 - rates[0], e2 - accelerations[0]),
+        (t2, w2, e2),
+        (t3, rates[2], accelerations[2]),
+    )
+    g = params.gravity
+    jx: ArrayLike = 0.0  # the link's proximal joint, relative to F [m]
+    jy: ArrayLike = 0.0
+    jax, jay = foot_acceleration
+    joints: list[tuple[ArrayLike, ArrayLike]] = []
+    terms: list[tuple[ArrayLike, ArrayLike, ArrayLike, ArrayLike, ArrayLike]] = []
+    for link, (theta, rate, acc) in zip(params.links, absolute, strict=True):
+        c, s = np.cos(theta), np.sin(theta)
+        # d2/dt2 of (cos, sin)(theta): (-s acc - c rate^2, c acc - s rate^2)
+        ux, uy = -s * acc - c * rate * rate, c * acc - s * rate * rate
+        r = link.com_ratio * link.length
+        m = link.mass
+        joints.append((jx, jy))
+        # position of G_i and m_i (a_Gi - g), g = (0, -g)
+        terms.append((jx + r * c, jy + r * s, m * (jax + r * ux), m * (jay + r * uy + g),
+                      link.inertia * acc))
+        jx, jy = jx + link.length * c, jy + link.length * s
+        jax, jay = jax + link.length * ux, jay + link.length * uy
+    torques: list[ArrayLike] = []
+    for j, (px, py) in enumerate(joints):
+        total: ArrayLike = 0.0
+        for gx, gy, fx, fy, spin in terms[j:]:
+            total = total + spin + (gx - px) * fy - (gy - py) * fx
+        torques.append(total)
+    return torques[0], torques[1], torques[2]

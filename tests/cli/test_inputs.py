@@ -14,7 +14,7 @@ import pytest
 from pinhop.cli import build_parser, join_negative_values, main
 from pinhop.cli.run import estimate_wall_time
 from pinhop.errors import ModelError
-from pinhop.experiments.paper import steady_state
+from pinhop.experiments.paper import steady_state_config
 from pinhop.model.robot import load_robot
 from pinhop.paths import urdf_path
 
@@ -89,11 +89,11 @@ def test_transition_needs_two_hops(tmp_path, capsys):
 
 
 def test_a_run_estimated_too_long_is_refused_unless_the_limit_is_lifted(tmp_path, capsys):
-    config = steady_state(20)
+    config = steady_state_config(20)
     estimate = estimate_wall_time(config, "auto")
     assert 0.05 < estimate < 5.0  # 20 hops take 0.1-0.3 s on the compiled loop
     assert estimate_wall_time(config, "python") > 5 * estimate  # ~35 us per step, not 1.6
-    slow = steady_state(20, dt_flight=1e-6, dt_stance=1e-6)
+    slow = steady_state_config(20, dt_flight=1e-6, dt_stance=1e-6)
     assert estimate_wall_time(slow, "auto") > 100 * estimate  # the steps count
     out = tmp_path / "run"
     line = _error(capsys, ["run", "steady", "--hops", "2", "--out", str(out),

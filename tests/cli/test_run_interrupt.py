@@ -187,9 +187,9 @@ def test_a_failing_output_writer_costs_neither_the_others_nor_the_summary(tmp_pa
 
     monkeypatch.setattr(outputs, "output_writers", lambda: [("figures", broken),
                                                             ("playback", playback)])
-    from pinhop.experiments.paper import run_experiment, steady_state
+    from pinhop.experiments.paper import run_experiment, steady_state_config
 
-    result = run_experiment(steady_state(1), progress=False)
+    result = run_experiment(steady_state_config(1), progress=False)
     with pytest.raises(ValueError, match="no figure today"):
         outputs.write_outputs(result, tmp_path)
     summary = json.loads((tmp_path / "summary.json").read_text())

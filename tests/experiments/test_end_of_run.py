@@ -14,12 +14,13 @@ import numpy as np
 import pytest
 
 from pinhop.cli import main
-from pinhop.experiments.paper import run_experiment, steady_state
+from pinhop.experiments.paper import run_experiment, steady_state_config
 from pinhop.sim.ground import GroundParameters
 
 
 def _run(friction: float, hops: int):
-    config = steady_state(hops, ground=GroundParameters(friction=friction), friction=friction)
+    ground = GroundParameters(friction=friction)
+    config = steady_state_config(hops, ground=ground, friction=friction)
     return run_experiment(config, progress=False)
 
 

@@ -21,8 +21,8 @@ from pinhop.experiments.paper import (
     measure_hops,
     planned_arrays,
     run_experiment,
-    steady_state,
-    transition,
+    steady_state_config,
+    transition_config,
 )
 from pinhop.experiments.streaming import StreamingNpzWriter
 from pinhop.sim.log import LogRecorder, SimulationLog
@@ -36,7 +36,7 @@ def _same(a: object, b: object) -> bool:
 
 @pytest.fixture(scope="module", params=["steady", "transition"])
 def pair(request, tmp_path_factory):
-    config = (steady_state if request.param == "steady" else transition)(6)
+    config = (steady_state_config if request.param == "steady" else transition_config)(6)
     folder = tmp_path_factory.mktemp(request.param)
     memory = run_experiment(config, progress=False)
     streamed = run_experiment(config, progress=False, log_path=folder / "log.npz",
@@ -163,7 +163,7 @@ def test_log_every_writes_a_documented_fraction_of_the_steps(tmp_path, pair):
 
 
 def test_the_python_backend_streams_the_same_log(tmp_path):
-    config = steady_state(2)
+    config = steady_state_config(2)
     memory = run_experiment(config, progress=False, backend="python")
     path = tmp_path / "log.npz"
     streamed = run_experiment(config, progress=False, backend="python", log_path=path,
