@@ -12,6 +12,7 @@ from pinhop.errors import ConfigurationError
 from pinhop.planning.flight import FlightPlan, FlightSettings, HopObjective
 from pinhop.planning.impact import ImpactMethod
 from pinhop.planning.stance import StancePlan
+from pinhop.validation import check_fields
 
 #: Impact models the controller can use to predict the post-impact state.
 IMPACT_METHODS = tuple(m.value for m in ImpactMethod)
@@ -126,6 +127,7 @@ class ControllerSettings:
 
     def __post_init__(self) -> None:
         """Validate the numbers."""
+        check_fields(self)  # types and finiteness (pinhop.validation)
         if not (math.isfinite(self.foothold_feedback) and 0.0 <= self.foothold_feedback <= 1.5):
             raise ConfigurationError(
                 f"foothold_feedback must be in [0, 1.5], got {self.foothold_feedback}"

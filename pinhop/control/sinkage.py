@@ -7,6 +7,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from pinhop.validation import check_fields
+
 
 @dataclass(frozen=True, slots=True)
 class SinkageCompensation:
@@ -27,6 +29,9 @@ class SinkageCompensation:
     foothold: tuple[float, float]
     lever_a: float
     lever_b: float
+
+    def __post_init__(self) -> None:
+        check_fields(self)  # pinhop.validation: finite levers
 
     def apply(
         self, q: np.ndarray, q_ref: np.ndarray, v_ref: np.ndarray

@@ -13,13 +13,13 @@ import threading
 from dataclasses import dataclass, field
 from functools import cached_property
 from pathlib import Path
-from xml.etree import ElementTree
 
 import numpy as np
 import pinocchio as pin
 
 from pinhop.errors import ModelError
 from pinhop.paths import urdf_path
+from pinhop.validation import check_fields, check_urdf
 
 #: Standard gravity used by the paper's simulations [m/s^2].
 STANDARD_GRAVITY = 9.81
@@ -49,6 +49,10 @@ class LinkParameters:
     inertia: float
     com_ratio: float
 
+    def __post_init__(self) -> None:
+        """Reject wrong types and non-finite numbers."""
+        check_fields(self)  # pinhop.validation
+
 
 @dataclass(frozen=True)
 class RobotParameters:
@@ -69,6 +73,10 @@ class RobotParameters:
     toe_length: float
     heel_length: float
     gravity: float = STANDARD_GRAVITY
+
+    def __post_init__(self) -> None:
+        """Reject wrong types and non-finite numbers."""
+        check_fields(self)  # pinhop.validation
 
     @property
     def links(self) -> tuple[LinkParameters, LinkParameters, LinkParameters]:
@@ -165,6 +173,10 @@ class Robot:
     loaded_params: RobotParameters
     urdf: Path
     frame_ids: dict[str, int] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        """Reject fields of the wrong type."""
+        check_fields(self)  # pinhop.validation
 
     @property
     def params(self) -> RobotParameters:
@@ -286,11 +298,8 @@ def load_robot(urdf: str | Path | None = None, gravity: float = STANDARD_GRAVITY
         raise ModelError(f"URDF file not found: {path}")
     if not (isinstance(gravity, int | float) and math.isfinite(gravity) and gravity > 0.0):
         raise ModelError(f"gravity must be a positive finite number, got {gravity}")
-    try:
-        # parse first: urdfdom prints its own errors to stderr before Pinocchio raises
-        ElementTree.parse(path)
-    except ElementTree.ParseError as exc:
-        raise ModelError(f"{path}: not a valid XML/URDF file: {exc}") from exc
+    # check first: urdfdom prints its own errors to stderr before Pinocchio raises
+    check_urdf(path)  # UTF-8, XML, numeric attributes, supported joints (one-line errors)
     try:
         model = pin.buildModelFromUrdf(str(path), pin.JointModelPlanar())
         visual_model = pin.buildGeomFromUrdf(model, str(path), pin.GeometryType.VISUAL)

@@ -40,6 +40,7 @@ from pinhop.planning.limits import (
 )
 from pinhop.planning.stance import StancePlan
 from pinhop.planning.touchdown import plan_touchdown
+from pinhop.validation import check_fields
 
 #: Largest tolerated distance between where the foot lands and the nominal foothold [m].
 FOOTHOLD_TOLERANCE = 1e-4
@@ -63,6 +64,10 @@ class HopSpec:
     touchdown: Shape
     foot_motion: FootMotion | KickFactors | None = None
     clearance: Clearance | None = None
+
+    def __post_init__(self) -> None:
+        """Reject fields of the wrong type."""
+        check_fields(self)  # pinhop.validation
 
 
 @dataclass(frozen=True)
