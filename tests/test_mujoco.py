@@ -8,11 +8,9 @@ fail under CI (``make install`` installs the extra, so CI always runs them).
 
 from __future__ import annotations
 
-import importlib
 import importlib.util
 import json
 import math
-import os
 import subprocess
 import sys
 from pathlib import Path
@@ -21,6 +19,7 @@ from types import ModuleType
 import numpy as np
 import pinocchio as pin
 import pytest
+from extras import require
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
 EXAMPLE = REPO_ROOT / "examples" / "mujoco_hopper.py"
@@ -30,13 +29,7 @@ OBJECTIVE_STEP = 0.4
 
 def _require(module: str = "mujoco") -> ModuleType:
     """Import ``module``; without it, fail under CI (it must be installed), else skip."""
-    try:
-        return importlib.import_module(module)
-    except ImportError as exc:
-        message = f"{module} is not installed ({exc}); pip install -e '.[mujoco]'"
-        if os.environ.get("CI"):
-            pytest.fail(message + "; CI must install the extra (make install does)")
-        pytest.skip(message)
+    return require(module, "mujoco")
 
 
 def test_missing_mujoco_fails_in_ci_and_skips_elsewhere(monkeypatch):

@@ -7,8 +7,9 @@ import math
 
 import numpy as np
 import pytest
+from extras import require
 
-pytest.importorskip("pyarrow")
+require("pyarrow", "table")
 
 from pinhop.cli import main  # noqa: E402
 from pinhop.control.hopping import HoppingController  # noqa: E402
@@ -98,7 +99,7 @@ def test_pinhop_map_draws_png_and_svg(table, tmp_path, capsys):
 
 
 def test_the_map_cells_hold_the_best_entry(table):
-    viz_maps = pytest.importorskip("pinhop_viz.maps")
+    viz_maps = require("pinhop_viz.maps", "viz")
     cells = viz_maps.best_cells(table, "step_length", "velocity")
     assert cells["margin"].shape == (3, 3)
     for iy, v in enumerate((0.8, 1.0, 1.2)):

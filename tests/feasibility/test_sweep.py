@@ -7,9 +7,10 @@ import math
 
 import numpy as np
 import pytest
+from extras import require
 
-pa = pytest.importorskip("pyarrow")
-pq = pytest.importorskip("pyarrow.parquet")
+pa = require("pyarrow", "table")
+pq = require("pyarrow.parquet", "table")
 
 from pinhop.cli import main  # noqa: E402
 from pinhop.feasibility import sweep as sweep_module  # noqa: E402
@@ -74,7 +75,7 @@ def test_toml_units_and_rows(spec):
 
 
 def test_serial_process_pool_and_dask_tables_are_identical(spec, tmp_path):
-    distributed = pytest.importorskip("distributed")
+    distributed = require("distributed", "cluster")
     serial = run_sweep(spec, tmp_path / "serial.parquet", workers=1, progress=False)
     pool = run_sweep(spec, tmp_path / "pool.parquet", workers=2, progress=False)
     with distributed.LocalCluster(
