@@ -34,8 +34,9 @@ def run(args: argparse.Namespace) -> int:
     if not args.course_file:
         raise ConfigurationError("run course needs a course file: pinhop run course FILE.toml")
     course = load_course(args.course_file)
+    out = Path(args.out)
     try:
-        args.out.mkdir(parents=True, exist_ok=True)
+        out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise ConfigurationError(f"--out {args.out}: cannot create the folder: {exc}") from exc
     baseline = None
@@ -45,7 +46,7 @@ def run(args: argparse.Namespace) -> int:
         baseline = raibert_for_schedule
     result = run_course(course, baseline=baseline, progress=False if args.quiet else None)
     try:
-        written = write_outputs(result, args.out, plugins=not args.no_viz)
+        written = write_outputs(result, out, plugins=not args.no_viz)
     except OSError as exc:
         raise SimulationError(f"the run finished but writing into {args.out} failed: {exc}") from exc
     if args.json:

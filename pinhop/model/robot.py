@@ -7,17 +7,19 @@ never typed in a second time.
 
 from __future__ import annotations
 
+import dataclasses
 import math
+import threading
 from dataclasses import dataclass, field
 from functools import cached_property
 from pathlib import Path
-from xml.etree import ElementTree
 
 import numpy as np
 import pinocchio as pin
 
 from pinhop.errors import ModelError
 from pinhop.paths import urdf_path
+from pinhop.validation import check_fields, check_urdf
 
 #: Standard gravity used by the paper's simulations [m/s^2].
 STANDARD_GRAVITY = 9.81
@@ -47,6 +49,10 @@ class LinkParameters:
     inertia: float
     com_ratio: float
 
+    def __post_init__(self) -> None:
+        """Reject wrong types and non-finite numbers."""
+        check_fields(self)  # pinhop.validation
+
 
 @dataclass(frozen=True)
 class RobotParameters:
@@ -67,6 +73,10 @@ class RobotParameters:
     toe_length: float
     heel_length: float
     gravity: float = STANDARD_GRAVITY
+
+    def __post_init__(self) -> None:
+        """Reject wrong types and non-finite numbers."""
+        check_fields(self)  # pinhop.validation
 
     @property
     def links(self) -> tuple[LinkParameters, LinkParameters, LinkParameters]:
@@ -135,7 +145,7 @@ class RobotParameters:
         return "\n".join(rows)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class Robot:
     """The loaded robot: Pinocchio model, geometry and the paper's parameters.
 
@@ -145,19 +155,53 @@ class Robot:
     the lower-leg frame (Pinocchio's convention for the planar joint). Use
     :mod:`pinhop.model.coordinates` to convert from and to the paper's coordinates.
 
+    One source of truth: :attr:`params` follows the model. The links' lengths, masses,
+    inertias and COM ratios are read from the URDF at load; gravity is read from
+    ``model.gravity`` at every access, so after ``robot.model.gravity`` changes the planners
+    (which key their caches on the parameters) use the new g. Robots compare by identity.
+
     Attributes:
         model: Pinocchio model, gravity along -Y.
         visual_model: Pinocchio geometry model of the visual shapes.
-        params: The paper's parameters read from ``model``.
+        loaded_params: The parameters read from the URDF at load (with the load's gravity).
         urdf: Path of the URDF loaded.
         frame_ids: Frame indices by name (ankle = "foot", "toe", "heel", links, "body_top").
     """
 
     model: pin.Model
     visual_model: pin.GeometryModel
-    params: RobotParameters
+    loaded_params: RobotParameters
     urdf: Path
     frame_ids: dict[str, int] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        """Reject fields of the wrong type."""
+        check_fields(self)  # pinhop.validation
+
+    @property
+    def params(self) -> RobotParameters:
+        """The paper's parameters, with the gravity the model has now.
+
+        ``gravity`` is the magnitude of ``model.gravity`` (the planners take it along -Y; a
+        simulator may tilt the model's gravity to stand for a slope).
+
+        Raises:
+            ModelError: ``model.gravity`` is zero or not finite.
+        """
+        current = self.__dict__.get("_params", self.loaded_params)
+        gx, gy, gz = self.model.gravity.linear.tolist()
+        if gx == 0.0 and gz == 0.0 and -gy == current.gravity:
+            return current
+        magnitude = math.sqrt(gx * gx + gy * gy + gz * gz)
+        if magnitude == current.gravity:
+            return current
+        if not (math.isfinite(magnitude) and magnitude > 0.0):
+            raise ModelError(
+                f"robot.model.gravity must be finite and nonzero, got ({gx}, {gy}, {gz}) m/s^2"
+            )
+        current = dataclasses.replace(current, gravity=magnitude)
+        self.__dict__["_params"] = current  # derived data, not a field (the robot is frozen)
+        return current
 
     @property
     def ankle_frame(self) -> int:
@@ -167,6 +211,28 @@ class Robot:
     def create_data(self) -> pin.Data:
         """A fresh Pinocchio data buffer for this model."""
         return self.model.createData()
+
+    def scratch_data(self) -> pin.Data:
+        """A data buffer this thread reuses (created once per thread and robot).
+
+        For functions that copy out what they need before returning (no result may be a
+        view into it): creating a ``pin.Data`` costs more than the algorithms run on it.
+        """
+        local = self.__dict__.get("_scratch")
+        if local is None:
+            local = self.__dict__.setdefault("_scratch", threading.local())
+        data = getattr(local, "data", None)
+        if data is None:
+            data = local.data = self.model.createData()
+        return data
+
+    @cached_property
+    def limited_joints(self) -> tuple[tuple[str, int], ...]:
+        """(name, index in q) of the joints with position limits (knee, hip)."""
+        model = self.model
+        return tuple(
+            (joint, int(model.joints[model.getJointId(joint)].idx_q)) for joint in JOINT_NAMES
+        )
 
     def __str__(self) -> str:
         """A readable summary with the parameter table."""
@@ -232,11 +298,8 @@ def load_robot(urdf: str | Path | None = None, gravity: float = STANDARD_GRAVITY
         raise ModelError(f"URDF file not found: {path}")
     if not (isinstance(gravity, int | float) and math.isfinite(gravity) and gravity > 0.0):
         raise ModelError(f"gravity must be a positive finite number, got {gravity}")
-    try:
-        # parse first: urdfdom prints its own errors to stderr before Pinocchio raises
-        ElementTree.parse(path)
-    except ElementTree.ParseError as exc:
-        raise ModelError(f"{path}: not a valid XML/URDF file: {exc}") from exc
+    # check first: urdfdom prints its own errors to stderr before Pinocchio raises
+    check_urdf(path)  # UTF-8, XML, numeric attributes, supported joints (one-line errors)
     try:
         model = pin.buildModelFromUrdf(str(path), pin.JointModelPlanar())
         visual_model = pin.buildGeomFromUrdf(model, str(path), pin.GeometryType.VISUAL)
@@ -287,5 +350,6 @@ def load_robot(urdf: str | Path | None = None, gravity: float = STANDARD_GRAVITY
         gravity=gravity,
     )
     return Robot(
-        model=model, visual_model=visual_model, params=params, urdf=path, frame_ids=frame_ids
+        model=model, visual_model=visual_model, loaded_params=params, urdf=path,
+        frame_ids=frame_ids,
     )

@@ -39,6 +39,7 @@ import math
 from dataclasses import dataclass, replace
 
 from pinhop.errors import ConfigurationError
+from pinhop.validation import check_fields
 
 _DEFAULT_STIFFNESS = 1.0e6
 
@@ -69,6 +70,7 @@ class GroundParameters:
 
     def __post_init__(self) -> None:
         """Reject non-physical values."""
+        check_fields(self)  # types and finiteness (pinhop.validation)
         for name in ("stiffness", "tangential_stiffness"):
             value = getattr(self, name)
             if not (isinstance(value, int | float) and math.isfinite(value) and value > 0.0):

@@ -22,6 +22,7 @@ from pinhop.sim.ground import GroundParameters
 from pinhop.sim.log import ContactEvent, FailureReport, SimulationLog
 from pinhop.sim.native.layout import ENUMS, FAILURE_KINDS
 from pinhop.sim.terrain import Terrain
+from pinhop.validation import check_fields
 
 #: Default step in flight [s]: the implicit PD keeps it stable; see bench/simulate.py.
 DEFAULT_DT_FLIGHT = 5.0e-4
@@ -63,6 +64,10 @@ class FailureCriteria:
     zmp_tolerance: float | None = 1e-3
     max_slip: float | None = 2e-3
     max_penetration: float | None = 0.02
+
+    def __post_init__(self) -> None:
+        """Reject wrong types and NaN (a NaN threshold would switch its check off)."""
+        check_fields(self)  # pinhop.validation
 
 
 @dataclass(frozen=True)
