@@ -98,6 +98,8 @@ def test_wheel_ships_urdf_and_installed_copy_loads_it(repo_root: Path, tmp_path:
         names = wheel.namelist()
         assert WHEEL_URDF in names, f"{WHEEL_URDF} missing from wheel; it holds {names}"
         assert "pinhop/paths.py" in names, f"pinhop/paths.py missing from wheel; it holds {names}"
+        courses = {n for n in names if n.startswith("pinhop/data/courses/")}  # issue 14
+        assert "pinhop/data/courses/stairs_up.toml" in courses, f"no built-in courses: {names}"
         library = f"pinhop/sim/native/{LIBRARY_NAME}"
         if native.available():
             assert library in names, f"{library} missing from the wheel"
