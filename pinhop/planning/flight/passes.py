@@ -9,7 +9,6 @@ pull-up gains (eqs. 22-27) and the integrated touch-down body angle (eq. 17).
 from __future__ import annotations
 
 import math
-from operator import mul
 from typing import NamedTuple
 
 import numpy as np
@@ -120,6 +119,75 @@ def steer_quintics(
     return mu, knee, hip
 
 
+
+def _star_quadrature(
+    k: analytic.MomentumConstants,
+    muT: float,
+    x12: list[float],
+    x23: list[float],
+    v12: list[float],
+    v23: list[float],
+    weights: tuple[float, ...],
+) -> tuple[float, float]:
+    """Eq. (16) along the uncorrected plan at the M nodes on [0, s*] and at s* (the lists'
+    last entry, weight 0): (sum w_i rate_i, the rate at s*).
+
+    The arithmetic of :func:`~pinhop.model.analytic.theta3_rates` (a test holds them equal),
+    fused with the weighted sum in one loop of plain floats (the planner's hot path).
+    """
+    cos = math.cos
+    d1, e12, e13, e23 = k.d1, k.e12, k.e13, k.e23
+    d23 = d1 + k.d2
+    d3 = d23 + k.d3
+    acc = rate = 0.0
+    for z12, z23, r12, r23, wi in zip(x12, x23, v12, v23, (*weights, 0.0)):  # noqa: B905
+        pp = e12 * cos(z12)
+        rr = e13 * cos(z12 + z23)
+        ss = pp + e23 * cos(z23) + rr
+        rate = (muT + (d23 + ss + pp) * r23 + (d1 + pp + rr) * r12) / (d3 + ss + ss)
+        if wi:
+            acc += wi * rate
+    return acc, rate
+
+
+def _corrected_quadrature(
+    k: analytic.MomentumConstants,
+    muT: float,
+    x12: list[float],
+    x23: list[float],
+    v12: list[float],
+    v23: list[float],
+    gains: tuple[float, float],
+    prof: ClearanceProfile,
+) -> tuple[list[float], float]:
+    """Eq. (16) along the corrected plan (eqs. 20-21) at the N nodes: (rates, eq. (17) sum).
+
+    As :func:`_star_quadrature`, along ``zeta_ij = theta_ij + K_ij f`` with rates
+    ``theta_ijdot + K_ij fdot``.
+    """
+    cos = math.cos
+    d1, e12, e13, e23 = k.d1, k.e12, k.e13, k.e23
+    d23 = d1 + k.d2
+    d3 = d23 + k.d3
+    K12, K23 = gains
+    integrand: list[float] = []
+    keep = integrand.append
+    acc = 0.0
+    for y12, y23, r12, r23, fi, fd, wi in zip(  # noqa: B905
+        x12, x23, v12, v23, prof.f, prof.df, prof.weights
+    ):
+        z12 = y12 + K12 * fi
+        z23 = y23 + K23 * fi
+        pp = e12 * cos(z12)
+        rr = e13 * cos(z12 + z23)
+        ss = pp + e23 * cos(z23) + rr
+        rate = (muT + (d23 + ss + pp) * (r23 + K23 * fd) + (d1 + pp + rr) * (r12 + K12 * fd)) / (
+            d3 + ss + ss
+        )
+        keep(rate)
+        acc += wi * rate
+    return integrand, acc
+
 def evaluate_pass(
     flight: FlightProblem, w: float, zeta3_star: tuple[float, float] | None
 ) -> PassResult:
@@ -143,11 +211,11 @@ def evaluate_pass(
     x12s, x23s, v12s, v23s = row12[m - 1], row23[m - 1], row12[-1], row23[-1]
     if zeta3_star is None:
         # eq. (16) along the uncorrected plan up to t*: theta3* (the paper's zeta3*)
-        rate = analytic.theta3_rates(
-            k, muT, row12[2 * n:m], row23[2 * n:m], row12[m:], row23[m:]
+        acc, last = _star_quadrature(
+            k, muT, row12[2 * n:m], row23[2 * n:m], row12[m:], row23[m:], prof.star_weights
         )
-        zeta3 = p3o + sum(map(mul, prof.star_weights, rate))  # (the last rate is at s*)
-        zeta3d = rate[-1] / T
+        zeta3 = p3o + acc  # (the last node is s* itself, with weight 0)
+        zeta3d = last / T
     else:
         zeta3, zeta3d = zeta3_star
     # foot pull-up, eqs. (22)-(27) with Ydot_F* = 0 and c cos(zeta3*) zeta3dot* ~ 0
@@ -160,11 +228,10 @@ def evaluate_pass(
         zeta3, x12s, x23s, knee_sign,
     )
     # eq. (17) along the corrected trajectories zeta12, zeta23 (eqs. 20-21)
-    integrand = analytic.theta3_rates(
-        k, muT, row12[:n], row23[:n], row12[n:2 * n], row23[n:2 * n],
-        (K12, K23, prof.f, prof.df),
+    integrand, acc = _corrected_quadrature(
+        k, muT, row12[:n], row23[:n], row12[n:2 * n], row23[n:2 * n], (K12, K23), prof
     )
-    theta3_real = p3o + sum(map(mul, prof.weights, integrand))
+    theta3_real = p3o + acc
     return PassResult(
         w, mu, theta3_real - flight.shapes[5], theta3_real, (knee, hip), (K12, K23), integrand,
         (x12s, x23s, v12s, v23s),

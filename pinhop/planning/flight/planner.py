@@ -228,6 +228,18 @@ class FlightPlanner:
         self._constants = analytic.momentum_constants(params)
         self._levers = np.array([params.cog_lever_a, params.cog_lever_b, params.cog_lever_c])
         self._default_motion = FootMotion.section_4_1(params.gravity)
+        #: The boundary systems by shape (they depend on the shape and the robot only): a
+        #: hop sequence plans with a few shapes over and over.
+        self._ends: dict[Shape, FlightEnd] = {}
+
+    def _end(self, shape: Shape, which: str) -> FlightEnd:
+        """:func:`_end` of this robot, kept per shape (a bounded cache)."""
+        found = self._ends.get(shape)
+        if found is None:
+            if len(self._ends) >= 256:
+                self._ends.clear()
+            found = self._ends[shape] = _end(self.params, self._constants, shape, which)
+        return found
 
     def plan(
         self,
@@ -246,8 +258,8 @@ class FlightPlanner:
         )
         params, g = self.params, self.params.gravity
         nu = objective.velocity
-        start = _end(params, self._constants, takeoff, "take-off")
-        end = _end(params, self._constants, touchdown, "touch-down")
+        start = self._end(takeoff, "take-off")
+        end = self._end(touchdown, "touch-down")
         # eqs. (1)-(2): G at take-off and touch-down, the foothold (x0 + lambda, y0 + delta)
         dx_o, dy_o = sum(start.lc), sum(start.ls)
         dx_d, dy_d = sum(end.lc), sum(end.ls)
