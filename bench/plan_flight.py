@@ -10,7 +10,13 @@ ABA, the joints forced along zeta12(t), zeta23(t) by computed torque. Prints the
 The last line is one JSON object (``us_per_plan_converged``, ``passes_converged``,
 ``us_per_plan_paper``, ``ratio_vs_shooting``, ...).
 
-Usage: ``python bench/plan_flight.py [--repeats N]``
+``--against DIR`` also times the converged plan of another checkout (e.g. the old commit:
+``git archive d2ceb7f | tar -x -C /tmp/old``) side by side with this one: fresh
+interpreters, alternating, ``--rounds`` rounds, the CPU time per plan (``time.process_time``:
+on a shared machine wall time is inflated by other processes) and the best of each side,
+and prints the ratio old / new (>= 1: this checkout is no slower).
+
+Usage: ``python bench/plan_flight.py [--repeats N] [--against DIR [--rounds R]]``
 """
 
 from __future__ import annotations
@@ -23,7 +29,11 @@ for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
 import argparse  # noqa: E402
 import json  # noqa: E402
 import statistics  # noqa: E402
+import subprocess  # noqa: E402
+import sys  # noqa: E402
+import textwrap  # noqa: E402
 import time  # noqa: E402
+from pathlib import Path  # noqa: E402
 
 import numpy as np  # noqa: E402
 import pinocchio as pin  # noqa: E402
@@ -98,10 +108,60 @@ def shooting(robot, rtol: float = 1e-10) -> tuple[float, int, float]:
     return float(sol.root), int(sol.function_calls), residual(float(sol.root))
 
 
+# The converged section 4.1 plan in one revision (PYTHONPATH = its checkout), CPU time: the
+# API both revisions share.
+_PROBE = textwrap.dedent(
+    """
+    import json, sys, time
+    from pinhop.model.robot import load_robot
+    from pinhop.planning import flight as F
+    robot = load_robot()
+    def once():
+        return F.plan_flight(robot, F.PAPER_OBJECTIVE, F.PAPER_TAKEOFF, F.PAPER_TOUCHDOWN)
+    for _ in range(200):
+        once()
+    best = float("inf")
+    for _ in range(int(sys.argv[1])):
+        start = time.process_time()
+        for _ in range(500):
+            once()
+        best = min(best, (time.process_time() - start) / 500)
+    plan = once()
+    print(json.dumps({"us_per_plan": best * 1e6, "theta3dot_td": plan.theta3dot_td}))
+    """
+)
+
+
+def side_by_side(old: Path, rounds: int, repeats: int = 5) -> dict:
+    """CPU us per converged plan in ``old`` and this checkout, alternating, best of each."""
+    here = Path(__file__).resolve().parent.parent
+    best = {"old": float("inf"), "new": float("inf")}
+    rates = {}
+    for _ in range(max(1, rounds)):
+        for side, tree in (("old", old.resolve()), ("new", here)):
+            env = {**os.environ, "PYTHONPATH": str(tree)}
+            done = subprocess.run([sys.executable, "-c", _PROBE, str(repeats)], cwd=tree,
+                                  env=env, capture_output=True, text=True, check=False)
+            if done.returncode != 0:
+                raise SystemExit(f"timing {tree} failed:\n{done.stderr[-2000:]}")
+            out = json.loads(done.stdout.strip().splitlines()[-1])
+            best[side] = min(best[side], out["us_per_plan"])
+            rates[side] = out["theta3dot_td"]
+    ratio = best["old"] / best["new"]
+    print(f"side by side (converged plan, CPU, best of {rounds} rounds): old {best['old']:.1f} "
+          f"us, new {best['new']:.1f} us: ratio old/new {ratio:.2f} "
+          f"(theta3dot_td moved {rates['new'] - rates['old']:.2g} rad/s)")
+    return {"old": str(old), "old_us": best["old"], "new_us": best["new"],
+            "ratio_old_over_new": ratio, "theta3dot_td_change": rates["new"] - rates["old"]}
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--repeats", type=int, default=3000, help="timed calls per variant")
     parser.add_argument("--shooting-repeats", type=int, default=3, help="timed shooting solves")
+    parser.add_argument("--against", type=Path, default=None,
+                        help="a checkout to time side by side with this one (see the doc)")
+    parser.add_argument("--rounds", type=int, default=5, help="alternating rounds (--against)")
     args = parser.parse_args()
 
     robot = load_robot()
@@ -134,7 +194,9 @@ def main() -> None:
           "   (scipy secant on theta3dot_td, DOP853 rtol 1e-10)")
     print(f"shooting / planner: {ratio:.0f}x; theta3dot_td: planner {converged.theta3dot_td:.9f}, "
           f"shooting {rate:.9f} rad/s")
+    against = None if args.against is None else side_by_side(args.against, args.rounds)
     print(json.dumps({
+        "side_by_side": against,
         "us_per_plan_converged": round(converged_us, 2),
         "passes_converged": converged.passes,
         "residual_converged": abs(converged.residual),
