@@ -61,8 +61,9 @@ class ReferenceTable:
         #: The table as an (n, 12) array, what a compiled backend reads.
         self.rows = rows
         # Python-float rows for :meth:`at`, called at every control step: plain float
-        # arithmetic on 9 numbers beats a dozen numpy operations on (3,) arrays.
-        self._rows: list[list[float]] = rows.tolist()
+        # arithmetic on 9 numbers beats a dozen numpy operations on (3,) arrays. Built at the
+        # first call (a compiled backend reads ``rows`` and never calls ``at``).
+        self._rows: list[list[float]] | None = None
 
     @property
     def q_ref(self) -> np.ndarray:
@@ -89,6 +90,8 @@ class ReferenceTable:
     def at(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """References ``(q_ref, v_ref, tau_ff)`` at phase time ``t`` [s]."""
         rows = self._rows
+        if rows is None:
+            rows = self._rows = self.rows.tolist()
         n = len(rows)
         if t >= self.duration:
             last = rows[-1]
