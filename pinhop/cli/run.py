@@ -24,6 +24,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 from pinhop.atomic import remove_leftovers, temporary_name
+from pinhop.cli import course as course_cli
 from pinhop.cli.signals import SignalGuard
 from pinhop.control.hopping import ControllerSettings, TrackingGains
 from pinhop.errors import ConfigurationError, SimulationError
@@ -67,7 +68,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "write log.npz, figures/, playback.html and (last) summary.json into --out. "
         "Ctrl-C or SIGTERM stops the run and keeps what was simulated (see the README).",
     )
-    parser.add_argument("experiment", choices=sorted(_EXPERIMENTS), help="which experiment")
+    parser.add_argument(
+        "experiment", choices=[*sorted(_EXPERIMENTS), "course"], help="which experiment"
+    )
+    course_cli.add_arguments(parser)  # course FILE.toml [--controller]
     parser.add_argument("--out", required=True, help="output folder (created if missing)")
     parser.add_argument(
         "--hops", type=cli_number(1, MAX_HOPS, integer=True), default=20,
@@ -175,6 +179,8 @@ def _output_folder(text: str) -> Path:
 
 def run(args: argparse.Namespace) -> int:
     """Run the experiment, write the outputs, print the per-hop table and where they are."""
+    if args.experiment == "course":
+        return course_cli.run(args)
     config = _config(args)
     estimate = estimate_wall_time(config, args.backend)
     if args.max_wall_time and estimate > args.max_wall_time:
