@@ -18,6 +18,7 @@ import pinocchio as pin
 
 from pinhop.errors import SimulationError
 from pinhop.model.robot import Robot
+from pinhop.sim.disturbance import Push
 from pinhop.sim.ground import GroundParameters
 from pinhop.sim.log import ContactEvent, FailureReport, SimulationLog
 from pinhop.sim.native.layout import ENUMS, FAILURE_KINDS
@@ -81,6 +82,7 @@ class SimulationSettings:
         flight_projection: Project flights onto their ballistic invariants.
         lift_off_clearance: Height above the surface at which an unloaded foot took off [m].
         control_period: Period of the controller [s]; None: at every step.
+        pushes: External forces (:mod:`pinhop.sim.disturbance`), none by default.
     """
 
     robot: Robot
@@ -94,6 +96,7 @@ class SimulationSettings:
     flight_projection: bool
     lift_off_clearance: float
     control_period: float | None
+    pushes: tuple[Push, ...] = ()
 
     @property
     def locates_events(self) -> bool:

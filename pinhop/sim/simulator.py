@@ -75,6 +75,7 @@ into a :class:`~pinhop.errors.SimulationError`.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
@@ -86,6 +87,7 @@ from pinhop.model.coordinates import check_configuration
 from pinhop.model.robot import Robot
 from pinhop.sim.backends import Backend
 from pinhop.sim.backends.compiled import CompiledBackend
+from pinhop.sim.disturbance import Push, pushes_tuple
 from pinhop.sim.ground import GroundParameters
 from pinhop.sim.log import LogRecorder
 from pinhop.sim.setup import (
@@ -144,6 +146,8 @@ class Simulator:
             one implementation, :mod:`pinhop.sim.backends.compiled`), ``"auto"`` (the
             same), or ``"native"`` / ``"python"``, the names of the two former backends,
             accepted as aliases of the compiled one.
+        pushes: External forces on the robot at chosen times or phases
+            (:class:`~pinhop.sim.disturbance.Push`).
     """
 
     def __init__(
@@ -161,6 +165,7 @@ class Simulator:
         lift_off_clearance: float = DEFAULT_LIFT_OFF_CLEARANCE,
         control_period: float | None = DEFAULT_CONTROL_PERIOD,
         backend: str | Backend = "auto",
+        pushes: Sequence[Push] | None = None,
     ) -> None:
         if isinstance(backend, str):
             if backend not in _BACKEND_NAMES:
@@ -206,6 +211,7 @@ class Simulator:
                 f"control_period must be None or in (0, 0.05] s, got {control_period}"
             )
         self.control_period = None if control_period is None else float(control_period)
+        self.pushes = pushes_tuple(pushes)
 
     def settings(self) -> SimulationSettings:
         """The setup a backend runs (a snapshot of this simulator's attributes)."""
@@ -221,6 +227,7 @@ class Simulator:
             flight_projection=self.flight_projection,
             lift_off_clearance=self.lift_off_clearance,
             control_period=self.control_period,
+            pushes=self.pushes,
         )
 
     @staticmethod

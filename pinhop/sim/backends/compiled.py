@@ -34,6 +34,7 @@ from tqdm import tqdm
 from pinhop.control.interface import ContactInfo, Controller, Observation
 from pinhop.errors import ConfigurationError, PinhopError, SimulationError
 from pinhop.sim import native
+from pinhop.sim.disturbance import PushTimeline
 from pinhop.sim.inertia import effective_inertia_floor
 from pinhop.sim.log import ContactEvent, FailureReport, LogRecorder
 from pinhop.sim.native.layout import ENUMS
@@ -52,6 +53,7 @@ _R_END, _R_EVENT, _R_EXPIRED = ENUMS["R_END"], ENUMS["R_EVENT"], ENUMS["R_EXPIRE
 _R_FAILED, _R_BUFFER, _R_RECORDED = ENUMS["R_FAILED"], ENUMS["R_BUFFER"], ENUMS["R_RECORDED"]
 _R_CONTROL, _R_ERROR = ENUMS["R_CONTROL"], ENUMS["R_ERROR"]
 _FLIGHT = ENUMS["FLIGHT"]
+_TOUCHDOWN = ENUMS["EVENT_TOUCHDOWN"]
 _FAILURE_RISER = ENUMS["FAILURE_RISER"]
 _NO_FORCE = np.zeros(2)
 _NO_FORCE.flags.writeable = False
@@ -321,6 +323,9 @@ class _Run:
             self._set_source(schedule)
         else:
             self._set_source(self.controller.command(observation))  # type: ignore[attr-defined]
+        timeline = PushTimeline(settings.pushes, settings.robot.model, t0,
+                                st.mode == _FLIGHT)
+        pushing = not timeline.empty
         stop = self.stop
         polling = stop.polling if stop is not None else None
         st.poll_every_step = int(polling is Polling.EVERY_STEP)
@@ -335,7 +340,14 @@ class _Run:
         state = ctypes.byref(st)
         while True:
             self._log_pointers()
-            code = lib.ph_run(handle, state, source, log, end)
+            horizon = end
+            if pushing:  # steps end on the pushes' instants, the force set for each stretch
+                horizon = min(end, timeline.next_instant(st.t, EVENT_TOLERANCE))
+                active = timeline.active(st.t, EVENT_TOLERANCE)
+                st.push_joint = active.joint
+                st.push_point[:] = active.point
+                st.push_force[:] = active.force
+            code = lib.ph_run(handle, state, source, log, horizon)
             recorder.commit(st.log_size)
             errors = self.native.model.callback_errors
             if errors:
@@ -355,6 +367,8 @@ class _Run:
                 failure = failure or failure_report(st.failure, st.failure_value, st.t, settings)
                 break
             if code == _R_END:
+                if horizon < end:
+                    continue  # a push's instant
                 break
             if code == _R_RECORDED:
                 if st.record_only or stop is None:
@@ -366,6 +380,9 @@ class _Run:
             if code == _R_EVENT:
                 foot = np.array([st.event_foot[0], st.event_foot[1]])
                 events.append(ContactEvent(float(st.event_t), int(st.event_kind), foot))
+                if pushing:
+                    timeline.on_event("touchdown" if st.event_kind == _TOUCHDOWN else "takeoff",
+                                      float(st.event_t))
                 if st.failure == _FAILURE_RISER:
                     failure = failure_report(st.failure, st.failure_value, st.t, settings)
             elif code not in (_R_EXPIRED, _R_CONTROL):
@@ -399,6 +416,7 @@ class _Run:
             "wall_time": wall,
             "ground": asdict(settings.ground),
             "terrain": repr(settings.terrain),
+            "pushes": [[w[0], w[1], *w[2].force_vector, w[2].body] for w in timeline.windows],
             "t_start": float(t0),
             "t_end": float(st.t),
         }

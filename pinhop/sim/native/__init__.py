@@ -90,6 +90,8 @@ def _declare(lib: ctypes.CDLL) -> None:
     lib.ph_run.restype = i
     lib.ph_aba.argtypes = [vp, p, p, p, p, p]
     lib.ph_aba.restype = None
+    lib.ph_push_generalized.argtypes = [vp, p, ctypes.c_int, p, p, p]
+    lib.ph_push_generalized.restype = None
     lib.ph_ground_force.argtypes = [vp, p, p, p, p]
     lib.ph_ground_force.restype = None
     lib.ph_ground_linearize.argtypes = [vp, p, p, p, d, p]
@@ -369,6 +371,16 @@ class NativeRun:
         arm = np.zeros(5) if armature is None else np.ascontiguousarray(armature, dtype=float)
         out = np.zeros(5)
         self.lib.ph_aba(self.handle, *(dptr(a) for a in arrays), dptr(arm), dptr(out))
+        return out
+
+    def push_generalized(
+        self, q: np.ndarray, joint: int, point: np.ndarray, force: np.ndarray
+    ) -> np.ndarray:
+        """The generalized force (nv,) of an external force (world axes) at a body's point."""
+        arrays = [np.ascontiguousarray(a, dtype=float) for a in (q, point, force)]
+        out = np.zeros(5)
+        self.lib.ph_push_generalized(self.handle, dptr(arrays[0]), int(joint), dptr(arrays[1]),
+                                     dptr(arrays[2]), dptr(out))
         return out
 
     def ground_force(self, foot: np.ndarray, velocity: np.ndarray, anchor: np.ndarray

@@ -30,6 +30,7 @@
 #include <pinocchio/algorithm/centroidal.hpp>
 #include <pinocchio/algorithm/center-of-mass.hpp>
 #include <pinocchio/algorithm/joint-configuration.hpp>
+#include <pinocchio/algorithm/jacobian.hpp>
 
 #include <algorithm>
 #include <cmath>
@@ -143,10 +144,11 @@ struct PhRun {
   Model work;  // the model with the step's armature
   Data data;
   Data data_inv;  // the flight invariants' own data
+  Data data_push;  // the external force's own data
   PhConfig cfg;
   std::string error;
 
-  explicit PhRun(const PhModel* m) : pm(m), work(m->model), data(work), data_inv(work) {
+  explicit PhRun(const PhModel* m) : pm(m), work(m->model), data(work), data_inv(work), data_push(work) {
     work.armature.setZero();
     std::memset(&cfg, 0, sizeof cfg);
   }
@@ -237,11 +239,42 @@ struct PhRun {
 
   bool explicit_euler() const { return cfg.integrator == INTEGRATOR_EULER; }
 
+  // ---- external force ---------------------------------------------------------------
+  // An external force (world axes, N) at a point of a body (joint frame coordinates, m),
+  // as the generalized force J^T F of that point's Jacobian: with Pinocchio's joint
+  // Jacobian in LOCAL_WORLD_ALIGNED (the joint origin's velocity and the angular velocity,
+  // world axes), v_p = v_o + omega x r, r = R p, so tau = J_lin^T F + J_ang^T (r x F).
+  int push_joint = 0;
+  double push_point[2] = {0, 0}, push_force[2] = {0, 0}, push_world[2] = {0, 0};
+  Eigen::Matrix<double, 6, 5> push_jacobian;
+
+  void push_generalized(const Vec& q, int joint, const double* point, const double* f,
+                        double* out) {
+    push_jacobian.setZero();
+    pinocchio::computeJointJacobians(work, data_push, q);
+    pinocchio::getJointJacobian(work, data_push, joint, pinocchio::LOCAL_WORLD_ALIGNED,
+                                push_jacobian);
+    const auto& rot = data_push.oMi[joint].rotation();
+    double rx = rot(0, 0) * point[0] + rot(0, 1) * point[1];
+    double ry = rot(1, 0) * point[0] + rot(1, 1) * point[1];
+    double moment = rx * f[1] - ry * f[0];
+    push_world[0] = data_push.oMi[joint].translation()[0] + rx;
+    push_world[1] = data_push.oMi[joint].translation()[1] + ry;
+    for (int i = 0; i < 5; ++i)
+      out[i] = push_jacobian(0, i) * f[0] + push_jacobian(1, i) * f[1] +
+               push_jacobian(5, i) * moment;
+  }
+
   void prepare(const Vec& q, const Vec& v, const Law& law, const Linearization* lin) {
     iq = q; iv = v; idense = false; iflight = (lin == nullptr);
     for (int i = 0; i < 5; ++i) {
       ikd[i] = law.kd[i]; ikp[i] = law.kp[i]; itau[i] = law.torque[i];
       ig1[i] = law.kp[i] * law.rate[i];
+    }
+    if (push_joint > 0) {
+      double gen[5];
+      push_generalized(q, push_joint, push_point, push_force, gen);
+      for (int i = 0; i < 5; ++i) itau[i] += gen[i];
     }
     if (lin == nullptr) return;
     double c = q[2], s = q[3];
@@ -321,6 +354,9 @@ struct PhRun {
 
   // ---- flight invariants ------------------------------------------------------------
   double inv_t0 = 0, inv_com0[2] = {0, 0}, inv_vcom0[2] = {0, 0}, inv_mu = 0;
+  // a push's share of the invariants over one step: COG acceleration F / m and the rate
+  // of mu_G, (p - c) x F (zero but within a pushed flight step)
+  double inv_acc[2] = {0, 0}, inv_mudot = 0;
 
   void inv_start(double t0, const Vec& q0, const Vec& v0) {
     const auto& ag = pinocchio::ccrba(work, data_inv, q0, v0);
@@ -330,17 +366,18 @@ struct PhRun {
     inv_vcom0[0] = momentum[0] / cfg.mass;
     inv_vcom0[1] = momentum[1] / cfg.mass;
     inv_mu = momentum[5];
+    inv_acc[0] = inv_acc[1] = inv_mudot = 0.0;
   }
   void inv_project(double at, Vec& qp, Vec& vp) {
     double tau = at - inv_t0;
     const auto& ag = pinocchio::ccrba(work, data_inv, qp, vp);
     double px = data_inv.hg.linear()[0], py = data_inv.hg.linear()[1];
     double mu = data_inv.hg.angular()[2];
-    double m = cfg.mass, gx = cfg.gravity[0], gy = cfg.gravity[1];
+    double m = cfg.mass, gx = cfg.gravity[0] + inv_acc[0], gy = cfg.gravity[1] + inv_acc[1];
     double vx0 = inv_vcom0[0], vy0 = inv_vcom0[1];
     double r0 = m * (vx0 + gx * tau) - px;
     double r1 = m * (vy0 + gy * tau) - py;
-    double r2 = inv_mu - mu;
+    double r2 = inv_mu + inv_mudot * tau - mu;
     double a = ag(0, 0), b = ag(0, 1), c = ag(0, 2);
     double d = ag(1, 0), e = ag(1, 1), f = ag(1, 2);
     double g = ag(5, 0), h = ag(5, 1), i = ag(5, 2);
@@ -629,7 +666,16 @@ struct PhRun {
     Linearization lin;
     if (loaded) lin = linearize(contact, 0.0);
     prepare(q, v, law, loaded ? &lin : nullptr);
+    // an external force changes the flight's invariants: they restart at each pushed
+    // step's start with the push's share, and again at its end
     bool project = mode == FLIGHT && cfg.projection;
+    if (project && push_joint > 0) {
+      inv_start(t, q, v);
+      double m = cfg.mass;
+      inv_acc[0] = push_force[0] / m; inv_acc[1] = push_force[1] / m;
+      double cx = data_inv.com[0][0], cy = data_inv.com[0][1];
+      inv_mudot = (push_world[0] - cx) * push_force[1] - (push_world[1] - cy) * push_force[0];
+    }
     double t0 = t;
     adv(step, t0, project, q1, v1);
     double p1[2], u1[2];
@@ -681,6 +727,7 @@ struct PhRun {
     foot[0] = p1[0]; foot[1] = p1[1]; vel[0] = u1[0]; vel[1] = u1[1];
     t += step;
     if (event != EVENT_NONE) { change_mode(event); have_end = false; }
+    if (push_joint > 0 && mode == FLIGHT && cfg.projection) inv_start(t, q, v);
     if (mode != FLIGHT) {
       contact = have_end ? end : force(p1[0], p1[1], u1[0], u1[1], anchor[0], anchor[1]);
       has_contact = true;
@@ -729,6 +776,9 @@ struct PhRun {
     command_time = st->command_time; due_at = st->due_at;
     steps = st->steps;
     fresh = st->fresh != 0; recorded = st->recorded != 0;
+    push_joint = st->push_joint;
+    push_point[0] = st->push_point[0]; push_point[1] = st->push_point[1];
+    push_force[0] = st->push_force[0]; push_force[1] = st->push_force[1];
     foot_state(q, v, foot, vel);
     has_contact = mode != FLIGHT;
     if (has_contact) contact = force(foot[0], foot[1], vel[0], vel[1], anchor[0], anchor[1]);
@@ -989,6 +1039,12 @@ PH_API void ph_aba(void* run, const double* q, const double* v, const double* ta
   Vec a = pinocchio::aba(r->work, r->data, Vec(cvec(q, 6)), Vec(cvec(v, 5)), Vec(cvec(tau, 5)));
   r->work.armature.setZero();
   std::memcpy(out, a.data(), sizeof(double) * 5);
+}
+
+// The generalized force of an external force at a point of a body (out: nv).
+PH_API void ph_push_generalized(void* run, const double* q, int joint, const double* point,
+                                const double* force, double* out) {
+  static_cast<PhRun*>(run)->push_generalized(Vec(cvec(q, 6)), joint, point, force, out);
 }
 
 // The ground force at a foot state (out: 12, see contact_out).

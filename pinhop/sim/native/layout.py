@@ -16,7 +16,7 @@ from __future__ import annotations
 
 #: Bump when a function signature of fastloop.cpp changes (the layouts are checked field by
 #: field, the signatures are not).
-ABI_VERSION = 4
+ABI_VERSION = 5
 
 #: Field types: name -> (C++ type, ctypes type name).
 TYPES = {
@@ -86,6 +86,9 @@ STRUCTS: dict[str, list[tuple[str, str, int]]] = {
         ("recorded", "i32", 1),  # 1: the current row is already in the log
         ("poll_every_step", "i32", 1),  # 1: return R_RECORDED after every row
         ("record_only", "i32", 1),  # 1: record the current row and return
+        ("push_force", "f64", 2),  # external force on a body, world axes [N]
+        ("push_point", "f64", 2),  # its point in the body joint's frame [m]
+        ("push_joint", "i32", 1),  # the body's joint index, 0: no external force
     ],
     # Where the commands come from: a schedule (table) or one held command.
     "PhSource": [

@@ -345,6 +345,9 @@ class FlightInvariants:
         self._com0 = np.zeros(2)
         self._vcom0 = np.zeros(2)
         self._mu = 0.0
+        # a push's share over one step (pinhop.sim.disturbance): COG acceleration, mu rate
+        self.extra = np.zeros(2)
+        self.mu_rate = 0.0
 
     def start(self, t: float, q: np.ndarray, v: np.ndarray) -> None:
         """Record the invariants of the flight that starts at time ``t`` in state (q, v)."""
@@ -354,6 +357,15 @@ class FlightInvariants:
         momentum = ag @ v
         self._vcom0 = momentum[:2] / self.mass
         self._mu = float(momentum[5])
+        self.extra = np.zeros(2)
+        self.mu_rate = 0.0
+
+    def push(self, force: tuple[float, float], point: tuple[float, float]) -> None:
+        """Give the invariants started at this step's start a push's share (force, point)."""
+        fx, fy = force
+        self.extra = np.array([fx / self.mass, fy / self.mass])
+        cx, cy = self._com0.tolist()
+        self.mu_rate = (point[0] - cx) * fy - (point[1] - cy) * fx
 
     def project(self, t: float, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The state at time ``t`` moved onto the exact COG parabola and momentum."""
@@ -363,10 +375,12 @@ class FlightInvariants:
         px, py, _ = hg.linear.tolist()
         mu = float(hg.angular[2])
         mass, (gx, gy) = self.mass, self.gravity.tolist()
+        ax, ay = self.extra.tolist()
+        gx, gy = gx + ax, gy + ay
         vx0, vy0 = self._vcom0.tolist()
         r0 = mass * (vx0 + gx * tau) - px
         r1 = mass * (vy0 + gy * tau) - py
-        r2 = self._mu - mu
+        r2 = self._mu + self.mu_rate * tau - mu
         # Cramer's rule on the 3 x 3 block (rows: linear X, linear Y, angular Z; columns:
         # the root's vx, vy, theta1dot): faster than a LAPACK call at this size.
         rows = ag.tolist()

@@ -11,6 +11,7 @@ per step: for tests only.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time as _time
 from collections.abc import Callable
@@ -22,6 +23,7 @@ import pinocchio as pin
 
 from pinhop.control.interface import ContactInfo, Controller, JointCommand, Observation, wrap_angle
 from pinhop.errors import PinhopError, SimulationError
+from pinhop.sim.disturbance import NO_PUSH, PushTimeline, generalized_force
 from pinhop.sim.log import TAKEOFF, TOUCHDOWN, ContactEvent, FailureReport, LogRecorder
 from pinhop.sim.native.layout import ENUMS
 from pinhop.sim.setup import DIVERGED_SPEED as _DIVERGED_SPEED
@@ -148,6 +150,9 @@ class _Run:
         self.invariants = FlightInvariants(self.model) if sim.flight_projection else None
         if self.invariants is not None and self.mode == FLIGHT:
             self.invariants.start(self.t, q, v)
+        self.timeline = PushTimeline(sim.pushes, self.model, self.t, self.mode == FLIGHT)
+        self.push = NO_PUSH
+        self.push_data = self.model.createData()
 
     @property
     def stance(self) -> bool:
@@ -365,10 +370,17 @@ class _Run:
         q, v, contact, mode = self.q, self.v, self.contact, self.mode
         self._step_start_x = float(q[0])
         loaded = mode == LOADED and contact is not None
+        pushing = self.push.joint > 0
+        if pushing:  # the external force enters as the feed-forward torque does
+            gen, point = generalized_force(self.model, self.push_data, q, self.push)
+            actuators = dataclasses.replace(actuators, torque=actuators.torque + gen)
         integ.prepare(
             q, v, actuators, ground.linearize(contact) if contact is not None and loaded else None
         )
         invariants = self.invariants if mode == FLIGHT else None
+        if pushing and invariants is not None:  # restarted with the push's share
+            invariants.start(self.t, q, v)
+            invariants.push(self.push.force, point)
         t0 = self.t
 
         def advance(s: float) -> tuple[np.ndarray, np.ndarray]:
@@ -421,6 +433,8 @@ class _Run:
         if event is not None:
             self.change_mode(event)
             end = None
+        if pushing and self.mode == FLIGHT and self.invariants is not None:
+            self.invariants.start(self.t, self.q, self.v)  # the push changed them
         if self.mode != FLIGHT:
             self.contact = end if end is not None else ground.force(foot1, velocity1, self.anchor)
         return step, event
@@ -436,6 +450,7 @@ class _Run:
             self.contact = None
             self.last_zmp = None
             self.recorder.events.append(ContactEvent(self.t, TAKEOFF, foot))
+            self.timeline.on_event("takeoff", self.t)
             if self.invariants is not None:
                 self.invariants.start(self.t, self.q, self.v)
             return
@@ -451,6 +466,7 @@ class _Run:
             self.failure = self._failure("FAILURE_RISER", float(foot[0]), depth)
         self.slip = 0.0
         self.recorder.events.append(ContactEvent(self.t, TOUCHDOWN, foot))
+        self.timeline.on_event("touchdown", self.t)
 
     def execute(self, t_end: float, stop: StopCondition | None) -> SimulationResult:
         """Run until ``t_end``, ``stop`` or a failure (the stop polled at every step)."""
@@ -478,7 +494,9 @@ class _Run:
                 break
             # A fixed control period: steps end on the control instants; and on the instant
             # the controller's schedule expires (its phase switch).
-            horizon = min(t_end, expires_at, due_at if period is not None else math.inf)
+            horizon = min(t_end, expires_at, due_at if period is not None else math.inf,
+                          self.timeline.next_instant(self.t, EVENT_TOLERANCE))
+            self.push = self.timeline.active(self.t, EVENT_TOLERANCE)
             self.advance(command, actuators, horizon)
             due = (
                 period is None
