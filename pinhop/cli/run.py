@@ -12,6 +12,7 @@ from pathlib import Path
 from pinhop.control.hopping import ControllerSettings, TrackingGains
 from pinhop.errors import ConfigurationError, SimulationError
 from pinhop.experiments.outputs import write_outputs
+from pinhop.experiments import scenario as scenarios
 from pinhop.experiments.paper import ExperimentConfig, run_experiment, steady_state, transition
 from pinhop.sim.ground import GroundParameters
 
@@ -51,6 +52,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     parser.add_argument("--json", action="store_true", help="print the summary as JSON")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    scenarios.add_arguments(parser)
     parser.set_defaults(func=run)
 
 
@@ -85,9 +87,15 @@ def run(args: argparse.Namespace) -> int:
         args.out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise ConfigurationError(f"--out {args.out}: cannot create the folder: {exc}") from exc
-    result = run_experiment(
-        config, progress=False if args.quiet else None, backend=args.backend
-    )
+    scenario = scenarios.scenario_from_args(args, config)
+    if scenario is not None:
+        result = scenarios.run_scenario(
+            scenario, progress=False if args.quiet else None, backend=args.backend
+        ).experiment
+    else:
+        result = run_experiment(
+            config, progress=False if args.quiet else None, backend=args.backend
+        )
     try:
         written = write_outputs(result, args.out, plugins=not args.no_viz)
     except OSError as exc:
