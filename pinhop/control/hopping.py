@@ -37,6 +37,7 @@ from pinhop.control.interface import (
     SinkageCompensation,
     joint_positions,
 )
+from pinhop.control.estimation import BodyMassEstimator, with_body_mass
 from pinhop.errors import ConfigurationError, InfeasibleHopError
 from pinhop.model.robot import Robot
 from pinhop.planning.flight import FlightPlan, FlightSettings, HopObjective, plan_flight
@@ -146,6 +147,14 @@ class ControllerSettings:
         compensate_sinkage: In stance, move the references so that the COG follows the
             plan in the world frame although the foot sinks into the compliant ground
             (see :meth:`HoppingController._sinkage_compensation`).
+        estimate_body_mass: Estimate the body's mass from each flight flown and plan with
+            it from the next touch-down on (:mod:`pinhop.control.estimation`; issue 13).
+        foothold_reject: Step errors larger than this [m] are disturbances (a push, an
+            unknown step of the ground), not biases: the foothold loop leaves its
+            correction as it was instead of integrating them. None: every error integrates.
+        step_correction_limit: Largest correction the foothold loop may add [m]. The
+            default (20 mm) is meant for the ground's millimetre biases; a body mass 20 %
+            off needs about 45 mm without the estimate (see :mod:`pinhop.control.robust`).
     """
 
     gains: TrackingGains = field(default_factory=TrackingGains)
@@ -158,6 +167,9 @@ class ControllerSettings:
     touchdown_clearance: float = 3e-4
     foothold_feedback: float = 0.7
     compensate_sinkage: bool = True
+    estimate_body_mass: bool = False
+    foothold_reject: float | None = None
+    step_correction_limit: float = MAX_STEP_CORRECTION
 
     def __post_init__(self) -> None:
         """Validate the numbers."""
@@ -179,6 +191,18 @@ class ControllerSettings:
             )
         if not 0.0 < self.zmp_margin <= 1.0:
             raise ConfigurationError(f"zmp_margin must be in (0, 1], got {self.zmp_margin}")
+        if self.foothold_reject is not None and not (
+            math.isfinite(self.foothold_reject) and self.foothold_reject > 0.0
+        ):
+            raise ConfigurationError(
+                f"foothold_reject must be None or a positive length [m], got "
+                f"{self.foothold_reject}"
+            )
+        if not (math.isfinite(self.step_correction_limit)
+                and 0.0 <= self.step_correction_limit <= 0.2):
+            raise ConfigurationError(
+                f"step_correction_limit must be in [0, 0.2] m, got {self.step_correction_limit}"
+            )
         if not 0.0 <= self.min_flight_fraction < 1.0:
             raise ConfigurationError(
                 f"min_flight_fraction must be in [0, 1), got {self.min_flight_fraction}"
@@ -255,6 +279,9 @@ class HoppingController:
                     )
             self._hop_source = lambda k: specs[k] if k < len(specs) else None
         self._data = robot.create_data()
+        self._nominal_robot = robot
+        self._estimator: BodyMassEstimator | None = None
+        self._flight_seen: Observation | None = None  # the first flight observation
         self._step_correction = 0.0
         g = self.settings.gains
         self._gain_arrays = tuple(
@@ -399,6 +426,7 @@ class HoppingController:
 
     def _touchdown(self, obs: Observation) -> None:
         record = self.records[-1]
+        self._estimate_model(obs)
         q = np.array(obs.q, dtype=float)
         v = np.array(obs.v, dtype=float)
         foot = (float(obs.contact.foot[0]), float(obs.contact.foot[1]))
@@ -409,8 +437,11 @@ class HoppingController:
         objective_step = record.objective.step_length
         step_error = (foot[0] - start[0]) - objective_step
         correction = self._step_correction - self.settings.foothold_feedback * step_error
+        reject = self.settings.foothold_reject
+        if reject is not None and abs(step_error) > reject:
+            correction = self._step_correction  # a disturbance, not a bias: not integrated
         # anti-windup: the loop trims millimetre biases; a bad landing is not its business
-        limit = MAX_STEP_CORRECTION
+        limit = self.settings.step_correction_limit
         self._step_correction = min(max(correction, -limit), limit)
         record.touchdown_q = q
         record.touchdown_v = v
@@ -450,6 +481,17 @@ class HoppingController:
         self._next_spec = spec
         self._refs = self._stance_references(stance)
 
+    def _estimate_model(self, obs: Observation) -> None:
+        """Add the flight that ends at ``obs`` to the body mass estimate and plan with it."""
+        start, self._flight_seen = self._flight_seen, None
+        if self._estimator is None or start is None:
+            return
+        self._estimator.add_flight(start.time, start.q, start.v, obs.time, obs.q, obs.v)
+        mass = self._estimator.body_mass
+        if mass is not None:
+            self.robot = with_body_mass(self._nominal_robot, mass)
+            self._data = self.robot.create_data()
+
     # -- Controller protocol ---------------------------------------------------------------
 
     def reset(self, observation: Observation) -> None:
@@ -459,6 +501,10 @@ class HoppingController:
         self._step_correction = 0.0
         self._hold_table = None
         self._schedule = None
+        self.robot, self._data = self._nominal_robot, self._nominal_robot.create_data()
+        self._flight_seen = None
+        if self.settings.estimate_body_mass:
+            self._estimator = BodyMassEstimator(self._nominal_robot)
         self._start_flight(self._first_flight, self._first_spec, observation.time)
 
     def schedule(self, observation: Observation) -> CommandSchedule:
@@ -473,6 +519,8 @@ class HoppingController:
         # that ends a step there sees the switch at once (not one step later).
         time = observation.time
         if self.phase == FLIGHT:
+            if self._flight_seen is None and not observation.contact.in_contact:
+                self._flight_seen = observation  # the take-off, for the mass estimate
             plan = self.records[-1].flight
             earliest = self._phase_start + self.settings.min_flight_fraction * plan.T_fl
             if observation.contact.in_contact:
