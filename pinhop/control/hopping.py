@@ -151,7 +151,9 @@ class ControllerSettings:
             it from the next touch-down on (:mod:`pinhop.control.estimation`; issue 13).
         foothold_reject: Step errors larger than this [m] are disturbances (a push, an
             unknown step of the ground), not biases: the foothold loop leaves its
-            correction as it was instead of integrating them. None: every error integrates.
+            correction as it was instead of integrating them, unless the step before was
+            as far off in the same direction (then it is a bias after all, e.g. of a wrong
+            model, and integrates). None: every error integrates.
         step_correction_limit: Largest correction the foothold loop may add [m]. The
             default (20 mm) is meant for the ground's millimetre biases; a body mass 20 %
             off needs about 45 mm without the estimate (see :mod:`pinhop.control.robust`).
@@ -282,6 +284,8 @@ class HoppingController:
         self._nominal_robot = robot
         self._estimator: BodyMassEstimator | None = None
         self._flight_seen: Observation | None = None  # the first flight observation
+        self._rejected: float | None = None
+        self._flight_last: Observation | None = None
         self._step_correction = 0.0
         g = self.settings.gains
         self._gain_arrays = tuple(
@@ -439,7 +443,12 @@ class HoppingController:
         correction = self._step_correction - self.settings.foothold_feedback * step_error
         reject = self.settings.foothold_reject
         if reject is not None and abs(step_error) > reject:
-            correction = self._step_correction  # a disturbance, not a bias: not integrated
+            # a disturbance, not a bias, unless the previous step was as far off the same way
+            previous, self._rejected = self._rejected, step_error
+            if previous is None or previous * step_error <= 0.0:
+                correction = self._step_correction
+        else:
+            self._rejected = None
         # anti-windup: the loop trims millimetre biases; a bad landing is not its business
         limit = self.settings.step_correction_limit
         self._step_correction = min(max(correction, -limit), limit)
@@ -486,7 +495,14 @@ class HoppingController:
         start, self._flight_seen = self._flight_seen, None
         if self._estimator is None or start is None:
             return
-        self._estimator.add_flight(start.time, start.q, start.v, obs.time, obs.q, obs.v)
+        # the flight's last state before the ground acts: the touch-down itself at the
+        # contact event (a backend calls there), or, when the touch-down is a sample that
+        # already carries load (a sampled contact sensor), the last sample in the air
+        weight = self._nominal_robot.params.total_mass * self._nominal_robot.params.gravity
+        last = self._flight_last
+        loaded = float(obs.contact.force[1]) > 0.05 * weight
+        end = last if loaded and last is not None and last is not start else obs
+        self._estimator.add_flight(start.time, start.q, start.v, end.time, end.q, end.v)
         mass = self._estimator.body_mass
         if mass is not None:
             self.robot = with_body_mass(self._nominal_robot, mass)
@@ -499,10 +515,11 @@ class HoppingController:
         self.records = []
         self.done = False
         self._step_correction = 0.0
+        self._rejected = None  # the last step error the foothold loop rejected
         self._hold_table = None
         self._schedule = None
         self.robot, self._data = self._nominal_robot, self._nominal_robot.create_data()
-        self._flight_seen = None
+        self._flight_seen = self._flight_last = None
         if self.settings.estimate_body_mass:
             self._estimator = BodyMassEstimator(self._nominal_robot)
         self._start_flight(self._first_flight, self._first_spec, observation.time)
@@ -519,8 +536,10 @@ class HoppingController:
         # that ends a step there sees the switch at once (not one step later).
         time = observation.time
         if self.phase == FLIGHT:
-            if self._flight_seen is None and not observation.contact.in_contact:
-                self._flight_seen = observation  # the take-off, for the mass estimate
+            if not observation.contact.in_contact:  # the flight's ends, for the mass estimate
+                if self._flight_seen is None:
+                    self._flight_seen = observation
+                self._flight_last = observation
             plan = self.records[-1].flight
             earliest = self._phase_start + self.settings.min_flight_fraction * plan.T_fl
             if observation.contact.in_contact:

@@ -44,7 +44,7 @@ from pinhop.sim.ground import GroundParameters
 from pinhop.sim.mismatch import RobotMismatch, perturbed_robot
 from pinhop.sim.sensors import SensorModel, with_sensors
 from pinhop.sim.simulator import Simulator, event_driven
-from pinhop.sim.terrain import StepTerrain
+from pinhop.sim.log import TOUCHDOWN, ContactEvent
 
 #: A step within this of the objective counts as recovered [m] (issue 13's 5 mm).
 RECOVERY_TOLERANCE = 5e-3
@@ -56,9 +56,13 @@ MEAN_WINDOW = 100
 class TerrainSurprise:
     """A ground that steps by ``±height`` every ``every`` hops, unknown to the controller.
 
-    The risers sit halfway between the nominal footholds (``step_length`` apart from the
-    first take-off at x = 0), so the foot flies over them; each step goes up or down at
-    random (seeded), the level staying within ``±max_level``.
+    Each riser is placed during the run, at the touch-down before the hop that meets it:
+    half a nominal step (``step_length / 2``) ahead of the foothold the foot found, so the
+    foot flies over it wherever the footholds drifted to (risers placed in advance end up
+    under a foot after a few tens of hops of millimetre errors). Each step goes up or down
+    at random (seeded), the level staying within ``±max_level``. The simulator evaluates
+    this terrain through callbacks (:class:`SurpriseSteps`); it only ever changes ahead of
+    the foot.
 
     Attributes:
         height: Size of each step [m].
@@ -93,19 +97,55 @@ class TerrainSurprise:
         """The hops (landings) that meet a new level, up to ``count`` hops."""
         return list(range(self.first, count, self.every))
 
-    def terrain(self, count: int) -> StepTerrain:
-        """The step terrain for a run of ``count`` hops."""
-        rng = np.random.default_rng(self.seed)
-        edges, heights, level = [], [0.0], 0.0
-        for hop in self.hops(count):
-            # hop k lands at about (k + 1) step lengths: the riser half a step before
-            edges.append((hop + 0.5) * self.step_length)
-            sign = 1.0 if rng.random() < 0.5 else -1.0
-            if abs(level + sign * self.height) > self.max_level + 1e-12:
-                sign = -sign
-            level += sign * self.height
-            heights.append(level)
-        return StepTerrain(edges, heights)
+    def terrain(self) -> SurpriseSteps:
+        """A fresh terrain for one run (flat until the first riser is placed)."""
+        return SurpriseSteps(self)
+
+
+class SurpriseSteps:
+    """The terrain of a :class:`TerrainSurprise`, its risers placed as the run goes.
+
+    Args:
+        surprise: The surprise it follows.
+    """
+
+    def __init__(self, surprise: TerrainSurprise) -> None:
+        self.surprise = surprise
+        self._rng = np.random.default_rng(surprise.seed)
+        self.edges: list[float] = []
+        self.levels: list[float] = [0.0]
+
+    def height(self, x: float) -> float:
+        """The level at ``x`` [m] (a riser's right-hand level at its edge)."""
+        level = self.levels[0]
+        for edge, after in zip(self.edges, self.levels[1:], strict=True):
+            if x < edge:
+                break
+            level = after
+        return level
+
+    def slope(self, x: float) -> float:
+        """Zero: flat levels."""
+        return 0.0
+
+    def touchdown(self, hop: int, foot_x: float) -> None:
+        """Hop ``hop`` landed at ``foot_x``: place the riser of hop ``hop + 1`` if it has one."""
+        s = self.surprise
+        if hop + 1 < s.first or (hop + 1 - s.first) % s.every:
+            return
+        edge = foot_x + 0.5 * s.step_length
+        if self.edges and edge <= self.edges[-1]:
+            return
+        level = self.levels[-1]
+        sign = 1.0 if self._rng.random() < 0.5 else -1.0
+        if abs(level + sign * s.height) > s.max_level + 1e-12:
+            sign = -sign
+        self.edges.append(edge)
+        self.levels.append(level + sign * s.height)
+
+    def __repr__(self) -> str:
+        """The surprise and the risers so far."""
+        return f"SurpriseSteps({self.surprise!r}, edges={self.edges}, levels={self.levels})"
 
 
 @dataclass(frozen=True)
@@ -240,8 +280,9 @@ def run_scenario(scenario: Scenario, robot: Robot | None = None, progress: bool 
     real = perturbed_robot(nominal, scenario.mismatch)
     config = scenario.experiment
     terrain = config.terrain
+    steps = None
     if scenario.surprise is not None:
-        terrain = scenario.surprise.terrain(len(config.hops))
+        terrain = steps = scenario.surprise.terrain()
         config = dataclasses.replace(config, terrain=terrain)
     planner = HoppingController(nominal, list(config.hops), config.controller)
     controller = with_sensors(planner, scenario.sensors)
@@ -251,9 +292,15 @@ def run_scenario(scenario: Scenario, robot: Robot | None = None, progress: bool 
                     pushes=scenario.pushes)
     estimate = sum(h.objective.step_length / h.objective.velocity for h in config.hops)
     settle = 0.02
+    seen = [0]
 
     @event_driven
-    def stop(observation: object, events: object) -> float | bool:
+    def stop(observation: object, events: Sequence[ContactEvent]) -> float | bool:
+        if steps is not None:  # place the next riser from the foothold just found
+            touchdowns = [e for e in events if e.kind == TOUCHDOWN]
+            if touchdowns and len(touchdowns) > seen[0]:
+                seen[0] = len(touchdowns)
+                steps.touchdown(len(touchdowns) - 1, float(touchdowns[-1].foot[0]))
         record = planner.records[-1] if planner.records else None
         if planner.done and record is not None and record.touchdown_time is not None:
             return record.touchdown_time + settle

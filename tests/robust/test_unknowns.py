@@ -130,13 +130,27 @@ def test_a_heavier_simulated_body_changes_the_run_and_the_controller_keeps_its_m
     assert abs(heavy.experiment.hops[0].step_length - plain.experiment.hops[0].step_length) > 1e-3
 
 
-def test_a_surprise_terrain_steps_at_midway_risers():
+def test_a_surprise_terrain_places_its_risers_midway_ahead_of_the_footholds():
     surprise = TerrainSurprise(height=0.02, every=3, first=2, seed=1)
-    terrain = surprise.terrain(12)
     assert surprise.hops(12) == [2, 5, 8, 11]
-    assert terrain.edges == pytest.approx([1.0, 2.2, 3.4, 4.6])
-    steps = np.diff(terrain.heights)
+    terrain = surprise.terrain()
+    for hop in range(12):
+        terrain.touchdown(hop, 0.4 * (hop + 1) + 0.001 * hop)  # drifting footholds
+    assert terrain.edges == pytest.approx([0.4 * k + 0.001 * (k - 1) + 0.2 for k in (2, 5, 8, 11)])
+    steps = np.diff(terrain.levels)
     assert np.all(np.abs(np.abs(steps) - 0.02) < 1e-15)
+    assert terrain.height(terrain.edges[0] - 1e-9) == 0.0
+    assert terrain.height(terrain.edges[0]) == terrain.levels[1]
+
+
+def test_a_surprise_run_completes_and_meets_each_step_midway(robot):
+    result = run_scenario(Scenario.steady("s", 8, surprise=TerrainSurprise(first=3, every=3)),
+                          robot)
+    assert result.completed and result.disturbed == (3, 6)
+    feet = [h.touchdown_time for h in result.experiment.hops]
+    assert len(feet) == 8
+    heights = [h.step_height for h in result.experiment.hops]
+    assert abs(abs(heights[3]) - 0.02) < 2e-3 and abs(abs(heights[6]) - 0.02) < 2e-3
 
 
 def test_push_noise_and_mismatch_flags_parse():
