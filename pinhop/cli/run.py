@@ -11,8 +11,8 @@ from pathlib import Path
 
 from pinhop.control.hopping import ControllerSettings, TrackingGains
 from pinhop.errors import ConfigurationError, SimulationError
-from pinhop.experiments.outputs import write_outputs
 from pinhop.experiments import scenario as scenarios
+from pinhop.experiments.outputs import write_outputs
 from pinhop.experiments.paper import ExperimentConfig, run_experiment, steady_state, transition
 from pinhop.sim.ground import GroundParameters
 

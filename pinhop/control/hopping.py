@@ -29,6 +29,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import pinocchio as pin
 
+from pinhop.control.estimation import BodyMassEstimator, with_body_mass
 from pinhop.control.interface import (
     CommandSchedule,
     JointCommand,
@@ -37,7 +38,6 @@ from pinhop.control.interface import (
     SinkageCompensation,
     joint_positions,
 )
-from pinhop.control.estimation import BodyMassEstimator, with_body_mass
 from pinhop.errors import ConfigurationError, InfeasibleHopError
 from pinhop.model.robot import Robot
 from pinhop.planning.flight import FlightPlan, FlightSettings, HopObjective, plan_flight

@@ -41,10 +41,10 @@ from pinhop.experiments.paper import (
 from pinhop.model.robot import Robot, load_robot
 from pinhop.sim.disturbance import Push, pushes_tuple
 from pinhop.sim.ground import GroundParameters
+from pinhop.sim.log import TOUCHDOWN, ContactEvent
 from pinhop.sim.mismatch import RobotMismatch, perturbed_robot
 from pinhop.sim.sensors import SensorModel, with_sensors
 from pinhop.sim.simulator import Simulator, event_driven
-from pinhop.sim.log import TOUCHDOWN, ContactEvent
 
 #: A step within this of the objective counts as recovered [m] (issue 13's 5 mm).
 RECOVERY_TOLERANCE = 5e-3
@@ -475,8 +475,11 @@ _NOISE_KEYS = {"angle": "angle_noise", "rate": "rate_noise", "foot": "foot_noise
 
 
 def parse_noise(text: str) -> SensorModel:
-    """``KEY=VALUE;...`` of the observation model, e.g. ``angle=5e-3;rate=5e-2;foot=2e-3;
-    delay=2e-3;period=1e-3;seed=1`` (biases as comma lists: ``angle_bias=0,1e-3,0``)."""
+    """The observation model of ``--noise KEY=VALUE;...``.
+
+    E.g. ``angle=5e-3;rate=5e-2;foot=2e-3;delay=2e-3;period=1e-3;seed=1`` (biases as comma
+    lists: ``angle_bias=0,1e-3,0``).
+    """
     flag = "--noise"
     kwargs: dict[str, Any] = {}
     for key, value in _key_values(flag, text).items():
@@ -497,9 +500,12 @@ def parse_noise(text: str) -> SensorModel:
 
 
 def parse_mismatch(text: str) -> RobotMismatch:
-    """``KEY=VALUE;...``: ``body_mass=1.2`` (factor), ``link_mass=0.9`` (every link),
-    ``body_com=0.01,0`` (m), ``inertia=1.1`` (every link), ``length=1.02`` (both legs),
-    ``effort=0.8`` (knee and hip)."""
+    """The robot mismatch of ``--mismatch KEY=VALUE;...``.
+
+    Keys: ``body_mass=1.2`` (factor), ``link_mass=0.9`` (every link), ``body_com=0.01,0``
+    (m), ``inertia=1.1`` (every link), ``length=1.02`` (both legs), ``effort=0.8`` (knee
+    and hip).
+    """
     flag = "--mismatch"
     mass = [1.0, 1.0, 1.0]
     inertia = [1.0, 1.0, 1.0]

@@ -224,8 +224,7 @@ class SensedScheduledController(SensedController):
     """:class:`SensedController` of a scheduled controller: schedules cut at each sample."""
 
     def schedule(self, observation: Observation) -> CommandSchedule:
-        """The controller's schedule for the measured observation, expiring at the next
-        sample or delivery."""
+        """The controller's schedule for the measured observation, cut at the next sample."""
         inner = self.inner.schedule(self._line.observe(observation))  # type: ignore[attr-defined]
         cut = self._line.next_call()
         if cut >= inner.expires_at:

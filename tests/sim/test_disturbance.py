@@ -43,7 +43,7 @@ def test_the_generalized_force_is_the_points_jacobian_transposed(robot):
     for _ in range(5):
         q = pin.randomConfiguration(model, -np.ones(6), np.ones(6))
         v = rng.standard_normal(5)
-        for body, joint in BODIES.items():
+        for joint in BODIES.values():
             push = ActivePush(joint, (0.3, -0.05), (40.0, -25.0))
             gen, _ = generalized_force(model, data, q, push)
             compiled = run.push_generalized(q, joint, np.array(push.point), np.array(push.force))
