@@ -13,7 +13,9 @@ heavier flies the same), so with the legs' masses taken as known the four equati
 y of each) give the body mass ``m_3`` by least squares, ``a + m_3 b = 0``. The estimator
 accumulates ``sum a.b`` and ``sum b.b`` over the flights (recursive least squares with equal
 weights), so noise averages out hop after hop; the second equation is divided by T to give
-both the unit of a momentum.
+both the unit of a momentum. A flight that was not ballistic (pushed) fits its four
+equations badly: beyond ``MAX_RESIDUAL`` it is left out, so a push does not teach the
+controller a wrong model.
 
 :class:`BodyMassEstimator` does the arithmetic; :func:`with_body_mass` builds the robot the
 controller then plans with (model and paper parameters both changed, the rotational inertia
@@ -37,6 +39,11 @@ _LINKS = (1, 2, 3)
 MAX_MASS_FACTOR = 2.0
 #: Flights shorter than this are not used [s] (a bounce is not a flight).
 MIN_FLIGHT_TIME = 0.05
+#: A flight whose four equations leave a residual beyond this [kg m/s] after its own fit
+#: was not ballistic (a push, a bad sample) and is not used: 0.05 kg m/s is 0.4 % of the
+#: robot's forward momentum; an unpushed flight leaves ~1e-14, a 1 N s push in mid-flight
+#: 0.53, a 0.1 N s push 0.049 (measured).
+MAX_RESIDUAL = 0.05
 
 
 def link_com_states(model: pin.Model, data: pin.Data, q: np.ndarray, v: np.ndarray
@@ -70,6 +77,8 @@ class BodyMassEstimator:
         self._ab = 0.0
         self._bb = 0.0
         self.flights = 0
+        self.rejected = 0
+        self.last_residual = math.nan
 
     def add_flight(self, t0: float, q0: np.ndarray, v0: np.ndarray, t1: float,
                    q1: np.ndarray, v1: np.ndarray) -> bool:
@@ -86,7 +95,12 @@ class BodyMassEstimator:
         masses = np.array([self._model.inertias[j].mass for j in _LINKS])
         a = masses[0] * rows[0] + masses[1] * rows[1]
         b = rows[2]
-        if not (np.isfinite(a).all() and np.isfinite(b).all()):
+        if not (np.isfinite(a).all() and np.isfinite(b).all()) or not b @ b > 0.0:
+            return False
+        own = -float(a @ b) / float(b @ b)
+        self.last_residual = float(np.linalg.norm(a + own * b))
+        if self.last_residual > MAX_RESIDUAL:
+            self.rejected += 1
             return False
         self._ab += float(a @ b)
         self._bb += float(b @ b)

@@ -71,6 +71,24 @@ def test_with_body_mass_changes_model_and_parameters_together(robot):
     assert robot.model.inertias[3].mass == robot.params.body.mass  # the nominal untouched
 
 
+def test_a_pushed_flight_is_not_used(robot):
+    from pinhop.sim.disturbance import Push
+
+    push = Push(impulse=(-2.0, 0.0), phase="flight", hop=1, fraction=0.2)
+    result = run_scenario(Scenario.steady("pushed", 3, pushes=(push,)), robot)
+    log, events = result.experiment.log, result.experiment.log.events
+    takeoffs = [e.time for e in events if e.kind == 1]
+    touchdowns = [e.time for e in events if e.kind == 0]
+    estimator = BodyMassEstimator(robot)
+    for k in range(3):
+        rows = [int(np.searchsorted(log.t, t)) for t in (takeoffs[k], touchdowns[k])]
+        used = estimator.add_flight(takeoffs[k], log.q[rows[0]], log.v[rows[0]], touchdowns[k],
+                                    log.q[rows[1]], log.v[rows[1]])
+        assert used == (k != 1), (k, estimator.last_residual)
+    assert estimator.rejected == 1
+    assert estimator.body_mass == pytest.approx(robot.model.inertias[3].mass, rel=1e-9)
+
+
 def test_an_implausible_or_short_flight_gives_no_estimate(robot):
     estimator = BodyMassEstimator(robot)
     q, v = HoppingController(robot, steady_state(1).hops).initial_state()
