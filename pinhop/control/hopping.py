@@ -149,11 +149,11 @@ class ControllerSettings:
             (see :meth:`HoppingController._sinkage_compensation`).
         estimate_body_mass: Estimate the body's mass from each flight flown and plan with
             it from the next touch-down on (:mod:`pinhop.control.estimation`; issue 13).
-        foothold_reject: Step errors larger than this [m] are disturbances (a push, an
-            unknown step of the ground), not biases: the foothold loop leaves its
-            correction as it was instead of integrating them, unless the step before was
-            as far off in the same direction (then it is a bias after all, e.g. of a wrong
-            model, and integrates). None: every error integrates.
+        foothold_reject: A landing this much [m] above or below the planned landing height
+            is a surprise of the ground (an unknown step), not a bias: the foothold loop
+            leaves its correction as it was instead of integrating that hop's step error
+            (the next hop starts from the new level and needs no correction). None: every
+            error integrates.
         step_correction_limit: Largest correction the foothold loop may add [m]. The
             default (20 mm) is meant for the ground's millimetre biases; a body mass 20 %
             off needs about 45 mm without the estimate (see :mod:`pinhop.control.robust`).
@@ -284,7 +284,6 @@ class HoppingController:
         self._nominal_robot = robot
         self._estimator: BodyMassEstimator | None = None
         self._flight_seen: Observation | None = None  # the first flight observation
-        self._rejected: float | None = None
         self._flight_last: Observation | None = None
         self._step_correction = 0.0
         g = self.settings.gains
@@ -442,13 +441,9 @@ class HoppingController:
         step_error = (foot[0] - start[0]) - objective_step
         correction = self._step_correction - self.settings.foothold_feedback * step_error
         reject = self.settings.foothold_reject
-        if reject is not None and abs(step_error) > reject:
-            # a disturbance, not a bias, unless the previous step was as far off the same way
-            previous, self._rejected = self._rejected, step_error
-            if previous is None or previous * step_error <= 0.0:
-                correction = self._step_correction
-        else:
-            self._rejected = None
+        height_error = foot[1] - (start[1] + record.objective.step_height)
+        if reject is not None and abs(height_error) > reject:
+            correction = self._step_correction  # the ground surprised it: not a bias
         # anti-windup: the loop trims millimetre biases; a bad landing is not its business
         limit = self.settings.step_correction_limit
         self._step_correction = min(max(correction, -limit), limit)
@@ -515,7 +510,6 @@ class HoppingController:
         self.records = []
         self.done = False
         self._step_correction = 0.0
-        self._rejected = None  # the last step error the foothold loop rejected
         self._hold_table = None
         self._schedule = None
         self.robot, self._data = self._nominal_robot, self._nominal_robot.create_data()

@@ -12,9 +12,12 @@ additions of issue 13 switched on; each is a setting of its own and tested on it
   correction that large also feeds any push or landing error back into the next hops.
   So the cap stays (``step_correction_limit``, 20 mm: it is meant for the millimetre biases
   of the compliant ground), and the model is what gets corrected.
-* ``foothold_reject``: a step error beyond 10 mm is a disturbance (a push, an unknown step
-  of the ground), not a bias, and is not integrated by the foothold loop, so the step after
-  the disturbance is not thrown off by a correction learnt from it.
+* ``foothold_reject``: a landing more than 5 mm above or below the planned landing height
+  is a surprise of the ground, not a bias: its step error is not integrated by the
+  foothold loop, so the step after an unknown step of the ground is not thrown off by a
+  correction learnt from it. (Rejecting every large step error instead also rejects the
+  errors after a push, which ring over several hops and which the loop helps damp: the
+  capture map lost 10 of 64 recovered pushes that way.)
 
 The default ``ControllerSettings()`` keeps all of them off: the paper's runs stay as they
 were (``tests/experiments/test_paper.py``).
@@ -26,12 +29,12 @@ import dataclasses
 
 from pinhop.control.hopping import ControllerSettings
 
-#: Step errors beyond this are disturbances for the foothold loop [m].
-DISTURBANCE_STEP_ERROR = 0.01
+#: A landing height this far off the plan is a surprise of the ground [m].
+SURPRISE_HEIGHT = 0.005
 
 
 def robust_settings(base: ControllerSettings | None = None) -> ControllerSettings:
     """``base`` (default settings if None) with issue 13's additions switched on."""
     base = base if base is not None else ControllerSettings()
     return dataclasses.replace(base, estimate_body_mass=True,
-                               foothold_reject=DISTURBANCE_STEP_ERROR)
+                               foothold_reject=SURPRISE_HEIGHT)

@@ -96,13 +96,22 @@ def test_an_implausible_or_short_flight_gives_no_estimate(robot):
     assert estimator.body_mass is None
 
 
+def test_a_push_is_not_rejected_only_a_surprise_of_the_ground(robot):
+    from pinhop.sim.disturbance import Push
+
+    push = Push(impulse=(-2.0, 0.0), phase="flight", hop=3, fraction=0.3)
+    runs = [run_scenario(Scenario.steady("p", 8, controller=c, pushes=(push,)), robot)
+            for c in (ControllerSettings(), ControllerSettings(foothold_reject=0.005))]
+    np.testing.assert_array_equal(runs[0].step_errors, runs[1].step_errors)
+
+
 def test_rejected_step_errors_leave_the_foothold_loop_alone(robot):
     # an unknown 2 cm step of the ground at hop 3: the foothold loop learnt a 10 mm
     # correction from it and the step after was 10.8 mm off; rejected, it is 0.1 mm off
     surprise = TerrainSurprise(first=3, every=100)
     plain = run_scenario(Scenario.steady("s", 6, surprise=surprise), robot)
     rejecting = run_scenario(Scenario.steady(
-        "s", 6, controller=ControllerSettings(foothold_reject=0.01), surprise=surprise), robot)
+        "s", 6, controller=ControllerSettings(foothold_reject=0.005), surprise=surprise), robot)
     assert plain.completed and rejecting.completed
     assert plain.disturbed == (3,)
     assert plain.step_errors[3] > 0.01 and rejecting.step_errors[3] > 0.01  # the surprise
@@ -114,7 +123,7 @@ def test_robust_settings_switch_the_additions_on_and_the_defaults_keep_them_off(
     default = ControllerSettings()
     assert not default.estimate_body_mass and default.foothold_reject is None
     robust = robust_settings()
-    assert robust.estimate_body_mass and robust.foothold_reject == 0.01
+    assert robust.estimate_body_mass and robust.foothold_reject == 0.005
     assert robust.gains == default.gains
 
 
