@@ -10,7 +10,11 @@ controller, the "real" ground) plus what the controller does not know:
 * ``surprise``: a ground the controller believes flat that steps up or down by an unknown
   height every few hops (:class:`TerrainSurprise`).
 
-:func:`run_scenario` runs it and measures the steps (:class:`ScenarioResult`). Scenarios
+:func:`run_scenario` runs it and measures the steps (:class:`ScenarioResult`). A run ends
+2 ms after the last touch-down (``pinhop run`` logs 20 ms): the controller has no plan for
+the stance after its last hop and holds its posture, and a robot stopped dead from 1 m/s
+in that posture slides more than the 2 mm failure limit on a ground of friction 0.3 (it
+did, 2.01 mm, after 200 good hops), which is not what a scenario measures. Scenarios
 come from Python, from a TOML file (:func:`load_scenario`) or from ``pinhop run``'s flags
 ``--push``, ``--noise``, ``--mismatch``, ``--surprise`` and ``--scenario``
 (:func:`add_arguments`, :func:`scenario_from_args`).
@@ -291,7 +295,7 @@ def run_scenario(scenario: Scenario, robot: Robot | None = None, progress: bool 
                     dt_stance=config.dt_stance, progress=progress, backend=backend,
                     pushes=scenario.pushes)
     estimate = sum(h.objective.step_length / h.objective.velocity for h in config.hops)
-    settle = 0.02
+    settle = 0.002  # s after the last touch-down: the held posture is no stance plan
     seen = [0]
 
     @event_driven
