@@ -76,6 +76,7 @@ class BodyMassEstimator:
         self._gravity = np.asarray(robot.model.gravity.linear[:2], dtype=float)
         self._ab = 0.0
         self._bb = 0.0
+        self._aa = 0.0
         self.flights = 0
         self.rejected = 0
         self.last_residual = math.nan
@@ -104,17 +105,37 @@ class BodyMassEstimator:
             return False
         self._ab += float(a @ b)
         self._bb += float(b @ b)
+        self._aa += float(a @ a)
         self.flights += 1
         return True
 
     @property
-    def body_mass(self) -> float | None:
-        """The estimate [kg], None before a usable flight (or when it is implausible)."""
+    def standard_error(self) -> float:
+        """Standard error of the estimate [kg] from the residuals (nan before a flight)."""
         if self._bb <= 0.0:
+            return math.nan
+        rss = max(self._aa - self._ab**2 / self._bb, 0.0)
+        return math.sqrt(rss / max(4 * self.flights - 1, 1) / self._bb)
+
+    @property
+    def least_squares(self) -> float | None:
+        """The least-squares body mass of the flights used [kg] (None before one)."""
+        return -self._ab / self._bb if self._bb > 0.0 else None
+
+    @property
+    def body_mass(self) -> float | None:
+        """The body mass to plan with [kg], or None to keep the nominal model.
+
+        None before a usable flight, when the estimate is implausible, or when it is within
+        3 standard errors of the nominal mass (noise, not a mismatch).
+        """
+        estimate = self.least_squares
+        if estimate is None:
             return None
-        estimate = -self._ab / self._bb
         nominal = float(self._model.inertias[3].mass)
         if not (nominal / MAX_MASS_FACTOR <= estimate <= nominal * MAX_MASS_FACTOR):
+            return None
+        if abs(estimate - nominal) <= 3.0 * self.standard_error:
             return None
         return estimate
 

@@ -86,7 +86,8 @@ def test_a_pushed_flight_is_not_used(robot):
                                     log.q[rows[1]], log.v[rows[1]])
         assert used == (k != 1), (k, estimator.last_residual)
     assert estimator.rejected == 1
-    assert estimator.body_mass == pytest.approx(robot.model.inertias[3].mass, rel=1e-9)
+    assert estimator.least_squares == pytest.approx(robot.model.inertias[3].mass, rel=1e-9)
+    assert estimator.body_mass is None  # the nominal mass, within its standard error: kept
 
 
 def test_an_implausible_or_short_flight_gives_no_estimate(robot):
