@@ -135,7 +135,7 @@ class BodyMassEstimator:
         nominal = float(self._model.inertias[3].mass)
         if not (nominal / MAX_MASS_FACTOR <= estimate <= nominal * MAX_MASS_FACTOR):
             return None
-        if abs(estimate - nominal) <= 3.0 * self.standard_error:
+        if abs(estimate - nominal) <= 3.0 * self.standard_error + 1e-9 * nominal:  # round-off
             return None
         return estimate
 
@@ -149,4 +149,5 @@ def with_body_mass(robot: Robot, mass: float) -> Robot:
                                     np.array(inertia.inertia) * ratio)
     params = robot.params
     body = dataclasses.replace(params.body, mass=mass, inertia=params.body.inertia * ratio)
-    return dataclasses.replace(robot, model=model, params=dataclasses.replace(params, body=body))
+    return dataclasses.replace(robot, model=model,
+                               loaded_params=dataclasses.replace(params, body=body))

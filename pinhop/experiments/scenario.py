@@ -39,8 +39,8 @@ from pinhop.experiments.paper import (
     ExperimentConfig,
     ExperimentResult,
     measure_hops,
-    steady_state,
-    transition,
+    steady_state_config,
+    transition_config,
 )
 from pinhop.model.robot import Robot, load_robot
 from pinhop.sim.disturbance import Push, pushes_tuple
@@ -195,7 +195,7 @@ class Scenario:
         if ground is not None:
             options["ground"] = ground
             options["friction"] = ground.friction
-        return cls(name=name, experiment=steady_state(hops, **options), **kwargs)
+        return cls(name=name, experiment=steady_state_config(hops, **options), **kwargs)
 
     def disturbed_hops(self) -> list[int]:
         """Hops whose step a disturbance hits first (for the recovery count)."""
@@ -327,7 +327,7 @@ def run_scenario(scenario: Scenario, robot: Robot | None = None, progress: bool 
 
 # -- parsing: TOML files and command-line flags ------------------------------------------
 
-_EXPERIMENTS = {"steady": steady_state, "transition": transition}
+_EXPERIMENTS = {"steady": steady_state_config, "transition": transition_config}
 
 
 def _fields(cls: type, table: Mapping[str, Any], where: str) -> dict[str, Any]:

@@ -20,8 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from pinhop.errors import ConfigurationError, InfeasibleHopError
-from pinhop.model.analytic import cog_position
-from pinhop.model.coordinates import Shape, q_to_paper
+from pinhop.model.coordinates import Shape
 from pinhop.model.robot import Robot
 from pinhop.planning.flight import (
     Clearance,
@@ -32,20 +31,16 @@ from pinhop.planning.flight import (
     KickFactors,
     plan_flight,
 )
-from pinhop.planning.impact import (
-    ImpactMethod,
-    ImpactResult,
-    compute_impact,
-    post_impact_acceleration,
-    touchdown_torques,
-)
+from pinhop.planning.impact import ImpactMethod, ImpactResult
 from pinhop.planning.limits import (
     DEFAULT_FRICTION,
     ActuatorLimits,
     LimitReport,
     check_stance_limits,
 )
-from pinhop.planning.stance import StancePlan, plan_stance, stance_time
+from pinhop.planning.stance import StancePlan
+from pinhop.planning.touchdown import plan_touchdown
+from pinhop.validation import check_fields
 
 #: Largest tolerated distance between where the foot lands and the nominal foothold [m].
 FOOTHOLD_TOLERANCE = 1e-4
@@ -69,6 +64,10 @@ class HopSpec:
     touchdown: Shape
     foot_motion: FootMotion | KickFactors | None = None
     clearance: Clearance | None = None
+
+    def __post_init__(self) -> None:
+        """Reject fields of the wrong type."""
+        check_fields(self)  # pinhop.validation
 
 
 @dataclass(frozen=True)
@@ -104,12 +103,45 @@ class PlannedHop:
     limits: LimitReport | None
 
 
-def _cog_x(robot: Robot, q: np.ndarray) -> float:
-    pose = q_to_paper(q)
-    x, _ = cog_position(
-        robot.params, pose.x_foot, pose.y_foot, pose.theta12, pose.theta23, pose.theta3
-    )
-    return float(x)
+def _plan_flights(
+    robot: Robot,
+    hops: list[HopSpec],
+    foot: tuple[float, float],
+    settings: FlightSettings | None,
+) -> tuple[list[FlightPlan], list, list, list]:
+    """Each flight from where the previous one landed: (plans, starts, landings, errors)."""
+    flights: list[FlightPlan] = []
+    starts: list[tuple[float, float]] = []
+    landings: list[tuple[float, float]] = []
+    errors: list[tuple[float, float]] = []
+    for k, spec in enumerate(hops):
+        flight = plan_flight(
+            robot,
+            spec.objective,
+            spec.takeoff,
+            spec.touchdown,
+            foot_motion=spec.foot_motion,
+            clearance=spec.clearance,
+            settings=settings,
+            takeoff_foot=foot,
+        )
+        q_td = flight.touchdown_state_q_v_a()[0]
+        landing = (float(q_td[0]), float(q_td[1]))
+        nominal = (foot[0] + spec.objective.step_length, foot[1] + spec.objective.step_height)
+        error = (landing[0] - nominal[0], landing[1] - nominal[1])
+        if math.hypot(*error) > FOOTHOLD_TOLERANCE:
+            raise InfeasibleHopError(
+                f"hop {k}: the planned foot lands at ({landing[0]:.6f}, {landing[1]:.6f}) m, "
+                f"{math.hypot(*error):.3g} m from the foothold ({nominal[0]:.6f}, "
+                f"{nominal[1]:.6f}) m (tolerance {FOOTHOLD_TOLERANCE:g} m)"
+            )
+        flights.append(flight)
+        starts.append(foot)
+        landings.append(landing)
+        errors.append(error)
+        foot = landing
+
+    return flights, starts, landings, errors
 
 
 def plan_hops(
@@ -117,7 +149,7 @@ def plan_hops(
     hops: list[HopSpec],
     takeoff_foot: tuple[float, float] = (0.0, 0.0),
     settings: FlightSettings | None = None,
-    impact_method: ImpactMethod = "newton-euler",
+    impact_method: ImpactMethod | str = ImpactMethod.NEWTON_EULER,
     ankle_torque: float = 0.0,
     check_limits: bool = True,
     actuator_limits: ActuatorLimits | None = None,
@@ -152,59 +184,22 @@ def plan_hops(
         raise ConfigurationError(f"takeoff_foot must be two finite numbers, got {takeoff_foot}")
 
     # the flights first: each starts where the previous one landed
-    flights: list[FlightPlan] = []
-    starts: list[tuple[float, float]] = []
-    landings: list[tuple[float, float]] = []
-    errors: list[tuple[float, float]] = []
-    for k, spec in enumerate(hops):
-        flight = plan_flight(
-            robot,
-            spec.objective,
-            spec.takeoff,
-            spec.touchdown,
-            foot_motion=spec.foot_motion,
-            clearance=spec.clearance,
-            settings=settings,
-            takeoff_foot=foot,
-        )
-        q_td = flight.touchdown_state_q_v_a()[0]
-        landing = (float(q_td[0]), float(q_td[1]))
-        nominal = (foot[0] + spec.objective.step_length, foot[1] + spec.objective.step_height)
-        error = (landing[0] - nominal[0], landing[1] - nominal[1])
-        if math.hypot(*error) > FOOTHOLD_TOLERANCE:
-            raise InfeasibleHopError(
-                f"hop {k}: the planned foot lands at ({landing[0]:.6f}, {landing[1]:.6f}) m, "
-                f"{math.hypot(*error):.3g} m from the foothold ({nominal[0]:.6f}, "
-                f"{nominal[1]:.6f}) m (tolerance {FOOTHOLD_TOLERANCE:g} m)"
-            )
-        flights.append(flight)
-        starts.append(foot)
-        landings.append(landing)
-        errors.append(error)
-        foot = landing
+    flights, starts, landings, errors = _plan_flights(robot, hops, foot, settings)
 
     planned = []
     for k, (spec, flight) in enumerate(zip(hops, flights, strict=True)):
-        q_td, v_td, a_td = flight.touchdown_state_q_v_a()
-        impact = compute_impact(robot, q_td, v_td, impact_method)
-        tau = touchdown_torques(robot, q_td, v_td, a_td, ankle_torque)
-        a_plus = post_impact_acceleration(robot, q_td, impact.v_plus, tau)
-        stance = duration = report = None
-        if k + 1 < len(hops):
-            nxt = flights[k + 1]
-            takeoff = nxt.takeoff_state_q_v_a()
-            duration = stance_time(  # eq. (28)
-                _cog_x(robot, q_td),
-                _cog_x(robot, takeoff[0]),
-                spec.objective.velocity,
-                hops[k + 1].objective.velocity,
+        q_td, v_td, _ = flight.touchdown_state_q_v_a()
+        nxt = flights[k + 1] if k + 1 < len(hops) else None
+        try:
+            touchdown = plan_touchdown(
+                robot, q_td, v_td, flight, nxt, impact_method=impact_method,
+                ankle_torque=ankle_torque,
             )
-            try:
-                stance = plan_stance(robot, (q_td, impact.v_plus, a_plus), takeoff, duration)
-            except InfeasibleHopError as exc:
-                raise InfeasibleHopError(f"stance after hop {k}: {exc}") from exc
-            if check_limits:
-                report = check_stance_limits(robot, stance, actuator_limits, friction)
+        except InfeasibleHopError as exc:
+            raise InfeasibleHopError(f"stance after hop {k}: {exc}") from exc
+        report = None
+        if check_limits and touchdown.stance is not None:
+            report = check_stance_limits(robot, touchdown.stance, actuator_limits, friction)
         planned.append(
             PlannedHop(
                 index=k,
@@ -213,11 +208,11 @@ def plan_hops(
                 foothold=landings[k],
                 foothold_error=errors[k],
                 flight=flight,
-                impact=impact,
-                touchdown_torques=tau,
-                post_impact_acceleration=a_plus,
-                stance=stance,
-                stance_time=duration,
+                impact=touchdown.impact,
+                touchdown_torques=touchdown.held_torques,
+                post_impact_acceleration=touchdown.post_impact_acceleration,
+                stance=touchdown.stance,
+                stance_time=touchdown.stance_time,
                 limits=report,
             )
         )

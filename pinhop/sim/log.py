@@ -49,6 +49,7 @@ from pinhop.errors import SimulationError
 from pinhop.model.analytic import angular_momentum, cog_position, cog_velocity
 from pinhop.model.robot import RobotParameters
 from pinhop.sim.native.layout import ENUMS
+from pinhop.validation import check_types
 
 TOUCHDOWN = ENUMS["EVENT_TOUCHDOWN"]
 TAKEOFF = ENUMS["EVENT_TAKEOFF"]
@@ -230,6 +231,8 @@ class LogRecorder:
     def __init__(
         self, capacity: int = 4096, *, sink: Sink | None = None, chunk_rows: int = 65536
     ) -> None:
+        check_types("LogRecorder", capacity=(capacity, int), chunk_rows=(chunk_rows, int),
+                    sink=(sink, (Callable, type(None))))
         if int(chunk_rows) < 1:
             raise SimulationError(f"LogRecorder chunk_rows must be >= 1, got {chunk_rows}")
         self.chunk_rows = int(chunk_rows)
@@ -353,6 +356,7 @@ class LogRecorder:
         self.sink(self._rows(self._params))
         self._flushed += self._size
         self._size = 0
+        self._buffers["zmp_valid"][:] = False  # append() sets it only where the ZMP exists
 
     def finish(
         self,

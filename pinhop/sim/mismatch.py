@@ -3,9 +3,9 @@
 The controller plans with the nominal :class:`~pinhop.model.robot.Robot`; the simulator may
 carry another one, :func:`perturbed_robot` of a :class:`RobotMismatch`: a copy of the
 Pinocchio model with the masses, COM positions, rotational inertias, link lengths and drive
-limits changed. The copy keeps the nominal :class:`~pinhop.model.robot.RobotParameters` but
-for the foot (whose lengths the simulator's tipping check reads) and the link lengths, so
-nothing in the simulator reads the nominal inertias: they come from the model.
+limits changed. Its :class:`~pinhop.model.robot.RobotParameters` follow the changed model (lengths, masses,
+inertias, COM ratios along the links; a COM offset across a link is in the model only);
+the simulator's dynamics come from the model.
 """
 
 from __future__ import annotations
@@ -128,10 +128,15 @@ def perturbed_robot(robot: Robot, mismatch: RobotMismatch) -> Robot:
     for dof, k in ((3, 0), (4, 1)):
         model.effortLimit[dof] = float(model.effortLimit[dof]) * mismatch.effort_scale[k]
         model.velocityLimit[dof] = float(model.velocityLimit[dof]) * mismatch.speed_scale[k]
-    params = robot.params
-    params = dataclasses.replace(
-        params,
-        lower_leg=dataclasses.replace(params.lower_leg, length=lengths[0]),
-        upper_leg=dataclasses.replace(params.upper_leg, length=lengths[1]),
-    )
-    return dataclasses.replace(robot, model=model, params=params)
+    params = robot.loaded_params
+    links = []
+    for j, link in enumerate((params.lower_leg, params.upper_leg, params.body), start=1):
+        length = lengths[j - 1] if j < 3 else link.length
+        inertia = model.inertias[j]
+        links.append(dataclasses.replace(
+            link, length=length, mass=float(inertia.mass),
+            inertia=float(inertia.inertia[2, 2]),
+            com_ratio=float(inertia.lever[0]) / length,  # the offset across is not in it
+        ))
+    params = dataclasses.replace(params, lower_leg=links[0], upper_leg=links[1], body=links[2])
+    return dataclasses.replace(robot, model=model, loaded_params=params)

@@ -104,6 +104,7 @@ from pinhop.sim.setup import (
 )
 from pinhop.sim.stop import StopCondition, as_stop_condition, event_driven
 from pinhop.sim.terrain import FlatTerrain, Terrain
+from pinhop.validation import check_types
 
 __all__ = [
     "BASELINE_DT", "DEFAULT_CONTROL_PERIOD", "DEFAULT_DT_FLIGHT", "DEFAULT_DT_STANCE",
@@ -167,6 +168,10 @@ class Simulator:
         backend: str | Backend = "auto",
         pushes: Sequence[Push] | None = None,
     ) -> None:
+        check_types("Simulator", robot=(robot, Robot), dt=(dt, (float, type(None))),
+                    dt_flight=(dt_flight, float), dt_stance=(dt_stance, float),
+                    ground=(ground, (GroundParameters, type(None))),
+                    failure=(failure, (FailureCriteria, type(None))))
         if isinstance(backend, str):
             if backend not in _BACKEND_NAMES:
                 raise ConfigurationError(

@@ -10,7 +10,7 @@ from pinhop.control.estimation import BodyMassEstimator, with_body_mass
 from pinhop.control.hopping import ControllerSettings, HoppingController
 from pinhop.control.robust import robust_settings
 from pinhop.errors import ConfigurationError
-from pinhop.experiments.paper import steady_state
+from pinhop.experiments.paper import steady_state_config
 from pinhop.experiments.scenario import Scenario, TerrainSurprise, run_scenario
 from pinhop.model.robot import load_robot
 from pinhop.sim.mismatch import RobotMismatch
@@ -53,9 +53,9 @@ def test_the_estimate_removes_the_steady_error_of_a_20_percent_heavier_body(robo
 
 
 def test_the_estimate_changes_nothing_on_the_nominal_robot(robot):
-    config = steady_state(10)
+    config = steady_state_config(10)
     plain = run_scenario(Scenario("plain", config), robot)
-    estimated = run_scenario(Scenario("estimated", steady_state(10, controller=ESTIMATE)),
+    estimated = run_scenario(Scenario("estimated", steady_state_config(10, controller=ESTIMATE)),
                              robot)
     steps = [h.step_length for h in plain.experiment.hops]
     again = [h.step_length for h in estimated.experiment.hops]
@@ -92,7 +92,7 @@ def test_a_pushed_flight_is_not_used(robot):
 
 def test_an_implausible_or_short_flight_gives_no_estimate(robot):
     estimator = BodyMassEstimator(robot)
-    q, v = HoppingController(robot, steady_state(1).hops).initial_state()
+    q, v = HoppingController(robot, steady_state_config(1).hops).initial_state()
     assert not estimator.add_flight(0.0, q, v, 0.01, q, v)  # too short
     assert estimator.body_mass is None
 

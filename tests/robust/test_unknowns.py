@@ -12,7 +12,7 @@ import pytest
 from pinhop.control.hopping import HoppingController
 from pinhop.control.interface import ContactInfo, Observation
 from pinhop.errors import ConfigurationError
-from pinhop.experiments.paper import PAPER_HOP, steady_state
+from pinhop.experiments.paper import PAPER_HOP, steady_state_config
 from pinhop.experiments.scenario import (
     Scenario,
     TerrainSurprise,
@@ -100,7 +100,7 @@ def test_a_delayed_sampled_sensor_hands_over_old_samples_on_the_current_clock():
 
 
 def test_the_controller_sees_the_touchdown_late_by_the_delay_and_sampling(robot):
-    config = steady_state(3)
+    config = steady_state_config(3)
     plain = run_scenario(Scenario("plain", config), robot)
     sensed = run_scenario(Scenario("late", config, sensors=SensorModel(
         delay=2e-3, sample_period=1e-3)), robot)
@@ -121,7 +121,7 @@ def test_bad_sensor_models_are_refused():
 
 
 def test_a_heavier_simulated_body_changes_the_run_and_the_controller_keeps_its_model(robot):
-    config = steady_state(4)
+    config = steady_state_config(4)
     plain = run_scenario(Scenario("plain", config), robot)
     heavy = run_scenario(Scenario("heavy", config, mismatch=RobotMismatch.body(mass=1.1)), robot)
     assert heavy.experiment.robot is not robot
@@ -189,9 +189,9 @@ def test_a_toml_scenario_file_and_the_flags_add_up(tmp_path):
     add_arguments(parser)
     args = parser.parse_args(["--scenario", str(path), "--push=-1,0@stance:4:0.5",
                               "--noise", "angle=1e-3"])
-    combined = scenario_from_args(args, steady_state(2))
+    combined = scenario_from_args(args, steady_state_config(2))
     assert len(combined.pushes) == 2 and combined.sensors.angle_noise == 1e-3
-    assert scenario_from_args(parser.parse_args([]), steady_state(2)) is None
+    assert scenario_from_args(parser.parse_args([]), steady_state_config(2)) is None
     path.write_text("name = 'x'\n[sensors]\nangle = 1\n", encoding="utf-8")
     with pytest.raises(ConfigurationError, match="unknown keys"):
         load_scenario(path)

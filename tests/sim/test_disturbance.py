@@ -9,7 +9,7 @@ from oracle.simulator import OracleBackend
 
 from pinhop.control.hopping import HoppingController
 from pinhop.errors import ConfigurationError
-from pinhop.experiments.paper import steady_state
+from pinhop.experiments.paper import steady_state_config
 from pinhop.sim import native
 from pinhop.sim.disturbance import BODIES, ActivePush, Push, generalized_force
 from pinhop.sim.simulator import Simulator, event_driven
@@ -22,7 +22,7 @@ PUSHES = (
 
 
 def _run(robot, backend, pushes, hops=4):
-    config = steady_state(hops)
+    config = steady_state_config(hops)
     controller = HoppingController(robot, list(config.hops), config.controller)
     q0, v0 = controller.initial_state()
 
