@@ -3,9 +3,9 @@
 The controller plans with the nominal :class:`~pinhop.model.robot.Robot`; the simulator may
 carry another one, :func:`perturbed_robot` of a :class:`RobotMismatch`: a copy of the
 Pinocchio model with the masses, COM positions, rotational inertias, link lengths and drive
-limits changed. Its :class:`~pinhop.model.robot.RobotParameters` follow the changed model (lengths, masses,
-inertias, COM ratios along the links; a COM offset across a link is in the model only);
-the simulator's dynamics come from the model.
+limits changed. Its :class:`~pinhop.model.robot.RobotParameters` follow the changed model
+(lengths, masses, inertias, COM ratios along the links; a COM offset across a link is in
+the model only); the simulator's dynamics come from the model.
 """
 
 from __future__ import annotations
