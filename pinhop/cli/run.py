@@ -28,6 +28,7 @@ from pinhop.cli import course as course_cli
 from pinhop.cli.signals import SignalGuard
 from pinhop.control.hopping import ControllerSettings, TrackingGains
 from pinhop.errors import ConfigurationError, SimulationError
+from pinhop.experiments import scenario as scenarios
 from pinhop.experiments.outputs import write_outputs
 from pinhop.experiments.paper import (
     DEFAULT_MEMORY_ROWS,
@@ -120,6 +121,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     parser.add_argument("--json", action="store_true", help="print the summary as JSON")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    scenarios.add_arguments(parser)
     parser.set_defaults(func=run)
 
 
@@ -199,12 +201,18 @@ def run(args: argparse.Namespace) -> int:
 
 def _run(args: argparse.Namespace, config: ExperimentConfig, out: Path,
          guard: SignalGuard) -> int:
+    scenario = scenarios.scenario_from_args(args, config)
     try:
-        result = run_experiment(
-            config, progress=False if args.quiet else None, backend=args.backend,
-            interrupt=guard.reason, log_path=out / "log.npz", log_every=args.log_every,
-            memory_rows=0 if args.no_viz else DEFAULT_MEMORY_ROWS,  # rows for the figures
-        )
+        if scenario is not None:  # pushes, sensors, a mismatch, surprise steps (issue 13)
+            result = scenarios.run_scenario(
+                scenario, progress=False if args.quiet else None, backend=args.backend
+            ).experiment
+        else:
+            result = run_experiment(
+                config, progress=False if args.quiet else None, backend=args.backend,
+                interrupt=guard.reason, log_path=out / "log.npz", log_every=args.log_every,
+                memory_rows=0 if args.no_viz else DEFAULT_MEMORY_ROWS,  # rows for the figures
+            )
     except KeyboardInterrupt:
         print(f"pinhop run: interrupted twice ({guard.reason()}) before the run could stop; "
               f"nothing written", file=sys.stderr)

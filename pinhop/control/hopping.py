@@ -27,6 +27,7 @@ from collections.abc import Callable, Sequence
 
 import numpy as np
 
+from pinhop.control.estimation import BodyMassEstimator, with_body_mass
 from pinhop.control.interface import (
     CommandSchedule,
     JointCommand,
@@ -128,6 +129,10 @@ class HoppingController:
             None if callable(hops) else len(specs),
         )
         self._data = robot.create_data()
+        self._nominal_robot = robot
+        self._estimator: BodyMassEstimator | None = None
+        self._flight_seen: Observation | None = None  # the first flight observation
+        self._flight_last: Observation | None = None
         self._step_correction = 0.0
         #: Landing dip of the last flight flown per hop spec [m] (ControllerSettings.
         #: touchdown_clearance): the next flight of the same spec is planned once with it.
@@ -258,6 +263,7 @@ class HoppingController:
 
     def _touchdown(self, obs: Observation) -> None:
         record = self.records[-1]
+        self._estimate_model(obs)
         q = np.array(obs.q, dtype=float)
         v = np.array(obs.v, dtype=float)
         foot = (float(obs.contact.foot[0]), float(obs.contact.foot[1]))
@@ -268,8 +274,12 @@ class HoppingController:
         objective_step = record.objective.step_length
         step_error = (foot[0] - start[0]) - objective_step
         correction = self._step_correction - self.settings.foothold_feedback * step_error
+        reject = self.settings.foothold_reject
+        height_error = foot[1] - (start[1] + record.objective.step_height)
+        if reject is not None and abs(height_error) > reject:
+            correction = self._step_correction  # the ground surprised it: not a bias
         # anti-windup: the loop trims millimetre biases; a bad landing is not its business
-        limit = MAX_STEP_CORRECTION
+        limit = self.settings.step_correction_limit
         self._step_correction = min(max(correction, -limit), limit)
         record.touchdown_q = q
         record.touchdown_v = v
@@ -304,6 +314,24 @@ class HoppingController:
         assert touchdown.stance is not None
         self._refs = self._stance_references(touchdown.stance)
 
+    def _estimate_model(self, obs: Observation) -> None:
+        """Add the flight that ends at ``obs`` to the body mass estimate and plan with it."""
+        start, self._flight_seen = self._flight_seen, None
+        if self._estimator is None or start is None:
+            return
+        # the flight's last state before the ground acts: the touch-down itself at the
+        # contact event (a backend calls there), or, when the touch-down is a sample that
+        # already carries load (a sampled contact sensor), the last sample in the air
+        weight = self._nominal_robot.params.total_mass * self._nominal_robot.params.gravity
+        last = self._flight_last
+        loaded = float(obs.contact.force[1]) > 0.05 * weight
+        end = last if loaded and last is not None and last is not start else obs
+        self._estimator.add_flight(start.time, start.q, start.v, end.time, end.q, end.v)
+        mass = self._estimator.body_mass
+        if mass is not None:
+            self.robot = with_body_mass(self._nominal_robot, mass)
+            self._data = self.robot.create_data()
+
     # -- Controller protocol ---------------------------------------------------------------
 
     def reset(self, observation: Observation) -> None:
@@ -314,6 +342,10 @@ class HoppingController:
         self._landing_dips = {}
         self._hold_table = None
         self._schedule = None
+        self.robot, self._data = self._nominal_robot, self._nominal_robot.create_data()
+        self._flight_seen = self._flight_last = None
+        if self.settings.estimate_body_mass:
+            self._estimator = BodyMassEstimator(self._nominal_robot)
         self._start_flight(self._first_flight, self._first_spec, observation.time)
 
     def schedule(self, observation: Observation) -> CommandSchedule:
@@ -328,6 +360,10 @@ class HoppingController:
         # that ends a step there sees the switch at once (not one step later).
         time = observation.time
         if self.phase == FLIGHT:
+            if not observation.contact.in_contact:  # the flight's ends, for the mass estimate
+                if self._flight_seen is None:
+                    self._flight_seen = observation
+                self._flight_last = observation
             plan = self.records[-1].flight
             earliest = self._phase_start + self.settings.min_flight_fraction * plan.T_fl
             if observation.contact.in_contact:

@@ -111,6 +111,16 @@ class ControllerSettings:
             (see :meth:`HoppingController._sinkage_compensation`).
         allow_infeasible: Fly hops that violate the robot's limits; by default each hop is
             checked first (:func:`pinhop.feasibility.guard.require_feasible`).
+        estimate_body_mass: Estimate the body's mass from each flight flown and plan with
+            it from the next touch-down on (:mod:`pinhop.control.estimation`; issue 13).
+        foothold_reject: A landing this much [m] above or below the planned landing height
+            is a surprise of the ground (an unknown step), not a bias: the foothold loop
+            leaves its correction as it was instead of integrating that hop's step error
+            (the next hop starts from the new level and needs no correction). None: every
+            error integrates.
+        step_correction_limit: Largest correction the foothold loop may add [m]. The
+            default (20 mm) is meant for the ground's millimetre biases; a body mass 20 %
+            off needs about 45 mm without the estimate (see :mod:`pinhop.control.robust`).
     """
 
     gains: TrackingGains = field(default_factory=TrackingGains)
@@ -124,10 +134,25 @@ class ControllerSettings:
     foothold_feedback: float = 0.7
     compensate_sinkage: bool = True
     allow_infeasible: bool = False
+    estimate_body_mass: bool = False
+    foothold_reject: float | None = None
+    step_correction_limit: float = MAX_STEP_CORRECTION
 
     def __post_init__(self) -> None:
         """Validate the numbers."""
         check_fields(self)  # types and finiteness (pinhop.validation)
+        if self.foothold_reject is not None and not (
+            math.isfinite(self.foothold_reject) and self.foothold_reject > 0.0
+        ):
+            raise ConfigurationError(
+                f"foothold_reject must be None or a positive length [m], got "
+                f"{self.foothold_reject}"
+            )
+        if not (math.isfinite(self.step_correction_limit)
+                and 0.0 <= self.step_correction_limit <= 0.2):
+            raise ConfigurationError(
+                f"step_correction_limit must be in [0, 0.2] m, got {self.step_correction_limit}"
+            )
         if not (math.isfinite(self.foothold_feedback) and 0.0 <= self.foothold_feedback <= 1.5):
             raise ConfigurationError(
                 f"foothold_feedback must be in [0, 1.5], got {self.foothold_feedback}"

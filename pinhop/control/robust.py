@@ -1,0 +1,40 @@
+"""The controller settings that cope with what the model does not know (issue 13).
+
+:func:`robust_settings` is :class:`~pinhop.control.hopping.ControllerSettings` with the
+additions of issue 13 switched on; each is a setting of its own and tested on its own:
+
+* ``estimate_body_mass``: the body's mass estimated from each flight flown
+  (:mod:`pinhop.control.estimation`), the controller planning with it from the next
+  touch-down on. This removes the steady step error of a wrong body mass at its source
+  (the planner's model) instead of trimming it with the foothold loop: at +20 % body mass
+  the foothold loop alone needs a 45 mm correction, beyond its 20 mm cap, and the steps
+  stay 31 mm off; lifting the cap makes it converge (mean 1.1 mm over 60 hops) but a
+  correction that large also feeds any push or landing error back into the next hops.
+  So the cap stays (``step_correction_limit``, 20 mm: it is meant for the millimetre biases
+  of the compliant ground), and the model is what gets corrected.
+* ``foothold_reject``: a landing more than 5 mm above or below the planned landing height
+  is a surprise of the ground, not a bias: its step error is not integrated by the
+  foothold loop, so the step after an unknown step of the ground is not thrown off by a
+  correction learnt from it. (Rejecting every large step error instead also rejects the
+  errors after a push, which ring over several hops and which the loop helps damp: the
+  capture map lost 10 of 64 recovered pushes that way.)
+
+The default ``ControllerSettings()`` keeps all of them off: the paper's runs stay as they
+were (``tests/experiments/test_paper.py``).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+from pinhop.control.hopping import ControllerSettings
+
+#: A landing height this far off the plan is a surprise of the ground [m].
+SURPRISE_HEIGHT = 0.005
+
+
+def robust_settings(base: ControllerSettings | None = None) -> ControllerSettings:
+    """``base`` (default settings if None) with issue 13's additions switched on."""
+    base = base if base is not None else ControllerSettings()
+    return dataclasses.replace(base, estimate_body_mass=True,
+                               foothold_reject=SURPRISE_HEIGHT)
