@@ -47,9 +47,10 @@ from pinhop.feasibility.grids import cumulative_integration as _cumulative_integ
 from pinhop.feasibility.grids import lobatto as _lobatto  # noqa: F401
 from pinhop.feasibility.grids import quintic_bases as _quintic_bases  # noqa: F401
 from pinhop.feasibility.grids import quintic_coefficients as _quintic_coefficients  # noqa: F401
-from pinhop.feasibility.margins import _K, _MARGINS  # noqa: F401
+from pinhop.feasibility.margins import _K  # noqa: F401
 from pinhop.feasibility.mechanics import _cross  # noqa: F401
 from pinhop.feasibility.result import (
+    _MARGINS,  # noqa: F401
     FIGURE_COLUMNS,
     STATUS_FAILED,
     STATUS_FEASIBLE,

@@ -23,14 +23,13 @@ from pinhop.feasibility.grids import SAMPLES, cumulative_integration, lobatto, q
 from pinhop.feasibility.impact import predict_impacts
 from pinhop.feasibility.margins import (
     _K,
-    Outcome,
     choose_binding,
     hop_slacks,
     hop_times,
     reduce_slacks,
 )
 from pinhop.feasibility.mechanics import LegBody, link_motion, newton_euler
-from pinhop.feasibility.result import Evaluation, failed_evaluation
+from pinhop.feasibility.result import Evaluation, Outcome, failed_evaluation
 from pinhop.feasibility.stance import plan_stances
 from pinhop.model import analytic
 from pinhop.model.robot import Robot, load_robot

@@ -10,20 +10,17 @@ is massless and free, so the COG falls with g).
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 
 from pinhop.errors import PinhopError
 from pinhop.feasibility.mechanics import link_motion, newton_euler
+from pinhop.feasibility.result import Outcome
 from pinhop.model import analytic
 from pinhop.model.coordinates import Shape
 from pinhop.planning.flight import Clearance, FootMotion, HopObjective, plan_flight
 from pinhop.planning.pullup import correction_profile
-
-if TYPE_CHECKING:
-    from pinhop.feasibility.evaluator import Evaluator
-    from pinhop.feasibility.margins import Outcome
 
 
 @dataclass
@@ -48,9 +45,13 @@ class _Flights:
 Flights = _Flights
 
 
-def plan_row(ev: Evaluator, x: dict[str, np.ndarray], i: int, nu: float, lam: float,
+def plan_row(ev: Any, x: dict[str, np.ndarray], i: int, nu: float, lam: float,
              delta: float) -> Any:
-    """Plan the flight of row ``i`` of the input columns ``x`` with objectives nu, lambda, delta."""
+    """Plan the flight of row ``i`` of the input columns ``x`` with objectives nu, lambda, delta.
+
+    ``ev`` is the :class:`~pinhop.feasibility.evaluator.Evaluator` (parameters, settings); the
+    functions here take it untyped, as the evaluator imports them.
+    """
     frac = float(x["clearance_time"][i])
     return plan_flight(
         ev.params,
@@ -67,7 +68,7 @@ def plan_row(ev: Evaluator, x: dict[str, np.ndarray], i: int, nu: float, lam: fl
 
 
 def plan_rows(
-    ev: Evaluator,
+    ev: Any,
     x: dict[str, np.ndarray],
     steady: np.ndarray,
     prev: dict[str, np.ndarray],
@@ -125,7 +126,7 @@ def plan_rows(
     return plans, own, before
 
 
-def _steer_angles(ev: Evaluator, plans: list[Any], T: np.ndarray) -> tuple:
+def _steer_angles(ev: Any, plans: list[Any], T: np.ndarray) -> tuple:
     """theta12, theta23 and their rates and accelerations, eqs. (20)-(21): (2, F, N) each."""
     coef = np.array(
         [(*pl.theta12_polynomial.coefficients, *pl.theta23_polynomial.coefficients)
@@ -145,7 +146,7 @@ def _steer_angles(ev: Evaluator, plans: list[Any], T: np.ndarray) -> tuple:
     return z, zd, zdd
 
 
-def _body_angle(ev: Evaluator, plans: list[Any], T: np.ndarray, z, zd, zdd) -> tuple:  # noqa: ANN001
+def _body_angle(ev: Any, plans: list[Any], T: np.ndarray, z, zd, zdd) -> tuple:  # noqa: ANN001
     """theta3, its rate (eq. 16) and acceleration (its time derivative), (F, N) each."""
     p = ev.params
     mu = np.array([pl.mu_G for pl in plans])[:, None]
@@ -165,7 +166,7 @@ def _body_angle(ev: Evaluator, plans: list[Any], T: np.ndarray, z, zd, zdd) -> t
     return th3, th3d, th3dd
 
 
-def batched_flights(ev: Evaluator, plans: list[Any]) -> _Flights:
+def batched_flights(ev: Any, plans: list[Any]) -> _Flights:
     """Evaluate the planned flights on the grid (see the module docstring)."""
     T = np.array([pl.T_fl for pl in plans])
     nu = np.array([pl.objective.velocity for pl in plans])

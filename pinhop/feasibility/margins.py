@@ -8,75 +8,15 @@ one the first violated along the hop (ties: the worst).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 
 from pinhop.feasibility.constraints import CONSTRAINTS, PHASES, FeasibilityLimits
 from pinhop.feasibility.flight import Flights
-from pinhop.feasibility.result import (
-    FIGURE_COLUMNS,
-    STATUS_FAILED,
-    STATUS_FEASIBLE,
-    STATUS_INFEASIBLE,
-)
+from pinhop.feasibility.result import _MARGINS, STATUS_FEASIBLE, STATUS_INFEASIBLE, Outcome
 from pinhop.feasibility.stance import Stance
 
-_MARGINS = tuple(f"margin_{name}" for name in CONSTRAINTS)
 _K = {name: k for k, name in enumerate(CONSTRAINTS)}
 _JOINTS = ("ankle", "knee", "hip")
-
-
-@dataclass
-class Outcome:
-    """The result columns of a batch while they are filled (see :mod:`.table`)."""
-
-    margins: np.ndarray  # (K, n)
-    figures: dict[str, np.ndarray]
-    status: np.ndarray
-    binding: np.ndarray
-    phase: np.ndarray
-    btime: np.ndarray
-    bmargin: np.ndarray
-    cause: np.ndarray
-
-    @classmethod
-    def empty(cls, n: int) -> Outcome:
-        """A batch of ``n`` rows, all planning failures until evaluated."""
-        return cls(
-            margins=np.full((len(CONSTRAINTS), n), np.nan),
-            figures={name: np.full(n, np.nan) for name in FIGURE_COLUMNS},
-            status=np.full(n, STATUS_FAILED, dtype=object),
-            binding=np.full(n, "planning", dtype=object),
-            phase=np.full(n, "flight", dtype=object),
-            btime=np.full(n, np.nan),
-            bmargin=np.full(n, np.nan),
-            cause=np.full(n, "", dtype=object),
-        )
-
-    def columns(self, own: np.ndarray, ok: np.ndarray) -> dict[str, np.ndarray]:
-        """The result columns; ``own`` < 0 marks the rows that were not planned."""
-        n = own.size
-        margins, bmargin = self.margins, self.bmargin
-        min_margin = np.full(n, np.nan)
-        if ok.size:
-            min_margin[ok] = np.nanmin(margins[:, ok], axis=0)
-        failed = np.flatnonzero(own < 0)
-        min_margin[failed] = np.where(np.isnan(bmargin[failed]), -np.inf, bmargin[failed])
-        out: dict[str, np.ndarray] = {
-            "feasible": self.status == STATUS_FEASIBLE,
-            "status": self.status.astype(str),
-            "binding": self.binding.astype(str),
-            "binding_phase": self.phase.astype(str),
-            "binding_time": self.btime,
-            "binding_margin": bmargin,
-            "min_margin": min_margin,
-            "cause": self.cause.astype(str),
-        }
-        for k, name in enumerate(_MARGINS):
-            out[name] = margins[k]
-        out.update(self.figures)
-        return out
 
 
 # -- slacks per constraint family ------------------------------------------------------------
@@ -240,4 +180,4 @@ def choose_binding(out: Outcome, ok: np.ndarray, binding_times: tuple,
     )
 
 
-__all__ = ["Outcome", "choose_binding", "hop_slacks", "hop_times", "reduce_slacks"]
+__all__ = ["_MARGINS", "Outcome", "choose_binding", "hop_slacks", "hop_times", "reduce_slacks"]

@@ -6,6 +6,8 @@ import math
 from dataclasses import dataclass
 from typing import Any
 
+import numpy as np
+
 from pinhop.feasibility.constraints import CONSTRAINTS
 
 #: The plan's key figures stored with each evaluation (NaN when not planned).
@@ -31,6 +33,8 @@ FIGURE_COLUMNS: tuple[str, ...] = (
 )
 
 STATUS_FEASIBLE, STATUS_INFEASIBLE, STATUS_FAILED = "feasible", "infeasible", "planning_failed"
+
+_MARGINS = tuple(f"margin_{name}" for name in CONSTRAINTS)
 
 
 
@@ -127,6 +131,58 @@ def failed_evaluation(constraint: str, phase: str, cause: str) -> Evaluation:
     )
 
 
+@dataclass
+class Outcome:
+    """The result columns of a batch while they are filled (see :mod:`.table`)."""
+
+    margins: np.ndarray  # (K, n)
+    figures: dict[str, np.ndarray]
+    status: np.ndarray
+    binding: np.ndarray
+    phase: np.ndarray
+    btime: np.ndarray
+    bmargin: np.ndarray
+    cause: np.ndarray
+
+    @classmethod
+    def empty(cls, n: int) -> Outcome:
+        """A batch of ``n`` rows, all planning failures until evaluated."""
+        return cls(
+            margins=np.full((len(CONSTRAINTS), n), np.nan),
+            figures={name: np.full(n, np.nan) for name in FIGURE_COLUMNS},
+            status=np.full(n, STATUS_FAILED, dtype=object),
+            binding=np.full(n, "planning", dtype=object),
+            phase=np.full(n, "flight", dtype=object),
+            btime=np.full(n, np.nan),
+            bmargin=np.full(n, np.nan),
+            cause=np.full(n, "", dtype=object),
+        )
+
+    def columns(self, own: np.ndarray, ok: np.ndarray) -> dict[str, np.ndarray]:
+        """The result columns; ``own`` < 0 marks the rows that were not planned."""
+        n = own.size
+        margins, bmargin = self.margins, self.bmargin
+        min_margin = np.full(n, np.nan)
+        if ok.size:
+            min_margin[ok] = np.nanmin(margins[:, ok], axis=0)
+        failed = np.flatnonzero(own < 0)
+        min_margin[failed] = np.where(np.isnan(bmargin[failed]), -np.inf, bmargin[failed])
+        out: dict[str, np.ndarray] = {
+            "feasible": self.status == STATUS_FEASIBLE,
+            "status": self.status.astype(str),
+            "binding": self.binding.astype(str),
+            "binding_phase": self.phase.astype(str),
+            "binding_time": self.btime,
+            "binding_margin": bmargin,
+            "min_margin": min_margin,
+            "cause": self.cause.astype(str),
+        }
+        for k, name in enumerate(_MARGINS):
+            out[name] = margins[k]
+        out.update(self.figures)
+        return out
+
+
 __all__ = [
     "FIGURE_COLUMNS",
     "STATUS_FAILED",
@@ -134,5 +190,6 @@ __all__ = [
     "STATUS_INFEASIBLE",
     "Binding",
     "Evaluation",
+    "Outcome",
     "failed_evaluation",
 ]
