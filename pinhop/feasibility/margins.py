@@ -12,7 +12,7 @@ import numpy as np
 
 from pinhop.feasibility.constraints import CONSTRAINTS, PHASES, FeasibilityLimits
 from pinhop.feasibility.flight import Flights
-from pinhop.feasibility.result import _MARGINS, STATUS_FEASIBLE, STATUS_INFEASIBLE, Outcome
+from pinhop.feasibility.result import STATUS_FEASIBLE, STATUS_INFEASIBLE, Outcome
 from pinhop.feasibility.stance import Stance
 
 _K = {name: k for k, name in enumerate(CONSTRAINTS)}
@@ -180,4 +180,4 @@ def choose_binding(out: Outcome, ok: np.ndarray, binding_times: tuple,
     )
 
 
-__all__ = ["_MARGINS", "Outcome", "choose_binding", "hop_slacks", "hop_times", "reduce_slacks"]
+__all__ = ["choose_binding", "hop_slacks", "hop_times", "reduce_slacks"]
