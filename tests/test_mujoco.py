@@ -59,12 +59,12 @@ def run(request, example):
 
 def test_the_example_hops_section_4_1(example):
     from pinhop.control.hopping import ControllerSettings
-    from pinhop.experiments.paper import PAPER_HOP, steady_state
+    from pinhop.experiments.paper import PAPER_HOP, steady_state_config
 
     # the example runs section 4.1's hop with the controller's default settings, which is
     # what `pinhop run steady` runs
     assert example.PAPER_HOP == PAPER_HOP
-    assert steady_state(HOPS).controller == ControllerSettings()
+    assert steady_state_config(HOPS).controller == ControllerSettings()
 
 
 def test_mjcf_model_is_the_pinhop_robot_with_a_massful_foot(example):

@@ -23,8 +23,8 @@ from pinhop.experiments.outputs import write_outputs
 from pinhop.experiments.paper import (
     ExperimentConfig,
     run_experiment,
-    steady_state,
-    transition,
+    steady_state_config,
+    transition_config,
 )
 from pinhop.sim.ground import GroundParameters
 
@@ -48,14 +48,14 @@ def _run(config: ExperimentConfig, backend: str = "auto"):
 @pytest.fixture(scope="module")
 def steady():
     require_native()
-    result = _run(steady_state(STEADY_HOPS))
+    result = _run(steady_state_config(STEADY_HOPS))
     assert result.simulation.log.meta["backend"] == "compiled"
     return result
 
 
 @pytest.fixture(scope="module")
 def changed():
-    return _run(transition(TRANSITION_HOPS, 1.2))
+    return _run(transition_config(TRANSITION_HOPS, 1.2))
 
 
 def _offenders(hops, bad):
@@ -127,7 +127,7 @@ def test_halving_the_step_moves_footholds_less_than_1_mm(steady):
     # < 1 mm (the convergence criterion): the integrator's error must be small
     # against the 5 mm step-length tolerance. The first hops of the 20-hop run are the same
     # run as a 5-hop one (the controller differs only after the 5th touch-down).
-    config = steady_state(HALVED_HOPS)
+    config = steady_state_config(HALVED_HOPS)
     halved = _run(dataclasses.replace(
         config, dt_flight=config.dt_flight / 2, dt_stance=config.dt_stance / 2
     ), steady.simulation.log.meta["backend"])
@@ -191,7 +191,7 @@ def test_transition_then_steady_at_the_new_values(changed):
     ],
 )
 def test_failed_run_stops_reports_and_keeps_its_log(tmp_path, label, kwargs, kind):
-    result = _run(steady_state(5, **kwargs))
+    result = _run(steady_state_config(5, **kwargs))
     failure = result.simulation.failure
     assert failure is not None, label
     assert not result.ok

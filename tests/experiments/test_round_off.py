@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 
 from pinhop.control.hopping import HoppingController
-from pinhop.experiments.paper import steady_state
+from pinhop.experiments.paper import steady_state_config
 from pinhop.model.robot import load_robot
 from pinhop.sim.simulator import Simulator, event_driven
 
@@ -31,7 +31,7 @@ def _footholds(robot, controller, q0, v0):
 
 def test_a_tiny_perturbation_stays_tiny_over_20_hops():
     robot = load_robot()
-    config = steady_state(HOPS)
+    config = steady_state_config(HOPS)
     runs = []
     for eps in (0.0, 1e-12):
         controller = HoppingController(robot, list(config.hops), config.controller)
@@ -45,7 +45,7 @@ def test_a_tiny_perturbation_stays_tiny_over_20_hops():
 
 def test_the_stance_ends_on_a_step_and_the_steps_settle_on_the_objective():
     robot = load_robot()
-    config = steady_state(HOPS)
+    config = steady_state_config(HOPS)
     controller = HoppingController(robot, list(config.hops), config.controller)
     q0, v0 = controller.initial_state()
     result, feet = _footholds(robot, controller, q0, v0)

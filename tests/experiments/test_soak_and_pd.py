@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from pinhop.control.hopping import ControllerSettings, TrackingGains
-from pinhop.experiments.paper import run_experiment, steady_state
+from pinhop.experiments.paper import run_experiment, steady_state_config
 
 SOAK_HOPS = 200
 STEP_TOLERANCE = 0.005  # issue 5: every step length 0.40 +- 5 mm
@@ -17,7 +17,7 @@ TREND_LIMIT = 0.01  # issue 5: theta3 at touch-down trends by less than 0.01 deg
 
 @pytest.fixture(scope="module")
 def soak():
-    return run_experiment(steady_state(SOAK_HOPS), progress=False)
+    return run_experiment(steady_state_config(SOAK_HOPS), progress=False)
 
 
 def test_soak_has_no_drift(soak):
@@ -40,12 +40,12 @@ def test_pure_pd_needs_three_times_the_default_gains():
     so that the test fails if pure PD becomes much worse or the README's claim wrong.
     """
     low = run_experiment(
-        steady_state(8, controller=ControllerSettings(gains=TrackingGains.pure_pd(1.0))),
+        steady_state_config(8, controller=ControllerSettings(gains=TrackingGains.pure_pd(1.0))),
         progress=False,
     )
     assert not low.ok and low.simulation.failure is not None
     pd = run_experiment(
-        steady_state(20, controller=ControllerSettings(gains=TrackingGains.pure_pd(3.0))),
+        steady_state_config(20, controller=ControllerSettings(gains=TrackingGains.pure_pd(3.0))),
         progress=False,
     )
     assert pd.ok, pd.simulation.failure

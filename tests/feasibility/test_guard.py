@@ -36,7 +36,7 @@ def test_the_controller_refuses_and_names_the_constraint(robot):
 
 
 def test_the_paper_experiments_pass_the_guard(robot):
-    from pinhop.experiments.paper import steady_state, transition
+    from pinhop.experiments.paper import steady_state_config, transition_config
 
-    for config in (steady_state(4), transition(4)):
+    for config in (steady_state_config(4), transition_config(4)):
         HoppingController(robot, list(config.hops), config.controller)

@@ -13,7 +13,7 @@ from simhelpers import posture_controller, standing_configuration, unlimited_dri
 
 from pinhop.control.hopping import HoppingController
 from pinhop.errors import ConfigurationError, SimulationError
-from pinhop.experiments.paper import steady_state
+from pinhop.experiments.paper import steady_state_config
 from pinhop.feasibility.guard import ConstraintViolationError
 from pinhop.sim import native
 from pinhop.sim.log import TOUCHDOWN, LogRecorder
@@ -27,7 +27,7 @@ HOPS = 6
 
 
 def _steady(robot, hops=HOPS, recorder=None, stop=None, allow_infeasible=False, **options):
-    config = steady_state(hops=hops)
+    config = steady_state_config(hops=hops)
     settings = dataclasses.replace(config.controller, allow_infeasible=allow_infeasible)
     controller = HoppingController(robot, list(config.hops), settings)
     q0, v0 = controller.initial_state()

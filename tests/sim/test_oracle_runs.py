@@ -29,7 +29,7 @@ from pinhop.control.interface import (
     joint_positions,
 )
 from pinhop.errors import ConfigurationError
-from pinhop.experiments.paper import steady_state
+from pinhop.experiments.paper import steady_state_config
 from pinhop.sim import native
 from pinhop.sim.ground import GroundParameters
 from pinhop.sim.simulator import FailureCriteria, Simulator, event_driven
@@ -112,7 +112,7 @@ def test_native_aba_is_pinocchios(robot):
 
 
 def test_section_4_1_hops_are_the_same_on_the_oracle(robot):
-    config = steady_state(20)
+    config = steady_state_config(20)
 
     def make():
         return HoppingController(robot, list(config.hops), config.controller)
