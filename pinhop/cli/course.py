@@ -11,6 +11,7 @@ import argparse
 import json
 from pathlib import Path
 
+from pinhop.cli.report import print_outputs
 from pinhop.errors import ConfigurationError, SimulationError
 from pinhop.experiments.course import builtin_courses, load_course, run_course
 from pinhop.experiments.outputs import write_outputs
@@ -48,15 +49,12 @@ def run(args: argparse.Namespace) -> int:
     try:
         written = write_outputs(result, out, plugins=not args.no_viz)
     except OSError as exc:
-        raise SimulationError(f"the run finished but writing into {args.out} failed: {exc}") from exc
+        raise SimulationError(
+            f"the run finished but writing into {args.out} failed: {exc}"
+        ) from exc
     if args.json:
         print(json.dumps(result.summary(), allow_nan=False))
     else:
         print(result.table())
-        print(f"outputs in {Path(args.out).resolve()}:")
-        for paths in written.values():
-            for path in paths:
-                if path.parent.name == "figures" and path.suffix == ".svg":
-                    continue
-                print(f"  {path}")
+        print_outputs(written, Path(args.out))
     return 0 if result.ok else 1

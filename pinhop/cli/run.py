@@ -25,6 +25,7 @@ from pathlib import Path
 
 from pinhop.atomic import remove_leftovers, temporary_name
 from pinhop.cli import course as course_cli
+from pinhop.cli.report import print_outputs
 from pinhop.cli.signals import SignalGuard
 from pinhop.control.hopping import ControllerSettings, TrackingGains
 from pinhop.errors import ConfigurationError, SimulationError
@@ -245,10 +246,5 @@ def _run(args: argparse.Namespace, config: ExperimentConfig, out: Path,
         )
         if result.after_end:
             print(f"after the last touch-down (not a failure): {result.after_end}")
-        print(f"outputs in {out.resolve()}:")
-        for paths in written.values():
-            for path in paths:
-                if path.parent.name == "figures" and path.suffix == ".svg":
-                    continue
-                print(f"  {path}")
+        print_outputs(written, out)
     return 0 if result.ok else 1

@@ -129,8 +129,10 @@ class RaibertController:
         return math.sqrt(l1 * l1 + l2 * l2 + 2.0 * l1 * l2 * math.cos(knee))
 
     def _ik(self, dx: float, dy: float) -> tuple[float, float]:
-        """Absolute angles (theta1, theta2) of lower and upper leg with the hip at (dx, dy)
-        from the foot, the knee bent as the robot's (theta12 > 0)."""
+        """Absolute angles (theta1, theta2) of lower and upper leg for a hip at (dx, dy).
+
+        (dx, dy) is measured from the foot; the knee is bent as the robot's (theta12 > 0).
+        """
         l1, l2 = self._l1, self._l2
         r2 = dx * dx + dy * dy
         c = (r2 - l1 * l1 - l2 * l2) / (2.0 * l1 * l2)
@@ -168,8 +170,11 @@ class RaibertController:
         self._target: float | None = None
 
     def _desired_speed(self, k: int) -> float:
-        """xdot_d for the stride after touch-down k: the step from where the foot will be
-        (the chosen foothold k) to the next chosen one, over the last stride's period."""
+        """xdot_d for the stride after touch-down k.
+
+        The step from where the foot will be (the chosen foothold k) to the next chosen one,
+        over the last stride's period.
+        """
         if k + 1 >= len(self.footholds):
             return (self.footholds[-1][0] - self.footholds[-2][0]) / self.stride_time
         return (self.footholds[k + 1][0] - self.footholds[k][0]) / self.stride_time
@@ -241,8 +246,10 @@ class RaibertController:
 
 
 def raibert_for_schedule(robot: Robot, schedule: object) -> RaibertController:
-    """The baseline for a schedule of hops (``schedule.footholds``, ``schedule.hops``),
-    starting from pinhop's first take-off state for its first hop."""
+    """The baseline for a schedule of hops (``schedule.footholds``, ``schedule.hops``).
+
+    It starts from pinhop's first take-off state for its first hop.
+    """
     from pinhop.control.hopping import HoppingController
 
     hops = list(schedule.hops)  # type: ignore[attr-defined]

@@ -349,8 +349,10 @@ class CourseResult(ExperimentResult):
 
     @cached_property
     def log_arrays(self) -> dict[str, np.ndarray]:
-        """The log's arrays with theta3; pinhop's planned overlays (a baseline has no plan:
-        NaN overlays)."""
+        """The log's arrays with theta3 and pinhop's planned overlays.
+
+        A baseline has no plan: its overlays are NaN.
+        """
         if self.controller_name == "pinhop":
             return super().log_arrays
         arrays = self.log.to_arrays()

@@ -150,9 +150,11 @@ def _evaluate_many(robot: Robot, candidates: list[Candidate]) -> list[Evaluation
 def speed_band(
     robot: Robot, step_length: float, step_height: float, settings: ScheduleSettings
 ) -> dict[float, Evaluation]:
-    """Steady-state evaluation of each speed of ``settings.velocities`` for (lambda, delta),
-    both rounded to :data:`BAND_GRID` (cached): a prefilter, every chosen hop is then
-    checked exactly."""
+    """Steady-state evaluation of each speed of ``settings.velocities`` for (lambda, delta).
+
+    Both are rounded to :data:`BAND_GRID` (cached): a prefilter, every chosen hop is then
+    checked exactly.
+    """
     lam = round(step_length / BAND_GRID) * BAND_GRID
     delta = round(step_height / BAND_GRID) * BAND_GRID
     key = (id(robot), lam, delta, settings.velocities, settings.takeoff, settings.touchdown)
@@ -180,8 +182,10 @@ def _foot(robot: Robot) -> tuple[float, float]:
 
 
 def foothold_margin(terrain: SurfaceTerrain, x: float, toe: float, heel: float) -> float:
-    """Distance of the foot's ends to the edges of the surface under the ankle [m]
-    (negative: the foot overhangs; -inf over a gap)."""
+    """Distance of the foot's ends to the edges of the surface under the ankle [m].
+
+    Negative: the foot overhangs; -inf over a gap.
+    """
     k = terrain.surface_at(x)
     if k is None:
         return -math.inf
@@ -201,7 +205,9 @@ def check_footholds(
     out = []
     for k, x in enumerate(xs):
         if not (isinstance(x, int | float) and math.isfinite(x)):
-            raise CourseInfeasibleError(f"foothold {k} must be a finite x [m], got {x!r}", k, "foothold")
+            raise CourseInfeasibleError(
+                f"foothold {k} must be a finite x [m], got {x!r}", k, "foothold"
+            )
         surface = terrain.surface_at(float(x))
         if surface is None:
             raise CourseInfeasibleError(
@@ -260,8 +266,10 @@ def _edge(
     a: tuple[float, float, int, float],
     b: tuple[float, float, int, float],
 ) -> tuple[float | None, tuple[str, str], list[float]]:
-    """The cost of a hop from foothold ``a`` to ``b`` (None: not a hop, and why) and its
-    feasible speeds."""
+    """The cost of a hop from foothold ``a`` to ``b`` and its feasible speeds.
+
+    A cost of None: not a hop, and why.
+    """
     xi, yi, _, _ = a
     xj, yj, _, mj = b
     lam, delta = xj - xi, yj - yi
@@ -377,8 +385,10 @@ def _choose_speeds(
     max_change: float,
     forbidden: set[tuple[int, float, float]] | None = None,
 ) -> list[float] | None:
-    """Viterbi: nu_k in options[k], |nu_k - nu_{k-1}| <= max_change, close to nominal;
-    ``forbidden`` holds (k, nu_{k-1}, nu_k) transitions found infeasible."""
+    """Viterbi: nu_k in options[k], |nu_k - nu_{k-1}| <= max_change, close to nominal.
+
+    ``forbidden`` holds (k, nu_{k-1}, nu_k) transitions found infeasible.
+    """
     forbidden = forbidden or set()
     if any(not o for o in options):
         return None
@@ -448,8 +458,11 @@ def _speeds_for(
     velocity: float,
     settings: ScheduleSettings,
 ) -> tuple[list[HopSpec], list[float], list[Evaluation]]:
-    """Speeds for the hops of ``path`` (Viterbi + exact checks); raises
-    CourseInfeasibleError."""
+    """Speeds for the hops of ``path`` (Viterbi + exact checks).
+
+    Raises:
+        CourseInfeasibleError: No sequence of feasible speeds.
+    """
     n = len(path) - 1
     steps = [(path[k + 1][0] - path[k][0], path[k + 1][1] - path[k][1]) for k in range(n)]
     motions = [landing_motion(terrain.slope(path[k + 1][0]), settings) for k in range(n)]

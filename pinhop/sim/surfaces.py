@@ -18,7 +18,6 @@ stance and calls a ZMP beyond the stone's edge a tip).
 
 from __future__ import annotations
 
-import bisect
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -153,18 +152,13 @@ class SurfaceTerrain:
         """Height of the gaps' floor [m]."""
         return self._profile.base[0]
 
-    def _piece(self, x: float) -> int:
-        return bisect.bisect_right(self._profile.edges, x)
-
     def height(self, x: float) -> float:
         """Ground height at ``x`` [m] (the gap floor in a gap)."""
-        p = self._profile
-        i = self._piece(x)
-        return p.base[i] + p.slope[i] * (x - p.ref[i])
+        return self._profile.height_at(x)
 
     def slope(self, x: float) -> float:
         """Slope at ``x`` [-] (0 in a gap)."""
-        return self._profile.slope[self._piece(x)]
+        return self._profile.slope_at(x)
 
     def profile(self) -> TerrainProfile:
         """The pieces, for the compiled step."""
@@ -172,7 +166,7 @@ class SurfaceTerrain:
 
     def surface_at(self, x: float) -> int | None:
         """Index of the surface under ``x``, or None over a gap."""
-        return self._index[self._piece(x)]
+        return self._index[self._profile.piece(x)]
 
     def support(self, x: float, toe: float, heel: float) -> tuple[float, float]:
         """How far the ground carries a foot with its ankle at ``x`` [m].
@@ -194,8 +188,10 @@ class SurfaceTerrain:
         return min(heel, x - s.x0), min(toe, s.x1 - x)
 
     def outline(self, x_lo: float, x_hi: float) -> tuple[np.ndarray, np.ndarray]:
-        """The exact profile between ``x_lo`` and ``x_hi`` for drawing: (x, y) points, a step
-        or a gap's edge repeating its x."""
+        """The exact profile between ``x_lo`` and ``x_hi`` for drawing, as (x, y) points.
+
+        A step or a gap's edge repeats its x.
+        """
         xs: list[float] = [x_lo]
         ys: list[float] = [self.height(x_lo)]
         p = self._profile

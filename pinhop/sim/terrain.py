@@ -67,6 +67,19 @@ class TerrainProfile:
         if not all(math.isfinite(v) for v in values):
             raise ConfigurationError("TerrainProfile values must be finite")
 
+    def piece(self, x: float) -> int:
+        """Index of the piece that holds ``x`` (the right-hand one at an edge)."""
+        return bisect.bisect_right(self.edges, x)
+
+    def height_at(self, x: float) -> float:
+        """Height of the profile at ``x`` [m]."""
+        i = self.piece(x)
+        return self.base[i] + self.slope[i] * (x - self.ref[i])
+
+    def slope_at(self, x: float) -> float:
+        """Slope of the piece that holds ``x`` [-]."""
+        return self.slope[self.piece(x)]
+
 
 def surface_frame(terrain: Terrain, x: float) -> tuple[float, float, float, float]:
     """Unit normal (n_x, n_y) and tangent (t_x, t_y) of the terrain at ``x``.
@@ -214,18 +227,13 @@ class PiecewiseLinearTerrain:
         object.__setattr__(self, "slope_after", float(slope_after))
         object.__setattr__(self, "_profile", TerrainProfile(x, ref, base, tuple(slopes)))
 
-    def _piece(self, x: float) -> int:
-        return bisect.bisect_right(self.xs, x)
-
     def height(self, x: float) -> float:
         """Height of the ground at ``x`` [m]."""
-        p = self._profile
-        i = self._piece(x)
-        return p.base[i] + p.slope[i] * (x - p.ref[i])
+        return self._profile.height_at(x)
 
     def slope(self, x: float) -> float:
         """Slope of the piece containing ``x`` [-]."""
-        return self._profile.slope[self._piece(x)]
+        return self._profile.slope_at(x)
 
     def profile(self) -> TerrainProfile:
         """The pieces."""

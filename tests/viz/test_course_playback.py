@@ -11,13 +11,13 @@ import dataclasses
 
 import numpy as np
 import pytest
+from pinhop_viz.outputs import write_run_playback
 from scipy import ndimage
 
 from pinhop.experiments.course import run_course, stepping_stones
 from pinhop.model.robot import load_robot
 from pinhop.sim.surfaces import Surface, SurfaceTerrain
 from tests.viz.test_meshcat_html import _chromium, _colour_mask, _screenshots
-from pinhop_viz.outputs import write_run_playback
 
 GROUND = (0.62, 0.60, 0.56)
 GREEN = (0.10, 0.65, 0.25)
@@ -76,8 +76,9 @@ def test_stepping_stone_playback_shows_the_stones_and_footholds(stones_run, tmp_
 
 
 def test_baseline_course_outputs_are_written(tmp_path):
-    from pinhop.control.raibert import raibert_for_schedule
     from pinhop_viz.outputs import write_run_figures
+
+    from pinhop.control.raibert import raibert_for_schedule
 
     result = run_course(stepping_stones([0.45, 0.9], [0.0, 0.0]), load_robot(),
                         baseline=raibert_for_schedule)

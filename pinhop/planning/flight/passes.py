@@ -129,8 +129,9 @@ def _star_quadrature(
     v23: list[float],
     weights: tuple[float, ...],
 ) -> tuple[float, float]:
-    """Eq. (16) along the uncorrected plan at the M nodes on [0, s*] and at s* (the lists'
-    last entry, weight 0): (sum w_i rate_i, the rate at s*).
+    """Eq. (16) along the uncorrected plan: (sum w_i rate_i, the rate at s*).
+
+    At the M nodes on [0, s*] and at s* (the lists' last entry, weight 0).
 
     The arithmetic of :func:`~pinhop.model.analytic.theta3_rates` (a test holds them equal),
     fused with the weighted sum in one loop of plain floats (the planner's hot path).
