@@ -259,9 +259,9 @@ def hop_in_place(robot: Robot, hops: int) -> tuple[Controller, np.ndarray, np.nd
 def steady(robot: Robot, hops: int) -> tuple[Controller, np.ndarray, np.ndarray]:
     """The section 4.1 run: the hopping controller from its first planned take-off."""
     from pinhop.control.hopping import HoppingController
-    from pinhop.experiments.paper import steady_state
+    from pinhop.experiments.paper import steady_state_config
 
-    config = steady_state(hops=hops)
+    config = steady_state_config(hops=hops)
     controller = HoppingController(robot, list(config.hops), config.controller)
     q0, v0 = controller.initial_state()
     return controller, q0, v0
@@ -461,8 +461,9 @@ def main(argv: list[str] | None = None) -> int:
     return 0
 
 
-#: Times the section 4.1 run (and the baseline) with the API that old and new pinhop share;
-#: run in a subprocess with the checkout to time first on PYTHONPATH.
+#: Times the section 4.1 run (and the baseline) with the API that old and new pinhop share
+#: (hence the deprecated ``steady_state``); run in a subprocess with the checkout to time
+#: first on PYTHONPATH.
 _MEASURE = """
 import json, sys, time
 from pinhop.control.hopping import HoppingController
