@@ -23,6 +23,7 @@ from pathlib import Path
 from typing import Any
 from xml.etree import ElementTree
 
+from pinhop.atomic import temporary_name
 from pinhop.errors import ConfigurationError, ModelError
 
 _NUMBER_TYPES = (float, int)
@@ -174,6 +175,32 @@ def cli_number(
 
     parse.__name__ = "integer" if integer else "number"
     return parse
+
+
+def writable_folder(folder: Path, what: str, *, create: bool = False) -> None:
+    """Check that an atomic write into ``folder`` will work, before any work is done.
+
+    It writes and removes a probe file, as the atomic write will (``os.access`` lies for
+    root).
+
+    Args:
+        folder: The folder.
+        what: The input to name in the error (e.g. ``"--out out/steady"``).
+        create: Create the folder (and its parents) first.
+
+    Raises:
+        ConfigurationError: The folder cannot be created or written into.
+    """
+    probe = folder / temporary_name("probe")
+    try:
+        if create:
+            folder.mkdir(parents=True, exist_ok=True)
+        probe.write_bytes(b"")
+        probe.unlink()
+    except OSError as exc:
+        raise ConfigurationError(
+            f"{what}: cannot write into the folder {folder}: {exc.strerror or exc}"
+        ) from None
 
 
 def read_text(path: str | Path, what: str = "file") -> str:

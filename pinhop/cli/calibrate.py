@@ -7,11 +7,11 @@ import json
 import os
 from pathlib import Path
 
-from pinhop.atomic import temporary_name
 from pinhop.calibrate import calibrate, write_urdf_with_ratios
 from pinhop.cli.plan import _floats
 from pinhop.errors import ConfigurationError
 from pinhop.model.robot import load_robot
+from pinhop.validation import writable_folder
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -48,14 +48,7 @@ def _target(text: str) -> Path:
         )
     if path.exists() and not os.access(path, os.W_OK):
         raise ConfigurationError(f"--write-urdf {text}: the file exists and is not writable")
-    probe = folder / temporary_name("probe")
-    try:  # what the atomic write will do: a file in the folder (os.access lies for root)
-        probe.write_bytes(b"")
-        probe.unlink()
-    except OSError as exc:
-        raise ConfigurationError(
-            f"--write-urdf {text}: cannot write into the folder {folder}: {exc.strerror or exc}"
-        ) from None
+    writable_folder(folder, f"--write-urdf {text}")
     return path
 
 

@@ -23,7 +23,7 @@ import sys
 from collections.abc import Callable
 from pathlib import Path
 
-from pinhop.atomic import remove_leftovers, temporary_name
+from pinhop.atomic import remove_leftovers
 from pinhop.cli import course as course_cli
 from pinhop.cli.report import print_outputs
 from pinhop.cli.signals import SignalGuard
@@ -39,7 +39,7 @@ from pinhop.experiments.paper import (
     transition_config,
 )
 from pinhop.sim.ground import GroundParameters
-from pinhop.validation import cli_number
+from pinhop.validation import cli_number, writable_folder
 
 _EXPERIMENTS: dict[str, Callable[..., ExperimentConfig]] = {
     "steady": steady_state_config,
@@ -168,15 +168,7 @@ def _output_folder(text: str) -> Path:
     out = Path(text)
     if out.exists() and not out.is_dir():
         raise ConfigurationError(f"--out {out}: exists and is not a folder")
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-        probe = out / temporary_name("probe")
-        probe.write_bytes(b"")
-        probe.unlink()
-    except OSError as exc:
-        raise ConfigurationError(
-            f"--out {out}: cannot write into the folder: {exc.strerror or exc}"
-        ) from None
+    writable_folder(out, f"--out {out}", create=True)
     return out
 
 
