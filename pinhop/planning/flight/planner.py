@@ -179,6 +179,15 @@ def _clearance_profile(clearance: Clearance, yd_o: float, g: float, T: float) ->
     return HALF_PROFILE if mode == 0.5 else fraction_profile(float(mode))
 
 
+def _first_rate(takeoff: Shape, touchdown: Shape, T: float, guess: float | None) -> float:
+    """The first theta3dot_td of the iteration: ``guess`` if given, else eq. (15)."""
+    if guess is None:
+        return (touchdown.theta3 - takeoff.theta3) / T  # eq. (15)
+    if not math.isfinite(guess):
+        raise ConfigurationError(f"theta3dot_td_guess must be finite, got {guess!r}")
+    return float(guess)
+
+
 def _end(
     params: RobotParameters, k: analytic.MomentumConstants, shape: Shape, which: str
 ) -> FlightEnd:
@@ -285,14 +294,8 @@ class FlightPlanner:
             (nu, yd_o, yd_d),
             yg_o + yd_o * t_star - 0.5 * g * t_star * t_star - y_target,  # eq. (23): Y_G(t*)
         )
-        w = (touchdown.theta3 - takeoff.theta3) / T  # eq. (15)
-        if theta3dot_td_guess is not None:
-            if not math.isfinite(theta3dot_td_guess):
-                raise ConfigurationError(
-                    f"theta3dot_td_guess must be finite, got {theta3dot_td_guess!r}"
-                )
-            w = float(theta3dot_td_guess)
-        result, history = iterate(flight, settings, w)
+        result, history = iterate(flight, settings, _first_rate(takeoff, touchdown, T,
+                                                                theta3dot_td_guess))
         extremes = _check_plan(
             flight, result, self._levers, (yg_o, yd_o, g), min(y0, yf_d), settings, self.limits
         )

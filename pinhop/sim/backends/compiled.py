@@ -26,7 +26,7 @@ import math
 import sys
 import time as _time
 from dataclasses import asdict
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 from tqdm import tqdm
@@ -305,106 +305,127 @@ class _Run:
         self, q0: np.ndarray, v0: np.ndarray, t0: float, t_end: float, started: float
     ) -> SimulationResult:
         """Run until ``t_end``, the stop condition or a failure."""
-        settings, st, lib, handle = self.settings, self.state, self.lib, self.native.handle
-        st.t = t0
-        st.q[:] = [float(x) for x in q0]
-        st.v[:] = [float(x) for x in v0]
-        lib.ph_start(handle, ctypes.byref(st))
-        recorder = self.recorder
-        recorder.begin(settings.robot.params)
-        events = recorder.events
-        observation = self.observe()
-        self.controller.reset(observation)
-        if self.schedule is not None:
-            schedule = self.schedule(observation)
-            error = _expired(schedule, observation.time)
-            if error is not None:
-                raise error
-            self._set_source(schedule)
-        else:
-            self._set_source(self.controller.command(observation))  # type: ignore[attr-defined]
-        timeline = PushTimeline(settings.pushes, settings.robot.model, t0,
-                                st.mode == _FLIGHT)
-        pushing = not timeline.empty
-        stop = self.stop
-        polling = stop.polling if stop is not None else None
-        st.poll_every_step = int(polling is Polling.EVERY_STEP)
-        end = t_end
-        if stop is not None and polling is not Polling.EVERY_STEP:
-            now, end = verdict(stop(observation, events), end)
-            st.record_only = int(now)
-        failure: FailureReport | None = None
-        bar = _progress_bar(settings.progress, t_end - t0)
+        self._setup(q0, v0, t0, t_end)
+        bar = _progress_bar(self.settings.progress, t_end - t0)
         shown = t0
-        source, log = ctypes.byref(self.source), ctypes.byref(self.log)
-        state = ctypes.byref(st)
+        st = self.state
         while True:
             self._log_pointers()
-            horizon = end
-            if pushing:  # steps end on the pushes' instants, the force set for each stretch
-                horizon = min(end, timeline.next_instant(st.t, EVENT_TOLERANCE))
-                active = timeline.active(st.t, EVENT_TOLERANCE)
-                st.push_joint = active.joint
-                st.push_point[:] = active.point
-                st.push_force[:] = active.force
-            code = lib.ph_run(handle, state, source, log, horizon)
-            recorder.commit(st.log_size)
-            errors = self.native.model.callback_errors
-            if errors:
-                raised = errors[0]
-                errors.clear()
-                message = f"the terrain's height or slope raised {raised!r}"
-                raise SimulationError(message) from raised
-            if code == _R_BUFFER:
-                if polling is Polling.AT_CHUNKS and stop is not None:
-                    now, end = verdict(stop(self.observe(), events), end)
-                    if now:
-                        st.record_only = 1
+            code, horizon = self._run_stretch()
+            outcome = self._on_return(code, horizon)
+            if outcome == "run on":
                 continue
-            if code == _R_ERROR:
-                raise SimulationError(self.native.error())
-            if code == _R_FAILED:
-                failure = failure or failure_report(st.failure, st.failure_value, st.t, settings)
+            if outcome == "stop" or not self._call_back():
                 break
-            if code == _R_END:
-                if horizon < end:
-                    continue  # a push's instant
-                break
-            if code == _R_RECORDED:
-                if st.record_only or stop is None:
-                    break
-                now, end = verdict(stop(self.observe(), events), end)
-                if now:
-                    break
-                continue
-            if code == _R_EVENT:
-                foot = np.array([st.event_foot[0], st.event_foot[1]])
-                events.append(ContactEvent(float(st.event_t), int(st.event_kind), foot))
-                if pushing:
-                    timeline.on_event("touchdown" if st.event_kind == _TOUCHDOWN else "takeoff",
-                                      float(st.event_t))
-                if st.failure == _FAILURE_RISER:
-                    failure = failure_report(st.failure, st.failure_value, st.t, settings)
-            elif code not in (_R_EXPIRED, _R_CONTROL):
-                raise SimulationError(f"the compiled step returned the unknown code {code}")
-            observation = self.observe()
-            try:
-                self._ask(observation)
-            except PinhopError as exc:
-                # e.g. the next hop cannot be planned from where the robot landed: stop with
-                # a report and keep the log, as for a physical failure
-                failure = FailureReport(st.t, "controller", f"the controller gave up: {exc}")
-                break
-            if failure is not None:
-                st.record_only = 1
-            elif stop is not None and polling is not Polling.EVERY_STEP:
-                now, end = verdict(stop(observation, events), end)
-                st.record_only = int(now)
             if st.t - shown > 0.05:
                 bar.update(st.t - shown)
                 shown = st.t
         bar.update(st.t - shown)
         bar.close()
+        return self._finish(t0, started)
+
+    def _setup(self, q0: np.ndarray, v0: np.ndarray, t0: float, t_end: float) -> None:
+        """Start the native run at ``(q0, v0)``, ask the controller and poll the stop once."""
+        settings, st = self.settings, self.state
+        st.t = t0
+        st.q[:] = [float(x) for x in q0]
+        st.v[:] = [float(x) for x in v0]
+        self.lib.ph_start(self.native.handle, ctypes.byref(st))
+        self.recorder.begin(settings.robot.params)
+        self._events = self.recorder.events
+        observation = self.observe()
+        self.controller.reset(observation)
+        self._ask(observation)
+        self._timeline = PushTimeline(settings.pushes, settings.robot.model, t0,
+                                      st.mode == _FLIGHT)
+        self._pushing = not self._timeline.empty
+        stop = self.stop
+        self._polling = stop.polling if stop is not None else None
+        st.poll_every_step = int(self._polling is Polling.EVERY_STEP)
+        self._end = t_end
+        if stop is not None and self._polling is not Polling.EVERY_STEP:
+            now, self._end = verdict(stop(observation, self._events), self._end)
+            st.record_only = int(now)
+        self._failure: FailureReport | None = None
+
+    def _run_stretch(self) -> tuple[int, float]:
+        """Run the native loop up to the next push instant or the end: (return code, horizon)."""
+        st = self.state
+        horizon = self._end
+        if self._pushing:  # steps end on the pushes' instants, the force set for each stretch
+            timeline = self._timeline
+            horizon = min(self._end, timeline.next_instant(st.t, EVENT_TOLERANCE))
+            active = timeline.active(st.t, EVENT_TOLERANCE)
+            st.push_joint = active.joint
+            st.push_point[:] = active.point
+            st.push_force[:] = active.force
+        code = self.lib.ph_run(self.native.handle, ctypes.byref(st), ctypes.byref(self.source),
+                               ctypes.byref(self.log), horizon)
+        self.recorder.commit(st.log_size)
+        errors = self.native.model.callback_errors
+        if errors:
+            raised = errors[0]
+            errors.clear()
+            message = f"the terrain's height or slope raised {raised!r}"
+            raise SimulationError(message) from raised
+        return code, horizon
+
+    def _on_return(self, code: int, horizon: float) -> Literal["stop", "run on", "ask"]:
+        """What the native loop's return ``code`` means: stop, run on, or ask the controller."""
+        st, settings, stop, events = self.state, self.settings, self.stop, self._events
+        if code == _R_BUFFER:
+            if self._polling is Polling.AT_CHUNKS and stop is not None:
+                now, self._end = verdict(stop(self.observe(), events), self._end)
+                if now:
+                    st.record_only = 1
+            return "run on"
+        if code == _R_ERROR:
+            raise SimulationError(self.native.error())
+        if code == _R_FAILED:
+            self._failure = self._failure or failure_report(st.failure, st.failure_value, st.t,
+                                                            settings)
+            return "stop"
+        if code == _R_END:
+            return "run on" if horizon < self._end else "stop"  # "run on": a push's instant
+        if code == _R_RECORDED:
+            if st.record_only or stop is None:
+                return "stop"
+            now, self._end = verdict(stop(self.observe(), events), self._end)
+            return "stop" if now else "run on"
+        if code == _R_EVENT:
+            foot = np.array([st.event_foot[0], st.event_foot[1]])
+            events.append(ContactEvent(float(st.event_t), int(st.event_kind), foot))
+            if self._pushing:
+                self._timeline.on_event(
+                    "touchdown" if st.event_kind == _TOUCHDOWN else "takeoff", float(st.event_t)
+                )
+            if st.failure == _FAILURE_RISER:
+                self._failure = failure_report(st.failure, st.failure_value, st.t, settings)
+        elif code not in (_R_EXPIRED, _R_CONTROL):
+            raise SimulationError(f"the compiled step returned the unknown code {code}")
+        return "ask"
+
+    def _call_back(self) -> bool:
+        """Ask the controller and poll the stop condition; False when the run must end now."""
+        st, stop = self.state, self.stop
+        observation = self.observe()
+        try:
+            self._ask(observation)
+        except PinhopError as exc:
+            # e.g. the next hop cannot be planned from where the robot landed: stop with
+            # a report and keep the log, as for a physical failure
+            self._failure = FailureReport(st.t, "controller", f"the controller gave up: {exc}")
+            return False
+        if self._failure is not None:
+            st.record_only = 1
+        elif stop is not None and self._polling is not Polling.EVERY_STEP:
+            now, self._end = verdict(stop(observation, self._events), self._end)
+            st.record_only = int(now)
+        return True
+
+    def _finish(self, t0: float, started: float) -> SimulationResult:
+        """The result: the recorder's log with the run's meta."""
+        settings, st = self.settings, self.state
         wall = _time.perf_counter() - started
         meta: dict[str, Any] = {
             "backend": CompiledBackend.name,
@@ -416,12 +437,13 @@ class _Run:
             "wall_time": wall,
             "ground": asdict(settings.ground),
             "terrain": repr(settings.terrain),
-            "pushes": [[w[0], w[1], *w[2].force_vector, w[2].body] for w in timeline.windows],
+            "pushes": [[w[0], w[1], *w[2].force_vector, w[2].body]
+                       for w in self._timeline.windows],
             "t_start": float(t0),
             "t_end": float(st.t),
         }
-        result_log = recorder.finish(settings.robot.params, failure, meta)
-        return SimulationResult(result_log, failure, wall, int(st.steps))
+        result_log = self.recorder.finish(settings.robot.params, self._failure, meta)
+        return SimulationResult(result_log, self._failure, wall, int(st.steps))
 
 
 def _progress_bar(show: bool | None, duration: float) -> Any:
