@@ -40,16 +40,16 @@ from typing import Any
 
 from pinhop.control.hopping import ControllerSettings, HoppingController
 from pinhop.control.interface import Controller
+from pinhop.experiments.course_files import _SURFACE_KEYS as _SURFACE_KEYS
+from pinhop.experiments.course_files import _TOP_KEYS as _TOP_KEYS
 from pinhop.experiments.course_files import (
-    _SURFACE_KEYS as _SURFACE_KEYS,
-    _TOP_KEYS as _TOP_KEYS,
     COURSES_DIR,
     Course,
-    _number as _number,
     builtin_courses,
     load_course,
     parse_course,
 )
+from pinhop.experiments.course_files import _number as _number
 from pinhop.experiments.course_generators import (
     ramp,
     random_stones,
@@ -61,10 +61,10 @@ from pinhop.experiments.course_report import (
     SUPPORT_TOLERANCE,
     CourseResult,
     HopReport,
-    _json as _json,
-    _report as _report,
     support_check,
 )
+from pinhop.experiments.course_report import _json as _json
+from pinhop.experiments.course_report import _report as _report
 from pinhop.experiments.footholds import (
     HopSchedule,
     ScheduleSettings,

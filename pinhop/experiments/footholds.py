@@ -45,34 +45,35 @@ import dataclasses
 import math
 from collections.abc import Sequence
 
+from pinhop.experiments.footholds_candidates import _BANDS as _BANDS
 from pinhop.experiments.footholds_candidates import (
-    _BANDS as _BANDS,
     BAND_GRID,
-    _candidates as _candidates,
-    _evaluate_many as _evaluate_many,
-    _feasible_speeds as _feasible_speeds,
-    _foot as _foot,
-    _highest_between as _highest_between,
     check_footholds,
     foothold_margin,
     speed_band,
 )
-from pinhop.experiments.footholds_path import _edge as _edge, _path as _path
+from pinhop.experiments.footholds_candidates import _candidates as _candidates
+from pinhop.experiments.footholds_candidates import _evaluate_many as _evaluate_many
+from pinhop.experiments.footholds_candidates import _feasible_speeds as _feasible_speeds
+from pinhop.experiments.footholds_candidates import _foot as _foot
+from pinhop.experiments.footholds_candidates import _highest_between as _highest_between
+from pinhop.experiments.footholds_path import _edge as _edge
+from pinhop.experiments.footholds_path import _path as _path
 from pinhop.experiments.footholds_settings import (
     DEFAULT_VELOCITIES,
     CourseInfeasibleError,
     HopSchedule,
     ScheduleSettings,
 )
+from pinhop.experiments.footholds_speeds import _EXACT as _EXACT
 from pinhop.experiments.footholds_speeds import (
-    _EXACT as _EXACT,
     MAX_PAIRS,
-    _choose_speeds as _choose_speeds,
-    _exact as _exact,
-    _first_jump as _first_jump,
-    _speeds_for as _speeds_for,
     landing_motion,
 )
+from pinhop.experiments.footholds_speeds import _choose_speeds as _choose_speeds
+from pinhop.experiments.footholds_speeds import _exact as _exact
+from pinhop.experiments.footholds_speeds import _first_jump as _first_jump
+from pinhop.experiments.footholds_speeds import _speeds_for as _speeds_for
 from pinhop.model.robot import Robot
 from pinhop.sim.surfaces import SurfaceTerrain
 

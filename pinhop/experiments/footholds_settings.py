@@ -1,4 +1,4 @@
-"""The settings, result and error of the foothold scheduler (:mod:`pinhop.experiments.footholds`)."""
+"""The settings, result and error of the foothold scheduler (:mod:`.footholds`)."""
 
 from __future__ import annotations
 
