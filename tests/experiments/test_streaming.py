@@ -178,7 +178,7 @@ def test_the_python_backend_streams_the_same_log(tmp_path):
 
 def test_overlays_of_a_block_touch_only_the_records_around_it(pair, monkeypatch):
     """Linear time: a block of rows evaluates the plans of the hops it spans, not all."""
-    from pinhop.experiments import paper
+    from pinhop.experiments import overlays as paper  # where the overlays are filled
 
     memory, _, _ = pair
     calls = []
