@@ -77,7 +77,7 @@ from pinhop.sim.simulator import (
 )
 from pinhop.sim.stop import Polling, StopCondition
 
-
+#: In-memory rows of a streamed run (:func:`run_experiment` with ``log_path``) at most:
 #: the figures and playback see every k-th step, k = ceil(estimated steps / this).
 DEFAULT_MEMORY_ROWS = 200_000
 

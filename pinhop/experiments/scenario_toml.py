@@ -17,7 +17,6 @@ from pinhop.sim.ground import GroundParameters
 from pinhop.sim.mismatch import RobotMismatch
 from pinhop.sim.sensors import SensorModel
 
-
 _EXPERIMENTS = {"steady": steady_state_config, "transition": transition_config}
 
 

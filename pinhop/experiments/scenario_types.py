@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from dataclasses import dataclass, field
 from typing import Any
@@ -17,7 +16,6 @@ from pinhop.sim.disturbance import Push, pushes_tuple
 from pinhop.sim.ground import GroundParameters
 from pinhop.sim.mismatch import RobotMismatch
 from pinhop.sim.sensors import SensorModel
-
 
 #: A step within this of the objective counts as recovered [m] (issue 13's 5 mm).
 RECOVERY_TOLERANCE = 5e-3
