@@ -42,6 +42,9 @@ from pinhop.errors import ConfigurationError
 from pinhop.validation import check_fields
 
 _DEFAULT_STIFFNESS = 1.0e6
+#: A pivoting foot that has turned this far about the end of its support has tipped [rad]
+#: (checked while the ZMP check, FailureCriteria.zmp_tolerance, is on).
+TIP_LIMIT = math.radians(20.0)
 
 
 def critical_damping(stiffness: float, mass: float) -> float:

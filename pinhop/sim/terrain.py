@@ -238,3 +238,96 @@ class PiecewiseLinearTerrain:
     def profile(self) -> TerrainProfile:
         """The pieces."""
         return self._profile
+
+
+@dataclass(frozen=True)
+class SoleSupport:
+    """The ground under a flat foot's sole (heel ``l_F2`` behind the ankle, toe ``l_F1`` ahead).
+
+    Attributes:
+        height: Height of the carrying surface's line at the ankle's abscissa [m] (extended
+            beyond its piece when the ankle is not over it): the simulator's penetration is
+            measured from it.
+        slope: Slope of that line [-].
+        behind: Supported sole length behind the ankle [m], along the sole (``l_F2`` when
+            the heel is supported; negative when the support ends ahead of the ankle).
+        ahead: Supported sole length ahead of the ankle [m] (``l_F1`` when the toe is).
+    """
+
+    height: float
+    slope: float
+    behind: float
+    ahead: float
+
+
+#: Two pieces whose lines meet within this at their edge are one surface (a kink) [m].
+JOIN_TOLERANCE = 1e-9
+
+
+def _chains(p: TerrainProfile, lo_x: float, hi_x: float) -> list[list]:
+    """The surfaces (chains of joined pieces) under [lo_x, hi_x]: [lo, hi, top, first, last]."""
+    edges, n = p.edges, len(p.ref)
+
+    def line(i: int, x: float) -> float:
+        return p.base[i] + p.slope[i] * (x - p.ref[i])
+
+    i0 = p.piece(lo_x)
+    i1 = bisect.bisect_left(edges, hi_x)
+    chains: list[list] = []
+    for i in range(i0, i1 + 1):
+        lo = max(lo_x, edges[i - 1] if i > 0 else -math.inf)
+        hi = min(hi_x, edges[i] if i + 1 < n else math.inf)
+        top = max(line(i, lo), line(i, hi))
+        joined = i > i0 and abs(line(i - 1, edges[i - 1]) - line(i, edges[i - 1])) <= JOIN_TOLERANCE
+        if not joined:
+            chains.append([lo, hi, top, i, i])
+        c = chains[-1]
+        c[1], c[2], c[4] = hi, max(c[2], top), i
+    return chains
+
+
+def sole_support(terrain: Terrain, x: float, toe: float, heel: float) -> SoleSupport:
+    """The part of a flat sole over ground, with the ankle at abscissa ``x``.
+
+    The sole spans ``[x - l_F2, x + l_F1]`` in X. The terrain's pieces under it form
+    surfaces (pieces joined without a jump; a step or a gap's edge separates two); the
+    highest surfaces (their highest point under the sole) carry the foot: a gap's floor
+    does not when a stone is under the sole, at a step edge the upper step does. The support
+    runs from the rearmost to the foremost point of the carrying surfaces under the sole,
+    and the penetration is measured from the carrying line: the piece under the ankle when
+    it carries, else the carrying piece nearest the ankle, extended under it. With the whole
+    sole over one surface this is the piece under the ankle and the whole sole, exactly.
+    A terrain without a :meth:`profile` is taken at the ankle, with the whole sole.
+
+    Args:
+        terrain: The terrain.
+        x: Ankle abscissa [m].
+        toe: l_F1 [m].
+        heel: l_F2 [m].
+    """
+    profile = getattr(terrain, "profile", None)
+    if profile is None:
+        return SoleSupport(terrain.height(x), terrain.slope(x), heel, toe)
+    p = profile()
+    xh, xt = x - heel, x + toe
+    ia = p.piece(x)
+    chains = _chains(p, xh, xt)
+    if len(chains) == 1:
+        return SoleSupport(p.base[ia] + p.slope[ia] * (x - p.ref[ia]), p.slope[ia], heel, toe)
+    best = max(c[2] for c in chains)
+    lo, hi, gap, carrier, under = math.inf, -math.inf, math.inf, ia, False
+    for c_lo, c_hi, top, first, last in chains:
+        if top < best - JOIN_TOLERANCE:
+            continue
+        lo, hi = min(lo, c_lo), max(hi, c_hi)
+        if first <= ia <= last:
+            carrier, under = ia, True
+            continue
+        d = x - c_hi if c_hi <= x else c_lo - x
+        if not under and d < gap:
+            gap, carrier = d, (last if c_hi <= x else first)
+    slope = p.slope[carrier]
+    tx = 1.0 / math.hypot(1.0, slope)
+    behind = (x - lo) / tx if lo > xh else heel
+    ahead = (hi - x) / tx if hi < xt else toe
+    return SoleSupport(p.base[carrier] + slope * (x - p.ref[carrier]), slope, behind, ahead)

@@ -35,6 +35,7 @@ from pinhop.control.interface import ContactInfo, Controller, Observation
 from pinhop.errors import ConfigurationError, PinhopError, SimulationError
 from pinhop.sim import native
 from pinhop.sim.disturbance import PushTimeline
+from pinhop.sim.ground import TIP_LIMIT
 from pinhop.sim.inertia import effective_inertia_floor
 from pinhop.sim.log import ContactEvent, FailureReport, LogRecorder
 from pinhop.sim.native.layout import ENUMS
@@ -151,6 +152,7 @@ class CompiledBackend:
         ):
             setattr(cfg, name, math.nan if value is None else float(value))
         cfg.toe, cfg.heel = params.toe_length, params.heel_length
+        cfg.max_tip = math.nan if crit.zmp_tolerance is None else TIP_LIMIT
         if not ground.resolved:
             raise ConfigurationError("the ground's damping must be resolved for the robot's mass")
         cfg.k, cfg.c, cfg.mu = ground.stiffness, ground.damping, ground.friction

@@ -96,6 +96,10 @@ def _declare(lib: ctypes.CDLL) -> None:
     lib.ph_ground_force.restype = None
     lib.ph_ground_linearize.argtypes = [vp, p, p, p, d, p]
     lib.ph_ground_linearize.restype = None
+    lib.ph_ground_support.argtypes = [vp, d, p]
+    lib.ph_ground_support.restype = None
+    lib.ph_pivot_force.argtypes = [vp, p, p, p, p]
+    lib.ph_pivot_force.restype = None
     lib.ph_step.argtypes = [vp, p, p, p, p, d, p, p]
     lib.ph_step.restype = None
     lib.ph_project.argtypes = [vp, d, p, p, d, p, p, p, p]
@@ -403,6 +407,24 @@ class NativeRun:
         arrays = [np.ascontiguousarray(a, dtype=float) for a in (foot, velocity, anchor)]
         self.lib.ph_ground_linearize(self.handle, *(dptr(a) for a in arrays), slide_sign,
                                      dptr(out))
+        return out
+
+    def ground_support(self, x: float) -> np.ndarray:
+        """(h, slope, behind, ahead) of the ground under the sole with the ankle at ``x``."""
+        out = np.zeros(4)
+        self.lib.ph_ground_support(self.handle, float(x), dptr(out))
+        return out
+
+    def pivot_force(self, foot: np.ndarray, velocity: np.ndarray, pivot: np.ndarray
+                    ) -> np.ndarray:
+        """A pivoting foot's force (12, as ground_force) and linearisation (10).
+
+        Args:
+            pivot: (P_x, P_y, rest length, ankle torque, n_x, n_y).
+        """
+        out = np.zeros(22)
+        arrays = [np.ascontiguousarray(a, dtype=float) for a in (foot, velocity, pivot)]
+        self.lib.ph_pivot_force(self.handle, *(dptr(a) for a in arrays), dptr(out))
         return out
 
     def step(self, q: np.ndarray, v: np.ndarray, law: np.ndarray,

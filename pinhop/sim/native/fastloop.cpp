@@ -105,7 +105,21 @@ struct Terrain {
     if (fn_slope != nullptr) return fn_slope(x);
     return slope[piece(x)];
   }
+  // piece i's line (extended beyond the piece), its ends, and whether pieces i - 1 and i
+  // meet without a jump at edges[i - 1] (one surface: a kink, not a step)
+  double line(size_t i, double x) const { return base[i] + slope[i] * (x - ref[i]); }
+  double x0(size_t i) const { return i == 0 ? -kInf : edges[i - 1]; }
+  double x1(size_t i) const { return i + 1 == ref.size() ? kInf : edges[i]; }
+  bool joined(size_t i) const {
+    double e = edges[i - 1];
+    return std::fabs(line(i - 1, e) - line(i, e)) <= 1e-9;
+  }
 };
+
+// The ground under the sole (pinhop.sim.terrain.sole_support): the carrying surface's line
+// (height h at the ankle's x, slope), the supported sole behind and ahead of the ankle
+// (along the sole; negative when the support ends short of the ankle).
+struct Support { double h = 0, slope = 0, behind = 0, ahead = 0; };
 
 struct Frame { double nx, ny, tx, ty; };
 
@@ -114,6 +128,10 @@ struct Contact {  // the ground force at one state (tests/sim/oracle/ground.py C
          tangential_trial = 0;
   bool sliding = false;
   Frame frame{0, 1, 1, 0};
+  // PIVOT mode (the foot rotating about P): the strut's direction e = (A - P) / L, its
+  // length, u . e_perp, the ankle torque, and whether the axial force pushes
+  bool pivot = false, pushing = false;
+  double ex = 0, ey = 0, length = 0, u_cross = 0, tau = 0;
 };
 
 struct Linearization { double f[2]; double k[2][2]; double c[2][2]; };
@@ -155,28 +173,77 @@ struct PhRun {
   const Terrain& terrain() const { return pm->terrain; }
 
   // ---- ground -----------------------------------------------------------------------
-  Frame frame_at(double x) const {
-    double slope = terrain().slope_at(x);
+  // The sole (heel..toe) over the terrain: its support and the carrying surface's line, from
+  // which the penetration is measured (pinhop.sim.terrain.sole_support; a callback terrain:
+  // the line under the ankle, the whole sole).
+  struct Chain { double lo, hi, top; size_t first, last; };
+  mutable std::vector<Chain> chains;
+
+  Support support(double x) const {
+    const Terrain& T = terrain();
+    Support s;
+    s.behind = cfg.heel; s.ahead = cfg.toe;
+    if (T.fn_height != nullptr) { s.h = T.fn_height(x); s.slope = T.fn_slope(x); return s; }
+    double xh = x - cfg.heel, xt = x + cfg.toe;
+    size_t ia = T.piece(x), i0 = T.piece(xh);
+    size_t i1 = static_cast<size_t>(std::lower_bound(T.edges.begin(), T.edges.end(), xt) -
+                                    T.edges.begin());
+    bool one = true;
+    for (size_t i = i0 + 1; i <= i1 && one; ++i) one = T.joined(i);
+    if (one) { s.h = T.line(ia, x); s.slope = T.slope[ia]; return s; }  // one surface
+    chains.clear();
+    double best = -kInf;
+    for (size_t i = i0; i <= i1; ++i) {
+      double lo = std::max(xh, T.x0(i)), hi = std::min(xt, T.x1(i));
+      double top = std::max(T.line(i, lo), T.line(i, hi));
+      if (i == i0 || !T.joined(i)) chains.push_back(Chain{lo, hi, top, i, i});
+      Chain& c = chains.back();
+      c.hi = hi; c.top = std::max(c.top, top); c.last = i;
+      best = std::max(best, c.top);
+    }
+    // the highest surfaces carry the sole; the carrying line is the one under the ankle,
+    // or the nearest piece of a carrying surface
+    double lo = kInf, hi = -kInf, gap = kInf;
+    size_t carrier = ia;
+    bool under = false;
+    for (const Chain& c : chains) {
+      if (c.top < best - 1e-9) continue;
+      lo = std::min(lo, c.lo); hi = std::max(hi, c.hi);
+      if (ia >= c.first && ia <= c.last) { carrier = ia; under = true; continue; }
+      double d = c.hi <= x ? x - c.hi : c.lo - x;
+      if (!under && d < gap) { gap = d; carrier = c.hi <= x ? c.last : c.first; }
+    }
+    s.h = T.line(carrier, x); s.slope = T.slope[carrier];
+    double tx = 1.0 / std::hypot(1.0, s.slope);  // the sole's length per unit of x
+    if (lo > xh) s.behind = (x - lo) / tx;
+    if (hi < xt) s.ahead = (hi - x) / tx;
+    return s;
+  }
+  static Frame frame_of(double slope) {
     if (slope == 0.0) return Frame{0.0, 1.0, 1.0, 0.0};
     double norm = std::hypot(1.0, slope);
     double nx = -slope / norm, ny = 1.0 / norm;
     return Frame{nx, ny, ny, -nx};
   }
+  Frame frame_at(double x) const { return frame_of(support(x).slope); }
   double penetration(double x, double y) const {
-    Frame f = frame_at(x);
-    return (terrain().height(x) - y) * f.ny;
+    Support sp = support(x);
+    return (sp.h - y) * frame_of(sp.slope).ny;
   }
   double psi(double x, double y, double ux, double uy) const {
-    Frame f = frame_at(x);
-    double d = (terrain().height(x) - y) * f.ny;
+    Support sp = support(x);
+    Frame f = frame_of(sp.slope);
+    double d = (sp.h - y) * f.ny;
     double d_dot = -(f.nx * ux + f.ny * uy);
     return cfg.k * d + std::min(cfg.c * d_dot, 0.0);
   }
   Contact force(double x, double y, double ux, double uy, double ax, double ay) const {
+    if (mode == PIVOT) return pivot_force(x, y, ux, uy);
     Contact c;
-    Frame f = frame_at(x);
+    Support sp = support(x);
+    Frame f = frame_of(sp.slope);
     c.frame = f;
-    double d = (terrain().height(x) - y) * f.ny;
+    double d = (sp.h - y) * f.ny;
     double trial = cfg.k * d - cfg.c * (f.nx * ux + f.ny * uy);
     double f_n = (d > 0.0 && trial > 0.0) ? trial : 0.0;
     double s = f.tx * (x - ax) + f.ty * (y - ay);
@@ -194,7 +261,105 @@ struct PhRun {
     c.sliding = sliding;
     return c;
   }
+
+  // PIVOT: the massless foot a strut from P (the support's end) to the ankle A. Along it
+  // f_a = max(0, k (L0 - L) - c L_dot), across it -tau / L (the ankle torque tau's
+  // reaction), F = f_a e + (-tau / L) e_perp with e = (A - P) / L, e_perp = (-e_y, e_x).
+  double pivot[2] = {0, 0}, pivot_length = 0, pivot_angle = 0, pivot_turn = 0, pivot_tau = 0;
+  double pivot_normal[2] = {0, 1};
+
+  Contact pivot_force(double x, double y, double ux, double uy) const {
+    Contact c;
+    double rx = x - pivot[0], ry = y - pivot[1];
+    double L = std::hypot(rx, ry);
+    double ex = rx / L, ey = ry / L, px = -ey, py = ex;
+    double trial = cfg.k * (pivot_length - L) - cfg.c * (ex * ux + ey * uy);
+    double f_a = trial > 0.0 ? trial : 0.0, f_p = -pivot_tau / L;
+    c.fx = f_a * ex + f_p * px;
+    c.fy = f_a * ey + f_p * py;
+    double nx = pivot_normal[0], ny = pivot_normal[1];
+    c.frame = Frame{nx, ny, ny, -nx};
+    c.normal = c.fx * nx + c.fy * ny;
+    c.tangential = c.fx * ny - c.fy * nx;
+    c.penetration = pivot_length - L;
+    c.normal_trial = trial;
+    c.tangential_trial = c.tangential;
+    c.pivot = true; c.pushing = trial > 0.0;
+    c.ex = ex; c.ey = ey; c.length = L; c.u_cross = px * ux + py * uy; c.tau = pivot_tau;
+    return c;
+  }
+  // -dF/dp = k e e^T - (tau/L^2 - c u.e_perp/L) e e_perp^T - (f_a/L) e_perp e_perp^T
+  //          - (tau/L^2) e_perp e^T, -dF/du = c e e^T (the axial terms only while pushing)
+  Linearization pivot_linearize(const Contact& ct) const {
+    Linearization L;
+    double e[2] = {ct.ex, ct.ey}, p[2] = {-ct.ey, ct.ex};
+    double len = ct.length, w = ct.tau / (len * len);
+    double k = ct.pushing ? cfg.k : 0.0, c = ct.pushing ? cfg.c : 0.0;
+    double f_a = ct.pushing ? ct.normal_trial : 0.0;
+    double a = w - c * ct.u_cross / len, b = f_a / len;
+    L.f[0] = ct.fx; L.f[1] = ct.fy;
+    for (int i = 0; i < 2; ++i) {
+      for (int j = 0; j < 2; ++j) {
+        L.k[i][j] = k * e[i] * e[j] - a * e[i] * p[j] - b * p[i] * p[j] - w * p[i] * e[j];
+        L.c[i][j] = c * e[i] * e[j];
+      }
+    }
+    return L;
+  }
+  // FLAT -> PIVOT when the ankle torque leaves the support's window
+  // [-N behind, N ahead]: about the support's front end (the foot turning clockwise) or
+  // its rear end (counter-clockwise)
+  void maybe_pivot(double tau) {
+    if (mode != LOADED || !has_contact) return;
+    double n = contact.normal;
+    Support sp = support(foot[0]);
+    double turn = 0.0, arm = 0.0;
+    if (tau > sp.ahead * n + 1e-9) { turn = -1.0; arm = sp.ahead; }
+    else if (tau < -sp.behind * n - 1e-9) { turn = 1.0; arm = -sp.behind; }
+    if (turn == 0.0) return;
+    Frame f = frame_of(sp.slope);
+    pivot[0] = foot[0] + arm * f.tx;
+    pivot[1] = sp.h + arm * f.ty;
+    pivot_normal[0] = f.nx; pivot_normal[1] = f.ny;
+    pivot_length = std::hypot(foot[0] - pivot[0], foot[1] - pivot[1]);
+    pivot_angle = std::atan2(foot[1] - pivot[1], foot[0] - pivot[0]);
+    pivot_turn = turn; pivot_tau = tau;
+    mode = PIVOT;
+    contact = pivot_force(foot[0], foot[1], vel[0], vel[1]);
+  }
+  // the foot's rotation about P since the switch [rad]
+  double pivot_rotation(const double* p) const {
+    return wrap_angle(std::atan2(p[1] - pivot[1], p[0] - pivot[0]) - pivot_angle);
+  }
+  // PIVOT's events: back flat (turned back past the switch), lift-off (the strut longer
+  // than at rest by the lift-off clearance)
+  double pivot_event(int kind, const double* p) const {
+    if (kind == EVENT_FLAT) return -pivot_turn * pivot_rotation(p);
+    return std::hypot(p[0] - pivot[0], p[1] - pivot[1]) - pivot_length - cfg.lift_off;
+  }
+  void pivot_in(const PhState* st) {
+    pivot[0] = st->pivot[0]; pivot[1] = st->pivot[1];
+    pivot_normal[0] = st->pivot_normal[0]; pivot_normal[1] = st->pivot_normal[1];
+    pivot_length = st->pivot_length; pivot_angle = st->pivot_angle;
+    pivot_turn = st->pivot_turn; pivot_tau = st->pivot_tau;
+  }
+  void pivot_out(PhState* st) const {
+    st->pivot[0] = pivot[0]; st->pivot[1] = pivot[1];
+    st->pivot_normal[0] = pivot_normal[0]; st->pivot_normal[1] = pivot_normal[1];
+    st->pivot_length = pivot_length; st->pivot_angle = pivot_angle;
+    st->pivot_turn = pivot_turn; st->pivot_tau = pivot_tau;
+  }
+  // at a step's start: enter PIVOT, or take the step's ankle torque in it
+  void pivot_hook(double tau) {
+    if (mode == PIVOT) {
+      pivot_tau = tau;
+      contact = pivot_force(foot[0], foot[1], vel[0], vel[1]);
+    } else {
+      maybe_pivot(tau);
+    }
+  }
   Linearization linearize(const Contact& ct, double slide_sign) const {
+    if (ct.pivot) return pivot_linearize(ct);
     Linearization L;
     const Frame& f = ct.frame;
     double f_n = ct.normal_trial;
@@ -513,7 +678,8 @@ struct PhRun {
       } else if (c.bounds) {
         ankle = std::min(std::max(raw, c.blo), c.bhi);
       }
-      if (ankle != raw) { kp_a = 0.0; kd_a = 0.0; }  // clipped: a constant torque
+      // clipped, or the foot pivoting (its cross force -tau / L): a constant torque
+      if (ankle != raw || mode == PIVOT) { kp_a = 0.0; kd_a = 0.0; }
     }
     Law law{{0, 0, ankle, knee, hip}, {0, 0, kp_a, kp_k, kp_h}, {0, 0, kd_a, kd_k, kd_h},
             {0, 0, r_ankle, r_knee, r_hip}, {false, false, false}};
@@ -560,7 +726,13 @@ struct PhRun {
       failure_value[0] = depth;
       return FAILURE_PENETRATION;
     }
-    if (!std::isnan(cfg.zmp_tol)) {
+    if (mode == PIVOT) {
+      double turned = pivot_rotation(foot);
+      if (!std::isnan(cfg.max_tip) && std::fabs(turned) > cfg.max_tip) {
+        failure_value[0] = turned; failure_value[1] = pivot[0]; failure_value[2] = pivot[1];
+        return FAILURE_ROLLED;
+      }
+    } else if (!std::isnan(cfg.zmp_tol)) {
       double tau_a = torque[2], toe = cfg.toe, heel = cfg.heel, tol = cfg.zmp_tol;
       if (tau_a > (toe + tol) * normal + 1e-9 || tau_a < -(heel + tol) * normal - 1e-9) {
         failure_value[0] = tau_a; failure_value[1] = normal;
@@ -576,6 +748,7 @@ struct PhRun {
 
   // ---- events -----------------------------------------------------------------------
   double event_value(int kind, const double* p, const double* u) const {
+    if (mode == PIVOT) return pivot_event(kind, p);
     if (kind == EVENT_TOUCHDOWN) return penetration(p[0], p[1]);
     if (kind == EVENT_TAKEOFF) return -penetration(p[0], p[1]) - cfg.lift_off;
     if (kind == EVENT_RELOAD) return psi(p[0], p[1], u[0], u[1]);
@@ -586,6 +759,7 @@ struct PhRun {
     int kinds[2], nk = 0, n = 0;
     if (mode == FLIGHT) { kinds[nk++] = EVENT_TOUCHDOWN; }
     else if (mode == LOADED) { kinds[nk++] = EVENT_UNLOAD; }
+    else if (mode == PIVOT) { kinds[nk++] = EVENT_TAKEOFF; kinds[nk++] = EVENT_FLAT; }
     else { kinds[nk++] = EVENT_TAKEOFF; kinds[nk++] = EVENT_RELOAD; }
     for (int j = 0; j < nk; ++j) {
       int kind = kinds[j];
@@ -639,6 +813,7 @@ struct PhRun {
 
   void change_mode(int ev) {
     if (ev == EVENT_UNLOAD) { mode = UNLOADED; return; }
+    if (ev == EVENT_FLAT) { mode = LOADED; anchor[0] = foot[0]; anchor[1] = foot[1]; return; }
     if (ev == EVENT_TAKEOFF) {
       mode = FLIGHT; has_contact = false; last_zmp = NAN;
       event_kind = EVENT_TAKEOFF; event_t = t; event_foot[0] = foot[0]; event_foot[1] = foot[1];
@@ -649,7 +824,7 @@ struct PhRun {
     mode = LOADED;
     if (ev == EVENT_RELOAD) return;
     double depth = penetration(foot[0], foot[1]);
-    double jump = std::fabs(terrain().height(foot[0]) - terrain().height(step_start_x));
+    double jump = std::fabs(support(foot[0]).h - support(step_start_x).h);
     if (!explicit_euler() && depth > cfg.riser_depth && jump > 0.0) {
       failure = FAILURE_RISER; failure_value[0] = foot[0]; failure_value[1] = depth;
     }
@@ -662,7 +837,8 @@ struct PhRun {
   // One step of `step` or up to the first mode change; false on an error.
   bool substep(const Law& law, double step, bool clip_events, double& used, int& event) {
     step_start_x = q[0];
-    bool loaded = mode == LOADED && has_contact;
+    if (has_contact) pivot_hook(law.torque[2]);
+    bool loaded = (mode == LOADED || mode == PIVOT) && has_contact;
     Linearization lin;
     if (loaded) lin = linearize(contact, 0.0);
     prepare(q, v, law, loaded ? &lin : nullptr);
@@ -779,6 +955,7 @@ struct PhRun {
     push_joint = st->push_joint;
     push_point[0] = st->push_point[0]; push_point[1] = st->push_point[1];
     push_force[0] = st->push_force[0]; push_force[1] = st->push_force[1];
+    pivot_in(st);
     foot_state(q, v, foot, vel);
     has_contact = mode != FLIGHT;
     if (has_contact) contact = force(foot[0], foot[1], vel[0], vel[1], anchor[0], anchor[1]);
@@ -798,6 +975,7 @@ struct PhRun {
     st->command_time = command_time; st->due_at = due_at;
     st->force[0] = has_contact ? contact.fx : 0.0;
     st->force[1] = has_contact ? contact.fy : 0.0;
+    pivot_out(st);
     st->steps = steps;
     st->event_kind = event_kind; st->event_t = event_t;
     st->event_foot[0] = event_foot[0]; st->event_foot[1] = event_foot[1];
@@ -1063,6 +1241,29 @@ PH_API void ph_ground_linearize(void* run, const double* foot, const double* vel
   double values[10] = {L.f[0], L.f[1], L.k[0][0], L.k[0][1], L.k[1][0], L.k[1][1],
                        L.c[0][0], L.c[0][1], L.c[1][0], L.c[1][1]};
   std::memcpy(out, values, sizeof values);
+}
+
+// The ground under the sole with the ankle at x (out: h, slope, behind, ahead).
+PH_API void ph_ground_support(void* run, double x, double* out) {
+  Support s = static_cast<PhRun*>(run)->support(x);
+  double values[4] = {s.h, s.slope, s.behind, s.ahead};
+  std::memcpy(out, values, sizeof values);
+}
+
+// The pivoting foot's force and its linearisation at a foot state (pivot: P 2, rest length,
+// ankle torque, the surface normal at P 2; out: 12 as contact_out, then 10 as
+// ph_ground_linearize).
+PH_API void ph_pivot_force(void* run, const double* foot, const double* velocity,
+                           const double* pivot, double* out) {
+  PhRun* r = static_cast<PhRun*>(run);
+  r->pivot[0] = pivot[0]; r->pivot[1] = pivot[1]; r->pivot_length = pivot[2];
+  r->pivot_tau = pivot[3]; r->pivot_normal[0] = pivot[4]; r->pivot_normal[1] = pivot[5];
+  Contact c = r->pivot_force(foot[0], foot[1], velocity[0], velocity[1]);
+  contact_out(c, out);
+  Linearization L = r->pivot_linearize(c);
+  double values[10] = {L.f[0], L.f[1], L.k[0][0], L.k[0][1], L.k[1][0], L.k[1][1],
+                       L.c[0][0], L.c[0][1], L.c[1][0], L.c[1][1]};
+  std::memcpy(out + 12, values, sizeof values);
 }
 
 // One step of the configured integrator from (q, v) with the law (20: torque, kp, kd,

@@ -16,7 +16,7 @@ from __future__ import annotations
 
 #: Bump when a function signature of fastloop.cpp changes (the layouts are checked field by
 #: field, the signatures are not).
-ABI_VERSION = 5
+ABI_VERSION = 6
 
 #: Field types: name -> (C++ type, ctypes type name).
 TYPES = {
@@ -56,6 +56,7 @@ STRUCTS: dict[str, list[tuple[str, str, int]]] = {
         ("speed_limit", "f64", 3),  # speed at which the torque reaches 0 [rad/s]; inf: none
         ("projection", "i32", 1),  # 1: flight invariants projected
         ("integrator", "i32", 1),  # INTEGRATOR_*
+        ("max_tip", "f64", 1),  # largest rotation of a pivoting foot [rad], NaN: none
     ],
     # The state of a run, as ph_run leaves it (and reads it back).
     "PhState": [
@@ -89,6 +90,12 @@ STRUCTS: dict[str, list[tuple[str, str, int]]] = {
         ("push_force", "f64", 2),  # external force on a body, world axes [N]
         ("push_point", "f64", 2),  # its point in the body joint's frame [m]
         ("push_joint", "i32", 1),  # the body's joint index, 0: no external force
+        ("pivot", "f64", 2),  # PIVOT: the point P the foot turns about [m]
+        ("pivot_normal", "f64", 2),  # the surface normal at P
+        ("pivot_length", "f64", 1),  # the strut's rest length |A - P| at the switch [m]
+        ("pivot_angle", "f64", 1),  # the strut's angle at the switch [rad]
+        ("pivot_turn", "f64", 1),  # +1: the foot turns counter-clockwise, -1: clockwise
+        ("pivot_tau", "f64", 1),  # the ankle torque of the current step [N m]
     ],
     # Where the commands come from: a schedule (table) or one held command.
     "PhSource": [
@@ -142,12 +149,14 @@ ENUMS: dict[str, int] = {
     "FLIGHT": 0,
     "LOADED": 1,  # stance, the ground pushing
     "UNLOADED": 2,  # stance, below the surface line with the force clipped to zero
+    "PIVOT": 3,  # stance, the foot turning about the end of its support
     # event kinds: the first two are the log's (pinhop.sim.log TOUCHDOWN, TAKEOFF)
     "EVENT_NONE": -1,
     "EVENT_TOUCHDOWN": 0,
     "EVENT_TAKEOFF": 1,
     "EVENT_UNLOAD": 2,
     "EVENT_RELOAD": 3,
+    "EVENT_FLAT": 4,  # a pivoting foot back flat
     # failures
     "FAILURE_NONE": 0,
     "FAILURE_DIVERGED": 1,
@@ -157,6 +166,7 @@ ENUMS: dict[str, int] = {
     "FAILURE_TIPPED": 5,
     "FAILURE_SLIPPED": 6,
     "FAILURE_RISER": 7,
+    "FAILURE_ROLLED": 8,  # a pivoting foot turned beyond max_tip
     # integrators
     "INTEGRATOR_IMPLICIT": 0,
     "INTEGRATOR_EULER": 1,
@@ -167,7 +177,7 @@ ENUMS: dict[str, int] = {
 
 #: Short failure kinds of the failure codes (SimulationResult.failure.kind).
 FAILURE_KINDS = {1: "diverged", 2: "fell", 3: "fell", 4: "penetration", 5: "tipped",
-                 6: "slipped", 7: "riser"}
+                 6: "slipped", 7: "riser", 8: "tipped"}
 
 
 def _field_table() -> list[tuple[str, str, str, int]]:

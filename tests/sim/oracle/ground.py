@@ -13,7 +13,19 @@ from dataclasses import dataclass
 import numpy as np
 
 from pinhop.sim.ground import GroundParameters
-from pinhop.sim.terrain import FlatTerrain, Terrain, surface_frame
+from pinhop.sim.terrain import FlatTerrain, SoleSupport, Terrain, sole_support
+
+#: The Table I robot's foot: toe l_F1, heel l_F2 [m].
+TABLE_I_FOOT = (0.15, 0.05)
+
+
+def line_frame(slope: float) -> tuple[float, float, float, float]:
+    """Unit normal and tangent of a line of slope ``slope`` (as terrain.surface_frame)."""
+    if slope == 0.0:
+        return 0.0, 1.0, 1.0, 0.0
+    norm = math.hypot(1.0, slope)
+    nx, ny = -slope / norm, 1.0 / norm
+    return nx, ny, ny, -nx
 
 
 @dataclass(frozen=True, slots=True)
@@ -61,35 +73,48 @@ class ContactLinearization:
 class GroundModel:
     """The compliant ground on a terrain: forces and their linearisation.
 
+    The foot is flat on the ground under its sole (:func:`pinhop.sim.terrain.sole_support`):
+    the penetration is measured from the carrying surface's line at the ankle.
+
     Args:
         parameters: Ground parameters.
         terrain: Height profile (flat at 0 by default).
+        foot: (toe l_F1, heel l_F2) [m].
     """
 
     def __init__(
-        self, parameters: GroundParameters | None = None, terrain: Terrain | None = None
+        self, parameters: GroundParameters | None = None, terrain: Terrain | None = None,
+        foot: tuple[float, float] = TABLE_I_FOOT,
     ) -> None:
         parameters = parameters if parameters is not None else GroundParameters()
         if not parameters.resolved:  # the oracle alone: the Table I robot's mass
             parameters = parameters.for_mass(11.661)
         self.parameters = parameters
         self.terrain: Terrain = terrain if terrain is not None else FlatTerrain()
+        self.toe, self.heel = foot
+
+    def support(self, x: float) -> SoleSupport:
+        """The ground under the sole with the ankle at ``x``."""
+        return sole_support(self.terrain, x, self.toe, self.heel)
+
+    def _line(self, x: float) -> tuple[float, tuple[float, float, float, float]]:
+        """Height of the carrying line at ``x`` and its frame."""
+        support = self.support(x)
+        return support.height, line_frame(support.slope)
 
     def clearance(self, foot: np.ndarray) -> float:
-        """Height of the foot above the terrain under it, ``y_F - h(x_F)`` [m]."""
-        return float(foot[1]) - self.terrain.height(float(foot[0]))
+        """Height of the foot above the carrying line, ``y_F - h(x_F)`` [m]."""
+        return float(foot[1]) - self._line(float(foot[0]))[0]
 
     def penetration(self, foot: np.ndarray) -> float:
-        """Distance d of the foot below the local surface line [m] (> 0 when penetrating)."""
-        x = float(foot[0])
-        _, ny, _, _ = surface_frame(self.terrain, x)
-        return (self.terrain.height(x) - float(foot[1])) * ny
+        """Distance d of the foot below the carrying surface line [m] (> 0 when penetrating)."""
+        h, (_, ny, _, _) = self._line(float(foot[0]))
+        return (h - float(foot[1])) * ny
 
     def normal_trial(self, foot: np.ndarray, velocity: np.ndarray) -> float:
         """``k d + c d_dot`` [N] before the unilateral clip (negative: no force)."""
-        x = float(foot[0])
-        nx, ny, _, _ = surface_frame(self.terrain, x)
-        d = (self.terrain.height(x) - float(foot[1])) * ny
+        h, (nx, ny, _, _) = self._line(float(foot[0]))
+        d = (h - float(foot[1])) * ny
         d_dot = -(nx * float(velocity[0]) + ny * float(velocity[1]))
         p = self.parameters
         return p.stiffness * d + p.damping * d_dot
@@ -101,9 +126,8 @@ class GroundModel:
         (``d > 0`` and ``k d + c d_dot > 0``): touch-down is psi rising through 0 (at d = 0
         for a foot coming from above), take-off psi falling through 0.
         """
-        x = float(foot[0])
-        nx, ny, _, _ = surface_frame(self.terrain, x)
-        d = (self.terrain.height(x) - float(foot[1])) * ny
+        h, (nx, ny, _, _) = self._line(float(foot[0]))
+        d = (h - float(foot[1])) * ny
         d_dot = -(nx * float(velocity[0]) + ny * float(velocity[1]))
         p = self.parameters
         return p.stiffness * d + min(p.damping * d_dot, 0.0)
@@ -118,9 +142,9 @@ class GroundModel:
         """
         p = self.parameters
         x, y = foot.tolist()
-        frame = surface_frame(self.terrain, x)
+        h, frame = self._line(x)
         nx, ny, tx, ty = frame
-        d = (self.terrain.height(x) - y) * ny
+        d = (h - y) * ny
         ux, uy = velocity.tolist()
         trial = p.stiffness * d - p.damping * (nx * ux + ny * uy)
         f_n = trial if (d > 0.0 and trial > 0.0) else 0.0
@@ -180,8 +204,7 @@ class GroundModel:
             The new anchor; the old one when the spring is within its cap.
         """
         p = self.parameters
-        x = float(foot[0])
-        _, _, tx, ty = surface_frame(self.terrain, x)
+        _, (_, _, tx, ty) = self._line(float(foot[0]))
         s = tx * (float(foot[0]) - float(anchor[0])) + ty * (float(foot[1]) - float(anchor[1]))
         s_cap = p.friction * max(normal, 0.0) / p.tangential_stiffness
         if abs(s) <= s_cap:

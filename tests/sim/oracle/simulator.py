@@ -24,6 +24,7 @@ import pinocchio as pin
 from pinhop.control.interface import ContactInfo, Controller, JointCommand, Observation, wrap_angle
 from pinhop.errors import PinhopError, SimulationError
 from pinhop.sim.disturbance import NO_PUSH, PushTimeline, generalized_force
+from pinhop.sim.ground import TIP_LIMIT
 from pinhop.sim.log import TAKEOFF, TOUCHDOWN, ContactEvent, FailureReport, LogRecorder
 from pinhop.sim.native.layout import ENUMS
 from pinhop.sim.setup import DIVERGED_SPEED as _DIVERGED_SPEED
@@ -38,6 +39,7 @@ from pinhop.sim.setup import RISER_DEPTH as _RISER_DEPTH
 from pinhop.sim.stop import StopCondition, verdict
 
 from .ground import GroundModel
+from .pivot import Pivot, pivot_force, pivot_linearize
 from .integrator import (
     ActuatorLaw,
     FlightInvariants,
@@ -54,10 +56,12 @@ _INTEGRATORS: dict[str, type[LinearlyImplicitIntegrator] | type[SemiImplicitEule
     "euler": SemiImplicitEulerIntegrator,
 }
 FLIGHT, LOADED, UNLOADED = ENUMS["FLIGHT"], ENUMS["LOADED"], ENUMS["UNLOADED"]
+PIVOT = ENUMS["PIVOT"]
 _MODE_EVENTS = {
     FLIGHT: ("touch-down",),
     LOADED: ("unload",),
     UNLOADED: ("take-off", "reload"),
+    PIVOT: ("take-off", "flat"),
 }
 _PHASE_EVENTS = ("touch-down", "take-off")
 
@@ -119,7 +123,9 @@ class _Run:
         self.sim = sim
         self.model = sim.robot.model
         self.data = self.model.createData()
-        self.ground = GroundModel(sim.ground, sim.terrain)
+        self.ground = GroundModel(sim.ground, sim.terrain,
+                                  (sim.robot.params.toe_length, sim.robot.params.heel_length))
+        self.pivot: Pivot | None = None  # PIVOT: the point the foot turns about
         self.params = sim.robot.params
         self.criteria = sim.failure
         self.controller = controller
@@ -197,8 +203,9 @@ class _Run:
             raw = ff_a + kp_a * wrap_angle(qr_a - math.atan2(s1, c1)) + kd_a * r_ankle
             normal = float(self.contact.normal) if self.contact is not None else 0.0
             ankle = command.clip_ankle(raw, normal)
-            if ankle != raw:
-                # Clipped, the ankle torque is a constant: no PD terms in the implicit solve.
+            if ankle != raw or self.mode == PIVOT:
+                # Clipped, or the foot pivoting (its cross force -tau / L), the ankle torque
+                # is a constant: no PD terms in the implicit solve.
                 kp_a = kd_a = 0.0
         # the drives' torque-speed line (knee, hip): see pinhop.sim.simulator
         saturated = [False, False, False]
@@ -264,7 +271,13 @@ class _Run:
         depth, normal = contact.penetration, contact.normal
         if crit.max_penetration is not None and depth > crit.max_penetration:
             return self._failure("FAILURE_PENETRATION", depth)
-        if crit.zmp_tolerance is not None:
+        if self.mode == PIVOT and self.pivot is not None:
+            turned = self.pivot.rotation(self.foot)
+            if crit.zmp_tolerance is not None and abs(turned) > TIP_LIMIT:
+                px, py = self.pivot.point.tolist()
+                return failure_report(ENUMS["FAILURE_ROLLED"], (turned, px, py), self.t,
+                                      self.sim)
+        elif crit.zmp_tolerance is not None:
             tau_a = float(torque[2])
             toe, heel = self.params.toe_length, self.params.heel_length
             tol = crit.zmp_tolerance
@@ -280,6 +293,8 @@ class _Run:
     def _event_value(self, kind: str, foot: np.ndarray, velocity: np.ndarray) -> float:
         """Event function of ``kind``: <= 0 before the event, > 0 after it [N or m]."""
         ground = self.ground
+        if self.mode == PIVOT and self.pivot is not None:
+            return self.pivot.event(kind, foot, self.sim.lift_off_clearance)
         if kind == "touch-down":
             return ground.penetration(foot)
         if kind == "take-off":
@@ -360,22 +375,24 @@ class _Run:
                     self.mode = UNLOADED
                 elif self.mode == UNLOADED and contact.normal_trial > 0.0:
                     self.change_mode("reload")
-                    self.contact = self.ground.force(self.foot, self.velocity, self.anchor)
+                    self.contact = self._force(self.foot, self.velocity)
 
     def _substep(
         self, actuators: ActuatorLaw, step: float, clip_events: bool
     ) -> tuple[float, str | None]:
         """Advance by ``step`` or up to the first mode change; returns (time used, event)."""
         integ, ground = self.integrator, self.ground
+        self._step_start_x = float(self.q[0])
+        if self.contact is not None:
+            self._pivot_hook(float(actuators.torque[2]))
         q, v, contact, mode = self.q, self.v, self.contact, self.mode
-        self._step_start_x = float(q[0])
-        loaded = mode == LOADED and contact is not None
+        loaded = mode in (LOADED, PIVOT) and contact is not None
         pushing = self.push.joint > 0
         if pushing:  # the external force enters as the feed-forward torque does
             gen, point = generalized_force(self.model, self.push_data, q, self.push)
             actuators = dataclasses.replace(actuators, torque=actuators.torque + gen)
         integ.prepare(
-            q, v, actuators, ground.linearize(contact) if contact is not None and loaded else None
+            q, v, actuators, self._linearize(contact) if contact is not None and loaded else None
         )
         invariants = self.invariants if mode == FLIGHT else None
         if pushing and invariants is not None:  # restarted with the push's share
@@ -394,7 +411,7 @@ class _Run:
         events = self._pending_events(foot1, velocity1, clip_events)
         end = None  # the ground force at the end state, when it is a stance state
         if loaded and contact is not None and not events:
-            end = ground.force(foot1, velocity1, self.anchor)
+            end = self._force(foot1, velocity1)
             if end.sliding:
                 # Stick failed over this step: redo it sliding, the friction at its cap.
                 sign = math.copysign(1.0, end.tangential_trial)
@@ -436,14 +453,45 @@ class _Run:
         if pushing and self.mode == FLIGHT and self.invariants is not None:
             self.invariants.start(self.t, self.q, self.v)  # the push changed them
         if self.mode != FLIGHT:
-            self.contact = end if end is not None else ground.force(foot1, velocity1, self.anchor)
+            self.contact = end if end is not None else self._force(foot1, velocity1)
         return step, event
+
+    # -- the pivoting foot (oracle.pivot; fastloop.cpp's pivot_hook) ---------------------
+
+    def _force(self, foot: np.ndarray, velocity: np.ndarray) -> Any:
+        """The ground force in the current mode (flat: the stick anchor; PIVOT: the strut)."""
+        if self.mode == PIVOT and self.pivot is not None:
+            return pivot_force(self.ground.parameters, self.pivot, foot, velocity)
+        return self.ground.force(foot, velocity, self.anchor)
+
+    def _linearize(self, contact: Any) -> Any:
+        if self.mode == PIVOT:
+            return pivot_linearize(self.ground.parameters, contact)
+        return self.ground.linearize(contact)
+
+    def _pivot_hook(self, tau: float) -> None:
+        """At a step's start: enter PIVOT when the ankle torque leaves the support's window,
+        or take the step's ankle torque in it."""
+        if self.mode == PIVOT and self.pivot is not None:
+            self.pivot.tau = tau
+        elif self.mode == LOADED and self.contact is not None:
+            support = self.ground.support(float(self.foot[0]))
+            pivot = Pivot.about(self.foot, support, tau, self.contact.normal)
+            if pivot is None:
+                return
+            self.pivot, self.mode = pivot, PIVOT
+        else:
+            return
+        self.contact = self._force(self.foot, self.velocity)
 
     def change_mode(self, event: str) -> None:
         """Apply a mode change; touch-down and take-off are recorded as events."""
         foot = self.foot
         if event == "unload":
             self.mode = UNLOADED
+            return
+        if event == "flat":  # a pivoting foot back flat: a new stick point
+            self.mode, self.anchor = LOADED, foot
             return
         if event == "take-off":
             self.mode = FLIGHT
@@ -460,8 +508,8 @@ class _Run:
         if event == "reload":
             return
         depth = self.ground.penetration(foot)
-        terrain = self.ground.terrain
-        jump = abs(terrain.height(float(foot[0])) - terrain.height(float(self._step_start_x)))
+        support = self.ground.support
+        jump = abs(support(float(foot[0])).height - support(float(self._step_start_x)).height)
         if self.integrator.locates_events and depth > _RISER_DEPTH and jump > 0.0:
             self.failure = self._failure("FAILURE_RISER", float(foot[0]), depth)
         self.slip = 0.0

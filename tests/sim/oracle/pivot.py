@@ -1,0 +1,153 @@
+"""Oracle: the pivoting foot (PIVOT mode) in pure Python (fastloop.cpp's pivot_force).
+
+When the ankle torque tau leaves the window ``[-N behind, N ahead]`` of the sole's support
+(:func:`pinhop.sim.terrain.sole_support`), the massless foot turns about the support's end
+P: a strut from P to the ankle A. With ``r = A - P``, ``L = |r|``, ``e = r / L``,
+``e_perp = (-e_y, e_x)``, the ground force on the ankle is::
+
+    F = f_a e + f_p e_perp,   f_a = max(0, k (L0 - L) - c e . u),   f_p = -tau / L
+
+(the axial force a stiff compliant strut of rest length L0 = |A - P| at the switch, the
+cross force the one the ankle torque needs on the massless foot), and the ankle torque acts
+on the leg unclipped. P holds by friction (no slip is modelled at P).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from pinhop.control.interface import wrap_angle
+from pinhop.sim.ground import GroundParameters
+from pinhop.sim.terrain import SoleSupport
+
+from .ground import ContactLinearization, line_frame
+
+
+@dataclass(slots=True)
+class Pivot:
+    """The point a pivoting foot turns about and its strut at the switch.
+
+    Attributes:
+        point: P [m].
+        normal: The surface normal at P.
+        length: The strut's rest length L0 [m].
+        angle: The strut's direction at the switch [rad].
+        turn: +1: the foot turns counter-clockwise (about its heel side), -1: clockwise.
+        tau: The ankle torque of the current step [N m].
+    """
+
+    point: np.ndarray
+    normal: tuple[float, float]
+    length: float
+    angle: float
+    turn: float
+    tau: float
+
+    @classmethod
+    def about(cls, foot: np.ndarray, support: SoleSupport, tau: float, normal: float
+              ) -> Pivot | None:
+        """The pivot when ``tau`` leaves the support's window at normal force ``normal``."""
+        if tau > support.ahead * normal + 1e-9:
+            turn, arm = -1.0, support.ahead
+        elif tau < -support.behind * normal - 1e-9:
+            turn, arm = 1.0, -support.behind
+        else:
+            return None
+        nx, ny, tx, ty = line_frame(support.slope)
+        x, y = float(foot[0]), float(foot[1])
+        px, py = x + arm * tx, support.height + arm * ty
+        return cls(np.array([px, py]), (nx, ny), math.hypot(x - px, y - py),
+                   math.atan2(y - py, x - px), turn, tau)
+
+    def rotation(self, foot: np.ndarray) -> float:
+        """The foot's rotation about P since the switch [rad]."""
+        px, py = self.point.tolist()
+        return wrap_angle(math.atan2(float(foot[1]) - py, float(foot[0]) - px) - self.angle)
+
+    def event(self, kind: str, foot: np.ndarray, lift_off: float) -> float:
+        """PIVOT's events: "flat" (turned back past the switch), "take-off" (lift-off)."""
+        if kind == "flat":
+            return -self.turn * self.rotation(foot)
+        px, py = self.point.tolist()
+        return math.hypot(float(foot[0]) - px, float(foot[1]) - py) - self.length - lift_off
+
+
+@dataclass(frozen=True, slots=True)
+class PivotContact:
+    """The pivoting foot's force (the attributes of oracle.ground.ContactForce and more).
+
+    Attributes:
+        force: (F_x, F_y) [N].
+        normal: F . n at P [N].
+        tangential: F . t at P [N].
+        penetration: L0 - L [m].
+        normal_trial: The axial trial force k (L0 - L) - c L_dot [N].
+        tangential_trial: As ``tangential``.
+        sliding: False.
+        frame: (n_x, n_y, t_x, t_y) at P.
+        e: The strut's direction (A - P) / L.
+        length: L [m].
+        u_cross: u . e_perp [m/s].
+        tau: The ankle torque [N m].
+        pushing: True while the axial trial force is positive.
+    """
+
+    force: np.ndarray
+    normal: float
+    tangential: float
+    penetration: float
+    normal_trial: float
+    tangential_trial: float
+    sliding: bool
+    frame: tuple[float, float, float, float]
+    e: tuple[float, float]
+    length: float
+    u_cross: float
+    tau: float
+    pushing: bool
+
+
+def pivot_force(p: GroundParameters, pivot: Pivot, foot: np.ndarray, velocity: np.ndarray
+                ) -> PivotContact:
+    """The ground force on the ankle of a foot turning about ``pivot``."""
+    x, y = foot.tolist()
+    ux, uy = velocity.tolist()
+    rx, ry = x - float(pivot.point[0]), y - float(pivot.point[1])
+    length = math.hypot(rx, ry)
+    ex, ey = rx / length, ry / length
+    px, py = -ey, ex
+    trial = p.stiffness * (pivot.length - length) - p.damping * (ex * ux + ey * uy)
+    f_a = trial if trial > 0.0 else 0.0
+    f_p = -pivot.tau / length
+    fx, fy = f_a * ex + f_p * px, f_a * ey + f_p * py
+    nx, ny = pivot.normal
+    normal, tangential = fx * nx + fy * ny, fx * ny - fy * nx
+    return PivotContact(np.array([fx, fy]), normal, tangential, pivot.length - length, trial,
+                        tangential, False, (nx, ny, ny, -nx), (ex, ey), length,
+                        px * ux + py * uy, pivot.tau, trial > 0.0)
+
+
+def pivot_linearize(p: GroundParameters, contact: PivotContact) -> ContactLinearization:
+    """``-dF/dp`` and ``-dF/du`` of :func:`pivot_force` (the torque held)::
+
+        -dF/dp = k e e^T - (tau/L^2 - c u.e_perp / L) e e_perp^T - (f_a / L) e_perp e_perp^T
+                 - (tau / L^2) e_perp e^T,      -dF/du = c e e^T
+
+    (the axial terms only while the strut pushes).
+    """
+    ex, ey = contact.e
+    e, q = (ex, ey), (-ey, ex)
+    length = contact.length
+    w = contact.tau / (length * length)
+    pushing = contact.pushing
+    k = p.stiffness if pushing else 0.0
+    c = p.damping if pushing else 0.0
+    f_a = contact.normal_trial if pushing else 0.0
+    a, b = w - c * contact.u_cross / length, f_a / length
+    stiffness = np.array([[k * e[i] * e[j] - a * e[i] * q[j] - b * q[i] * q[j] - w * q[i] * e[j]
+                           for j in range(2)] for i in range(2)])
+    damping = np.array([[c * e[i] * e[j] for j in range(2)] for i in range(2)])
+    return ContactLinearization(np.array(contact.force), stiffness, damping)
