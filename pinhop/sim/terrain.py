@@ -262,6 +262,9 @@ class SoleSupport:
 
 #: Two pieces whose lines meet within this at their edge are one surface (a kink) [m].
 JOIN_TOLERANCE = 1e-9
+#: In stance, surfaces up to this above the ankle still carry its sole [m] (the deepest a
+#: sole sinks in before the run fails, FailureCriteria.max_penetration's default).
+SOLE_REACH = 0.02
 
 
 def _chains(p: TerrainProfile, lo_x: float, hi_x: float) -> list[list]:
@@ -286,7 +289,9 @@ def _chains(p: TerrainProfile, lo_x: float, hi_x: float) -> list[list]:
     return chains
 
 
-def sole_support(terrain: Terrain, x: float, toe: float, heel: float) -> SoleSupport:
+def sole_support(
+    terrain: Terrain, x: float, toe: float, heel: float, y: float = math.inf, reach: float = 0.0
+) -> SoleSupport:
     """The part of a flat sole over ground, with the ankle at abscissa ``x``.
 
     The sole spans ``[x - l_F2, x + l_F1]`` in X. The terrain's pieces under it form
@@ -299,11 +304,18 @@ def sole_support(terrain: Terrain, x: float, toe: float, heel: float) -> SoleSup
     sole over one surface this is the piece under the ankle and the whole sole, exactly.
     A terrain without a :meth:`profile` is taken at the ankle, with the whole sole.
 
+    Only surfaces whose highest point under the sole is at most ``y + reach`` count (the
+    one under the ankle always does): the simulator passes the ankle's height and 0 in
+    flight (a free massless foot is caught by ground it comes down on, not by a riser's
+    top its toe sweeps past) and :data:`SOLE_REACH` in stance (a standing sole sinks in).
+
     Args:
         terrain: The terrain.
         x: Ankle abscissa [m].
         toe: l_F1 [m].
         heel: l_F2 [m].
+        y: Ankle height [m] (default: every surface counts).
+        reach: See above [m].
     """
     profile = getattr(terrain, "profile", None)
     if profile is None:
@@ -314,13 +326,15 @@ def sole_support(terrain: Terrain, x: float, toe: float, heel: float) -> SoleSup
     chains = _chains(p, xh, xt)
     if len(chains) == 1:
         return SoleSupport(p.base[ia] + p.slope[ia] * (x - p.ref[ia]), p.slope[ia], heel, toe)
-    best = max(c[2] for c in chains)
+    ceiling = y + reach
+    best = max(c[2] for c in chains if c[3] <= ia <= c[4] or c[2] <= ceiling)
     lo, hi, gap, carrier, under = math.inf, -math.inf, math.inf, ia, False
     for c_lo, c_hi, top, first, last in chains:
-        if top < best - JOIN_TOLERANCE:
+        own = first <= ia <= last
+        if top < best - JOIN_TOLERANCE or (not own and top > ceiling):
             continue
         lo, hi = min(lo, c_lo), max(hi, c_hi)
-        if first <= ia <= last:
+        if own:
             carrier, under = ia, True
             continue
         d = x - c_hi if c_hi <= x else c_lo - x

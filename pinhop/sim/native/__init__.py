@@ -96,7 +96,7 @@ def _declare(lib: ctypes.CDLL) -> None:
     lib.ph_ground_force.restype = None
     lib.ph_ground_linearize.argtypes = [vp, p, p, p, d, p]
     lib.ph_ground_linearize.restype = None
-    lib.ph_ground_support.argtypes = [vp, d, p]
+    lib.ph_ground_support.argtypes = [vp, d, d, i, p]
     lib.ph_ground_support.restype = None
     lib.ph_pivot_force.argtypes = [vp, p, p, p, p]
     lib.ph_pivot_force.restype = None
@@ -409,10 +409,10 @@ class NativeRun:
                                      dptr(out))
         return out
 
-    def ground_support(self, x: float) -> np.ndarray:
-        """(h, slope, behind, ahead) of the ground under the sole with the ankle at ``x``."""
+    def ground_support(self, x: float, y: float, stance: bool) -> np.ndarray:
+        """(h, slope, behind, ahead) of the ground under the sole, the ankle at (x, y)."""
         out = np.zeros(4)
-        self.lib.ph_ground_support(self.handle, float(x), dptr(out))
+        self.lib.ph_ground_support(self.handle, float(x), float(y), int(stance), dptr(out))
         return out
 
     def pivot_force(self, foot: np.ndarray, velocity: np.ndarray, pivot: np.ndarray

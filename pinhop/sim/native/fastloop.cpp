@@ -179,7 +179,10 @@ struct PhRun {
   struct Chain { double lo, hi, top; size_t first, last; };
   mutable std::vector<Chain> chains;
 
-  Support support(double x) const {
+  // surfaces above the ankle by more than this do not carry the sole: 0 in flight (a free
+  // foot is caught by ground it comes down on), 2 cm in stance (a standing sole sinks in)
+  double reach() const { return mode == FLIGHT ? 0.0 : 0.02; }
+  Support support(double x, double y) const {
     const Terrain& T = terrain();
     Support s;
     s.behind = cfg.heel; s.ahead = cfg.toe;
@@ -192,24 +195,26 @@ struct PhRun {
     for (size_t i = i0 + 1; i <= i1 && one; ++i) one = T.joined(i);
     if (one) { s.h = T.line(ia, x); s.slope = T.slope[ia]; return s; }  // one surface
     chains.clear();
-    double best = -kInf;
     for (size_t i = i0; i <= i1; ++i) {
       double lo = std::max(xh, T.x0(i)), hi = std::min(xt, T.x1(i));
       double top = std::max(T.line(i, lo), T.line(i, hi));
       if (i == i0 || !T.joined(i)) chains.push_back(Chain{lo, hi, top, i, i});
       Chain& c = chains.back();
       c.hi = hi; c.top = std::max(c.top, top); c.last = i;
-      best = std::max(best, c.top);
     }
-    // the highest surfaces carry the sole; the carrying line is the one under the ankle,
-    // or the nearest piece of a carrying surface
+    // the highest surfaces within reach carry the sole (the ankle's own always counts); the
+    // carrying line is the one under the ankle, or the nearest piece of a carrying surface
+    double best = -kInf, ceiling = y + reach();
+    for (const Chain& c : chains)
+      if ((ia >= c.first && ia <= c.last) || c.top <= ceiling) best = std::max(best, c.top);
     double lo = kInf, hi = -kInf, gap = kInf;
     size_t carrier = ia;
     bool under = false;
     for (const Chain& c : chains) {
-      if (c.top < best - 1e-9) continue;
+      bool own = ia >= c.first && ia <= c.last;
+      if (c.top < best - 1e-9 || (!own && c.top > ceiling)) continue;
       lo = std::min(lo, c.lo); hi = std::max(hi, c.hi);
-      if (ia >= c.first && ia <= c.last) { carrier = ia; under = true; continue; }
+      if (own) { carrier = ia; under = true; continue; }
       double d = c.hi <= x ? x - c.hi : c.lo - x;
       if (!under && d < gap) { gap = d; carrier = c.hi <= x ? c.last : c.first; }
     }
@@ -225,13 +230,13 @@ struct PhRun {
     double nx = -slope / norm, ny = 1.0 / norm;
     return Frame{nx, ny, ny, -nx};
   }
-  Frame frame_at(double x) const { return frame_of(support(x).slope); }
+  Frame frame_at(double x, double y) const { return frame_of(support(x, y).slope); }
   double penetration(double x, double y) const {
-    Support sp = support(x);
+    Support sp = support(x, y);
     return (sp.h - y) * frame_of(sp.slope).ny;
   }
   double psi(double x, double y, double ux, double uy) const {
-    Support sp = support(x);
+    Support sp = support(x, y);
     Frame f = frame_of(sp.slope);
     double d = (sp.h - y) * f.ny;
     double d_dot = -(f.nx * ux + f.ny * uy);
@@ -240,7 +245,7 @@ struct PhRun {
   Contact force(double x, double y, double ux, double uy, double ax, double ay) const {
     if (mode == PIVOT) return pivot_force(x, y, ux, uy);
     Contact c;
-    Support sp = support(x);
+    Support sp = support(x, y);
     Frame f = frame_of(sp.slope);
     c.frame = f;
     double d = (sp.h - y) * f.ny;
@@ -312,7 +317,7 @@ struct PhRun {
   void maybe_pivot(double tau) {
     if (mode != LOADED || !has_contact) return;
     double n = contact.normal;
-    Support sp = support(foot[0]);
+    Support sp = support(foot[0], foot[1]);
     double turn = 0.0, arm = 0.0;
     if (tau > sp.ahead * n + 1e-9) { turn = -1.0; arm = sp.ahead; }
     else if (tau < -sp.behind * n - 1e-9) { turn = 1.0; arm = -sp.behind; }
@@ -385,7 +390,7 @@ struct PhRun {
     return L;
   }
   void dragged_anchor(double x, double y, double& ax, double& ay, double normal) const {
-    Frame f = frame_at(x);
+    Frame f = frame_at(x, y);
     double s = f.tx * (x - ax) + f.ty * (y - ay);
     double s_cap = cfg.mu * std::max(normal, 0.0) / cfg.kt;
     if (std::fabs(s) <= s_cap) return;
@@ -824,7 +829,7 @@ struct PhRun {
     mode = LOADED;
     if (ev == EVENT_RELOAD) return;
     double depth = penetration(foot[0], foot[1]);
-    double jump = std::fabs(support(foot[0]).h - support(step_start_x).h);
+    double jump = std::fabs(support(foot[0], foot[1]).h - support(step_start_x, foot[1]).h);
     if (!explicit_euler() && depth > cfg.riser_depth && jump > 0.0) {
       failure = FAILURE_RISER; failure_value[0] = foot[0]; failure_value[1] = depth;
     }
@@ -1243,9 +1248,12 @@ PH_API void ph_ground_linearize(void* run, const double* foot, const double* vel
   std::memcpy(out, values, sizeof values);
 }
 
-// The ground under the sole with the ankle at x (out: h, slope, behind, ahead).
-PH_API void ph_ground_support(void* run, double x, double* out) {
-  Support s = static_cast<PhRun*>(run)->support(x);
+// The ground under the sole with the ankle at (x, y) in flight (stance: 1) (out: h, slope,
+// behind, ahead).
+PH_API void ph_ground_support(void* run, double x, double y, int stance, double* out) {
+  PhRun* r = static_cast<PhRun*>(run);
+  r->mode = stance ? LOADED : FLIGHT;
+  Support s = r->support(x, y);
   double values[4] = {s.h, s.slope, s.behind, s.ahead};
   std::memcpy(out, values, sizeof values);
 }

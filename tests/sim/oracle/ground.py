@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from pinhop.sim.ground import GroundParameters
-from pinhop.sim.terrain import FlatTerrain, SoleSupport, Terrain, sole_support
+from pinhop.sim.terrain import SOLE_REACH, FlatTerrain, SoleSupport, Terrain, sole_support
 
 #: The Table I robot's foot: toe l_F1, heel l_F2 [m].
 TABLE_I_FOOT = (0.15, 0.05)
@@ -92,28 +92,30 @@ class GroundModel:
         self.parameters = parameters
         self.terrain: Terrain = terrain if terrain is not None else FlatTerrain()
         self.toe, self.heel = foot
+        self.stance = False  # the simulator's mode: which surfaces reach the sole
 
-    def support(self, x: float) -> SoleSupport:
-        """The ground under the sole with the ankle at ``x``."""
-        return sole_support(self.terrain, x, self.toe, self.heel)
+    def support(self, x: float, y: float) -> SoleSupport:
+        """The ground under the sole with the ankle at ``(x, y)``."""
+        reach = SOLE_REACH if self.stance else 0.0
+        return sole_support(self.terrain, x, self.toe, self.heel, y, reach)
 
-    def _line(self, x: float) -> tuple[float, tuple[float, float, float, float]]:
-        """Height of the carrying line at ``x`` and its frame."""
-        support = self.support(x)
+    def _line(self, foot: np.ndarray) -> tuple[float, tuple[float, float, float, float]]:
+        """Height of the carrying line at the foot's x and its frame."""
+        support = self.support(float(foot[0]), float(foot[1]))
         return support.height, line_frame(support.slope)
 
     def clearance(self, foot: np.ndarray) -> float:
         """Height of the foot above the carrying line, ``y_F - h(x_F)`` [m]."""
-        return float(foot[1]) - self._line(float(foot[0]))[0]
+        return float(foot[1]) - self._line(foot)[0]
 
     def penetration(self, foot: np.ndarray) -> float:
         """Distance d of the foot below the carrying surface line [m] (> 0 when penetrating)."""
-        h, (_, ny, _, _) = self._line(float(foot[0]))
+        h, (_, ny, _, _) = self._line(foot)
         return (h - float(foot[1])) * ny
 
     def normal_trial(self, foot: np.ndarray, velocity: np.ndarray) -> float:
         """``k d + c d_dot`` [N] before the unilateral clip (negative: no force)."""
-        h, (nx, ny, _, _) = self._line(float(foot[0]))
+        h, (nx, ny, _, _) = self._line(foot)
         d = (h - float(foot[1])) * ny
         d_dot = -(nx * float(velocity[0]) + ny * float(velocity[1]))
         p = self.parameters
@@ -126,7 +128,7 @@ class GroundModel:
         (``d > 0`` and ``k d + c d_dot > 0``): touch-down is psi rising through 0 (at d = 0
         for a foot coming from above), take-off psi falling through 0.
         """
-        h, (nx, ny, _, _) = self._line(float(foot[0]))
+        h, (nx, ny, _, _) = self._line(foot)
         d = (h - float(foot[1])) * ny
         d_dot = -(nx * float(velocity[0]) + ny * float(velocity[1]))
         p = self.parameters
@@ -142,7 +144,7 @@ class GroundModel:
         """
         p = self.parameters
         x, y = foot.tolist()
-        h, frame = self._line(x)
+        h, frame = self._line(foot)
         nx, ny, tx, ty = frame
         d = (h - y) * ny
         ux, uy = velocity.tolist()
@@ -204,7 +206,7 @@ class GroundModel:
             The new anchor; the old one when the spring is within its cap.
         """
         p = self.parameters
-        _, (_, _, tx, ty) = self._line(float(foot[0]))
+        _, (_, _, tx, ty) = self._line(foot)
         s = tx * (float(foot[0]) - float(anchor[0])) + ty * (float(foot[1]) - float(anchor[1]))
         s_cap = p.friction * max(normal, 0.0) / p.tangential_stiffness
         if abs(s) <= s_cap:

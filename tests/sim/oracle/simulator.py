@@ -161,6 +161,16 @@ class _Run:
         self.push_data = self.model.createData()
 
     @property
+    def mode(self) -> int:
+        """FLIGHT, LOADED, UNLOADED or PIVOT (the ground's reach follows it)."""
+        return self._mode
+
+    @mode.setter
+    def mode(self, value: int) -> None:
+        self._mode = value
+        self.ground.stance = value != FLIGHT
+
+    @property
     def stance(self) -> bool:
         """True between a touch-down and the next take-off."""
         return self.mode != FLIGHT
@@ -475,7 +485,7 @@ class _Run:
         if self.mode == PIVOT and self.pivot is not None:
             self.pivot.tau = tau
         elif self.mode == LOADED and self.contact is not None:
-            support = self.ground.support(float(self.foot[0]))
+            support = self.ground.support(float(self.foot[0]), float(self.foot[1]))
             pivot = Pivot.about(self.foot, support, tau, self.contact.normal)
             if pivot is None:
                 return
@@ -509,7 +519,8 @@ class _Run:
             return
         depth = self.ground.penetration(foot)
         support = self.ground.support
-        jump = abs(support(float(foot[0])).height - support(float(self._step_start_x)).height)
+        x, y = float(foot[0]), float(foot[1])
+        jump = abs(support(x, y).height - support(float(self._step_start_x), y).height)
         if self.integrator.locates_events and depth > _RISER_DEPTH and jump > 0.0:
             self.failure = self._failure("FAILURE_RISER", float(foot[0]), depth)
         self.slip = 0.0
