@@ -187,8 +187,8 @@ def failure_report(
         reason = (f"ankle torque {a:+.3f} N m at R_y = {b:.2f} N: {where}, outside the foot "
                   f"[-{params.heel_length:.3f}, {params.toe_length:.3f}] m")
     elif code == ENUMS["FAILURE_ROLLED"]:
-        reason = (f"tipped: the foot rotated {math.degrees(a):+.1f} deg about the support's "
-                  f"edge at x = {b:.4f} m, y = {float(values[2]):.4f} m")
+        reason = (f"the foot rotated {math.degrees(a):+.1f} deg about the end of its support "
+                  f"at x = {b:.4f} m, y = {float(values[2]):.4f} m (an edge, the toe or the heel)")
     elif code == ENUMS["FAILURE_SLIPPED"]:
         reason = (f"foot slid {1e3 * a:.2f} mm in this stance (limit "
                   f"{1e3 * (crit.max_slip or 0.0):.2f} mm)")

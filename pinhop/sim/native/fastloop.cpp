@@ -337,10 +337,13 @@ struct PhRun {
     return wrap_angle(std::atan2(p[1] - pivot[1], p[0] - pivot[0]) - pivot_angle);
   }
   // PIVOT's events: back flat (turned back past the switch), lift-off (the strut longer
-  // than at rest by the lift-off clearance)
+  // than at rest by the lift-off clearance, the ankle above the surface at P: a foot hanging
+  // over an edge stays on it, turning, until it has tipped)
   double pivot_event(int kind, const double* p) const {
     if (kind == EVENT_FLAT) return -pivot_turn * pivot_rotation(p);
-    return std::hypot(p[0] - pivot[0], p[1] - pivot[1]) - pivot_length - cfg.lift_off;
+    double rx = p[0] - pivot[0], ry = p[1] - pivot[1];
+    double above = rx * pivot_normal[0] + ry * pivot_normal[1];
+    return std::min(std::hypot(rx, ry) - pivot_length - cfg.lift_off, above);
   }
   void pivot_in(const PhState* st) {
     pivot[0] = st->pivot[0]; pivot[1] = st->pivot[1];

@@ -68,11 +68,13 @@ class Pivot:
         return wrap_angle(math.atan2(float(foot[1]) - py, float(foot[0]) - px) - self.angle)
 
     def event(self, kind: str, foot: np.ndarray, lift_off: float) -> float:
-        """PIVOT's events: "flat" (turned back past the switch), "take-off" (lift-off)."""
+        """PIVOT's events: "flat" (turned back past the switch), "take-off" (lift-off: the
+        strut longer than at rest by the clearance, the ankle above the surface at P)."""
         if kind == "flat":
             return -self.turn * self.rotation(foot)
-        px, py = self.point.tolist()
-        return math.hypot(float(foot[0]) - px, float(foot[1]) - py) - self.length - lift_off
+        rx, ry = float(foot[0]) - float(self.point[0]), float(foot[1]) - float(self.point[1])
+        above = rx * self.normal[0] + ry * self.normal[1]
+        return min(math.hypot(rx, ry) - self.length - lift_off, above)
 
 
 @dataclass(frozen=True, slots=True)
