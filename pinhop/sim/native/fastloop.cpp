@@ -1001,6 +1001,7 @@ struct PhRun {
     anchor[0] = q[0]; anchor[1] = q[1];
     slip = 0.0; last_zmp = NAN; steps = 0; command_time = t; due_at = t;
     foot_state(q, v, foot, vel);
+    mode = LOADED;  // a foot that starts in the ground stands (the sole's stance reach)
     Contact c = force(foot[0], foot[1], vel[0], vel[1], anchor[0], anchor[1]);
     double depth = c.penetration, trial = c.normal_trial;
     if (depth < 0.0 || (depth == 0.0 && trial < 0.0)) mode = FLIGHT;

@@ -146,6 +146,7 @@ class _Run:
         self.anchor = np.array(q[:2], dtype=float)
         foot, velocity = foot_state(q, v)
         self.foot, self.velocity = foot, velocity
+        self.mode = LOADED  # a foot that starts in the ground stands (the stance reach)
         contact = self.ground.force(foot, velocity, self.anchor)
         depth, trial = contact.penetration, contact.normal_trial
         if depth < 0.0 or (depth == 0.0 and trial < 0.0):
