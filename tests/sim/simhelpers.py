@@ -64,12 +64,14 @@ def tilted_robot(tilt_g: float) -> Robot:
 
 def riser_approach(robot: Robot) -> tuple[np.ndarray, np.ndarray, StepTerrain]:
     """``(q0, v0, terrain)``: standing 5 cm up, moving forward at 0.6 m/s, so that the foot
-    meets the riser of a 2 cm step at x = 0.05 m below its top."""
+    meets the riser of a 1.8 cm step at x = 0.21 m below its top: the toe (0.15 m ahead of
+    the ankle) passes the edge 1 mm above the lower level and the foot lands with it 6 mm
+    into the step."""
     q0 = standing_configuration(robot, height=0.05)
     v0 = np.zeros(5)
     c, s = q0[2], q0[3]
     v0[:2] = np.array([[c, s], [-s, c]]) @ np.array([0.6, 0.0])
-    return q0, v0, StepTerrain(edges=[0.05], heights=[0.0, 0.02])
+    return q0, v0, StepTerrain(edges=[0.21], heights=[0.0, 0.018])
 
 
 def unlimited_drives(robot: Robot) -> Robot:

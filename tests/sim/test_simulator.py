@@ -135,7 +135,7 @@ def test_an_ankle_torque_beyond_the_foot_tips_it(robot):
 
 
 def test_landing_against_a_riser_is_a_failure(robot):
-    # moving forward, the foot meets the riser of a 2 cm step at x = 0.05 m below its top
+    # moving forward, the toe meets the riser of a 1.8 cm step at x = 0.21 m below its top
     q0, v0, terrain = riser_approach(robot)
     result = Simulator(robot, terrain=terrain).run(posture_controller(robot, q0), q0, v0, 0.5)
     assert result.failure is not None and result.failure.kind == "riser", result.failure

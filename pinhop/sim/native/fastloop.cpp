@@ -829,10 +829,12 @@ struct PhRun {
       return;
     }
     anchor[0] = foot[0]; anchor[1] = foot[1];  // the stick point: where the foot meets it
+    if (ev == EVENT_RELOAD) { mode = LOADED; return; }
+    // the ground before (in flight) and after the touch-down (stance: the sole's reach)
+    double before = support(step_start_x, foot[1]).h;
     mode = LOADED;
-    if (ev == EVENT_RELOAD) return;
     double depth = penetration(foot[0], foot[1]);
-    double jump = std::fabs(support(foot[0], foot[1]).h - support(step_start_x, foot[1]).h);
+    double jump = std::fabs(support(foot[0], foot[1]).h - before);
     if (!explicit_euler() && depth > cfg.riser_depth && jump > 0.0) {
       failure = FAILURE_RISER; failure_value[0] = foot[0]; failure_value[1] = depth;
     }

@@ -515,13 +515,16 @@ class _Run:
             return
         # Touch-down or reload: the stick point is where the foot meets the loaded ground.
         self.anchor = foot
-        self.mode = LOADED
         if event == "reload":
+            self.mode = LOADED
             return
-        depth = self.ground.penetration(foot)
+        # the ground before (in flight) and after the touch-down (stance: the sole's reach)
         support = self.ground.support
         x, y = float(foot[0]), float(foot[1])
-        jump = abs(support(x, y).height - support(float(self._step_start_x), y).height)
+        before = support(float(self._step_start_x), y).height
+        self.mode = LOADED
+        depth = self.ground.penetration(foot)
+        jump = abs(support(x, y).height - before)
         if self.integrator.locates_events and depth > _RISER_DEPTH and jump > 0.0:
             self.failure = self._failure("FAILURE_RISER", float(foot[0]), depth)
         self.slip = 0.0
