@@ -72,6 +72,7 @@ class _Search:
         back: Per node and speed, the (node, speed) it was reached from.
         hops: Per node, the hops of the latest path that improved it.
         reason: Why each node searched from could not go on (the last refusal).
+        keys: The abscissae rounded to 1 um (how banned hops are named).
     """
 
     nodes: list[Node]
@@ -80,6 +81,7 @@ class _Search:
     back: list[dict[float, tuple[int, float]]]
     hops: np.ndarray
     reason: dict[int, tuple[str, str]]
+    keys: list[float]
 
     @classmethod
     def start(cls, nodes: list[Node], velocities: tuple[float, ...]) -> _Search:
@@ -93,6 +95,7 @@ class _Search:
             back=[{} for _ in nodes],
             hops=np.zeros(len(nodes), dtype=int),
             reason={},
+            keys=[round(c[0], 6) for c in nodes],
         )
 
 
@@ -121,19 +124,27 @@ def _nodes(
 
 def _land(
     search: _Search, i: int, j: int, speeds: list[float], step_cost: float, velocity: float,
-    dv: float,
+    dv: float, arrivals: dict[float, tuple[float, float | None]],
 ) -> tuple[bool, bool]:
     """Relax the hop from node ``i`` to ``j`` at each of its ``speeds``.
+
+    ``arrivals`` caches, per speed, the cheapest way ``i`` was reached at a speed within
+    ``dv`` of it (node ``i``'s costs do not change while its hops are relaxed: they land
+    further on).
 
     Returns:
         (some speed can follow a speed ``i`` was reached at, the cost of ``j`` improved).
     """
     reached = improved = False
     for nu in speeds:
-        best, arg = math.inf, None
-        for prev, c in search.cost[i].items():
-            if abs(nu - prev) <= dv and c < best:
-                best, arg = c, prev
+        found = arrivals.get(nu)
+        if found is None:
+            best, arg = math.inf, None
+            for prev, c in search.cost[i].items():
+                if abs(nu - prev) <= dv and c < best:
+                    best, arg = c, prev
+            found = arrivals[nu] = (best, arg)
+        best, arg = found
         if arg is None:
             continue
         reached = True
@@ -163,9 +174,11 @@ def _hops_from(
     j_lo = int(np.searchsorted(xs, xi + lo - 1e-9))
     j_hi = int(np.searchsorted(xs, xi + hi + 1e-9))
     why = ("step_length", f"no foothold {lo:.2f}-{hi:.2f} m ahead of x = {xi:.3f} m")
+    arrivals: dict[float, tuple[float, float | None]] = {}
+    key = search.keys[i]
     for j in range(j_lo, j_hi):
         xj = nodes[j][0]
-        if banned and (round(xi, 6), round(xj, 6)) in banned:
+        if banned and (key, search.keys[j]) in banned:
             continue
         edge = memo.get((i, j)) if memo is not None else None
         if edge is None:
@@ -176,7 +189,7 @@ def _hops_from(
         if step_cost is None:
             why = text
             continue
-        reached, improved = _land(search, i, j, speeds, step_cost, velocity, dv)
+        reached, improved = _land(search, i, j, speeds, step_cost, velocity, dv, arrivals)
         if improved:
             search.hops[j] = search.hops[i] + 1
         if not reached:

@@ -3,13 +3,19 @@
 This is deliberately not the planner's ground (rigid, inelastic impact, no slip): the paper
 tests its algorithm on a parallel spring-damper ground (section 4), and so does pinhop.
 
-Contact is a point contact at the ankle F (the massless foot transmits the ankle torque;
-see :mod:`pinhop.sim.simulator` for the ZMP). With ``n, t`` the terrain's unit normal and
-tangent at the foot (:func:`pinhop.sim.terrain.surface_frame`), ``p, u`` the foot's position
-and velocity:
+The force acts at the ankle F; the massless foot's sole (heel ``l_F2`` behind F, toe
+``l_F1`` ahead) meets the ground where it really is (docs/foot_contact.md): the surface
+that carries the sole (:func:`pinhop.sim.terrain.sole_support`: over a gap the stone under
+the heel or toe, at a step edge the higher step) gives the line ``h_c`` the penetration is
+measured from and the window ``[-N behind, N ahead]`` of ankle torques the ground holds. A
+torque outside it turns the foot about the support's end P (PIVOT mode: a strut from P to
+F, ``F = f_a e - (tau / L) e_perp`` with ``f_a = max(0, k (L0 - L) - c L_dot)``), and a
+foot turned more than :data:`TIP_LIMIT` has tipped. With ``n, t`` the carrying line's unit
+normal and tangent, ``p, u`` the foot's position and velocity, the flat foot's force is:
 
-* **Normal**: penetration ``d = (h(x_F) - y_F) n_y`` (the distance below the local surface
-  line), Kelvin-Voigt force ``f_n = max(0, k d + c d_dot)`` for ``d > 0`` and 0 otherwise. The
+* **Normal**: penetration ``d = (h_c(x_F) - y_F) n_y`` (the distance below the carrying
+  surface line; with the whole sole on one surface, the terrain under the ankle),
+  Kelvin-Voigt force ``f_n = max(0, k d + c d_dot)`` for ``d > 0`` and 0 otherwise. The
   ``max`` makes it unilateral: the ground pushes, never pulls, so the foot leaves when the
   force reaches zero (before the spring is fully unloaded, as damping would otherwise pull).
 * **Tangential**: elasto-plastic stick. A tangential spring-damper anchored at the stick

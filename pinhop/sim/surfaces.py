@@ -9,11 +9,12 @@ first surface and after the last is a gap too.
 
 The terrain describes itself as a piecewise-linear
 :class:`~pinhop.sim.terrain.TerrainProfile`, so the compiled step evaluates it in C++
-(flat pieces, slopes, the gap floors). The simulated contact is at the ankle F; whether the
-foot really stands is :meth:`SurfaceTerrain.support`: the part of the foot (heel ``l_F2``
-behind F, toe ``l_F1`` ahead) over the surface F is on. A foot half over a gap stands only
-on that part, so its ZMP must stay there (pinhop.experiments.course checks it along every
-stance and calls a ZMP beyond the stone's edge a tip).
+(flat pieces, slopes, the gap floors). The simulated sole meets the ground where it is
+(:func:`pinhop.sim.terrain.sole_support`, docs/foot_contact.md): a foot half over a gap is
+carried by its stone up to the edge and, when its ankle torque leaves what that part holds,
+turns about the edge and tips in the simulation. :meth:`SurfaceTerrain.support` is the part
+of the foot (heel ``l_F2`` behind F, toe ``l_F1`` ahead) over the surface F is on, which
+pinhop.experiments.course checks the ZMP against along every stance.
 """
 
 from __future__ import annotations

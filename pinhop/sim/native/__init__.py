@@ -420,6 +420,8 @@ class NativeRun:
         """A pivoting foot's force (12, as ground_force) and linearisation (10).
 
         Args:
+            foot: Ankle position [m].
+            velocity: Ankle velocity [m/s].
             pivot: (P_x, P_y, rest length, ankle torque, n_x, n_y).
         """
         out = np.zeros(22)

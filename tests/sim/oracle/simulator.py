@@ -39,7 +39,6 @@ from pinhop.sim.setup import RISER_DEPTH as _RISER_DEPTH
 from pinhop.sim.stop import StopCondition, verdict
 
 from .ground import GroundModel
-from .pivot import Pivot, pivot_force, pivot_linearize
 from .integrator import (
     ActuatorLaw,
     FlightInvariants,
@@ -48,6 +47,7 @@ from .integrator import (
     SemiImplicitEulerIntegrator,
     locate_root,
 )
+from .pivot import Pivot, pivot_force, pivot_linearize
 
 _NO_FORCE = np.zeros(2)
 _NO_FORCE.flags.writeable = False
