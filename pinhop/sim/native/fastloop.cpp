@@ -1318,7 +1318,7 @@ PH_API int ph_locate(void* run, PhState* state, const double* law, double step, 
   PhRun* r = static_cast<PhRun*>(run);
   r->load_state(state);
   Law l; law_from(law, l);
-  bool loaded = r->mode == LOADED;
+  bool loaded = r->mode == LOADED || r->mode == PIVOT;
   Linearization L;
   if (loaded) L = r->linearize(r->contact, 0.0);
   r->prepare(r->q, r->v, l, loaded ? &L : nullptr);

@@ -16,14 +16,18 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
 from pinhop.control.interface import wrap_angle
 from pinhop.sim.ground import GroundParameters
+from pinhop.sim.native.layout import ENUMS
 from pinhop.sim.terrain import SoleSupport
 
-from .ground import ContactLinearization, line_frame
+from .ground import ContactLinearization, GroundModel, line_frame
+
+LOADED, PIVOT = ENUMS["LOADED"], ENUMS["PIVOT"]
 
 
 @dataclass(slots=True)
@@ -153,3 +157,42 @@ def pivot_linearize(p: GroundParameters, contact: PivotContact) -> ContactLinear
                            for j in range(2)] for i in range(2)])
     damping = np.array([[c * e[i] * e[j] for j in range(2)] for i in range(2)])
     return ContactLinearization(np.array(contact.force), stiffness, damping)
+
+
+class PivotingRun:
+    """The run loop's pivoting-foot hooks (fastloop.cpp's pivot_hook), mixed into
+    oracle.simulator._Run (which holds mode, ground, contact, foot, velocity, anchor)."""
+
+    mode: int
+    ground: GroundModel
+    contact: Any
+    foot: np.ndarray
+    velocity: np.ndarray
+    anchor: np.ndarray
+    pivot: Pivot | None
+
+    def _force(self, foot: np.ndarray, velocity: np.ndarray) -> Any:
+        """The ground force in the current mode (flat: the stick anchor; PIVOT: the strut)."""
+        if self.mode == PIVOT and self.pivot is not None:
+            return pivot_force(self.ground.parameters, self.pivot, foot, velocity)
+        return self.ground.force(foot, velocity, self.anchor)
+
+    def _linearize(self, contact: Any) -> ContactLinearization:
+        if self.mode == PIVOT:
+            return pivot_linearize(self.ground.parameters, contact)
+        return self.ground.linearize(contact)
+
+    def _pivot_hook(self, tau: float) -> None:
+        """At a step's start: enter PIVOT when the ankle torque leaves the support's window,
+        or take the step's ankle torque in it."""
+        if self.mode == PIVOT and self.pivot is not None:
+            self.pivot.tau = tau
+        elif self.mode == LOADED and self.contact is not None:
+            support = self.ground.support(float(self.foot[0]), float(self.foot[1]))
+            pivot = Pivot.about(self.foot, support, tau, self.contact.normal)
+            if pivot is None:
+                return
+            self.pivot, self.mode = pivot, PIVOT
+        else:
+            return
+        self.contact = self._force(self.foot, self.velocity)

@@ -47,7 +47,7 @@ from .integrator import (
     SemiImplicitEulerIntegrator,
     locate_root,
 )
-from .pivot import Pivot, pivot_force, pivot_linearize
+from .pivot import Pivot, PivotingRun
 
 _NO_FORCE = np.zeros(2)
 _NO_FORCE.flags.writeable = False
@@ -108,7 +108,7 @@ class OracleBackend:
         return run.execute(t_end, stop)
 
 
-class _Run:
+class _Run(PivotingRun):
     """The mutable state of one :meth:`Simulator.run` (kept out of the Simulator)."""
 
     def __init__(
@@ -466,34 +466,6 @@ class _Run:
         if self.mode != FLIGHT:
             self.contact = end if end is not None else self._force(foot1, velocity1)
         return step, event
-
-    # -- the pivoting foot (oracle.pivot; fastloop.cpp's pivot_hook) ---------------------
-
-    def _force(self, foot: np.ndarray, velocity: np.ndarray) -> Any:
-        """The ground force in the current mode (flat: the stick anchor; PIVOT: the strut)."""
-        if self.mode == PIVOT and self.pivot is not None:
-            return pivot_force(self.ground.parameters, self.pivot, foot, velocity)
-        return self.ground.force(foot, velocity, self.anchor)
-
-    def _linearize(self, contact: Any) -> Any:
-        if self.mode == PIVOT:
-            return pivot_linearize(self.ground.parameters, contact)
-        return self.ground.linearize(contact)
-
-    def _pivot_hook(self, tau: float) -> None:
-        """At a step's start: enter PIVOT when the ankle torque leaves the support's window,
-        or take the step's ankle torque in it."""
-        if self.mode == PIVOT and self.pivot is not None:
-            self.pivot.tau = tau
-        elif self.mode == LOADED and self.contact is not None:
-            support = self.ground.support(float(self.foot[0]), float(self.foot[1]))
-            pivot = Pivot.about(self.foot, support, tau, self.contact.normal)
-            if pivot is None:
-                return
-            self.pivot, self.mode = pivot, PIVOT
-        else:
-            return
-        self.contact = self._force(self.foot, self.velocity)
 
     def change_mode(self, event: str) -> None:
         """Apply a mode change; touch-down and take-off are recorded as events."""
