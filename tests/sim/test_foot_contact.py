@@ -18,7 +18,7 @@ from oracle.simulator import OracleBackend
 from simhelpers import posture_controller, standing_configuration
 
 from pinhop.sim.ground import TIP_LIMIT
-from pinhop.sim.simulator import Simulator
+from pinhop.sim.simulator import FailureCriteria, Simulator
 from pinhop.sim.surfaces import Surface, SurfaceTerrain
 from pinhop.sim.terrain import sole_support
 
@@ -28,10 +28,10 @@ pytestmark = pytest.mark.usefixtures("native_or_skip")
 EDGE = SurfaceTerrain([Surface(0.0, 0.5, 0.0, 0.0, "stone")])
 
 
-def _stand(robot, terrain, x, height=0.0, duration=1.0, backend="compiled"):
+def _stand(robot, terrain, x, height=0.0, duration=1.0, backend="compiled", **options):
     q0 = standing_configuration(robot, cog_ahead=0.0, height=height)
     q0[0] = x
-    sim = Simulator(robot, terrain=terrain, backend=backend, progress=False)
+    sim = Simulator(robot, terrain=terrain, backend=backend, progress=False, **options)
     return sim.run(posture_controller(robot, q0), q0, np.zeros(5), duration)
 
 
@@ -62,6 +62,13 @@ def test_the_tipping_run_agrees_with_the_oracle(robot):
     np.testing.assert_allclose(a.log.q, b.log.q, rtol=0, atol=1e-9)
     np.testing.assert_allclose(a.log.v, b.log.v, rtol=0, atol=1e-7)
     np.testing.assert_allclose(a.log.grf, b.log.grf, rtol=0, atol=1e-5)
+    # the edge, pushed along the strut with little load across it, slips: P is dragged
+    # (the stance's slip), alike on both
+    strict = FailureCriteria(max_slip=5e-6)
+    a = _stand(robot, EDGE, -0.02, duration=0.12, backend=OracleBackend(), failure=strict)
+    b = _stand(robot, EDGE, -0.02, duration=0.12, failure=strict)
+    assert b.failure is not None and b.failure.kind == "slipped", b.failure
+    assert a.failure.reason == b.failure.reason and a.failure.time == b.failure.time
 
 
 def test_a_foot_on_a_step_edge_is_carried_by_the_higher_surface(robot):

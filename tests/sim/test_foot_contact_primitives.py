@@ -14,10 +14,11 @@ import math
 import numpy as np
 import pytest
 from oracle.ground import GroundModel
-from oracle.pivot import Pivot, pivot_force, pivot_linearize
+from oracle.pivot import Pivot, dragged_pivot, pivot_force, pivot_linearize
 
 from pinhop.sim import native
 from pinhop.sim.backends.compiled import CompiledBackend
+from pinhop.sim.ground import GroundParameters
 from pinhop.sim.simulator import Simulator
 from pinhop.sim.surfaces import Surface, SurfaceTerrain
 from pinhop.sim.terrain import SOLE_REACH, sole_support
@@ -126,3 +127,38 @@ def test_the_flat_ground_force_is_measured_from_the_carrying_surface(robot):
     assert c.normal == pytest.approx(1e6 * 1e-4, rel=1e-9)
     # the gap's floor would have given none
     assert TERRAIN.height(0.02) < -0.4
+
+
+def test_a_pivot_outside_the_friction_cone_is_dragged_back_onto_it(robot):
+    params = GroundParameters(friction=0.3).for_mass(robot.params.total_mass)
+    rng = np.random.default_rng(10)
+    dragged = held = close = edge = 0
+    for _ in range(400):
+        foot, velocity, pivot = _random_pivot(rng)
+        velocity *= 0.05  # a foot turning slowly (its strut's damping moves with P too)
+        c = pivot_force(params, pivot, foot, velocity)
+        moved = dragged_pivot(params, pivot, c)
+        inside = c.normal > 0.0 and abs(c.tangential) <= 0.3 * c.normal
+        if moved is None:
+            held += inside
+            continue
+        assert not inside
+        dragged += 1
+        point, d = moved
+        nx, ny = pivot.normal
+        # along the surface line through P, by d
+        np.testing.assert_allclose(point - pivot.point, [d * ny, -d * nx], rtol=0, atol=1e-15)
+        after = pivot_force(params, Pivot(point, pivot.normal, pivot.length, pivot.angle,
+                                          pivot.turn, pivot.tau), foot, velocity)
+        # the strut sheds axial force: the force comes back onto the cone's edge (to first
+        # order: e, L and the strut's damping move with P), or, where the cross force -tau/L
+        # alone leaves the cone, the axial force is shed entirely
+        before = abs(c.tangential) - 0.3 * c.normal
+        excess = abs(after.tangential) - 0.3 * after.normal
+        assert after.normal_trial < c.normal_trial
+        shed = after.normal_trial < 0.05 * c.normal_trial
+        assert excess < 0.5 * before or shed, (excess, before)
+        if not shed:
+            edge += 1
+            close += abs(excess) < 0.01 * np.hypot(*after.force)
+    assert dragged > 20 and held > 20 and edge > 10 and close >= 0.9 * edge, (edge, close)

@@ -332,6 +332,31 @@ struct PhRun {
     mode = PIVOT;
     contact = pivot_force(foot[0], foot[1], vel[0], vel[1]);
   }
+  // After a pivoting step: P held by friction, or dragged along the surface when the force
+  // at P leaves the cone |F.t| <= mu F.n: to where the strut's axial force puts it back on
+  // the cone's edge, f_a* = f_p (s mu e_perp.n - e_perp.t) / (e.t - s mu e.n) (s: the side),
+  // the strut k (L0 - L') = k (L0 - L) - (f_a - f_a*). Returns true when P moved (the
+  // distance added to the stance's slip).
+  bool pivot_drag(const double* p, const double* u) {
+    Contact c = pivot_force(p[0], p[1], u[0], u[1]);
+    double mu = cfg.mu, nx = pivot_normal[0], ny = pivot_normal[1], tx = ny, ty = -nx;
+    if (!(c.normal > 0.0) || std::fabs(c.tangential) <= mu * c.normal || !c.pushing)
+      return false;
+    double side = c.tangential > 0.0 ? 1.0 : -1.0;
+    double qx = -c.ey, qy = c.ex, f_p = -c.tau / c.length;
+    double et = c.ex * tx + c.ey * ty, en = c.ex * nx + c.ey * ny;
+    double den = et - side * mu * en;
+    if (std::fabs(den) < 1e-12 || std::fabs(et) < 1e-12) return false;
+    double target = f_p * (side * mu * (qx * nx + qy * ny) - (qx * tx + qy * ty)) / den;
+    double shed = c.normal_trial - std::max(target, 0.0);
+    if (!(shed > 0.0)) return false;
+    // |A - P - d t| = L + shed / k, the root nearer to P
+    double rt = c.length * et, grown = c.length + shed / cfg.k;
+    double d = rt - std::copysign(std::sqrt(rt * rt + grown * grown - c.length * c.length), rt);
+    pivot[0] += d * tx; pivot[1] += d * ty;
+    slip += std::fabs(d);
+    return true;
+  }
   // the foot's rotation about P since the switch [rad]
   double pivot_rotation(const double* p) const {
     return wrap_angle(std::atan2(p[1] - pivot[1], p[0] - pivot[0]) - pivot_angle);
@@ -873,6 +898,7 @@ struct PhRun {
     if (loaded && ne == 0) {
       end = force(p1[0], p1[1], u1[0], u1[1], anchor[0], anchor[1]);
       have_end = true;
+      if (mode == PIVOT && pivot_drag(p1, u1)) end = pivot_force(p1[0], p1[1], u1[0], u1[1]);
       if (end.sliding) {
         // stick failed over this step: redo it sliding, the friction at its cap
         double sign = std::copysign(1.0, end.tangential_trial);

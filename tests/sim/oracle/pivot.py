@@ -9,7 +9,8 @@ P: a strut from P to the ankle A. With ``r = A - P``, ``L = |r|``, ``e = r / L``
 
 (the axial force a stiff compliant strut of rest length L0 = |A - P| at the switch, the
 cross force the one the ankle torque needs on the massless foot), and the ankle torque acts
-on the leg unclipped. P holds by friction (no slip is modelled at P).
+on the leg unclipped. P holds by friction, or is dragged along the surface back onto the
+friction cone's edge after a step (:func:`dragged_pivot`).
 """
 
 from __future__ import annotations
@@ -159,6 +160,40 @@ def pivot_linearize(p: GroundParameters, contact: PivotContact) -> ContactLinear
     return ContactLinearization(np.array(contact.force), stiffness, damping)
 
 
+def dragged_pivot(p: GroundParameters, pivot: Pivot, contact: PivotContact
+                  ) -> tuple[np.ndarray, float] | None:
+    """P after a pivoting step: held by friction (None), or (P', d) dragged along the surface when
+    the force at P leaves the cone ``|F.t| <= mu F.n``, to where the strut's axial force
+    puts it back on the cone's edge::
+
+        f_a* = f_p (s mu e_perp.n - e_perp.t) / (e.t - s mu e.n)    (s: the side)
+        |A - P'| = L + (f_a - max(f_a*, 0)) / k,   P' = P + d t
+    """
+    mu = p.friction
+    nx, ny = pivot.normal
+    tx, ty = ny, -nx
+    if not contact.normal > 0.0 or abs(contact.tangential) <= mu * contact.normal:
+        return None
+    if not contact.pushing:
+        return None
+    side = 1.0 if contact.tangential > 0.0 else -1.0
+    ex, ey = contact.e
+    qx, qy = -ey, ex
+    f_p = -contact.tau / contact.length
+    et, en = ex * tx + ey * ty, ex * nx + ey * ny
+    den = et - side * mu * en
+    if abs(den) < 1e-12 or abs(et) < 1e-12:
+        return None
+    target = f_p * (side * mu * (qx * nx + qy * ny) - (qx * tx + qy * ty)) / den
+    shed = contact.normal_trial - max(target, 0.0)
+    if not shed > 0.0:
+        return None
+    rt, grown = contact.length * et, contact.length + shed / p.stiffness
+    d = rt - math.copysign(math.sqrt(rt * rt + grown * grown - contact.length**2), rt)
+    px, py = pivot.point.tolist()
+    return np.array([px + d * tx, py + d * ty]), d
+
+
 class PivotingRun:
     """The run loop's pivoting-foot hooks (fastloop.cpp's pivot_hook), mixed into
     oracle.simulator._Run (which holds mode, ground, contact, foot, velocity, anchor)."""
@@ -170,6 +205,19 @@ class PivotingRun:
     velocity: np.ndarray
     anchor: np.ndarray
     pivot: Pivot | None
+    slip: float
+
+    def _drag_pivot(self, foot: np.ndarray, velocity: np.ndarray) -> bool:
+        """After a pivoting step: drag P when the force at it leaves the friction cone."""
+        if self.mode != PIVOT or self.pivot is None:
+            return False
+        params = self.ground.parameters
+        moved = dragged_pivot(params, self.pivot, pivot_force(params, self.pivot, foot, velocity))
+        if moved is None:
+            return False
+        self.pivot.point, d = moved
+        self.slip += abs(d)
+        return True
 
     def _force(self, foot: np.ndarray, velocity: np.ndarray) -> Any:
         """The ground force in the current mode (flat: the stick anchor; PIVOT: the strut)."""

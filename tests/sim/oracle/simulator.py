@@ -423,6 +423,8 @@ class _Run(PivotingRun):
         end = None  # the ground force at the end state, when it is a stance state
         if loaded and contact is not None and not events:
             end = self._force(foot1, velocity1)
+            if self._drag_pivot(foot1, velocity1):
+                end = self._force(foot1, velocity1)
             if end.sliding:
                 # Stick failed over this step: redo it sliding, the friction at its cap.
                 sign = math.copysign(1.0, end.tangential_trial)
