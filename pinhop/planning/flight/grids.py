@@ -124,6 +124,10 @@ class ClearanceProfile(NamedTuple):
     df: tuple[float, ...]
     correction: np.ndarray
     check: np.ndarray
+    #: Where the rates on [0, s*] start in a row of ``evaluation``: 2N + M + 1.
+    star_start: int
+    #: (f, df, w) at each of the N nodes: what the corrected quadrature loops over.
+    corrected_nodes: tuple[tuple[float, float, float], ...]
 
 
 def clearance_profile(s_star: float) -> ClearanceProfile:
@@ -138,6 +142,9 @@ def clearance_profile(s_star: float) -> ClearanceProfile:
         columns.append((powers, slopes))
     (pn, sn), (ps, ss) = columns
     evaluation = np.ascontiguousarray(np.vstack((pn, sn, ps, ss)).T)
+    f = tuple(np.asarray(correction_profile(s_nodes, 1.0, s_star)).tolist())
+    df = tuple(np.asarray(correction_profile(s_nodes, 1.0, s_star, 1)).tolist())
+    weights = tuple(WEIGHTS.tolist())
     return ClearanceProfile(
         s_star,
         evaluation,
@@ -145,13 +152,15 @@ def clearance_profile(s_star: float) -> ClearanceProfile:
         STAR_NODES,
         tuple((s_star * STAR_UNIT_WEIGHTS).tolist()),
         tuple(partial_weights(s_star).tolist()),
-        tuple(WEIGHTS.tolist()),
-        tuple(np.asarray(correction_profile(s_nodes, 1.0, s_star)).tolist()),
-        tuple(np.asarray(correction_profile(s_nodes, 1.0, s_star, 1)).tolist()),
+        weights,
+        f,
+        df,
         np.concatenate((
             correction_profile(s_nodes, 1.0, s_star), correction_profile(s_nodes, 1.0, s_star, 1)
         )),
         check_matrix(np.asarray(correction_profile(CHECK_S, 1.0, s_star))),
+        2 * QUADRATURE_NODES + STAR_NODES + 1,
+        tuple(zip(f, df, weights, strict=True)),
     )
 
 

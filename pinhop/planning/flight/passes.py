@@ -55,6 +55,16 @@ class FlightProblem(NamedTuple):
     pullup: tuple[float, float, float, float, float]  # a, b, c, Y_G(t*) - y_target, knee sign
     constants: analytic.MomentumConstants
     profile: ClearanceProfile
+    #: (d1, e12, e13, e23, d1 + d2, d1 + d2 + d3) of eq. (3), for the quadratures' loops
+    quadrature: tuple[float, float, float, float, float, float]
+
+
+def quadrature_constants(
+    k: analytic.MomentumConstants,
+) -> tuple[float, float, float, float, float, float]:
+    """The constants of eq. (16) the quadrature loops use, summed once per robot."""
+    d23 = k.d1 + k.d2
+    return (k.d1, k.e12, k.e13, k.e23, d23, d23 + k.d3)
 
 
 class PassResult(NamedTuple):
@@ -121,7 +131,7 @@ def steer_quintics(
 
 
 def _star_quadrature(
-    k: analytic.MomentumConstants,
+    k: tuple[float, float, float, float, float, float],
     muT: float,
     x12: list[float],
     x23: list[float],
@@ -131,28 +141,29 @@ def _star_quadrature(
 ) -> tuple[float, float]:
     """Eq. (16) along the uncorrected plan: (sum w_i rate_i, the rate at s*).
 
-    At the M nodes on [0, s*] and at s* (the lists' last entry, weight 0).
+    At the M nodes on [0, s*] (``weights``) and at s* (the lists' last entry).
+    ``k``: :func:`quadrature_constants`.
 
     The arithmetic of :func:`~pinhop.model.analytic.theta3_rates` (a test holds them equal),
     fused with the weighted sum in one loop of plain floats (the planner's hot path).
     """
     cos = math.cos
-    d1, e12, e13, e23 = k.d1, k.e12, k.e13, k.e23
-    d23 = d1 + k.d2
-    d3 = d23 + k.d3
-    acc = rate = 0.0
-    for z12, z23, r12, r23, wi in zip(x12, x23, v12, v23, (*weights, 0.0)):  # noqa: B905
+    d1, e12, e13, e23, d23, d3 = k
+    acc = 0.0
+    for z12, z23, r12, r23, wi in zip(x12, x23, v12, v23, weights):  # noqa: B905
         pp = e12 * cos(z12)
         rr = e13 * cos(z12 + z23)
         ss = pp + e23 * cos(z23) + rr
-        rate = (muT + (d23 + ss + pp) * r23 + (d1 + pp + rr) * r12) / (d3 + ss + ss)
-        if wi:
-            acc += wi * rate
-    return acc, rate
+        acc += wi * ((muT + (d23 + ss + pp) * r23 + (d1 + pp + rr) * r12) / (d3 + ss + ss))
+    z12, z23, r12, r23 = x12[-1], x23[-1], v12[-1], v23[-1]
+    pp = e12 * cos(z12)
+    rr = e13 * cos(z12 + z23)
+    ss = pp + e23 * cos(z23) + rr
+    return acc, (muT + (d23 + ss + pp) * r23 + (d1 + pp + rr) * r12) / (d3 + ss + ss)
 
 
 def _corrected_quadrature(
-    k: analytic.MomentumConstants,
+    k: tuple[float, float, float, float, float, float],
     muT: float,
     x12: list[float],
     x23: list[float],
@@ -167,15 +178,13 @@ def _corrected_quadrature(
     ``theta_ijdot + K_ij fdot``.
     """
     cos = math.cos
-    d1, e12, e13, e23 = k.d1, k.e12, k.e13, k.e23
-    d23 = d1 + k.d2
-    d3 = d23 + k.d3
+    d1, e12, e13, e23, d23, d3 = k
     K12, K23 = gains
     integrand: list[float] = []
     keep = integrand.append
     acc = 0.0
-    for y12, y23, r12, r23, fi, fd, wi in zip(  # noqa: B905
-        x12, x23, v12, v23, prof.f, prof.df, prof.weights
+    for y12, y23, r12, r23, (fi, fd, wi) in zip(  # noqa: B905
+        x12, x23, v12, v23, prof.corrected_nodes
     ):
         z12 = y12 + K12 * fi
         z23 = y23 + K23 * fi
@@ -189,6 +198,7 @@ def _corrected_quadrature(
         acc += wi * rate
     return integrand, acc
 
+
 def evaluate_pass(
     flight: FlightProblem, w: float, zeta3_star: tuple[float, float] | None
 ) -> PassResult:
@@ -199,23 +209,22 @@ def evaluate_pass(
     """
     T = flight.T
     prof = flight.profile
-    k = flight.constants
+    k = flight.quadrature
     mu, knee, hip = steer_quintics(flight, w)
     # both joints at every node, per unit s: values and rates at the N nodes, then at the
-    # M nodes on [0, s*] and at s*
-    rows = np.array((knee, hip)) @ prof.evaluation
-    row12, row23 = rows.tolist()
-    n = prof.nodes
-    m = 2 * n + prof.star_nodes + 1  # the rates on [0, s*] start here
+    # M nodes on [0, s*] and at s*, and their rates
+    row12, row23 = (np.array((knee, hip)) @ prof.evaluation).tolist()
+    n, m = prof.nodes, prof.star_start
+    n2 = 2 * n
     muT = mu * T
     p3o = flight.shapes[2]
     x12s, x23s, v12s, v23s = row12[m - 1], row23[m - 1], row12[-1], row23[-1]
     if zeta3_star is None:
         # eq. (16) along the uncorrected plan up to t*: theta3* (the paper's zeta3*)
         acc, last = _star_quadrature(
-            k, muT, row12[2 * n:m], row23[2 * n:m], row12[m:], row23[m:], prof.star_weights
+            k, muT, row12[n2:m], row23[n2:m], row12[m:], row23[m:], prof.star_weights
         )
-        zeta3 = p3o + acc  # (the last node is s* itself, with weight 0)
+        zeta3 = p3o + acc
         zeta3d = last / T
     else:
         zeta3, zeta3d = zeta3_star
@@ -230,7 +239,7 @@ def evaluate_pass(
     )
     # eq. (17) along the corrected trajectories zeta12, zeta23 (eqs. 20-21)
     integrand, acc = _corrected_quadrature(
-        k, muT, row12[:n], row23[:n], row12[n:2 * n], row23[n:2 * n], (K12, K23), prof
+        k, muT, row12[:n], row23[:n], row12[n:n2], row23[n:n2], (K12, K23), prof
     )
     theta3_real = p3o + acc
     return PassResult(

@@ -61,7 +61,13 @@ from pinhop.planning.flight.inputs import (
     KickFactors,
 )
 from pinhop.planning.flight.joint_limits import JointLimits
-from pinhop.planning.flight.passes import FlightEnd, FlightProblem, PassResult, iterate
+from pinhop.planning.flight.passes import (
+    FlightEnd,
+    FlightProblem,
+    PassResult,
+    iterate,
+    quadrature_constants,
+)
 from pinhop.planning.polynomials import QuinticPolynomial
 
 _DEFAULT_CLEARANCE = Clearance()
@@ -235,6 +241,7 @@ class FlightPlanner:
             )
         self.params = params
         self._constants = analytic.momentum_constants(params)
+        self._quadrature = quadrature_constants(self._constants)
         self._levers = np.array([params.cog_lever_a, params.cog_lever_b, params.cog_lever_c])
         self._default_motion = FootMotion.section_4_1(params.gravity)
         #: The boundary systems by shape (they depend on the shape and the robot only): a
@@ -419,5 +426,6 @@ class FlightPlanner:
             T, start, end, forcing,
             (takeoff.theta12, takeoff.theta23, takeoff.theta3, p12d, p23d, p3d),
             takeoff_rates, touchdown_rates, (a, b, c, height_at_star, knee_sign), k, profile,
+            self._quadrature,
         )
 
