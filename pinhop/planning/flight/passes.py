@@ -40,6 +40,10 @@ class FlightEnd(NamedTuple):
     lc: tuple[float, float, float]
     ls: tuple[float, float, float]
     esin: tuple[float, float, float]
+    #: When this end is the touch-down: (a b sin theta12, b c sin(theta3 - theta2) / det,
+    #: -a c sin(theta3 - theta1) / det, m1, m2, m3) of eqs. (7)-(9) solved for the leg rates
+    #: given theta3dot_td (``det`` is the first entry; zero for a straight knee).
+    leg_rates: tuple[float, float, float, float, float, float]
 
 
 class FlightProblem(NamedTuple):

@@ -211,11 +211,14 @@ def _end(
             f"unreachable configuration: at {which} the COG velocity and the angular "
             "momentum do not determine the joint rates (eqs. (7)-(9) are singular)"
         )
+    det = a * b * math.sin(p12)  # zero for a straight knee
+    safe = det if det != 0.0 else math.inf  # (_flight refuses a near-zero det)
     return FlightEnd(
         inverse,
         (a * c1, b * c2, c * c3),
         (a * s1, b * s2, c * s3),
         (k.e12 * math.sin(p12), k.e23 * math.sin(p23), k.e13 * math.sin(p12 + p23)),
+        (det, b * c * math.sin(p3 - t2) / safe, -a * c * math.sin(p3 - t1) / safe, m1, m2, m3),
     )
 
 
@@ -398,21 +401,17 @@ class FlightPlanner:
             io[2], io[5], io[8],
         )
         # touch-down rates, eqs. (7)-(8) at T for u1, u2 given u3 = theta3dot_td: affine in it
-        p12d, p23d, p3d = touchdown.theta12, touchdown.theta23, touchdown.theta3
-        det_d = a * b * math.sin(p12d)  # zero for a straight knee
+        det_d, u1dw, u2dw, m1d, m2d, m3d = end.leg_rates
         if abs(det_d) < 1e-9 * a * b:
             raise InfeasibleHopError(
                 "unreachable configuration: with the knee straight or folded flat at touch-down "
-                f"(theta12 = {math.degrees(p12d):.2f} deg) eqs. (7)-(8) do not fix the leg rates"
+                f"(theta12 = {math.degrees(touchdown.theta12):.2f} deg) eqs. (7)-(8) do not fix "
+                "the leg rates"
             )
-        t1d, t2d = p3d - p23d - p12d, p3d - p23d
         c1d, s1d, c2d, s2d = end.lc[0] / a, end.ls[0] / a, end.lc[1] / b, end.ls[1] / b
         rx, ry = nu - motion.xdot, yd_d - motion.ydot
         u1d0 = b * (c2d * rx + s2d * ry) / det_d
-        u1dw = b * c * math.sin(p3d - t2d) / det_d
         u2d0 = -a * (c1d * rx + s1d * ry) / det_d
-        u2dw = -a * c * math.sin(p3d - t1d) / det_d
-        m1d, m2d, m3d = analytic.absolute_momentum_coefficients(k, p12d, p23d)
         touchdown_rates = (
             u1d0, u1dw, u2d0, u2dw,
             m1d * u1d0 + m2d * u2d0,  # eq. (9) at touch-down
@@ -424,7 +423,8 @@ class FlightPlanner:
         forcing = ((0.0, -g), (-motion.xddot, -g - yddot))  # the take-off foot rests
         return FlightProblem(
             T, start, end, forcing,
-            (takeoff.theta12, takeoff.theta23, takeoff.theta3, p12d, p23d, p3d),
+            (takeoff.theta12, takeoff.theta23, takeoff.theta3, touchdown.theta12,
+             touchdown.theta23, touchdown.theta3),
             takeoff_rates, touchdown_rates, (a, b, c, height_at_star, knee_sign), k, profile,
             self._quadrature,
         )
