@@ -246,6 +246,13 @@ def impact_newton_euler(
         ContactError: ``P_F^y <= 0`` and ``require_compression`` is set.
     """
     q, v_minus = _check_inputs(robot, q, v_minus)
+    return _newton_euler(robot, q, v_minus, require_compression)
+
+
+def _newton_euler(
+    robot: Robot, q: np.ndarray, v_minus: np.ndarray, require_compression: bool
+) -> ImpactResult:
+    """:func:`impact_newton_euler` of a checked state."""
     a_mat, rhs = _newton_euler_system(robot.params, q_to_paper(q), v_to_paper(q, v_minus))
     pf, pk, ph = slice(3, 5), slice(5, 7), slice(7, 9)
     x = np.linalg.solve(a_mat, rhs)
@@ -368,6 +375,23 @@ def compute_impact(
     method = ImpactMethod.parse(method, "impact method")
     if method == ImpactMethod.NEWTON_EULER:
         return impact_newton_euler(robot, q, v_minus, require_compression)
+    return impact_pinocchio(robot, q, v_minus, method.value, require_compression)  # type: ignore[arg-type]
+
+
+def impact_of_checked(
+    robot: Robot,
+    q: np.ndarray,
+    v_minus: np.ndarray,
+    method: ImpactMethod,
+    require_compression: bool = True,
+) -> ImpactResult:
+    """:func:`compute_impact` of a checked state and a parsed ``method``.
+
+    ``q``, ``v_minus``: float arrays forming a valid state (the touch-down pipeline validates
+    its inputs once).
+    """
+    if method == ImpactMethod.NEWTON_EULER:
+        return _newton_euler(robot, q, v_minus, require_compression)
     return impact_pinocchio(robot, q, v_minus, method.value, require_compression)  # type: ignore[arg-type]
 
 

@@ -44,7 +44,8 @@ def foot_constraint(
     return jac, bias
 
 
-def _check_generalized_force(robot: Robot, tau: np.ndarray) -> np.ndarray:
+def checked_generalized_force(robot: Robot, tau: np.ndarray) -> np.ndarray:
+    """``tau`` as a float array, checked: shape (nv,), finite, no force on the root's shift."""
     tau = np.asarray(tau, dtype=float)
     nv = robot.model.nv
     if tau.shape != (nv,) or not np.all(np.isfinite(tau)):
@@ -85,7 +86,17 @@ def stance_forward_dynamics(
     q = np.asarray(q, dtype=float)
     v = np.asarray(v, dtype=float)
     check_configuration(robot, q, v)
-    tau = _check_generalized_force(robot, tau)
+    tau = checked_generalized_force(robot, tau)
+    return foot_fixed_dynamics(robot, q, v, tau, data)
+
+
+def foot_fixed_dynamics(
+    robot: Robot, q: np.ndarray, v: np.ndarray, tau: np.ndarray, data: pin.Data | None = None
+) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`stance_forward_dynamics` of inputs checked already (the planners' hot path).
+
+    ``q``, ``v``, ``tau``: float arrays of the model's sizes, finite, ``tau[0:2] = 0``.
+    """
     model = robot.model
     data = robot.scratch_data() if data is None else data
     nv = model.nv
@@ -281,10 +292,11 @@ def ankle_contact_3d(
     return models, datas
 
 
-def _as_state(robot: Robot, state: State, name: str) -> State:
-    q, v, a = checked_state(robot, state, name)
-    foot_speed = float(np.linalg.norm(v[0:2]))
-    foot_accel = float(np.linalg.norm(a[0:2]))
+def _at_rest(state: State, name: str) -> State:
+    """``state`` (checked arrays), refused unless the foot is at rest in it."""
+    q, v, a = state
+    foot_speed = math.hypot(v[0], v[1])
+    foot_accel = math.hypot(a[0], a[1])
     if foot_speed > FOOT_TOLERANCE or foot_accel > FOOT_TOLERANCE:
         raise InfeasibleHopError(
             f"{name}: the foot must be at rest in stance, its velocity is {foot_speed:.3g} m/s "
@@ -352,13 +364,27 @@ def plan_stance(robot: Robot, start: State, end: State, duration: float) -> Stan
             footholds differ; the planned path leaves the joint limits or puts the knee or
             hip below the foothold.
     """
+    return planned_stance(
+        robot,
+        checked_state(robot, start, "stance start"),
+        checked_state(robot, end, "stance end (next take-off)"),
+        duration,
+    )
+
+
+def planned_stance(robot: Robot, start: State, end: State, duration: float) -> StancePlan:
+    """:func:`plan_stance` of states checked already (the planners' hot path).
+
+    ``start``, ``end``: float arrays of the model's sizes, finite, valid configurations; the
+    rest is checked (and raised) as by :func:`plan_stance`.
+    """
     if not (math.isfinite(duration) and duration > 0.0):
         raise InfeasibleHopError(
             f"stance duration T_st must be positive and finite, got {duration} s"
         )
-    q0, v0, a0 = _as_state(robot, start, "stance start")
-    q1, v1, a1 = _as_state(robot, end, "stance end (next take-off)")
-    offset = float(np.linalg.norm(q1[0:2] - q0[0:2]))
+    q0, v0, a0 = _at_rest(start, "stance start")
+    q1, v1, a1 = _at_rest(end, "stance end (next take-off)")
+    offset = math.hypot(q1[0] - q0[0], q1[1] - q0[1])
     if offset > FOOT_TOLERANCE:
         raise InfeasibleHopError(
             f"the foot must stay put during stance: start foothold ({q0[0]:.6g}, {q0[1]:.6g}) m "

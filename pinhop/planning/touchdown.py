@@ -19,17 +19,22 @@ from dataclasses import dataclass
 import numpy as np
 
 from pinhop.model.analytic import cog_position
-from pinhop.model.coordinates import q_to_paper
+from pinhop.model.coordinates import check_configuration, q_to_paper
 from pinhop.model.robot import Robot, RobotParameters
 from pinhop.planning.flight import FlightPlan
 from pinhop.planning.impact import (
     ImpactMethod,
     ImpactResult,
-    compute_impact,
-    post_impact_acceleration,
+    impact_of_checked,
     touchdown_torques,
 )
-from pinhop.planning.stance import StancePlan, plan_stance, stance_time
+from pinhop.planning.stance import (
+    StancePlan,
+    checked_generalized_force,
+    foot_fixed_dynamics,
+    planned_stance,
+    stance_time,
+)
 
 
 @dataclass(frozen=True)
@@ -94,18 +99,26 @@ def plan_touchdown(
         InfeasibleHopError: T_st <= 0 or the stance cannot reach the next take-off.
         ContactError: ``require_compression`` and the ground would have to pull.
     """
-    impact = compute_impact(robot, q, v, impact_method, require_compression)
+    # the inputs are checked here once; the steps below trust them and each other's results
+    method = ImpactMethod.parse(impact_method, "impact method")
+    q = np.asarray(q, dtype=float)
+    v = np.asarray(v, dtype=float)
+    check_configuration(robot, q, v)
+    impact = impact_of_checked(robot, q, v, method, require_compression)
     if held_torques is None:
         held_torques = touchdown_torques(robot, *flight.touchdown_state_q_v_a(), ankle_torque)
-    a_plus = post_impact_acceleration(robot, q, impact.v_plus, held_torques)
+    else:
+        held_torques = checked_generalized_force(robot, held_torques)
+    a_plus, _ = foot_fixed_dynamics(robot, q, impact.v_plus, held_torques)
     if next_flight is None:
         return Touchdown(impact, held_torques, a_plus, None, None)
     takeoff = next_flight.takeoff_state_q_v_a()
+    params = robot.params
     duration = stance_time(  # eq. (28)
-        cog_x(robot.params, q),
-        cog_x(robot.params, takeoff[0]),
+        cog_x(params, q),
+        cog_x(params, takeoff[0]),
         flight.objective.velocity,
         next_flight.objective.velocity,
     )
-    stance = plan_stance(robot, (q, impact.v_plus, a_plus), takeoff, duration)
+    stance = planned_stance(robot, (q, impact.v_plus, a_plus), takeoff, duration)
     return Touchdown(impact, held_torques, a_plus, duration, stance)
