@@ -198,7 +198,7 @@ class HoppingController:
         if dip is None:
             nominal = plan(commanded)
             times = np.linspace(0.75 * nominal.T_fl, nominal.T_fl, 64)
-            heights = nominal.sample(times, orders=(), foot=(0,)).foot[0][1]
+            heights = nominal.sample_grid(times, orders=(), foot=(0,)).foot[0][1]
             dip = max(0.0, foot[1] + commanded.step_height - float(np.min(heights)))
         raised = dataclasses.replace(
             commanded, step_height=commanded.step_height + dip + clearance
@@ -216,7 +216,7 @@ class HoppingController:
     def _flight_table(self, plan: FlightPlan) -> tuple[ReferenceTable, float]:
         """The flight's reference table, and the plan's landing dip measured on its grid."""
         times, step = _grid(plan.T_fl, self.settings.reference_step)
-        sampled = plan.sample(times, foot=(2, 0))
+        sampled = plan.sample_grid(times, foot=(2, 0))
         (z12, z23, th3), (d12, d23, d3), (a12, a23, a3) = sampled.angles
         q_ref = np.stack([th3 - z23 - z12, z12, z23], axis=1)
         v_ref = np.stack([d3 - d23 - d12, d12, d23], axis=1)

@@ -360,13 +360,17 @@ def theta3_rate_of(
     theta23: ArrayLike,
     theta12dot: ArrayLike,
     theta23dot: ArrayLike,
+    coefficients: tuple[ArrayLike, ArrayLike, ArrayLike] | None = None,
 ) -> ArrayLike:
     """Eq. (16) from the constants ``k`` [rad/s].
 
     In normalised time s = t / T, pass ``mu_G T`` and the s-derivatives: the result is then
-    dtheta3/ds.
+    dtheta3/ds. ``coefficients``: :func:`momentum_coefficients_of` at these angles if the
+    caller has them already.
     """
-    a3, a23, a12 = momentum_coefficients_of(k, theta12, theta23)
+    a3, a23, a12 = (
+        momentum_coefficients_of(k, theta12, theta23) if coefficients is None else coefficients
+    )
     return (mu_G + a23 * theta23dot + a12 * theta12dot) / a3
 
 
@@ -379,12 +383,16 @@ def theta3_acceleration(
     theta23dot: ArrayLike,
     theta12ddot: ArrayLike,
     theta23ddot: ArrayLike,
+    coefficients: tuple[ArrayLike, ArrayLike, ArrayLike] | None = None,
 ) -> ArrayLike:
     """Time derivative of eq. (16) with mu_G constant (eq. 6): theta3ddot [rad/s^2].
 
-    ``theta3dot`` is eq. (16)'s value at the same state (:func:`theta3_rate_of`).
+    ``theta3dot`` is eq. (16)'s value at the same state (:func:`theta3_rate_of`);
+    ``coefficients`` as there.
     """
-    a3, a23, a12 = momentum_coefficients_of(k, theta12, theta23)
+    a3, a23, a12 = (
+        momentum_coefficients_of(k, theta12, theta23) if coefficients is None else coefficients
+    )
     s12, s23, s123 = np.sin(theta12), np.sin(theta23), np.sin(theta12 + theta23)
     # d/dt of A3, A23, A12 (their gradients, momentum_coefficient_gradients, times the rates)
     e12d, e13d, e23d = k.e12 * s12 * theta12dot, k.e13 * s123 * (theta12dot + theta23dot), (

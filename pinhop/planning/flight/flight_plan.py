@@ -202,7 +202,7 @@ class FlightPlan:
             zdd12, zdd23 = self._angles_on(t, memo, 2)
             out = analytic.theta3_acceleration(  # d/dt of eq. (16) with mu_G constant (eq. 6)
                 analytic.momentum_constants(self.params), rate, z12, z23, zd12, zd23, zdd12,
-                zdd23,
+                zdd23, memo.get(("coefficients", 0)),  # (those of eq. 3, if at hand)
             )
         else:
             raise ValueError(f"derivative must be 0, 1 or 2, got {derivative}")
@@ -353,6 +353,19 @@ class FlightPlan:
         t = as_time_array(times, self.T_fl)
         if t.ndim != 1 or t.size == 0 or (t.size > 1 and not np.all(np.diff(t) >= 0.0)):
             raise ConfigurationError("FlightPlan.sample needs a 1-D ascending array of times")
+        return self.sample_grid(t, orders, foot)
+
+    def sample_grid(
+        self,
+        t: np.ndarray,
+        orders: tuple[int, ...] = (0, 1, 2),
+        foot: tuple[int, ...] = (2,),
+    ) -> FlightSamples:
+        """:meth:`sample` on a grid the caller vouches for (the controller's hot path).
+
+        ``t``: a 1-D ascending float array in [0, T_fl] (e.g. ``numpy.linspace(0, T_fl,
+        n)``), not checked; :meth:`sample` checks any other grid and calls this.
+        """
         t0 = float(t[0])
         base = self.takeoff_shape.theta3 if t0 == 0.0 else float(self._theta3_on(t0, {}, 0))
         widths = np.diff(t)
@@ -360,16 +373,21 @@ class FlightPlan:
         n = t.size
         # eqs. (20)-(21) at the grid and the nodes at once: one small matrix product per order
         angles = self._angles_by_basis(np.concatenate((t, nodes)), max(orders, default=1))
-        z12, z23 = angles[0][:, n:]
-        zd12, zd23 = angles[1][:, n:]
-        rate = np.asarray(  # eq. (16)
-            analytic.theta3_rate(self.params, self.mu_G, z12, z23, zd12, zd23)
+        # eq. (3)'s coefficients and eq. (16) at the grid and the nodes at once
+        k = analytic.momentum_constants(self.params)
+        coefficients = analytic.momentum_coefficients_of(k, angles[0][0], angles[0][1])
+        rates = analytic.theta3_rate_of(
+            k, self.mu_G, angles[0][0], angles[0][1], angles[1][0], angles[1][1], coefficients
         )
         theta3 = np.empty_like(t)
         theta3[0] = 0.0
-        np.cumsum(widths * (rate.reshape(n - 1, -1) @ PIECE_UNIT_WEIGHTS), out=theta3[1:])
+        np.cumsum(widths * (rates[n:].reshape(n - 1, -1) @ PIECE_UNIT_WEIGHTS), out=theta3[1:])
         theta3 += base
-        memo: dict = {("theta3", 0): theta3}
+        memo: dict = {
+            ("theta3", 0): theta3,
+            ("theta3", 1): rates[:n],
+            ("coefficients", 0): tuple(x[:n] for x in coefficients),
+        }
         for d, rows in enumerate(angles):
             memo[("angles", d)] = (rows[0, :n], rows[1, :n])
         out = []
