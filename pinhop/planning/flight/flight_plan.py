@@ -426,11 +426,16 @@ class FlightPlan:
 
     # -- boundary states -----------------------------------------------------------------
 
+    def _boundary_memo(self, t: float) -> dict:
+        """A private memo (the caller's grid memo stays in place) with the angles at ``t``."""
+        angles = self._corrected_angles(t, (0, 1, 2))  # (one pass of the shared powers)
+        return {("angles", d): pair for d, pair in enumerate(angles)}
+
     def _boundary(self, time: float) -> FlightBoundary:
         # The evaluators on a Python float: the same arithmetic as on an array of one time,
         # without numpy's per-operation overhead (except for the 24 quadrature nodes).
         t = float(time)
-        memo: dict = {}  # private: leaves the memo of the caller's grid in place
+        memo = self._boundary_memo(t)
 
         def pair(xy: tuple[np.ndarray, np.ndarray]) -> tuple[float, float]:
             return float(xy[0]), float(xy[1])
@@ -483,9 +488,9 @@ class FlightPlan:
         G's motion minus eqs. (1)-(2) leaves (~1e-16), which would otherwise decide whether a
         simulator starts the foot pressing on or lifting off the ground.
         """
-        memo: dict = {}  # private: leaves the memo of the caller's grid in place
+        memo = self._boundary_memo(0.0)
         (p12, p23), (v12, v23), (a12, a23) = (
-            (float(x), float(y)) for x, y in (self._angles_on(0.0, memo, d) for d in (0, 1, 2))
+            (float(x), float(y)) for x, y in (memo["angles", d] for d in (0, 1, 2))
         )
         th3, th3d, th3dd = (float(self._theta3_on(0.0, memo, d)) for d in (0, 1, 2))
         q = paper_to_q(p12, p23, th3, *self.takeoff_foot)
