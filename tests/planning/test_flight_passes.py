@@ -33,7 +33,9 @@ def test_star_quadrature_is_eq16_summed_with_the_star_weights(robot: Robot) -> N
     x12, x23, v12, v23 = _states(prof.star_nodes + 1, 3)  # the M nodes and s* last
     mu_t = -0.04
     rates = analytic.theta3_rates(k, mu_t, x12, x23, v12, v23)
-    acc, last = _star_quadrature(quadrature_constants(k), mu_t, x12, x23, v12, v23, prof.star_weights)
+    acc, last = _star_quadrature(
+        quadrature_constants(k), mu_t, x12, x23, v12, v23, prof.star_weights
+    )
     # the same operations in the same order: equal to the last bit
     assert acc == sum(map(mul, prof.star_weights, rates))
     assert last == rates[-1]
@@ -45,7 +47,9 @@ def test_corrected_quadrature_is_eq16_along_eqs20_21(robot: Robot) -> None:
     x12, x23, v12, v23 = _states(prof.nodes, 4)
     mu_t, gains = 0.03, (0.12, -0.08)
     rates = analytic.theta3_rates(k, mu_t, x12, x23, v12, v23, (*gains, prof.f, prof.df))
-    integrand, acc = _corrected_quadrature(quadrature_constants(k), mu_t, x12, x23, v12, v23, gains, prof)
+    integrand, acc = _corrected_quadrature(
+        quadrature_constants(k), mu_t, x12, x23, v12, v23, gains, prof
+    )
     assert integrand == rates
     assert acc == sum(map(mul, prof.weights, rates))
     assert math.isfinite(acc)

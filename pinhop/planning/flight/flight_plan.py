@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import dataclasses
 import math
 import warnings
 from dataclasses import dataclass
@@ -23,6 +22,7 @@ from pinhop.planning.flight.grids import (
 )
 from pinhop.planning.flight.inputs import FootMotion, HopObjective
 from pinhop.planning.flight.outputs import FlightBoundary, FlightPass, FlightSamples
+from pinhop.planning.flight.storing import storing_init
 from pinhop.planning.polynomials import BoundaryState, QuinticPolynomial, evaluate_together
 from pinhop.planning.pullup import correction_profiles
 
@@ -38,33 +38,7 @@ def as_time_array(t: float | np.ndarray, duration: float) -> np.ndarray:
     return arr
 
 
-def _storing_init(cls: type) -> type:
-    """Give a frozen dataclass an ``__init__`` that stores its fields into ``__dict__``.
-
-    The generated ``__init__`` of a frozen dataclass calls ``object.__setattr__`` once per
-    field, which for :class:`FlightPlan`'s 27 fields was a fair share of a plan's cost. The
-    replacement has the same signature (every field, required, in declaration order), so no
-    field can go missing; it needs a class without defaults or ``__post_init__``.
-    """
-    fields = dataclasses.fields(cls)
-    if any(f.default is not dataclasses.MISSING or f.default_factory is not dataclasses.MISSING
-           for f in fields) or hasattr(cls, "__post_init__"):
-        raise TypeError(f"{cls.__name__}: _storing_init needs required fields only")
-    names = [f.name for f in fields]
-    source = (
-        f"def __init__(self, {', '.join(names)}):\n    d = self.__dict__\n"
-        + "".join(f"    d[{name!r}] = {name}\n" for name in names)
-    )
-    namespace: dict[str, Any] = {}
-    exec(source, {}, namespace)  # noqa: S102 (the source is built from field names only)
-    init = namespace["__init__"]
-    init.__qualname__ = f"{cls.__qualname__}.__init__"
-    init.__doc__ = f"Build a {cls.__name__} from all its fields (see the class)."
-    cls.__init__ = init  # type: ignore[misc]
-    return cls
-
-
-@_storing_init
+@storing_init
 @dataclass(frozen=True, eq=False)
 class FlightPlan:
     """The result of :func:`plan_flight`: everything the robot does in one flight phase.
