@@ -36,6 +36,7 @@ from pinhop.control.interface import (
     SinkageCompensation,
     joint_positions,
 )
+from pinhop.control.landing import TouchdownFilter, descending_motion, extend_late
 from pinhop.control.settings import (
     IMPACT_METHODS,
     MAX_STEP_CORRECTION,
@@ -133,6 +134,7 @@ class HoppingController:
         self._estimator: BodyMassEstimator | None = None
         self._flight_seen: Observation | None = None  # the first flight observation
         self._flight_last: Observation | None = None
+        self._landing_filter: TouchdownFilter | None = None  # ControllerSettings.touchdown_filter
         self._step_correction = 0.0
         #: Landing dip of the last flight flown per hop spec [m] (ControllerSettings.
         #: touchdown_clearance): the next flight of the same spec is planned once with it.
@@ -176,13 +178,15 @@ class HoppingController:
                 commanded, step_length=commanded.step_length + self._step_correction
             )
 
+        foot_motion = descending_motion(spec.foot_motion, self.settings.landing_descent)
+
         def plan(objective: HopObjective) -> FlightPlan:
             return plan_flight(
                 self.robot,
                 objective,
                 spec.takeoff,
                 spec.touchdown,
-                foot_motion=spec.foot_motion,
+                foot_motion=foot_motion,
                 clearance=spec.clearance,
                 settings=self.settings.flight_settings,
                 takeoff_foot=foot,
@@ -257,6 +261,10 @@ class HoppingController:
         self._phase_start = time
         self._phase_key += 1
         self._refs, self._landing_dips[spec] = self._flight_table(plan)
+        if self.settings.landing_descent > 0.0:  # a late contact finds the foot descending
+            self._refs = extend_late(self._refs, plan)
+        if self._landing_filter is not None:
+            self._landing_filter.reset()
         self.records.append(HopRecord(
                 index=len(self.records), objective=spec.objective, flight=plan, takeoff_time=time
             ))
@@ -267,7 +275,13 @@ class HoppingController:
         q = np.array(obs.q, dtype=float)
         v = np.array(obs.v, dtype=float)
         foot = (float(obs.contact.foot[0]), float(obs.contact.foot[1]))
-        record.touchdown_time = obs.time
+        time = obs.time - self.settings.sensor_delay  # when the touch-down sample was taken
+        record.touchdown_time = time
+        if self._landing_filter is not None:  # the state and instant of the contact
+            q, v, time = self._landing_filter.estimate(
+                record.flight, record.takeoff_time, time, q, v
+            )
+            foot = (float(q[0]), float(q[1]))
         record.foothold = foot
         # outer loop on foot placement (ControllerSettings.foothold_feedback)
         start = record.flight.takeoff_foot
@@ -285,7 +299,7 @@ class HoppingController:
         record.touchdown_v = v
         spec = self._hop_source(record.index + 1)
         self.phase = STANCE
-        self._phase_start = obs.time
+        self._phase_start = time
         self._phase_key += 1
         if spec is None:
             self.done = True
@@ -346,6 +360,10 @@ class HoppingController:
         self._flight_seen = self._flight_last = None
         if self.settings.estimate_body_mass:
             self._estimator = BodyMassEstimator(self._nominal_robot)
+        if self.settings.touchdown_filter:
+            self._landing_filter = TouchdownFilter(
+                delay=self.settings.sensor_delay, extended=self.settings.landing_descent > 0.0
+            )
         self._start_flight(self._first_flight, self._first_spec, observation.time)
 
     def schedule(self, observation: Observation) -> CommandSchedule:
@@ -364,6 +382,8 @@ class HoppingController:
                 if self._flight_seen is None:
                     self._flight_seen = observation
                 self._flight_last = observation
+                if self._landing_filter is not None:
+                    self._landing_filter.add(observation)
             plan = self.records[-1].flight
             earliest = self._phase_start + self.settings.min_flight_fraction * plan.T_fl
             if observation.contact.in_contact:

@@ -121,6 +121,13 @@ class ControllerSettings:
         step_correction_limit: Largest correction the foothold loop may add [m]. The
             default (20 mm) is meant for the ground's millimetre biases; a body mass 20 %
             off needs about 45 mm without the estimate (see :mod:`pinhop.control.robust`).
+        landing_descent: Vertical speed [m/s] of the foot at the planned touch-down, 0 for
+            the paper's tangential landing (:func:`pinhop.control.landing.descending_motion`;
+            issue 13): a steep landing makes early and late contacts land near the foothold.
+        touchdown_filter: Take the touch-down state from a fit of the flight's samples
+            instead of the last one (:class:`pinhop.control.landing.TouchdownFilter`).
+        sensor_delay: Known delay of the observations [s] (0: none): the touch-down
+            sample is dated this much earlier, so the stance starts when the foot landed.
     """
 
     gains: TrackingGains = field(default_factory=TrackingGains)
@@ -137,6 +144,9 @@ class ControllerSettings:
     estimate_body_mass: bool = False
     foothold_reject: float | None = None
     step_correction_limit: float = MAX_STEP_CORRECTION
+    landing_descent: float = 0.0
+    touchdown_filter: bool = False
+    sensor_delay: float = 0.0
 
     def __post_init__(self) -> None:
         """Validate the numbers."""
@@ -153,6 +163,12 @@ class ControllerSettings:
             raise ConfigurationError(
                 f"step_correction_limit must be in [0, 0.2] m, got {self.step_correction_limit}"
             )
+        if not (math.isfinite(self.landing_descent) and 0.0 <= self.landing_descent <= 2.0):
+            raise ConfigurationError(
+                f"landing_descent must be in [0, 2] m/s, got {self.landing_descent}"
+            )
+        if not (math.isfinite(self.sensor_delay) and 0.0 <= self.sensor_delay <= 0.1):
+            raise ConfigurationError(f"sensor_delay must be in [0, 0.1] s, got {self.sensor_delay}")
         if not (math.isfinite(self.foothold_feedback) and 0.0 <= self.foothold_feedback <= 1.5):
             raise ConfigurationError(
                 f"foothold_feedback must be in [0, 1.5], got {self.foothold_feedback}"

@@ -1,0 +1,205 @@
+"""A touch-down that tolerates early and late contact, and a filtered touch-down state.
+
+Issue 13. The paper's touch-down (section 4.1's foot motion: Xdot_F = -1 m/s, Ydot_F = 0,
+Yddot_F = -2 g) is tangential: the planned foot height has a local maximum at T_fl, so the
+foot skims the ground and a foot that flies 0.5 mm low lands ~10 ms early, 9 mm off in x.
+Two switchable remedies (``ControllerSettings.landing_descent`` and ``touchdown_filter``):
+
+* :func:`descending_motion`: plan each flight to end with the foot *descending* at a
+  given speed (Ydot_F^td < 0). The foot then meets the ground at a steep angle, and a height
+  error ``dh`` of the foot or of the ground costs ``dh / descent`` of timing and
+  ``|Xdot_F| dh / descent`` of foothold instead of ``sqrt(dh / g)``-like skims (a 2 cm
+  surprise of the ground: ~40 ms and 40 mm tangentially). The stance is planned at the real
+  touch-down from the measured state (:meth:`HoppingController._touchdown`), so the impact of
+  the descending foot is what the planner predicts.
+* :class:`TouchdownFilter`: the touch-down state from all the flight's samples instead of
+  the last (noisy, possibly delayed) one. The flight plan is known and the robot follows it
+  closely, so each sample's deviation from the plan (measured minus planned, in the paper's
+  coordinates) is a slowly varying signal plus the sensor noise; a least-squares line
+  through the deviations of the flight's last ``window`` seconds, evaluated at the
+  touch-down instant, removes most of the noise (the end point of a line fitted to N
+  samples has ``2 / sqrt(N)`` of one sample's deviation: 0.3 with the 45 samples of 45 ms
+  at 1 kHz) and extrapolates over the sample period and the known delay
+  (``ControllerSettings.sensor_delay``).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from pinhop.control.observation import Observation
+from pinhop.control.schedule import ReferenceTable
+from pinhop.model.coordinates import paper_to_q, paper_to_v, q_to_paper, v_to_paper
+from pinhop.planning.flight import FlightPlan, FootMotion, KickFactors
+
+#: Flight samples the filter fits by default: the last 120 ms of the flight [s].
+FILTER_WINDOW = 0.12
+#: Degree of the polynomial fitted to the deviations from the plan.
+FIT_DEGREE = 1
+#: Fewest samples for a fit; with fewer the measured state is used as it is.
+MIN_FIT_SAMPLES = 4
+#: How long after T_fl the references of a descending landing go on [s] (a late contact).
+LATE_WINDOW = 0.04
+
+
+def descending_motion(
+    motion: FootMotion | KickFactors | None, descent: float
+) -> FootMotion | KickFactors | None:
+    """The touch-down foot motion ``motion`` with the foot descending at ``descent`` [m/s].
+
+    ``None`` (section 4.1's motion) and a :class:`FootMotion` keep their horizontal velocity
+    and accelerations and get ``Ydot_F^td = -descent``; :class:`KickFactors` (relative to
+    the COG's motion, which only the planner knows) are returned unchanged, as is any motion
+    when ``descent`` is 0.
+    """
+    if descent == 0.0 or isinstance(motion, KickFactors):
+        return motion
+    base = motion if motion is not None else FootMotion()
+    return FootMotion(base.xdot, -descent, base.xddot, base.yddot)
+
+
+def _paper_state(q: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """(X_F, Y_F, theta12, theta23, theta3) and their rates as one row of 10."""
+    return np.array((*q_to_paper(q), *v_to_paper(q, v)))
+
+
+def _from_paper(row: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Pinocchio ``(q, v)`` from a row of :func:`_paper_state`."""
+    x, y, t12, t23, t3 = (float(c) for c in row[:5])
+    q = paper_to_q(t12, t23, t3, x, y)
+    v = paper_to_v(q, *(float(c) for c in row[5:]))
+    return q, v
+
+
+def planned_states(plan: FlightPlan, times: np.ndarray) -> np.ndarray:
+    """The plan's rows of :func:`_paper_state` at flight times ``times`` [s], shape (n, 10).
+
+    Beyond T_fl (a late contact) the plan is continued by its second-order Taylor expansion
+    at T_fl, as :func:`extend_late` continues the references.
+    """
+    times = np.asarray(times, dtype=float)
+    t = np.clip(times, 0.0, plan.T_fl)
+    order = np.argsort(t, kind="stable")
+    grid = t[order] if t.size > 1 else np.repeat(t, 2)  # the sampler integrates over pieces
+    sampled = plan.sample(grid, orders=(0, 1, 2), foot=(0, 1, 2))
+    (z12, z23, th3), (d12, d23, d3), (a12, a23, a3) = sampled.angles
+    (x, y), (xd, yd), (xa, ya) = sampled.foot
+    rows = np.empty((t.size, 15))
+    rows[order] = np.stack(
+        (x, y, z12, z23, th3, xd, yd, d12, d23, d3, xa, ya, a12, a23, a3), axis=1
+    )[: t.size]
+    late = np.maximum(times - plan.T_fl, 0.0)[:, None]
+    rows[:, :5] += late * rows[:, 5:10] + 0.5 * late**2 * rows[:, 10:]
+    rows[:, 5:10] += late * rows[:, 10:]
+    return rows[:, :10]
+
+
+def extend_late(table: ReferenceTable, plan: FlightPlan, duration: float = LATE_WINDOW
+                ) -> ReferenceTable:
+    """``table`` (the flight's references up to T_fl) continued ``duration`` beyond T_fl.
+
+    A contact after T_fl then finds the leg still moving as planned at touch-down (the
+    foot descending; with the paper's table the angles stop dead at T_fl and the foot
+    falls with the body): the angles continue by their second-order Taylor expansion at
+    T_fl, the feed-forward torques are held.
+    """
+    n = max(int(math.ceil(duration / table.step)), 1)
+    s = table.step * np.arange(1, n + 1)[:, None]
+    end = plan.sample(np.array([plan.T_fl, plan.T_fl]), orders=(0, 1, 2), foot=())
+    (z12, z23, th3), (d12, d23, d3), (a12, a23, a3) = (a[:, -1] for a in end.angles)
+    q = np.array([th3 - z23 - z12, z12, z23])
+    v = np.array([d3 - d23 - d12, d12, d23])
+    a = np.array([a3 - a23 - a12, a12, a23])
+    q_late = q + s * v + 0.5 * s**2 * a
+    v_late = v + s * a
+    tau_late = np.repeat(table.tau_ff[-1:], n, axis=0)
+    return ReferenceTable(
+        table.duration + n * table.step, table.step,
+        np.concatenate((table.q_ref, q_late)), np.concatenate((table.v_ref, v_late)),
+        np.concatenate((table.tau_ff, tau_late)),
+    )
+
+
+class TouchdownFilter:
+    """The flight's samples, and the touch-down state fitted to them (see the module doc).
+
+    Args:
+        window: Length of the flight's end that is fitted [s].
+        delay: Known delay of the samples [s]: a sample seen at time t was taken at t - delay.
+        extended: The flight's references go on beyond T_fl (:func:`extend_late`), as
+            :func:`planned_states` continues the plan. Without (the paper's references stop
+            at T_fl and the leg stops dead) the plan says nothing of the motion after T_fl:
+            only the samples up to T_fl are fitted and a later contact keeps its sample.
+    """
+
+    def __init__(self, window: float | None = None, delay: float = 0.0,
+                 extended: bool = False) -> None:
+        self.window = float(window if window is not None else FILTER_WINDOW)
+        self.delay = float(delay)
+        self.extended = bool(extended)
+        self._times: list[float] = []
+        self._rows: list[np.ndarray] = []
+        self._last_q: np.ndarray | None = None
+
+    def reset(self) -> None:
+        """Forget the samples (a new flight starts)."""
+        self._times.clear()
+        self._rows.clear()
+        self._last_q = None
+
+    def add(self, obs: Observation) -> None:
+        """Record a flight observation (a sample seen again is recorded once)."""
+        if self._last_q is not None and obs.q is self._last_q:
+            return
+        self._last_q = obs.q
+        self._times.append(float(obs.time) - self.delay)
+        self._rows.append(_paper_state(np.asarray(obs.q), np.asarray(obs.v)))
+
+    @property
+    def samples(self) -> int:
+        """Number of distinct samples recorded since the last reset."""
+        return len(self._times)
+
+    def estimate(
+        self, plan: FlightPlan, takeoff_time: float, time: float, q: np.ndarray, v: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, float]:
+        """The state at the contact from the flight's samples, and the contact instant.
+
+        The contact happened between the flight's last sample and the touch-down sample
+        (taken at ``time``): at the first instant of that interval where the fitted foot is
+        as low as the touch-down sample's foot (the sample itself for the foothold's height),
+        so the state is the flight's, before any ground force, as the impact model needs.
+        With too few samples, ``(q, v, time)`` is returned as measured.
+
+        Args:
+            plan: The flight flown (its phase time 0 is ``takeoff_time``).
+            takeoff_time: Controller time of the take-off [s].
+            time: When the touch-down sample was taken [s].
+            q: The touch-down sample's configuration.
+            v: Its velocity.
+        """
+        times = np.asarray(self._times)
+        keep = (times >= time - self.window) & (times < time)
+        if not self.extended:
+            keep &= times - takeoff_time <= plan.T_fl
+            if time - takeoff_time > plan.T_fl + 0.5 * (time - float(times[-1])):
+                return q, v, time  # the leg stopped at T_fl: the plan is no guide
+        if int(keep.sum()) < MIN_FIT_SAMPLES or not math.isfinite(time):
+            return q, v, time
+        phase = times[keep] - takeoff_time
+        deviation = np.asarray(self._rows)[keep] - planned_states(plan, phase)
+        # a polynomial through each coordinate's deviation, centred for conditioning
+        centre = float(phase.mean())
+        powers = np.arange(FIT_DEGREE + 1)
+        coefficients, *_ = np.linalg.lstsq((phase - centre)[:, None] ** powers, deviation,
+                                           rcond=None)
+        candidates = np.linspace(float(phase[-1]), time - takeoff_time, 11)
+        rows = planned_states(plan, candidates) + (
+            (candidates - centre)[:, None] ** powers
+        ) @ coefficients
+        below = np.flatnonzero(rows[:, 1] <= float(q[1]))
+        pick = int(below[0]) if below.size else candidates.size - 1
+        estimate_q, estimate_v = _from_paper(rows[pick])
+        return estimate_q, estimate_v, float(candidates[pick]) + takeoff_time
