@@ -69,7 +69,7 @@ import mujoco
 import numpy as np
 import pinocchio as pin
 
-from pinhop.control.hopping import HoppingController
+from pinhop.control.hopping import ControllerSettings, HoppingController
 from pinhop.control.interface import (
     ContactInfo,
     Observation,
@@ -448,6 +448,7 @@ def run_mujoco(
     foot_mass_fraction: float = FOOT_MASS_FRACTION,
     timestep: float = TIMESTEP,
     foot_from_lower_leg: bool = True,
+    settings: ControllerSettings | None = None,
 ) -> MujocoRunResult:
     """Run ``hops`` hops of section 4.1 in MuJoCo with the unchanged HoppingController.
 
@@ -458,13 +459,14 @@ def run_mujoco(
         foot_mass_fraction: Foot mass over the robot's [-].
         timestep: Integrator step [s].
         foot_from_lower_leg: See :func:`build_mjcf`.
+        settings: The controller's settings (default ``ControllerSettings()``).
 
     Returns:
         Footholds, touch-down times, body angles, and the failure if any.
     """
     setting = CONTACTS[contact] if isinstance(contact, str) else contact
     robot = robot if robot is not None else load_robot()
-    controller = HoppingController(robot, [PAPER_HOP] * hops)
+    controller = HoppingController(robot, [PAPER_HOP] * hops, settings)
     sim = MujocoHopper(robot, setting, foot_mass_fraction, timestep, foot_from_lower_leg)
     m, d = sim.model, sim.data
     q0, v0 = controller.initial_state()

@@ -36,7 +36,12 @@ from pinhop.control.interface import (
     SinkageCompensation,
     joint_positions,
 )
-from pinhop.control.landing import TouchdownFilter, descending_motion, extend_late
+from pinhop.control.landing import (
+    TouchdownFilter,
+    descending_motion,
+    extend_late,
+    measured_touchdown,
+)
 from pinhop.control.settings import (
     IMPACT_METHODS,
     MAX_STEP_CORRECTION,
@@ -314,8 +319,11 @@ class HoppingController:
             # the flight's last feed-forward is the touch-down inverse dynamics already
             held = np.zeros(self.robot.model.nv)
             held[3:] = self._refs.tau_ff[-1, 1:]
+        plan_touchdown_ = (
+            measured_touchdown if self.settings.measured_stance_time else plan_touchdown
+        )
         try:
-            touchdown = plan_touchdown(
+            touchdown = plan_touchdown_(
                 self.robot, q, v, record.flight, nxt, impact_method=self.settings.impact_method,
                 require_compression=False, held_torques=held,
             )

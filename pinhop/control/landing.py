@@ -28,11 +28,21 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import pinocchio as pin
 
 from pinhop.control.observation import Observation
 from pinhop.control.schedule import ReferenceTable
 from pinhop.model.coordinates import paper_to_q, paper_to_v, q_to_paper, v_to_paper
+from pinhop.model.robot import Robot
 from pinhop.planning.flight import FlightPlan, FootMotion, KickFactors
+from pinhop.planning.impact import (
+    ImpactMethod,
+    compute_impact,
+    post_impact_acceleration,
+    touchdown_torques,
+)
+from pinhop.planning.stance import plan_stance, stance_time
+from pinhop.planning.touchdown import Touchdown, cog_x
 
 #: Flight samples the filter fits by default: the last 120 ms of the flight [s].
 FILTER_WINDOW = 0.12
@@ -58,6 +68,41 @@ def descending_motion(
         return motion
     base = motion if motion is not None else FootMotion()
     return FootMotion(base.xdot, -descent, base.xddot, base.yddot)
+
+
+def measured_touchdown(
+    robot: Robot,
+    q: np.ndarray,
+    v: np.ndarray,
+    flight: FlightPlan,
+    next_flight: FlightPlan,
+    *,
+    impact_method: ImpactMethod | str = ImpactMethod.NEWTON_EULER,
+    require_compression: bool = True,
+    held_torques: np.ndarray | None = None,
+) -> Touchdown:
+    """:func:`~pinhop.planning.touchdown.plan_touchdown` with eq. (28) on the measured state.
+
+    Eq. (28) takes the stance time from the COG's way to the next take-off at the mean of
+    the two flights' forward speeds; the paper uses the planned speed of the flight that
+    ended (its objective). A flight that went wrong (a robot lighter than the model: the
+    first flight lands 36 ms early at 0.90 m/s instead of 1) then gets a stance too short
+    for the way it has to go (T_st < 0 two hops later). Here Xdot_G^old is the COG's
+    measured forward speed at touch-down (``q, v`` before the impact, the model's COG).
+    """
+    impact = compute_impact(robot, q, v, impact_method, require_compression)
+    if held_torques is None:
+        held_torques = touchdown_torques(robot, *flight.touchdown_state_q_v_a())
+    a_plus = post_impact_acceleration(robot, q, impact.v_plus, held_torques)
+    data = robot.model.createData()
+    pin.centerOfMass(robot.model, data, q, v)
+    takeoff = next_flight.takeoff_state_q_v_a()
+    duration = stance_time(  # eq. (28), measured speed before
+        cog_x(robot.params, q), cog_x(robot.params, takeoff[0]),
+        float(data.vcom[0][0]), next_flight.objective.velocity,
+    )
+    stance = plan_stance(robot, (q, impact.v_plus, a_plus), takeoff, duration)
+    return Touchdown(impact, held_torques, a_plus, duration, stance)
 
 
 def _paper_state(q: np.ndarray, v: np.ndarray) -> np.ndarray:

@@ -128,6 +128,8 @@ class ControllerSettings:
             instead of the last one (:class:`pinhop.control.landing.TouchdownFilter`).
         sensor_delay: Known delay of the observations [s] (0: none): the touch-down
             sample is dated this much earlier, so the stance starts when the foot landed.
+        measured_stance_time: Eq. (28) with the COG's measured forward speed at touch-down
+            instead of the planned one (:func:`pinhop.control.landing.measured_touchdown`).
     """
 
     gains: TrackingGains = field(default_factory=TrackingGains)
@@ -147,6 +149,7 @@ class ControllerSettings:
     landing_descent: float = 0.0
     touchdown_filter: bool = False
     sensor_delay: float = 0.0
+    measured_stance_time: bool = False
 
     def __post_init__(self) -> None:
         """Validate the numbers."""
