@@ -24,6 +24,7 @@ The last line is one JSON object: ``{"scenarios": [{"name", "controller", "compl
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import sys
 import time
@@ -51,18 +52,23 @@ def controllers() -> dict[str, ControllerSettings]:
     except ImportError:  # before the robust controller exists
         return out
     out["robust"] = robust_settings()
+    try:
+        from pinhop.control.robust import landing_settings
+    except ImportError:  # before the landing of issue 13's timing items
+        return out
+    out["landing"] = landing_settings()
     return out
 
 
-def scenarios(settings: ControllerSettings, hops: int) -> list[Scenario]:
+def scenarios(settings: ControllerSettings, hops: int, noise_seed: int = 1) -> list[Scenario]:
     """Issue 13's acceptance grid for one controller."""
 
     def steady(name: str, count: int = hops, ground: GroundParameters | None = None,
-               **kwargs: object) -> Scenario:
-        return Scenario.steady(name, count, controller=settings, ground=ground, **kwargs)
+               controller: ControllerSettings = settings, **kwargs: object) -> Scenario:
+        return Scenario.steady(name, count, controller=controller, ground=ground, **kwargs)
 
     noise = SensorModel(angle_noise=5e-3, rate_noise=5e-2, foot_noise=2e-3, delay=2e-3,
-                        sample_period=1e-3, seed=1)
+                        sample_period=1e-3, seed=noise_seed)
     out = [
         steady("nominal"),
         steady("body mass +20 %", mismatch=RobotMismatch.body(mass=1.2)),
@@ -79,7 +85,9 @@ def scenarios(settings: ControllerSettings, hops: int) -> list[Scenario]:
         steady("friction 0.3", ground=GroundParameters.critically_damped(1e6, friction=0.3)),
         steady("k 3e4 and friction 0.3",
                ground=GroundParameters.critically_damped(3e4, friction=0.3)),
-        steady("noise + 2 ms delay", sensors=noise),
+        # a controller with the touch-down filter is told the delay (sensor_delay)
+        steady("noise + 2 ms delay", sensors=noise, controller=dataclasses.replace(
+            settings, sensor_delay=noise.delay if settings.touchdown_filter else 0.0)),
         steady("unknown +-2 cm steps every 3 hops", surprise=TerrainSurprise()),
     ]
     for phase, size, fractions in (("flight", 6.0, (0.1, 0.5, 0.9)),
@@ -142,7 +150,11 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--hops", type=int, default=200, help="hops of each run (default 200)")
     parser.add_argument("--quick", action="store_true", help="40 hops and a coarse map")
-    parser.add_argument("--controller", choices=("baseline", "robust", "both"), default="both")
+    parser.add_argument("--controller", choices=("baseline", "robust", "landing", "both"),
+                        default="both", help="one controller, or all of them (both)")
+    parser.add_argument("--only", default=None,
+                        help="run only the scenarios whose name contains this text")
+    parser.add_argument("--noise-seed", type=int, default=1, help="seed of the noise row")
     parser.add_argument("--no-map", action="store_true", help="skip the capture map")
     parser.add_argument("--out", type=Path, default=Path("out/robustness"),
                         help="folder of capture_map.png")
@@ -158,9 +170,12 @@ def main(argv: list[str] | None = None) -> int:
     header = (f"{'scenario':36s} {'controller':9s} {'done':>5s} {'mean [mm]':>10s} "
               f"{'worst [mm]':>11s} {'recover':>8s} {'wall [s]':>8s}  failure")
     print(header)
-    for scenario_index, _ in enumerate(scenarios(ControllerSettings(), hops)):
+    for scenario_index, named in enumerate(scenarios(ControllerSettings(), hops,
+                                                     args.noise_seed)):
+        if args.only is not None and args.only not in named.name:
+            continue
         for name in names:
-            scenario = scenarios(available[name], hops)[scenario_index]
+            scenario = scenarios(available[name], hops, args.noise_seed)[scenario_index]
             start = time.perf_counter()
             result = run_scenario(scenario, robot, progress=False)
             wall = time.perf_counter() - start

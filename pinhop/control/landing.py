@@ -46,6 +46,11 @@ from pinhop.planning.touchdown import Touchdown, cog_x
 
 #: Flight samples the filter fits by default: the last 120 ms of the flight [s].
 FILTER_WINDOW = 0.12
+#: A measured forward COG speed within this of the planned one is taken as the planned one
+#: by :func:`measured_touchdown` [m/s]: with the sensors of issue 13 (5e-2 rad/s, 1 kHz) the
+#: filtered speed scatters by ~1 cm/s, which eq. (28) would turn into stance-time noise; a
+#: flight that went wrong is off by 0.1 m/s (body mass -20 %).
+SPEED_TOLERANCE = 0.03
 #: Degree of the polynomial fitted to the deviations from the plan.
 FIT_DEGREE = 1
 #: Fewest samples for a fit; with fewer the measured state is used as it is.
@@ -97,9 +102,12 @@ def measured_touchdown(
     data = robot.model.createData()
     pin.centerOfMass(robot.model, data, q, v)
     takeoff = next_flight.takeoff_state_q_v_a()
+    speed = float(data.vcom[0][0])
+    if abs(speed - flight.objective.velocity) <= SPEED_TOLERANCE:
+        speed = flight.objective.velocity  # noise of the measurement, not a flight gone wrong
     duration = stance_time(  # eq. (28), measured speed before
         cog_x(robot.params, q), cog_x(robot.params, takeoff[0]),
-        float(data.vcom[0][0]), next_flight.objective.velocity,
+        speed, next_flight.objective.velocity,
     )
     stance = plan_stance(robot, (q, impact.v_plus, a_plus), takeoff, duration)
     return Touchdown(impact, held_torques, a_plus, duration, stance)

@@ -38,3 +38,21 @@ def robust_settings(base: ControllerSettings | None = None) -> ControllerSetting
     base = base if base is not None else ControllerSettings()
     return dataclasses.replace(base, estimate_body_mass=True,
                                foothold_reject=SURPRISE_HEIGHT)
+
+
+#: The foot's vertical speed at the planned touch-down of :func:`landing_settings` [m/s]
+#: (0.1 - 0.4 all pass issue 13's surprise steps; 0.2 keeps the stance's first loads low).
+LANDING_DESCENT = 0.2
+
+
+def landing_settings(base: ControllerSettings | None = None,
+                     sensor_delay: float = 0.0) -> ControllerSettings:
+    """:func:`robust_settings` with the touch-down of :mod:`pinhop.control.landing`.
+
+    A descending touch-down whose references go on past T_fl, the touch-down state fitted
+    to the flight's samples (``sensor_delay`` [s]: the observations' known delay), and
+    eq. (28) on the measured COG speed.
+    """
+    return dataclasses.replace(robust_settings(base), landing_descent=LANDING_DESCENT,
+                               touchdown_filter=True, sensor_delay=sensor_delay,
+                               measured_stance_time=True)
