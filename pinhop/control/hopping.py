@@ -266,7 +266,7 @@ class HoppingController:
         self._phase_start = time
         self._phase_key += 1
         self._refs, self._landing_dips[spec] = self._flight_table(plan)
-        if self.settings.landing_descent > 0.0:  # a late contact finds the foot descending
+        if self.settings.late_references:  # a late contact finds the leg still moving
             self._refs = extend_late(self._refs, plan)
         if self._landing_filter is not None:
             self._landing_filter.reset()
@@ -370,7 +370,7 @@ class HoppingController:
             self._estimator = BodyMassEstimator(self._nominal_robot)
         if self.settings.touchdown_filter:
             self._landing_filter = TouchdownFilter(
-                delay=self.settings.sensor_delay, extended=self.settings.landing_descent > 0.0
+                delay=self.settings.sensor_delay, extended=self.settings.late_references
             )
         self._start_flight(self._first_flight, self._first_spec, observation.time)
 

@@ -51,6 +51,8 @@ FILTER_WINDOW = 0.12
 #: filtered speed scatters by ~1 cm/s, which eq. (28) would turn into stance-time noise; a
 #: flight that went wrong is off by 0.1 m/s (body mass -20 %).
 SPEED_TOLERANCE = 0.03
+#: With references held at T_fl, how late a contact the filter still extrapolates to [s].
+HELD_LATENESS = 0.005
 #: Degree of the polynomial fitted to the deviations from the plan.
 FIT_DEGREE = 1
 #: Fewest samples for a fit; with fewer the measured state is used as it is.
@@ -237,7 +239,7 @@ class TouchdownFilter:
         keep = (times >= time - self.window) & (times < time)
         if not self.extended:
             keep &= times - takeoff_time <= plan.T_fl
-            if time - takeoff_time > plan.T_fl + 0.5 * (time - float(times[-1])):
+            if time - takeoff_time > plan.T_fl + HELD_LATENESS:
                 return q, v, time  # the leg stopped at T_fl: the plan is no guide
         if int(keep.sum()) < MIN_FIT_SAMPLES or not math.isfinite(time):
             return q, v, time

@@ -124,6 +124,8 @@ class ControllerSettings:
         landing_descent: Vertical speed [m/s] of the foot at the planned touch-down, 0 for
             the paper's tangential landing (:func:`pinhop.control.landing.descending_motion`;
             issue 13): a steep landing makes early and late contacts land near the foothold.
+        late_references: Continue the flight's references past T_fl
+            (:func:`pinhop.control.landing.extend_late`) instead of holding them.
         touchdown_filter: Take the touch-down state from a fit of the flight's samples
             instead of the last one (:class:`pinhop.control.landing.TouchdownFilter`).
         sensor_delay: Known delay of the observations [s] (0: none): the touch-down
@@ -147,6 +149,7 @@ class ControllerSettings:
     foothold_reject: float | None = None
     step_correction_limit: float = MAX_STEP_CORRECTION
     landing_descent: float = 0.0
+    late_references: bool = False
     touchdown_filter: bool = False
     sensor_delay: float = 0.0
     measured_stance_time: bool = False
