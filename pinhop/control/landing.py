@@ -146,9 +146,29 @@ def planned_states(plan: FlightPlan, times: np.ndarray) -> np.ndarray:
         (x, y, z12, z23, th3, xd, yd, d12, d23, d3, xa, ya, a12, a23, a3), axis=1
     )[: t.size]
     late = np.maximum(times - plan.T_fl, 0.0)[:, None]
-    rows[:, :5] += late * rows[:, 5:10] + 0.5 * late**2 * rows[:, 10:]
-    rows[:, 5:10] += late * rows[:, 10:]
+    alpha = late_rate_scale(plan)
+    rates = rows[:, 5:10].copy()
+    rates[:, 2:] *= alpha  # the shape's rates scaled as extend_late scales them
+    cog = np.asarray(plan.touchdown.cog_velocity)
+    rates[:, :2] = cog + alpha * (rows[:, 5:7] - cog)  # the foot: the COG's plus the leg's
+    rows[:, :5] += np.where(late > 0.0, late * rates, 0.0)
+    rows[:, 5:10] = np.where(late > 0.0, rates, rows[:, 5:10])
     return rows[:, :10]
+
+
+def late_rate_scale(plan: FlightPlan) -> float:
+    """The factor on the touch-down rates that holds the foot's x after T_fl [-].
+
+    The foot's world velocity is the COG's plus what the leg's rates add; scaling the
+    rates by ``a`` gives ``Xdot_G + a (Xdot_F - Xdot_G)``, zero for
+    ``a = Xdot_G / (Xdot_G - Xdot_F)`` (0.5 for section 4.1's Xdot_F = -nu), which also
+    leaves the foot descending (faster than the COG's share alone).
+    """
+    xdot_g = float(plan.touchdown.cog_velocity[0])
+    xdot_f = float(plan.touchdown.foot_velocity[0])
+    if not xdot_g - xdot_f > 0.0:
+        return 1.0
+    return min(max(xdot_g / (xdot_g - xdot_f), 0.0), 1.0)
 
 
 def extend_late(table: ReferenceTable, plan: FlightPlan, duration: float = LATE_WINDOW
@@ -162,13 +182,12 @@ def extend_late(table: ReferenceTable, plan: FlightPlan, duration: float = LATE_
     """
     n = max(int(math.ceil(duration / table.step)), 1)
     s = table.step * np.arange(1, n + 1)[:, None]
-    end = plan.sample(np.array([plan.T_fl, plan.T_fl]), orders=(0, 1, 2), foot=())
-    (z12, z23, th3), (d12, d23, d3), (a12, a23, a3) = (a[:, -1] for a in end.angles)
+    end = plan.sample(np.array([plan.T_fl, plan.T_fl]), orders=(0, 1), foot=())
+    (z12, z23, th3), (d12, d23, d3) = (a[:, -1] for a in end.angles)
     q = np.array([th3 - z23 - z12, z12, z23])
-    v = np.array([d3 - d23 - d12, d12, d23])
-    a = np.array([a3 - a23 - a12, a12, a23])
-    q_late = q + s * v + 0.5 * s**2 * a
-    v_late = v + s * a
+    v = late_rate_scale(plan) * np.array([d3 - d23 - d12, d12, d23])
+    q_late = q + s * v
+    v_late = np.repeat(v[None, :], n, axis=0)
     tau_late = np.repeat(table.tau_ff[-1:], n, axis=0)
     return ReferenceTable(
         table.duration + n * table.step, table.step,
