@@ -17,6 +17,7 @@ from pinhop.control.landing import (
     TouchdownFilter,
     descending_motion,
     extend_late,
+    late_rate_scale,
     measured_touchdown,
     planned_states,
 )
@@ -85,13 +86,15 @@ def test_extend_late_continues_the_references_smoothly(robot, plan):
     n = table.q_ref.shape[0]
     np.testing.assert_array_equal(longer.q_ref[:n], table.q_ref)
     assert longer.duration == pytest.approx(table.duration + 0.02, abs=table.step)
-    # a quadratic beyond T_fl starting from the touch-down angles and rates: each step's
-    # change is the step times the mean of its two rates (exact for a quadratic)
+    # beyond T_fl the angles go on at the touch-down rates scaled to hold the foot's x:
+    # Xdot_G + a (Xdot_F - Xdot_G) = 0, a = 1 / 2 for section 4.1 (Xdot_F = -nu)
+    alpha = late_rate_scale(plan)
+    xdot_g = plan.touchdown.cog_velocity[0]
+    assert xdot_g + alpha * (plan.touchdown.foot_velocity[0] - xdot_g) == pytest.approx(0.0)
+    assert alpha == pytest.approx(0.5, abs=0.01)
+    np.testing.assert_allclose(longer.v_ref[n:] - alpha * table.v_ref[-1], 0.0, atol=1e-12)
     steps = np.diff(longer.q_ref[n - 1:], axis=0)
-    mean_rates = 0.5 * (longer.v_ref[n - 1:-1] + longer.v_ref[n:])
-    np.testing.assert_allclose(steps, table.step * mean_rates, atol=1e-12)
-    accelerations = np.diff(longer.v_ref[n - 1:], axis=0) / table.step
-    np.testing.assert_allclose(accelerations - accelerations[0], 0.0, atol=1e-9)
+    np.testing.assert_allclose(steps - table.step * longer.v_ref[n:], 0.0, atol=1e-12)
     np.testing.assert_array_equal(longer.tau_ff[n:] - table.tau_ff[-1], 0.0)
 
 
@@ -201,14 +204,14 @@ def test_the_filter_takes_noise_and_a_delay(robot, seed):
     # issue 13 (b): 5e-3 rad, 5e-2 rad/s, 2 mm, 2 ms delay at 1 kHz: mean step error < 5 mm
     sensors = SensorModel(**NOISE, seed=seed)
     descending = dataclasses.replace(robust_settings(), landing_descent=LANDING_DESCENT,
-                                     sensor_delay=2e-3)
+                                     sensor_delay=2e-3, late_references=True)
     off = run_scenario(Scenario.steady("noise", 40, controller=descending, sensors=sensors),
                        robot)
     filtered = dataclasses.replace(descending, touchdown_filter=True)
     on = run_scenario(Scenario.steady("noise", 40, sensors=sensors, controller=filtered), robot)
     assert on.completed
     mean_on = float(np.mean(on.step_errors[-20:]))
-    assert mean_on < 5e-3  # measured 1.6 - 2.1 mm over 60 hops, seeds 1-3
+    assert mean_on < 5e-3  # measured 1.0 - 2.0 mm over 60 hops, seeds 1-3
     assert not off.completed or float(np.mean(off.step_errors[-20:])) > 2.0 * mean_on
 
 
