@@ -3,7 +3,8 @@
 Issue 13. The paper's touch-down (section 4.1's foot motion: Xdot_F = -1 m/s, Ydot_F = 0,
 Yddot_F = -2 g) is tangential: the planned foot height has a local maximum at T_fl, so the
 foot skims the ground and a foot that flies 0.5 mm low lands ~10 ms early, 9 mm off in x.
-Two switchable remedies (``ControllerSettings.landing_descent`` and ``touchdown_filter``):
+Switchable remedies (``ControllerSettings.landing_descent``, ``late_references``,
+``touchdown_filter`` with ``sensor_delay``, ``measured_stance_time``):
 
 * :func:`descending_motion`: plan each flight to end with the foot *descending* at a
   given speed (Ydot_F^td < 0). The foot then meets the ground at a steep angle, and a height
@@ -12,15 +13,18 @@ Two switchable remedies (``ControllerSettings.landing_descent`` and ``touchdown_
   surprise of the ground: ~40 ms and 40 mm tangentially). The stance is planned at the real
   touch-down from the measured state (:meth:`HoppingController._touchdown`), so the impact of
   the descending foot is what the planner predicts.
+* :func:`extend_late`: the flight's references go on past T_fl (instead of stopping dead)
+  at the touch-down rates scaled so that the foot holds its x (:func:`late_rate_scale`).
 * :class:`TouchdownFilter`: the touch-down state from all the flight's samples instead of
   the last (noisy, possibly delayed) one. The flight plan is known and the robot follows it
   closely, so each sample's deviation from the plan (measured minus planned, in the paper's
   coordinates) is a slowly varying signal plus the sensor noise; a least-squares line
   through the deviations of the flight's last ``window`` seconds, evaluated at the
   touch-down instant, removes most of the noise (the end point of a line fitted to N
-  samples has ``2 / sqrt(N)`` of one sample's deviation: 0.3 with the 45 samples of 45 ms
-  at 1 kHz) and extrapolates over the sample period and the known delay
+  samples has ``2 / sqrt(N)`` of one sample's deviation: 0.18 with the 120 samples of
+  120 ms at 1 kHz) and extrapolates over the sample period and the known delay
   (``ControllerSettings.sensor_delay``).
+* :func:`measured_touchdown`: eq. (28) on the measured COG speed of a flight gone wrong.
 """
 
 from __future__ import annotations
@@ -57,7 +61,7 @@ HELD_LATENESS = 0.005
 FIT_DEGREE = 1
 #: Fewest samples for a fit; with fewer the measured state is used as it is.
 MIN_FIT_SAMPLES = 4
-#: How long after T_fl the references of a descending landing go on [s] (a late contact).
+#: How long after T_fl :func:`extend_late` continues the references [s] (a late contact).
 LATE_WINDOW = 0.04
 
 
@@ -131,8 +135,9 @@ def _from_paper(row: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 def planned_states(plan: FlightPlan, times: np.ndarray) -> np.ndarray:
     """The plan's rows of :func:`_paper_state` at flight times ``times`` [s], shape (n, 10).
 
-    Beyond T_fl (a late contact) the plan is continued by its second-order Taylor expansion
-    at T_fl, as :func:`extend_late` continues the references.
+    Beyond T_fl (a late contact) the plan goes on as :func:`extend_late` continues the
+    references: the shape at the scaled touch-down rates, the foot at the COG's velocity
+    plus the scaled share of the leg (the body's own rotation read the same way).
     """
     times = np.asarray(times, dtype=float)
     t = np.clip(times, 0.0, plan.T_fl)
@@ -175,10 +180,10 @@ def extend_late(table: ReferenceTable, plan: FlightPlan, duration: float = LATE_
                 ) -> ReferenceTable:
     """``table`` (the flight's references up to T_fl) continued ``duration`` beyond T_fl.
 
-    A contact after T_fl then finds the leg still moving as planned at touch-down (the
-    foot descending; with the paper's table the angles stop dead at T_fl and the foot
-    falls with the body): the angles continue by their second-order Taylor expansion at
-    T_fl, the feed-forward torques are held.
+    A contact after T_fl then finds the leg still moving (with the paper's table the
+    angles stop dead at T_fl and the foot falls with the body, forward at the COG's
+    speed): the angles continue at the touch-down rates times :func:`late_rate_scale`,
+    so that the foot holds its x and descends, the feed-forward torques are held.
     """
     n = max(int(math.ceil(duration / table.step)), 1)
     s = table.step * np.arange(1, n + 1)[:, None]
