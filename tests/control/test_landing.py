@@ -221,3 +221,20 @@ def test_the_landing_changes_nothing_without_noise_after_the_start(robot):
     result = run_scenario(Scenario.steady("nominal", 20, controller=landing_settings()), robot)
     assert result.completed
     assert np.abs(result.step_errors[-5:]).max() < 1e-4
+
+
+def test_a_known_delay_dates_the_touchdown_when_the_foot_landed(robot):
+    from pinhop.sim.log import TOUCHDOWN
+
+    sensors = SensorModel(delay=2e-3, sample_period=1e-3)
+    lags = {}
+    for told in (0.0, 2e-3):
+        result = run_scenario(Scenario.steady("late", 6, sensors=sensors, controller=(
+            ControllerSettings(sensor_delay=told))), robot)
+        assert result.completed
+        events = [e.time for e in result.experiment.simulation.log.events if e.kind == TOUCHDOWN]
+        records = [r.touchdown_time for r in result.experiment.records]
+        lags[told] = np.array(records) - np.array(events[: len(records)])
+    # seen a sample period (1 ms) plus the delay late; told the delay, only the sampling
+    assert np.all(lags[0.0] >= 2e-3 - 1e-9) and np.all(lags[0.0] <= 3e-3 + 1e-9)
+    assert np.all(lags[2e-3] >= -1e-9) and np.all(lags[2e-3] <= 1e-3 + 1e-9)
