@@ -163,6 +163,20 @@ def test_mujoco_last_10_steps(run):
     )
 
 
+def test_mujoco_default_contact_with_the_landing_settings_meets_0_5_mm(example):
+    # Issue 13 (d) with pinhop.control.robust.landing_settings() (a descending touch-down,
+    # the filtered touch-down state, eq. (28) on the measured speed): the default contact's
+    # last 10 within 0.5 mm. Measured 0.30 mm (foot 1 % of the robot), 0.38 / 0.17 mm with
+    # 0.8 / 1.1 % (the default settings: 2.3 mm at 0.8 %, hence their 2 mm bound above).
+    from pinhop.control.robust import landing_settings
+
+    result = example.run_mujoco("default", HOPS, settings=landing_settings())
+    assert result.failure is None, result.failure
+    errors = 1e3 * (np.array(result.step_lengths) - OBJECTIVE_STEP)
+    assert np.abs(errors[1:]).max() < 5.0, np.round(errors, 3).tolist()
+    assert np.abs(errors[-10:]).max() < 0.5, np.round(errors[-10:], 3).tolist()
+
+
 def test_mujoco_foot_stays_flat_and_the_body_upright(run):
     # The foot stands flat in stance (the controller's ZMP truncation keeps the centre of
     # pressure between heel and toe; a tipping foot would turn by tens of degrees), and the
