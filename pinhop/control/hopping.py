@@ -36,6 +36,7 @@ from pinhop.control.interface import (
     SinkageCompensation,
     joint_positions,
 )
+from pinhop.control.recovery import PushRecovery
 from pinhop.control.settings import (
     IMPACT_METHODS,
     MAX_STEP_CORRECTION,
@@ -130,6 +131,9 @@ class HoppingController:
         )
         self._data = robot.create_data()
         self._nominal_robot = robot
+        s = self.settings  # issue 13: push recovery (pinhop.control.recovery), off by default
+        self._recovery = (PushRecovery(self) if s.replan_flight or s.recovery_objectives
+                          or s.replan_stance else None)
         self._estimator: BodyMassEstimator | None = None
         self._flight_seen: Observation | None = None  # the first flight observation
         self._flight_last: Observation | None = None
@@ -278,6 +282,8 @@ class HoppingController:
         height_error = foot[1] - (start[1] + record.objective.step_height)
         if reject is not None and abs(height_error) > reject:
             correction = self._step_correction  # the ground surprised it: not a bias
+        if self._recovery is not None and record.index in self._recovery.disturbed:
+            correction = self._step_correction  # a push is not a bias either
         # anti-windup: the loop trims millimetre biases; a bad landing is not its business
         limit = self.settings.step_correction_limit
         self._step_correction = min(max(correction, -limit), limit)
@@ -301,10 +307,14 @@ class HoppingController:
             held = np.zeros(self.robot.model.nv)
             held[3:] = self._refs.tau_ff[-1, 1:]
         try:
-            touchdown = plan_touchdown(
-                self.robot, q, v, record.flight, nxt, impact_method=self.settings.impact_method,
-                require_compression=False, held_torques=held,
-            )
+            if self._recovery is not None:  # after a push: from the measured state
+                touchdown, nxt = self._recovery.touchdown(self, record, q, v, spec, nxt, held)
+            else:
+                touchdown = plan_touchdown(
+                    self.robot, q, v, record.flight, nxt,
+                    impact_method=self.settings.impact_method, require_compression=False,
+                    held_torques=held,
+                )
         except InfeasibleHopError as exc:
             raise InfeasibleHopError(f"stance after hop {record.index}: {exc}") from exc
         record.predicted_v_plus = touchdown.impact.v_plus
@@ -346,6 +356,8 @@ class HoppingController:
         self._flight_seen = self._flight_last = None
         if self.settings.estimate_body_mass:
             self._estimator = BodyMassEstimator(self._nominal_robot)
+        if self._recovery is not None:
+            self._recovery.reset()
         self._start_flight(self._first_flight, self._first_spec, observation.time)
 
     def schedule(self, observation: Observation) -> CommandSchedule:
@@ -381,6 +393,10 @@ class HoppingController:
             assert self._next_flight is not None
             assert self._next_spec is not None
             self._start_flight(self._next_flight, self._next_spec, observation.time)
+        if self._recovery is not None:  # a watched phase: replanned, expires at the next check
+            watched = self._recovery.schedule(self, observation)
+            if watched is not None:
+                return watched
         return self._schedule_for(False, math.inf)
 
     def _schedule_for(self, early_contact: bool, expires_at: float) -> CommandSchedule:

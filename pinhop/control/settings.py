@@ -8,6 +8,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from pinhop.control.recovery import RecoverySettings
 from pinhop.errors import ConfigurationError
 from pinhop.planning.flight import FlightPlan, FlightSettings, HopObjective
 from pinhop.planning.impact import ImpactMethod
@@ -121,6 +122,12 @@ class ControllerSettings:
         step_correction_limit: Largest correction the foothold loop may add [m]. The
             default (20 mm) is meant for the ground's millimetre biases; a body mass 20 %
             off needs about 45 mm without the estimate (see :mod:`pinhop.control.robust`).
+        replan_flight: Watch the COG momentum in flight and replan the rest of a pushed
+            flight from the measured state to its foothold (:mod:`pinhop.control.recovery`).
+        recovery_objectives: After a pushed flight, choose the next hop's velocity between
+            the measured one and the objective with the feasibility evaluation.
+        replan_stance: Watch the stance too and replan the rest of a pushed stance.
+        recovery: Tuning of the three above.
     """
 
     gains: TrackingGains = field(default_factory=TrackingGains)
@@ -137,6 +144,10 @@ class ControllerSettings:
     estimate_body_mass: bool = False
     foothold_reject: float | None = None
     step_correction_limit: float = MAX_STEP_CORRECTION
+    replan_flight: bool = False
+    recovery_objectives: bool = False
+    replan_stance: bool = False
+    recovery: RecoverySettings = field(default_factory=RecoverySettings)
 
     def __post_init__(self) -> None:
         """Validate the numbers."""

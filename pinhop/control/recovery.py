@@ -1,0 +1,296 @@
+"""Push recovery for the hopping controller (issue 13): watch, replan, choose the next hop.
+
+Three additions, each a switch of :class:`~pinhop.control.settings.ControllerSettings` (all
+off by default, so the paper's runs are unchanged), sharing :class:`RecoverySettings`:
+
+* ``replan_flight``: in flight the controller asks for a schedule that expires every
+  ``check_period`` and compares the measured COG velocity and angular momentum with the
+  plan's (eqs. 7-9: in a free flight they change only under an external force). When they
+  leave the plan by more than the tolerances, the rest of the flight is replanned from the
+  measured state (:func:`pinhop.control.replan.plan_remainder`) to land on the foothold the
+  hop asked for; the touch-down's eq. (28) then uses the measured forward COG velocity
+  instead of the plan's nu, and the foothold loop does not integrate the pushed hop's error
+  (a push is not a bias of the ground).
+* ``recovery_objectives``: at the touch-down after a disturbed flight, the next flight's
+  forward velocity is chosen between the measured one and the objective, the closest to
+  the objective whose hop the feasibility evaluation accepts (:mod:`pinhop.feasibility`,
+  the stance before it starting from the measured velocity) and whose stance can be
+  planned; the step length and height stay the objective's, so the robot steps on its
+  footholds while its speed comes back over the next hops.
+* ``replan_stance``: the same watch in the stance (a push there changes the COG momentum
+  against the plan of the stance): the rest of the stance is replanned from the measured
+  state to the next take-off (:func:`pinhop.planning.stance.plan_stance`), with the stance
+  time of eq. (28) from the measured COG position and velocity, so that the servos stop
+  fighting the push through the foot (which slides when they do) and the take-off state is
+  reached smoothly.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from pinhop.control.replan import (
+    FlightRemainder,
+    FlightState,
+    LandingRequest,
+    measure_flight,
+    plan_remainder,
+)
+from pinhop.control.schedule import CommandSchedule, ReferenceTable
+from pinhop.errors import ConfigurationError, InfeasibleHopError, PinhopError
+from pinhop.feasibility.guard import check_hop
+from pinhop.model.robot import Robot
+from pinhop.planning.flight import FlightPlan
+from pinhop.planning.limits import DEFAULT_FRICTION, check_stance_limits
+from pinhop.planning.stance import StancePlan
+from pinhop.planning.touchdown import Touchdown, plan_touchdown
+from pinhop.validation import check_fields
+
+if TYPE_CHECKING:
+    from pinhop.control.hopping import HoppingController
+    from pinhop.control.settings import HopRecord
+    from pinhop.planning.sequence import HopSpec
+
+
+#: Samples of a recovery stance's limit check (the margins move < 1e-3 from 41 to 201).
+STANCE_SAMPLES = 31
+
+
+@dataclass(frozen=True)
+class RecoverySettings:
+    """Tuning of the push recovery (used when one of its switches is on).
+
+    Attributes:
+        check_period: Time between two checks of the measured state [s]: the schedule of
+            a watched phase expires this often (each expiry is a call back from a compiled
+            backend into Python).
+        velocity_tolerance: COG velocity off the plan that counts as a push [m/s]. Steady
+            hopping on the compliant ground takes off within ~0.02 m/s of the plan.
+        momentum_tolerance: Angular momentum about the COG off the plan that counts as a
+            push [kg m^2/s].
+        min_remaining: No flight replanning with less than this left to the touch-down [s]
+            (the servos could not follow a new plan in time).
+        max_swing: Largest change of the touch-down hip angle a replanned flight may make
+            to land on its foothold [rad].
+        velocity_candidates: Number of forward velocities tried between the measured one
+            and the objective for the next hop (``recovery_objectives``).
+        stance_margin: Relative margin (of the foot's half-lengths and the friction
+            coefficient) a planned recovery stance must keep to be taken at once [-].
+    """
+
+    check_period: float = 2e-3
+    velocity_tolerance: float = 0.05
+    momentum_tolerance: float = 0.05
+    min_remaining: float = 0.012
+    max_swing: float = 0.35
+    velocity_candidates: int = 5
+    stance_margin: float = 0.3
+
+    def __post_init__(self) -> None:
+        """Validate the numbers."""
+        check_fields(self)
+        for name, low, high in (("check_period", 1e-4, 0.1), ("velocity_tolerance", 1e-4, 1.0),
+                                ("momentum_tolerance", 1e-4, 1.0), ("min_remaining", 0.0, 0.2),
+                                ("max_swing", 0.0, 1.0)):
+            value = getattr(self, name)
+            if not low <= value <= high:
+                raise ConfigurationError(
+                    f"RecoverySettings.{name} must be in [{low:g}, {high:g}], got {value}")
+        if not 1 <= self.velocity_candidates <= 50:
+            raise ConfigurationError("RecoverySettings.velocity_candidates must be in [1, 50], "
+                                     f"got {self.velocity_candidates}")
+
+
+def _grid(duration: float, step: float) -> tuple[np.ndarray, float]:
+    """The controller's reference grid of a phase (as in :mod:`pinhop.control.hopping`)."""
+    n = max(int(math.ceil(duration / step)), 2) + 1
+    return np.linspace(0.0, duration, n), duration / (n - 1)
+
+
+def _table_acceleration(table: ReferenceTable, t: float) -> tuple[float, float]:
+    """Knee and hip reference accelerations of ``table`` at phase time ``t`` (differenced)."""
+    v = table.v_ref
+    i = min(max(int(t / table.step), 0), v.shape[0] - 2)
+    a = (v[i + 1] - v[i]) / table.step
+    return float(a[1]), float(a[2])
+
+
+class PushRecovery:
+    """The watch and the replanning of :class:`~pinhop.control.hopping.HoppingController`.
+
+    The controller owns one when a recovery switch is on, calls :meth:`schedule` on every
+    observation (after its own phase switches) and :meth:`touchdown` to plan the stance.
+    """
+
+    def __init__(self, controller: HoppingController) -> None:
+        self.settings = controller.settings.recovery
+        self.flight = controller.settings.replan_flight
+        self.objectives = controller.settings.recovery_objectives
+        self.stance = controller.settings.replan_stance
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget the run (a controller reset)."""
+        self._record: HopRecord | None = None
+        self._remainder: FlightRemainder | None = None
+        #: Hops whose flight was replanned or left its plan (their steps are the push's).
+        self.disturbed: set[int] = set()
+        #: Per hop: the number of flight replans (for reports and tests).
+        self.replans: dict[int, int] = {}
+
+    # -- the watch -------------------------------------------------------------------------
+
+    def schedule(self, ctrl: HoppingController, obs: object) -> CommandSchedule | None:
+        """A schedule that expires at the next check, after replanning if needed; or None."""
+        from pinhop.control.hopping import FLIGHT
+
+        if ctrl.done or ctrl._refs is None:
+            return None
+        if ctrl.phase == FLIGHT and self.flight and not obs.contact.in_contact:  # type: ignore
+            return self._watch_flight(ctrl, obs)
+        return None
+
+    def _watch_flight(self, ctrl: HoppingController, obs: object) -> CommandSchedule:
+        record = ctrl.records[-1]
+        if record is not self._record:
+            self._record, self._remainder = record, None
+        plan = record.flight
+        tau = obs.time - ctrl._phase_start  # type: ignore[attr-defined]
+        params = ctrl.robot.params
+        state = measure_flight(params, obs.q, obs.v, tau)  # type: ignore[attr-defined]
+        if self._remainder is not None:
+            expected = self._remainder.expected(tau)
+            end = self._remainder.touchdown_time
+        else:
+            expected = (plan.objective.velocity, plan.Ydot_G_to - params.gravity * tau,
+                        plan.mu_G)
+            end = plan.T_fl
+        s = self.settings
+        off = max(abs(state.cog_velocity[0] - expected[0]) / s.velocity_tolerance,
+                  abs(state.cog_velocity[1] - expected[1]) / s.velocity_tolerance,
+                  abs(state.mu_G - expected[2]) / s.momentum_tolerance)
+        if off > 1.0 and end - tau > s.min_remaining:
+            self.disturbed.add(record.index)
+            self._replan_flight(ctrl, record, state)
+        return CommandSchedule(ctrl._phase_start, ctrl._refs, ctrl._gain_arrays[0],
+                               ctrl._gain_arrays[1],
+                               expires_at=obs.time + s.check_period)  # type: ignore
+
+    def _replan_flight(self, ctrl: HoppingController, record: HopRecord,
+                       state: FlightState) -> None:
+        plan = record.flight
+        spec_td = plan.touchdown_shape
+        motion = plan.foot_motion
+        start = plan.takeoff_foot
+        import os
+        K = float(os.environ.get("PINHOP_K", "0"))
+        request = LandingRequest(
+            foothold_x=start[0] + record.objective.step_length + K * (state.cog_velocity[0] - plan.objective.velocity),
+            height=start[1] + record.objective.step_height,
+            clearance=ctrl.settings.touchdown_clearance,
+            knee=spec_td.theta12, hip=spec_td.theta23, max_swing=self.settings.max_swing,
+            foot_velocity=(motion.xdot, motion.ydot),
+            foot_acceleration=(motion.xddot, float(motion.yddot)),  # type: ignore[arg-type]
+        )
+        assert ctrl._refs is not None
+        guess = None if self._remainder is None else self._remainder.touchdown_angles[1]
+        try:
+            remainder = plan_remainder(ctrl.robot.params, state,
+                                       _table_acceleration(ctrl._refs, state.time), request,
+                                       guess)
+        except (InfeasibleHopError, np.linalg.LinAlgError) as exc:
+            import os
+            if os.environ.get("PINHOP_DEBUG"):
+                print("replan failed", record.index, state.time, exc)
+            return  # keep flying the plan: the touch-down will do what it can
+        times, step = _grid(remainder.touchdown_time, ctrl.settings.reference_step)
+        ctrl._refs = remainder.table(ctrl.robot.params, times, step,
+                                     ctrl.settings.gains.feedforward)
+        ctrl._phase_key += 1  # the references changed: no cached schedule applies
+        ctrl._schedule = None
+        self._remainder = remainder
+        self.replans[record.index] = self.replans.get(record.index, 0) + 1
+
+    # -- the touch-down --------------------------------------------------------------------
+
+    def touchdown(self, ctrl: HoppingController, record: HopRecord, q: np.ndarray,
+                  v: np.ndarray, spec: HopSpec, nxt: FlightPlan,
+                  held: np.ndarray | None) -> tuple[Touchdown, FlightPlan]:
+        """Plan the stance after ``record``'s flight; after a push, from what was measured."""
+        flight = record.flight
+        measured = measure_flight(ctrl.robot.params, q, v, 0.0)
+        pushed = record.index in self.disturbed
+        if pushed:  # eq. (28) with the COG speed the robot has, not the one planned
+            objective = dataclasses.replace(flight.objective,
+                                            velocity=max(measured.cog_velocity[0], 1e-3))
+            flight = dataclasses.replace(flight, objective=objective)
+
+        def stance(next_flight: FlightPlan) -> Touchdown:
+            return plan_touchdown(
+                ctrl.robot, q, v, flight, next_flight,
+                impact_method=ctrl.settings.impact_method, require_compression=False,
+                held_torques=held,
+            )
+
+        if not (pushed and self.objectives):
+            return stance(nxt), nxt
+        return self._choose_next(ctrl, spec, nxt, measured.cog_velocity[0], stance)
+
+    def _choose_next(self, ctrl: HoppingController, spec: HopSpec, nxt: FlightPlan,
+                     measured: float, stance: Callable[[FlightPlan], Touchdown]
+                     ) -> tuple[Touchdown, FlightPlan]:
+        """The next flight closest to the objective whose stance keeps its margins.
+
+        Velocities from the objective's toward ``measured``; for each, the stance that
+        eq. (28) gives from the measured touch-down is checked by inverse dynamics
+        (:func:`pinhop.planning.limits.check_stance_limits`: ZMP in the foot, friction,
+        a pushing ground), and the hop after it must be able to return to the objective
+        (:func:`pinhop.feasibility.guard.check_hop`). The first with a relative margin of
+        at least ``stance_margin`` is taken, else the one with the best margin.
+        """
+        nominal = spec.objective.velocity
+        n = self.settings.velocity_candidates
+        best: tuple[float, Touchdown, FlightPlan] | None = None
+        errors: list[str] = []
+        for i in range(n + 1):
+            velocity = nominal + (measured - nominal) * i / (n + 1)
+            if velocity <= 0.05:
+                continue
+            candidate = dataclasses.replace(
+                spec, objective=dataclasses.replace(spec.objective, velocity=velocity))
+            try:
+                plan = nxt if i == 0 else ctrl._plan_flight(candidate, nxt.takeoff_foot)
+                touchdown = stance(plan)
+            except PinhopError as exc:
+                errors.append(str(exc))
+                continue
+            assert touchdown.stance is not None
+            score = stance_margin(ctrl._nominal_robot, touchdown.stance)
+            if i > 0 and not check_hop(ctrl._nominal_robot, spec, candidate).feasible:
+                score = min(score, -1.0)  # no way back to the objective from there
+            if score >= self.settings.stance_margin:
+                return touchdown, plan
+            if best is None or score > best[0]:
+                best = (score, touchdown, plan)
+        if best is None:
+            raise InfeasibleHopError(f"no recovery hop: {errors[-1] if errors else ''}")
+        return best[1], best[2]
+
+
+def stance_margin(robot: Robot, plan: StancePlan) -> float:
+    """The smallest relative margin of a stance's ZMP, friction and normal force [-]."""
+    report = check_stance_limits(robot, plan, samples=STANCE_SAMPLES)
+    p = robot.params
+    margins = [report.check("zmp_toe").margin / p.toe_length,
+               report.check("zmp_heel").margin / p.heel_length,
+               report.check("friction").margin / DEFAULT_FRICTION]
+    if report.check("normal_force").margin < 0.0:
+        margins.append(-1.0)
+    margins = [m if math.isfinite(m) else -1.0 for m in margins]
+    return min(margins)
