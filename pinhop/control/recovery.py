@@ -82,6 +82,8 @@ class RecoverySettings:
             and the objective for the next hop (``recovery_objectives``).
         stance_margin: Relative margin (of the foot's half-lengths and the friction
             coefficient) a planned recovery stance must keep to be taken at once [-].
+        foothold_step: Spacing of the footholds a replanned flight tries [m].
+        foothold_candidates: Footholds tried beyond the hop's own one.
     """
 
     check_period: float = 2e-3
@@ -91,6 +93,8 @@ class RecoverySettings:
     max_swing: float = 0.35
     velocity_candidates: int = 5
     stance_margin: float = 0.3
+    foothold_step: float = 0.025
+    foothold_candidates: int = 8
 
     def __post_init__(self) -> None:
         """Validate the numbers."""
@@ -102,6 +106,10 @@ class RecoverySettings:
             if not low <= value <= high:
                 raise ConfigurationError(
                     f"RecoverySettings.{name} must be in [{low:g}, {high:g}], got {value}")
+        if not (0.0 < self.foothold_step <= 0.1 and 0 <= self.foothold_candidates <= 50):
+            raise ConfigurationError(
+                "RecoverySettings: foothold_step must be in (0, 0.1] m and foothold_candidates "
+                f"in [0, 50], got {self.foothold_step}, {self.foothold_candidates}")
         if not 1 <= self.velocity_candidates <= 50:
             raise ConfigurationError("RecoverySettings.velocity_candidates must be in [1, 50], "
                                      f"got {self.velocity_candidates}")
@@ -182,40 +190,82 @@ class PushRecovery:
                                ctrl._gain_arrays[1],
                                expires_at=obs.time + s.check_period)  # type: ignore
 
-    def _replan_flight(self, ctrl: HoppingController, record: HopRecord,
-                       state: FlightState) -> None:
+    def _request(self, ctrl: HoppingController, record: HopRecord,
+                 offset: float) -> LandingRequest:
+        """The landing on the hop's foothold moved by ``offset`` [m]."""
         plan = record.flight
-        spec_td = plan.touchdown_shape
-        motion = plan.foot_motion
-        start = plan.takeoff_foot
-        import os
-        K = float(os.environ.get("PINHOP_K", "0"))
-        request = LandingRequest(
-            foothold_x=start[0] + record.objective.step_length + K * (state.cog_velocity[0] - plan.objective.velocity),
+        shape, motion, start = plan.touchdown_shape, plan.foot_motion, plan.takeoff_foot
+        return LandingRequest(
+            foothold_x=start[0] + record.objective.step_length + offset,
             height=start[1] + record.objective.step_height,
             clearance=ctrl.settings.touchdown_clearance,
-            knee=spec_td.theta12, hip=spec_td.theta23, max_swing=self.settings.max_swing,
+            knee=shape.theta12, hip=shape.theta23, max_swing=self.settings.max_swing,
             foot_velocity=(motion.xdot, motion.ydot),
             foot_acceleration=(motion.xddot, float(motion.yddot)),  # type: ignore[arg-type]
         )
+
+    def _replan_flight(self, ctrl: HoppingController, record: HopRecord,
+                       state: FlightState) -> None:
+        """Replan the rest of the flight to the foothold whose stance keeps its margins.
+
+        Footholds from the hop's own one outwards in the direction the COG velocity left the
+        plan (a robot pushed forward steps further, as a Raibert hopper places its foot ahead
+        of a COG that is too fast, and the stance after it brakes); for each, the remainder
+        to it and the stance that eq. (28) gives from its predicted touch-down to the next
+        hop's take-off are planned, and the first whose stance keeps ``stance_margin``
+        (:func:`stance_margin`) is flown, else the one with the best margin.
+        """
         assert ctrl._refs is not None
+        params = ctrl.robot.params
+        start_acc = _table_acceleration(ctrl._refs, state.time)
         guess = None if self._remainder is None else self._remainder.touchdown_angles[1]
-        try:
-            remainder = plan_remainder(ctrl.robot.params, state,
-                                       _table_acceleration(ctrl._refs, state.time), request,
-                                       guess)
-        except (InfeasibleHopError, np.linalg.LinAlgError) as exc:
-            import os
-            if os.environ.get("PINHOP_DEBUG"):
-                print("replan failed", record.index, state.time, exc)
+        off = state.cog_velocity[0] - record.flight.objective.velocity
+        step = math.copysign(self.settings.foothold_step, off)
+        best: tuple[float, FlightRemainder] | None = None
+        for i in range(self.settings.foothold_candidates + 1):
+            request = self._request(ctrl, record, i * step)
+            try:
+                remainder = plan_remainder(params, state, start_acc, request, guess)
+            except (InfeasibleHopError, np.linalg.LinAlgError):
+                continue
+            score = self._landing_margin(ctrl, record, remainder, request)
+            if best is None or score > best[0]:
+                best = (score, remainder)
+            if score >= self.settings.stance_margin:
+                break
+        if best is None:
             return  # keep flying the plan: the touch-down will do what it can
-        times, step = _grid(remainder.touchdown_time, ctrl.settings.reference_step)
-        ctrl._refs = remainder.table(ctrl.robot.params, times, step,
-                                     ctrl.settings.gains.feedforward)
+        remainder = best[1]
+        times, step_t = _grid(remainder.touchdown_time, ctrl.settings.reference_step)
+        ctrl._refs = remainder.table(params, times, step_t, ctrl.settings.gains.feedforward)
         ctrl._phase_key += 1  # the references changed: no cached schedule applies
         ctrl._schedule = None
         self._remainder = remainder
         self.replans[record.index] = self.replans.get(record.index, 0) + 1
+
+    def _landing_margin(self, ctrl: HoppingController, record: HopRecord,
+                        remainder: FlightRemainder, request: LandingRequest) -> float:
+        """The stance margin after the predicted touch-down of ``remainder`` (-inf: none)."""
+        spec = ctrl._hop_source(record.index + 1)
+        if spec is None:
+            return 0.0
+        q, v, held = remainder.touchdown_state(ctrl.robot.params, request.foot_velocity)
+        flight = self._measured_flight(record.flight, remainder.state.cog_velocity[0])
+        try:
+            nxt = ctrl._plan_flight(spec, remainder.foothold)
+            touchdown = plan_touchdown(
+                ctrl.robot, q, v, flight, nxt, impact_method=ctrl.settings.impact_method,
+                require_compression=False, held_torques=held)
+        except PinhopError:
+            return -math.inf
+        assert touchdown.stance is not None
+        return stance_margin(ctrl._nominal_robot, touchdown.stance)
+
+    @staticmethod
+    def _measured_flight(flight: FlightPlan, velocity: float) -> FlightPlan:
+        """``flight`` with the measured forward COG velocity, for eq. (28)."""
+        objective = dataclasses.replace(flight.objective, velocity=max(velocity, 1e-3))
+        return dataclasses.replace(flight, objective=objective)
 
     # -- the touch-down --------------------------------------------------------------------
 
@@ -227,9 +277,7 @@ class PushRecovery:
         measured = measure_flight(ctrl.robot.params, q, v, 0.0)
         pushed = record.index in self.disturbed
         if pushed:  # eq. (28) with the COG speed the robot has, not the one planned
-            objective = dataclasses.replace(flight.objective,
-                                            velocity=max(measured.cog_velocity[0], 1e-3))
-            flight = dataclasses.replace(flight, objective=objective)
+            flight = self._measured_flight(flight, measured.cog_velocity[0])
 
         def stance(next_flight: FlightPlan) -> Touchdown:
             return plan_touchdown(
