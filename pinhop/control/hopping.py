@@ -282,7 +282,7 @@ class HoppingController:
         height_error = foot[1] - (start[1] + record.objective.step_height)
         if reject is not None and abs(height_error) > reject:
             correction = self._step_correction  # the ground surprised it: not a bias
-        if self._recovery is not None and record.index in self._recovery.disturbed:
+        if self._recovery is not None and self._recovery.pushed(self, record, q, v):
             correction = self._step_correction  # a push is not a bias either
         # anti-windup: the loop trims millimetre biases; a bad landing is not its business
         limit = self.settings.step_correction_limit

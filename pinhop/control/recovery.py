@@ -269,13 +269,22 @@ class PushRecovery:
 
     # -- the touch-down --------------------------------------------------------------------
 
+    def pushed(self, ctrl: HoppingController, record: HopRecord, q: np.ndarray,
+               v: np.ndarray) -> bool:
+        """Whether ``record``'s flight was disturbed: replanned, or landing off its nu."""
+        measured = measure_flight(ctrl.robot.params, q, v, 0.0)
+        if abs(measured.cog_velocity[0] - record.flight.objective.velocity) > \
+                self.settings.velocity_tolerance:
+            self.disturbed.add(record.index)  # the flight left its plan (unwatched or late)
+        return record.index in self.disturbed
+
     def touchdown(self, ctrl: HoppingController, record: HopRecord, q: np.ndarray,
                   v: np.ndarray, spec: HopSpec, nxt: FlightPlan,
                   held: np.ndarray | None) -> tuple[Touchdown, FlightPlan]:
         """Plan the stance after ``record``'s flight; after a push, from what was measured."""
         flight = record.flight
         measured = measure_flight(ctrl.robot.params, q, v, 0.0)
-        pushed = record.index in self.disturbed
+        pushed = self.pushed(ctrl, record, q, v)
         if pushed:  # eq. (28) with the COG speed the robot has, not the one planned
             flight = self._measured_flight(flight, measured.cog_velocity[0])
 
