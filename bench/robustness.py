@@ -11,19 +11,22 @@ imported here only: pinhop never imports it).
 
 Controllers (``--controller``): ``baseline`` is ``ControllerSettings()`` (the defaults, the
 paper's controller with the foothold loop and the sinkage compensation); ``robust`` turns
-on the additions of :mod:`pinhop.control.robust`. Both run in one invocation so the numbers
-compare side by side.
+on the additions of :mod:`pinhop.control.robust`; ``recovery`` is ``robust`` with the push
+recovery of :mod:`pinhop.control.recovery` (``replan_flight``, ``recovery_objectives``). All
+run in one invocation so the numbers compare side by side; the cost of the recovery's watch
+(its schedules expire every ``check_period``) shows in the nominal rows' wall times.
 
 The last line is one JSON object: ``{"scenarios": [{"name", "controller", "completed",
 "mean_error_mm", "worst_error_mm", "hops_to_recover"}, ...]}``.
 
-    python bench/robustness.py                  # the full grid, both controllers
+    python bench/robustness.py                  # the full grid, all three controllers
     python bench/robustness.py --quick          # fewer hops and a coarse capture map
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import sys
 import time
@@ -51,6 +54,8 @@ def controllers() -> dict[str, ControllerSettings]:
     except ImportError:  # before the robust controller exists
         return out
     out["robust"] = robust_settings()
+    out["recovery"] = dataclasses.replace(out["robust"], replan_flight=True,
+                                          recovery_objectives=True)
     return out
 
 
@@ -82,7 +87,7 @@ def scenarios(settings: ControllerSettings, hops: int) -> list[Scenario]:
         steady("noise + 2 ms delay", sensors=noise),
         steady("unknown +-2 cm steps every 3 hops", surprise=TerrainSurprise()),
     ]
-    for phase, size, fractions in (("flight", 6.0, (0.1, 0.5, 0.9)),
+    for phase, size, fractions in (("flight", 6.0, (0.05, 0.1, 0.3, 0.5, 0.7, 0.9, 0.95)),
                                    ("stance", 3.0, (0.1, 0.5, 0.9))):
         for sign in (1.0, -1.0):
             for fraction in fractions:
@@ -142,7 +147,8 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--hops", type=int, default=200, help="hops of each run (default 200)")
     parser.add_argument("--quick", action="store_true", help="40 hops and a coarse map")
-    parser.add_argument("--controller", choices=("baseline", "robust", "both"), default="both")
+    parser.add_argument("--controller", choices=("baseline", "robust", "recovery", "all"),
+                        default="all")
     parser.add_argument("--no-map", action="store_true", help="skip the capture map")
     parser.add_argument("--out", type=Path, default=Path("out/robustness"),
                         help="folder of capture_map.png")
@@ -150,7 +156,7 @@ def main(argv: list[str] | None = None) -> int:
     hops = 40 if args.quick else args.hops
     robot = load_robot()
     available = controllers()
-    names = list(available) if args.controller == "both" else [args.controller]
+    names = list(available) if args.controller == "all" else [args.controller]
     if any(name not in available for name in names):
         print(f"controller {names} not available (have {list(available)})", file=sys.stderr)
         return 2

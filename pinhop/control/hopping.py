@@ -132,8 +132,7 @@ class HoppingController:
         self._data = robot.create_data()
         self._nominal_robot = robot
         s = self.settings  # issue 13: push recovery (pinhop.control.recovery), off by default
-        self._recovery = (PushRecovery(self) if s.replan_flight or s.recovery_objectives
-                          or s.replan_stance else None)
+        self._recovery = PushRecovery(self) if s.replan_flight or s.recovery_objectives else None
         self._estimator: BodyMassEstimator | None = None
         self._flight_seen: Observation | None = None  # the first flight observation
         self._flight_last: Observation | None = None

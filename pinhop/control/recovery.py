@@ -1,28 +1,30 @@
 """Push recovery for the hopping controller (issue 13): watch, replan, choose the next hop.
 
-Three additions, each a switch of :class:`~pinhop.control.settings.ControllerSettings` (all
+Two additions, each a switch of :class:`~pinhop.control.settings.ControllerSettings` (both
 off by default, so the paper's runs are unchanged), sharing :class:`RecoverySettings`:
 
 * ``replan_flight``: in flight the controller asks for a schedule that expires every
-  ``check_period`` and compares the measured COG velocity and angular momentum with the
-  plan's (eqs. 7-9: in a free flight they change only under an external force). When they
-  leave the plan by more than the tolerances, the rest of the flight is replanned from the
-  measured state (:func:`pinhop.control.replan.plan_remainder`) to land on the foothold the
-  hop asked for; the touch-down's eq. (28) then uses the measured forward COG velocity
-  instead of the plan's nu, and the foothold loop does not integrate the pushed hop's error
-  (a push is not a bias of the ground).
-* ``recovery_objectives``: at the touch-down after a disturbed flight, the next flight's
-  forward velocity is chosen between the measured one and the objective, the closest to
-  the objective whose hop the feasibility evaluation accepts (:mod:`pinhop.feasibility`,
-  the stance before it starting from the measured velocity) and whose stance can be
-  planned; the step length and height stay the objective's, so the robot steps on its
-  footholds while its speed comes back over the next hops.
-* ``replan_stance``: the same watch in the stance (a push there changes the COG momentum
-  against the plan of the stance): the rest of the stance is replanned from the measured
-  state to the next take-off (:func:`pinhop.planning.stance.plan_stance`), with the stance
-  time of eq. (28) from the measured COG position and velocity, so that the servos stop
-  fighting the push through the foot (which slides when they do) and the take-off state is
-  reached smoothly.
+  ``check_period`` and compares the measured COG velocity and angular momentum about the
+  COG with the plan's (eqs. 7-9: in a free flight they change only under an external
+  force). When they leave the plan by more than the tolerances, the rest of the flight is
+  replanned from the measured state (:func:`pinhop.control.replan.plan_remainder`). Its
+  foothold is chosen: from the hop's own one outwards in the direction the COG velocity
+  left the plan, the first whose stance (eq. 28 from the predicted touch-down, with the
+  measured forward COG velocity, to the next hop's take-off) keeps its margins of ZMP,
+  friction and normal force by inverse dynamics (:func:`stance_margin`); a robot pushed
+  forward steps further and brakes in the stance, as a Raibert hopper places its foot
+  ahead of a COG that is too fast. At the touch-down eq. (28) uses the measured forward
+  COG velocity instead of the plan's nu, and the foothold loop does not integrate the
+  pushed hop's error (a push is not a bias of the ground).
+* ``recovery_objectives``: at the touch-down after a disturbed flight (replanned, or landing
+  with a forward COG velocity off its nu), the next flight's velocity is chosen between the
+  objective and the measured one, the closest to the objective whose stance keeps its
+  margins and after which the objective's hop is feasible again
+  (:func:`pinhop.feasibility.guard.check_hop`); the step length and height stay the
+  objective's, so the robot steps on its footholds while its speed comes back.
+
+A push in the stance is met by both: the flight after it takes off off its plan, the watch
+replans it from the measured state, and its touch-down picks the next hop.
 """
 
 from __future__ import annotations
@@ -54,6 +56,7 @@ from pinhop.validation import check_fields
 
 if TYPE_CHECKING:
     from pinhop.control.hopping import HoppingController
+    from pinhop.control.observation import Observation
     from pinhop.control.settings import HopRecord
     from pinhop.planning.sequence import HopSpec
 
@@ -140,7 +143,6 @@ class PushRecovery:
         self.settings = controller.settings.recovery
         self.flight = controller.settings.replan_flight
         self.objectives = controller.settings.recovery_objectives
-        self.stance = controller.settings.replan_stance
         self.reset()
 
     def reset(self) -> None:
@@ -154,24 +156,37 @@ class PushRecovery:
 
     # -- the watch -------------------------------------------------------------------------
 
-    def schedule(self, ctrl: HoppingController, obs: object) -> CommandSchedule | None:
-        """A schedule that expires at the next check, after replanning if needed; or None."""
+    def schedule(self, ctrl: HoppingController, obs: Observation) -> CommandSchedule | None:
+        """The controller's schedule, replanned if needed, expiring at the next check."""
         from pinhop.control.hopping import FLIGHT
 
         if ctrl.done or ctrl._refs is None:
             return None
-        if ctrl.phase == FLIGHT and self.flight and not obs.contact.in_contact:  # type: ignore
-            return self._watch_flight(ctrl, obs)
-        return None
+        if ctrl.phase == FLIGHT and self.flight and not obs.contact.in_contact:
+            self._watch_flight(ctrl, obs)
+        else:
+            return None
+        base = ctrl._schedule_for(False, math.inf)
+        return CommandSchedule(base.start, base.table, base.kp, base.kd, base.zmp_window,
+                               base.sinkage,
+                               min(base.expires_at, obs.time + self.settings.check_period))
 
-    def _watch_flight(self, ctrl: HoppingController, obs: object) -> CommandSchedule:
+    def _off(self, measured: tuple[float, float, float],
+             expected: tuple[float, float, float]) -> float:
+        """How far the momentum left the plan, in tolerances (> 1: a push)."""
+        s = self.settings
+        return max(abs(measured[0] - expected[0]) / s.velocity_tolerance,
+                   abs(measured[1] - expected[1]) / s.velocity_tolerance,
+                   abs(measured[2] - expected[2]) / s.momentum_tolerance)
+
+    def _watch_flight(self, ctrl: HoppingController, obs: Observation) -> None:
         record = ctrl.records[-1]
         if record is not self._record:
             self._record, self._remainder = record, None
         plan = record.flight
-        tau = obs.time - ctrl._phase_start  # type: ignore[attr-defined]
+        tau = obs.time - ctrl._phase_start
         params = ctrl.robot.params
-        state = measure_flight(params, obs.q, obs.v, tau)  # type: ignore[attr-defined]
+        state = measure_flight(params, obs.q, obs.v, tau)
         if self._remainder is not None:
             expected = self._remainder.expected(tau)
             end = self._remainder.touchdown_time
@@ -179,16 +194,10 @@ class PushRecovery:
             expected = (plan.objective.velocity, plan.Ydot_G_to - params.gravity * tau,
                         plan.mu_G)
             end = plan.T_fl
-        s = self.settings
-        off = max(abs(state.cog_velocity[0] - expected[0]) / s.velocity_tolerance,
-                  abs(state.cog_velocity[1] - expected[1]) / s.velocity_tolerance,
-                  abs(state.mu_G - expected[2]) / s.momentum_tolerance)
-        if off > 1.0 and end - tau > s.min_remaining:
+        off = self._off((*state.cog_velocity, state.mu_G), expected)
+        if off > 1.0 and end - tau > self.settings.min_remaining:
             self.disturbed.add(record.index)
             self._replan_flight(ctrl, record, state)
-        return CommandSchedule(ctrl._phase_start, ctrl._refs, ctrl._gain_arrays[0],
-                               ctrl._gain_arrays[1],
-                               expires_at=obs.time + s.check_period)  # type: ignore
 
     def _request(self, ctrl: HoppingController, record: HopRecord,
                  offset: float) -> LandingRequest:

@@ -9,7 +9,10 @@ the way the paper plans a whole one:
 
 * the COG's parabola and mu_G are the measured ones (eqs. 7-11 from the measured state);
 * the knee and hip follow quintics from the measured angles and rates (and the current
-  references' accelerations) to a touch-down shape, and theta3 follows from eq. (16);
+  references' accelerations) to a touch-down shape, and theta3 follows from eq. (16); a
+  remainder that starts near the ground bends the knee by a pull-up that vanishes with
+  its first two derivatives at both ends (as the paper's corrections of eqs. 20-21) until
+  the foot clears the ground;
 * at the touch-down the foot has the plan's velocity and acceleration (section 3.2.3's
   choices), which with the COG's velocity and mu_G gives the touch-down rates (eqs. 7-9)
   and accelerations (eqs. 4-6) as 3 x 3 solves;
@@ -43,6 +46,16 @@ THETA3_STEP = 5e-4
 #: Secant passes of the foothold search and fixed-point passes of the touch-down time.
 FOOTHOLD_PASSES = 8
 TIME_PASSES = 6
+DIP_PASSES = 4
+#: How far below the ground (or below the foot's height at the replan) a remainder's foot
+#: may pass before its last quarter [m] (the compliant ground sinks by ~0.1 mm).
+GROUND_TOLERANCE = 5e-4
+#: Knee pull-ups tried, in order, until the foot clears the ground [rad] (the paper's
+#: pull-up, eqs. 20-27, for a remainder that starts near the ground).
+PULLUP_GAINS = (0.0, 0.3, 0.6, 0.9, 1.2)
+#: Foot height above the ground a remainder must reach at the COG's apex when that is
+#: still ahead [m] (section 4.1 pulls the foot up to 0.05 m there).
+APEX_CLEARANCE = 0.03
 
 
 @dataclass(frozen=True)
@@ -131,6 +144,7 @@ class FlightRemainder:
         foothold: Planned touch-down foot position (X_F, Y_F) [m].
         aim: Height above the foothold the plan ends at (clearance and dip) [m].
         gravity: g planned with [m/s^2].
+        pullup: Knee pull-up K of :func:`pullup` added to the knee quintic [rad].
     """
 
     state: FlightState
@@ -142,6 +156,7 @@ class FlightRemainder:
     foothold: tuple[float, float]
     aim: float
     gravity: float
+    pullup: float = 0.0
 
     @property
     def touchdown_time(self) -> float:
@@ -179,7 +194,7 @@ class FlightRemainder:
 
     def angles_at(self, params: RobotParameters, u: np.ndarray) -> tuple[tuple, tuple, tuple]:
         """Angles, rates and accelerations at remainder times ``u`` (u < 0: extrapolated)."""
-        z12, d12, a12 = self.knee.evaluate_orders(u, (0, 1, 2))
+        z12, d12, a12 = _knee(self.knee, self.pullup, u, (0, 1, 2))
         z23, d23, a23 = self.hip.evaluate_orders(u, (0, 1, 2))
         k = analytic.momentum_constants(params)
         d3 = analytic.theta3_rate_of(k, self.state.mu_G, z12, z23, d12, d23)
@@ -237,8 +252,32 @@ class LandingRequest:
     foot_acceleration: tuple[float, float]
 
 
+def pullup(u: np.ndarray, duration: float, order: int) -> np.ndarray:
+    """The knee's pull-up profile 64 s^3 (1 - s)^3, s = u / duration, or a derivative.
+
+    One at mid-remainder; it and its first two derivatives vanish at both ends (as the
+    paper's correction functions C_ij of eqs. 20-21 do), and it is zero outside.
+    """
+    s = np.clip(np.asarray(u, dtype=float) / duration, 0.0, 1.0)
+    if order == 0:
+        out = 64.0 * s**3 * (1 - s) ** 3
+    elif order == 1:
+        out = 192.0 * s**2 * (1 - s) ** 2 * (1 - 2 * s) / duration
+    else:
+        out = 384.0 * s * (1 - s) * (1 - 5 * s + 5 * s * s) / duration**2
+    return out
+
+
+def _knee(poly: QuinticPolynomial, gain: float, u: np.ndarray, orders: tuple) -> list:
+    values = poly.evaluate_orders(u, orders)
+    if gain == 0.0:
+        return values
+    return [v + gain * pullup(u, poly.duration, d) for v, d in zip(values, orders, strict=True)]
+
+
 def _remainder(params: RobotParameters, state: FlightState, start_acceleration: tuple,
-               hip: float, aim: float, request: LandingRequest) -> FlightRemainder:
+               hip: float, aim: float, request: LandingRequest,
+               gain: float = 0.0) -> FlightRemainder:
     """The remainder to the touch-down shape (request.knee, hip) ending ``aim`` high [m]."""
     g = params.gravity
     (x0, y0), (xd, yd) = state.cog, state.cog_velocity
@@ -266,7 +305,7 @@ def _remainder(params: RobotParameters, state: FlightState, start_acceleration: 
         )
         n = max(int(math.ceil(duration / THETA3_STEP)), 8)
         u = np.linspace(0.0, duration, n + 1)
-        z12, d12 = knee.evaluate_orders(u, (0, 1))
+        z12, d12 = _knee(knee, gain, u, (0, 1))
         z23, d23 = hip_poly.evaluate_orders(u, (0, 1))
         d3 = np.asarray(analytic.theta3_rate_of(k, state.mu_G, z12, z23, d12, d23))  # eq. (16)
         path = np.empty(n + 1)
@@ -280,16 +319,17 @@ def _remainder(params: RobotParameters, state: FlightState, start_acceleration: 
     ox, _ = analytic.cog_offset(params, request.knee, hip, theta3)
     foothold = (x0 + xd * duration - float(ox), request.height)
     return FlightRemainder(state, duration, knee, hip_poly, duration / n, path, foothold,
-                           aim - request.height, g)
+                           aim - request.height, g, gain)
 
 
 def _search_hip(params: RobotParameters, state: FlightState, start_acceleration: tuple,
-                aim: float, request: LandingRequest, hip: float) -> FlightRemainder:
+                aim: float, request: LandingRequest, hip: float,
+                gain: float) -> FlightRemainder:
     """Secant search of the touch-down hip angle that lands on the requested foothold."""
     lo, hi = request.hip - request.max_swing, request.hip + request.max_swing
 
     def miss(h: float) -> tuple[float, FlightRemainder]:
-        plan = _remainder(params, state, start_acceleration, h, aim, request)
+        plan = _remainder(params, state, start_acceleration, h, aim, request, gain)
         return plan.foothold[0] - request.foothold_x, plan
 
     h0 = min(max(hip, lo), hi)
@@ -332,18 +372,47 @@ def plan_remainder(params: RobotParameters, state: FlightState,
             within a millisecond, or the foot would meet the ground before the touch-down.
     """
     hip = request.hip if guess_hip is None else guess_hip
+    error: InfeasibleHopError | None = None
+    for gain in PULLUP_GAINS:  # the first pull-up of the knee that clears the ground
+        try:
+            return _plan_with_pullup(params, state, start_acceleration, request, hip, gain)
+        except InfeasibleHopError as exc:
+            if "meet the ground" not in str(exc):
+                raise
+            error = exc
+    assert error is not None
+    raise error
+
+
+def _plan_with_pullup(params: RobotParameters, state: FlightState, start_acceleration: tuple,
+                      request: LandingRequest, hip: float, gain: float) -> FlightRemainder:
+    """:func:`plan_remainder` with the knee pull-up ``gain`` [rad]."""
     aim = request.height + request.clearance
-    plan = _search_hip(params, state, start_acceleration, aim, request, hip)
+    plan = _search_hip(params, state, start_acceleration, aim, request, hip, gain)
     # the landing dip of the plan (the touch-down is a local maximum of the foot height
     # with the paper's Ydot_F = 0, Yddot_F = -2 g): end the plan that much higher
-    u = np.linspace(0.75 * plan.duration, plan.duration, 33)
-    dip = max(0.0, aim - float(np.min(plan.foot_height(params, u))))
-    if dip > 0.0:
-        plan = _search_hip(params, state, start_acceleration, aim + dip, request,
-                           plan.touchdown_angles[1])
+    # (the nominal flight's dip, once; a remainder's may move with the aim: a few passes)
+    target = request.height + request.clearance
+    for _ in range(DIP_PASSES):
+        u = np.linspace(0.75 * plan.duration, plan.duration, 33)
+        dip = target - float(np.min(plan.foot_height(params, u)))
+        if dip <= 0.1 * request.clearance:
+            break
+        aim += dip
+        plan = _search_hip(params, state, start_acceleration, aim, request,
+                           plan.touchdown_angles[1], gain)
     early = np.linspace(0.0, 0.75 * plan.duration, 49)
-    low = float(np.min(plan.foot_height(params, early)))
-    if low < request.height:
+    heights = plan.foot_height(params, early)
+    # below the ground, or below where the foot is now when it is lower (just lifted off)
+    floor = min(request.height, float(heights[0])) - GROUND_TOLERANCE
+    low = float(np.min(heights))
+    if low < floor:
         raise InfeasibleHopError(f"flight remainder: the foot would meet the ground "
-                                 f"{request.height - low:.4g} m deep before the touch-down")
+                                 f"{floor - low:.4g} m deep before the touch-down")
+    apex = state.cog_velocity[1] / params.gravity  # eq. (19) from the measured state
+    if 0.0 < apex < 0.75 * plan.duration:  # the foot is pulled up by the COG's apex
+        height = float(plan.foot_height(params, np.array([apex]))[0]) - request.height
+        if height < APEX_CLEARANCE:
+            raise InfeasibleHopError(f"flight remainder: the foot would meet the ground "
+                                     f"(only {height:.4g} m above it at the COG's apex)")
     return plan

@@ -126,8 +126,7 @@ class ControllerSettings:
             flight from the measured state to its foothold (:mod:`pinhop.control.recovery`).
         recovery_objectives: After a pushed flight, choose the next hop's velocity between
             the measured one and the objective with the feasibility evaluation.
-        replan_stance: Watch the stance too and replan the rest of a pushed stance.
-        recovery: Tuning of the three above.
+        recovery: Tuning of the two above.
     """
 
     gains: TrackingGains = field(default_factory=TrackingGains)
@@ -146,7 +145,6 @@ class ControllerSettings:
     step_correction_limit: float = MAX_STEP_CORRECTION
     replan_flight: bool = False
     recovery_objectives: bool = False
-    replan_stance: bool = False
     recovery: RecoverySettings = field(default_factory=RecoverySettings)
 
     def __post_init__(self) -> None:
