@@ -114,6 +114,30 @@ def capture_map(settings: ControllerSettings, phases: list[tuple[str, float]],
     return grid
 
 
+def watch_cost(robot: object, hops: int) -> None:
+    """Wall time of the unpushed run with the flight watch, over the default controller's.
+
+    The watch's schedules expire every ``check_period``, each expiry a call back from the
+    compiled backend into Python and a measurement of the COG momentum; the runs are
+    side by side in this process (the machine's load moves both).
+    """
+    from pinhop.control.recovery import RecoverySettings
+
+    def wall(settings: ControllerSettings) -> float:
+        start = time.perf_counter()
+        run_scenario(Scenario.steady("cost", hops, controller=settings), robot, progress=False)
+        return time.perf_counter() - start
+
+    base = min(wall(ControllerSettings()) for _ in range(2))
+    print(f"watch cost, {hops} unpushed hops: default {base:.2f} s", flush=True)
+    for period in (1e-3, 2e-3, 5e-3):
+        settings = dataclasses.replace(ControllerSettings(), replan_flight=True,
+                                       recovery=RecoverySettings(check_period=period))
+        seconds = min(wall(settings) for _ in range(2))
+        print(f"  check every {1e3 * period:.0f} ms: {seconds:.2f} s ({seconds / base:.2f}x)",
+              flush=True)
+
+
 def plot_maps(maps: dict[str, list[list[bool]]], phases: list[tuple[str, float]],
               sizes: list[float], path: Path) -> None:
     """The capture maps side by side (green: recovered)."""
@@ -182,6 +206,8 @@ def main(argv: list[str] | None = None) -> int:
                   f"{worst if worst is not None else float('nan'):11.3f} "
                   f"{'-' if recover is None else recover:>8} {wall:8.1f}  "
                   f"{'' if failure is None else failure.reason[:70]}", flush=True)
+    if "recovery" in names:
+        watch_cost(robot, hops)
     if not args.no_map:
         step = 0.25 if args.quick else 0.1
         fractions = [round(step / 2 + step * i, 3) for i in range(int(round(1 / step)))]
