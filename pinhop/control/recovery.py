@@ -61,6 +61,8 @@ if TYPE_CHECKING:
     from pinhop.planning.sequence import HopSpec
 
 
+#: Fraction of the tolerances that triggers another replan of a flight already replanned.
+FOLLOW_UP = 0.3
 #: Samples of a recovery stance's limit check (the margins move < 1e-3 from 41 to 201).
 STANCE_SAMPLES = 31
 
@@ -73,10 +75,13 @@ class RecoverySettings:
         check_period: Time between two checks of the measured state [s]: the schedule of
             a watched phase expires this often (each expiry is a call back from a compiled
             backend into Python).
-        velocity_tolerance: COG velocity off the plan that counts as a push [m/s]. Steady
-            hopping on the compliant ground takes off within ~0.02 m/s of the plan.
+        velocity_tolerance: COG velocity off the plan that counts as a push [m/s].
         momentum_tolerance: Angular momentum about the COG off the plan that counts as a
-            push [kg m^2/s].
+            push [kg m^2/s]. Both sit above what a model error looks like: the momentum
+            computed with the nominal model from the state of a robot whose body COM is
+            1 cm off leaves the plan by up to 0.03 m/s and 0.07 kg m^2/s in a flight (the
+            nominal robot by 0.01 m/s and 0.03), and below what a push does: 3 N s in the
+            stance puts the next take-off 0.1-0.24 m/s and 0.23-0.6 kg m^2/s off.
         min_remaining: No flight replanning with less than this left to the touch-down [s]
             (the servos could not follow a new plan in time).
         max_swing: Largest change of the touch-down hip angle a replanned flight may make
@@ -90,8 +95,8 @@ class RecoverySettings:
     """
 
     check_period: float = 2e-3
-    velocity_tolerance: float = 0.05
-    momentum_tolerance: float = 0.05
+    velocity_tolerance: float = 0.08
+    momentum_tolerance: float = 0.15
     min_remaining: float = 0.012
     max_swing: float = 0.35
     velocity_candidates: int = 5
@@ -195,7 +200,9 @@ class PushRecovery:
                         plan.mu_G)
             end = plan.T_fl
         off = self._off((*state.cog_velocity, state.mu_G), expected)
-        if off > 1.0 and end - tau > self.settings.min_remaining:
+        # once pushed, the rest of the push (it lasts ~10 ms) is followed more closely
+        limit = FOLLOW_UP if record.index in self.disturbed else 1.0
+        if off > limit and end - tau > self.settings.min_remaining:
             self.disturbed.add(record.index)
             self._replan_flight(ctrl, record, state)
 

@@ -68,11 +68,15 @@ def test_stance_push_recovered(robot, impulse, fraction):
 
 @pytest.mark.parametrize("impulse", [6.0, -6.0])
 def test_flight_push_fails_without_replanning(robot, impulse):
-    """The same mid-flight push without the flight watch: the run fails (issue 13)."""
-    off = dataclasses.replace(ON, replan_flight=False)
-    for settings in (ControllerSettings(), off):
-        result = _run(robot, "flight", impulse, 0.5, settings)
-        assert not result.completed, _describe(result)
+    """The same mid-flight push without the flight watch is not recovered (issue 13).
+
+    The default controller gives up (T_st < 0) or tips; with the recovery objectives alone
+    the steps stay tens of millimetres off.
+    """
+    baseline = _run(robot, "flight", impulse, 0.5, ControllerSettings())
+    assert not baseline.completed, _describe(baseline)
+    off = _run(robot, "flight", impulse, 0.5, dataclasses.replace(ON, replan_flight=False))
+    assert not _recovered(off), _describe(off)
 
 
 def test_replan_flight_alone_recovers_a_flight_push(robot):
