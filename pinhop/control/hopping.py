@@ -393,7 +393,7 @@ class HoppingController:
             assert self._next_spec is not None
             self._start_flight(self._next_flight, self._next_spec, observation.time)
         if self._recovery is not None:  # a watched phase: replanned, expires at the next check
-            watched = self._recovery.schedule(self, observation)
+            watched = self._recovery.schedule(self, observation, self.phase == FLIGHT)
             if watched is not None:
                 return watched
         return self._schedule_for(False, math.inf)

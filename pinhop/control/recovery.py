@@ -33,7 +33,7 @@ import dataclasses
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -55,10 +55,14 @@ from pinhop.planning.touchdown import Touchdown, plan_touchdown
 from pinhop.validation import check_fields
 
 if TYPE_CHECKING:
-    from pinhop.control.hopping import HoppingController
     from pinhop.control.observation import Observation
-    from pinhop.control.settings import HopRecord
     from pinhop.planning.sequence import HopSpec
+
+#: The controller and its hop records, as this module sees them: it is called by
+#: :class:`pinhop.control.hopping.HoppingController` (and works on its state), which it
+#: cannot import (settings -> recovery -> hopping -> settings would be a cycle).
+HoppingController = Any
+HopRecord = Any
 
 
 #: Fraction of the tolerances that triggers another replan of a flight already replanned.
@@ -161,13 +165,12 @@ class PushRecovery:
 
     # -- the watch -------------------------------------------------------------------------
 
-    def schedule(self, ctrl: HoppingController, obs: Observation) -> CommandSchedule | None:
+    def schedule(self, ctrl: HoppingController, obs: Observation,
+                 in_flight: bool) -> CommandSchedule | None:
         """The controller's schedule, replanned if needed, expiring at the next check."""
-        from pinhop.control.hopping import FLIGHT
-
         if ctrl.done or ctrl._refs is None:
             return None
-        if ctrl.phase == FLIGHT and self.flight and not obs.contact.in_contact:
+        if in_flight and self.flight and not obs.contact.in_contact:
             self._watch_flight(ctrl, obs)
         else:
             return None
