@@ -65,8 +65,12 @@ HoppingController = Any
 HopRecord = Any
 
 
+#: One sample this many tolerances off the plan is a push without averaging.
+CLEAR_PUSH = 3.0
 #: Fraction of the tolerances that triggers another replan of a flight already replanned.
 FOLLOW_UP = 0.3
+#: For this long after a push is first seen [s] (a 10 ms push, and the window).
+FOLLOW_UP_TIME = 0.015
 #: Samples of a recovery stance's limit check (the margins move < 1e-3 from 41 to 201).
 STANCE_SAMPLES = 31
 
@@ -79,13 +83,18 @@ class RecoverySettings:
         check_period: Time between two checks of the measured state [s]: the schedule of
             a watched phase expires this often (each expiry is a call back from a compiled
             backend into Python).
+        window: The measured momentum is averaged over this long a window before it is
+            compared with the plan [s] (at least two checks; a push lasts ~10 ms).
         velocity_tolerance: COG velocity off the plan that counts as a push [m/s].
         momentum_tolerance: Angular momentum about the COG off the plan that counts as a
-            push [kg m^2/s]. Both sit above what a model error looks like: the momentum
-            computed with the nominal model from the state of a robot whose body COM is
-            1 cm off leaves the plan by up to 0.03 m/s and 0.07 kg m^2/s in a flight (the
-            nominal robot by 0.01 m/s and 0.03), and below what a push does: 3 N s in the
-            stance puts the next take-off 0.1-0.24 m/s and 0.23-0.6 kg m^2/s off.
+            push [kg m^2/s]. Both sit above what a model error or noisy sensors look like,
+            averaged over ``window``: with the nominal model, the momentum of a robot whose
+            body COM is 1 cm off leaves the plan by up to 0.03 m/s and 0.07 kg m^2/s in a
+            flight; issue 13's sensor noise and 2 ms delay by up to 0.08 m/s and 0.2
+            kg m^2/s. And below what a push does: 6 N s on the body in flight changes them
+            by 0.5 m/s and ~1 kg m^2/s; 3 N s early or late in the stance puts the next
+            take-off 0.1-0.24 m/s and 0.23-0.6 kg m^2/s off (a push mid-stance much less,
+            and the stance absorbs it).
         min_remaining: No flight replanning with less than this left to the touch-down [s]
             (the servos could not follow a new plan in time).
         max_swing: Largest change of the touch-down hip angle a replanned flight may make
@@ -99,9 +108,10 @@ class RecoverySettings:
     """
 
     check_period: float = 2e-3
-    velocity_tolerance: float = 0.08
-    momentum_tolerance: float = 0.15
-    min_remaining: float = 0.012
+    window: float = 4e-3
+    velocity_tolerance: float = 0.1
+    momentum_tolerance: float = 0.25
+    min_remaining: float = 0.008
     max_swing: float = 0.35
     velocity_candidates: int = 5
     stance_margin: float = 0.3
@@ -111,7 +121,8 @@ class RecoverySettings:
     def __post_init__(self) -> None:
         """Validate the numbers."""
         check_fields(self)
-        for name, low, high in (("check_period", 1e-4, 0.1), ("velocity_tolerance", 1e-4, 1.0),
+        for name, low, high in (("check_period", 1e-4, 0.1), ("window", 0.0, 0.05),
+                                ("velocity_tolerance", 1e-4, 1.0),
                                 ("momentum_tolerance", 1e-4, 1.0), ("min_remaining", 0.0, 0.2),
                                 ("max_swing", 0.0, 1.0)):
             value = getattr(self, name)
@@ -158,6 +169,8 @@ class PushRecovery:
         """Forget the run (a controller reset)."""
         self._record: HopRecord | None = None
         self._remainder: FlightRemainder | None = None
+        self._window: list[tuple[float, float, float, float]] = []
+        self._pushed_at = -math.inf
         #: Hops whose flight was replanned or left its plan (their steps are the push's).
         self.disturbed: set[int] = set()
         #: Per hop: the number of flight replans (for reports and tests).
@@ -190,24 +203,36 @@ class PushRecovery:
     def _watch_flight(self, ctrl: HoppingController, obs: Observation) -> None:
         record = ctrl.records[-1]
         if record is not self._record:
-            self._record, self._remainder = record, None
+            self._record, self._remainder, self._window = record, None, []
+            self._pushed_at = -math.inf
         plan = record.flight
         tau = obs.time - ctrl._phase_start
         params = ctrl.robot.params
+        g = params.gravity
         state = measure_flight(params, obs.q, obs.v, tau)
+        # the ballistic invariants (eqs. 7-9), averaged over the last few milliseconds: a
+        # push lasts ~10 ms, sensor noise is independent from sample to sample
+        self._window = [w for w in self._window if w[0] > tau - self.settings.window]
+        self._window.append((tau, state.cog_velocity[0], state.cog_velocity[1] + g * tau,
+                             state.mu_G))
         if self._remainder is not None:
             expected = self._remainder.expected(tau)
             end = self._remainder.touchdown_time
         else:
-            expected = (plan.objective.velocity, plan.Ydot_G_to - params.gravity * tau,
-                        plan.mu_G)
+            expected = (plan.objective.velocity, plan.Ydot_G_to - g * tau, plan.mu_G)
             end = plan.T_fl
-        off = self._off((*state.cog_velocity, state.mu_G), expected)
+        vx, vy_to, mu = (float(np.mean([w[i] for w in self._window])) for i in (1, 2, 3))
+        off = self._off((vx, vy_to - g * tau, mu), expected) if len(self._window) > 1 else 0.0
+        # a sample this far off needs no average: a push (noise stays within ~1 tolerance)
+        off = max(off, self._off((*state.cog_velocity, state.mu_G), expected) / CLEAR_PUSH)
         # once pushed, the rest of the push (it lasts ~10 ms) is followed more closely
-        limit = FOLLOW_UP if record.index in self.disturbed else 1.0
+        limit = FOLLOW_UP if tau - self._pushed_at < FOLLOW_UP_TIME else 1.0
         if off > limit and end - tau > self.settings.min_remaining:
-            self.disturbed.add(record.index)
+            if record.index not in self.disturbed:
+                self.disturbed.add(record.index)
+                self._pushed_at = tau
             self._replan_flight(ctrl, record, state)
+            self._window = self._window[-1:]  # the new plan's invariants start here
 
     def _request(self, ctrl: HoppingController, record: HopRecord,
                  offset: float) -> LandingRequest:
