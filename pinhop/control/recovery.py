@@ -316,9 +316,12 @@ class PushRecovery:
     def pushed(self, ctrl: HoppingController, record: HopRecord, q: np.ndarray,
                v: np.ndarray) -> bool:
         """Whether ``record``'s flight was disturbed: replanned, or landing off its nu."""
-        measured = measure_flight(ctrl.robot.params, q, v, 0.0)
-        if abs(measured.cog_velocity[0] - record.flight.objective.velocity) > \
-                self.settings.velocity_tolerance:
+        plan = record.flight
+        tau = (record.touchdown_time or record.takeoff_time) - record.takeoff_time
+        measured = measure_flight(ctrl.robot.params, q, v, tau)
+        expected = (plan.objective.velocity, plan.Ydot_G_to - ctrl.robot.params.gravity * tau,
+                    plan.mu_G)
+        if self._off((*measured.cog_velocity, measured.mu_G), expected) > 1.0:
             self.disturbed.add(record.index)  # the flight left its plan (unwatched or late)
         return record.index in self.disturbed
 
