@@ -315,7 +315,9 @@ class PushRecovery:
 
     def pushed(self, ctrl: HoppingController, record: HopRecord, q: np.ndarray,
                v: np.ndarray) -> bool:
-        """Whether ``record``'s flight was disturbed: replanned, or landing off its nu."""
+        """Whether ``record``'s flight was disturbed (seen by the watch, else at landing)."""
+        if self.flight:  # the watch saw the flight (averaged): it decided already
+            return record.index in self.disturbed
         plan = record.flight
         tau = (record.touchdown_time or record.takeoff_time) - record.takeoff_time
         measured = measure_flight(ctrl.robot.params, q, v, tau)
