@@ -8,6 +8,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from pinhop.control.recovery import RecoverySettings
 from pinhop.errors import ConfigurationError
 from pinhop.planning.flight import FlightPlan, FlightSettings, HopObjective
 from pinhop.planning.impact import ImpactMethod
@@ -132,6 +133,11 @@ class ControllerSettings:
             sample is dated this much earlier, so the stance starts when the foot landed.
         measured_stance_time: Eq. (28) with the COG's measured forward speed at touch-down
             instead of the planned one (:func:`pinhop.control.landing.measured_touchdown`).
+        replan_flight: Watch the COG momentum in flight and replan the rest of a pushed
+            flight from the measured state to its foothold (:mod:`pinhop.control.recovery`).
+        recovery_objectives: After a pushed flight, choose the next hop's velocity between
+            the measured one and the objective with the feasibility evaluation.
+        recovery: Tuning of the two above.
     """
 
     gains: TrackingGains = field(default_factory=TrackingGains)
@@ -153,6 +159,9 @@ class ControllerSettings:
     touchdown_filter: bool = False
     sensor_delay: float = 0.0
     measured_stance_time: bool = False
+    replan_flight: bool = False
+    recovery_objectives: bool = False
+    recovery: RecoverySettings = field(default_factory=RecoverySettings)
 
     def __post_init__(self) -> None:
         """Validate the numbers."""
