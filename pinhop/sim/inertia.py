@@ -5,6 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
+# numpy.random is not imported by numpy itself: importing it inside the first run cost
+# ~15 ms there
+from numpy.random import default_rng
+
 
 def effective_inertia_floor(model: pin.Model, samples: int = 64) -> np.ndarray:
     """Smallest effective inertia of each joint DOF over sampled configurations [kg m^2].
@@ -22,15 +26,11 @@ def effective_inertia_floor(model: pin.Model, samples: int = 64) -> np.ndarray:
     root = model.joints[1]
     lower[: root.nq] = -1.0
     upper[: root.nq] = 1.0
-    rng = np.random.default_rng(42)
-    floor = np.full(model.nv, np.inf)
+    draws = default_rng(42).random((samples, model.nq))
     configurations = [pin.neutral(model)]
-    for _ in range(samples):
-        sample = lower + (upper - lower) * rng.random(model.nq)
-        configurations.append(pin.normalize(model, sample))
-    for q in configurations:
-        m_inv = pin.computeMinverse(model, data, q)
-        m_inv = np.triu(m_inv) + np.triu(m_inv, 1).T
-        floor = np.minimum(floor, 1.0 / np.diag(m_inv))
+    configurations += [pin.normalize(model, lower + (upper - lower) * d) for d in draws]
+    # (M^-1)_jj: computeMinverse fills the upper triangle, the diagonal included
+    diagonals = np.array([np.diag(pin.computeMinverse(model, data, q)) for q in configurations])
+    floor = np.min(1.0 / diagonals, axis=0)
     floor[:2] = 0.0  # the root's translation: only the ground acts on it
     return floor

@@ -46,7 +46,7 @@ import numpy as np
 
 from pinhop.atomic import write_npz_atomic
 from pinhop.errors import SimulationError
-from pinhop.model.analytic import angular_momentum, cog_position, cog_velocity
+from pinhop.model.analytic import angular_momentum
 from pinhop.model.robot import RobotParameters
 from pinhop.sim.native.layout import ENUMS
 from pinhop.validation import check_types
@@ -270,7 +270,7 @@ class LogRecorder:
 
     def reserve(self, rows: int) -> None:
         """Make room for ``rows`` more rows (the buffers double as often as needed)."""
-        capacity = self._capacity
+        capacity = max(self._capacity, 16)  # 0 after finish() handed over empty buffers
         while self._size + rows > capacity:
             capacity *= 2
         if capacity == self._capacity:
@@ -332,21 +332,13 @@ class LogRecorder:
             b["saturated"][i] = saturated
         self.commit(i + 1)
 
-    def _rows(self, params: RobotParameters) -> dict[str, np.ndarray]:
-        """The buffered rows with the derived COG rows (copies)."""
-        rows = {name: buffer[: self._size].copy() for name, buffer in self._buffers.items()}
+    def _rows(self, params: RobotParameters, copy: bool = True) -> dict[str, np.ndarray]:
+        """The buffered rows with the derived COG rows (copies, or views with ``copy=False``)."""
+        size = self._size
+        rows = {name: buffer[:size].copy() if copy else buffer[:size]
+                for name, buffer in self._buffers.items()}
         rows["zmp"][~rows["zmp_valid"]] = math.nan
-        q, v = rows["q"], rows["v"]
-        paper = _paper_coordinates(q, v)
-        x_foot, y_foot, th12, th23, th3, xd, yd, th12d, th23d, th3d = paper
-        com = np.stack(cog_position(params, x_foot, y_foot, th12, th23, th3), axis=-1)
-        vcom = np.stack(
-            cog_velocity(params, th12, th23, th3, xd, yd, th12d, th23d, th3d), axis=-1
-        )
-        mu_g = np.asarray(angular_momentum(params, th12, th23, th12d, th23d, th3d), dtype=float)
-        rows["com"] = com.reshape(-1, 2)
-        rows["vcom"] = vcom.reshape(-1, 2)
-        rows["mu_G"] = mu_g.reshape(-1)
+        rows.update(derived_rows(params, rows["q"], rows["v"]))
         return rows
 
     def _flush(self) -> None:
@@ -364,15 +356,22 @@ class LogRecorder:
         failure: FailureReport | None = None,
         meta: dict[str, Any] | None = None,
     ) -> SimulationLog:
-        """The rows so far as a :class:`SimulationLog` (copies of the buffers).
+        """The rows so far as a :class:`SimulationLog`.
 
-        With a sink, the remaining rows go to it and the log's rows are empty.
+        The log holds the buffers' rows themselves (no copy; rows recorded later go to new
+        buffers). With a sink, the remaining rows go to it and the log's rows are empty.
         """
         self._params = params
         if self.sink is not None:
             if self._size:
                 self._flush()
-        rows = self._rows(params)
+            rows = self._rows(params)
+        else:
+            # the log takes the rows without a copy; the recorder keeps them as its rows
+            # with no room left, so a later row goes to new buffers, never into this log
+            rows = self._rows(params, copy=False)
+            self._buffers = {name: rows[name] for name in _RECORDED}
+            self._capacity = self._size
         return SimulationLog(
             **rows,
             events=tuple(self.events),
@@ -381,12 +380,35 @@ class LogRecorder:
         )
 
 
-def _paper_coordinates(q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, ...]:
-    """Vectorised :func:`pinhop.model.coordinates.q_to_paper` and ``v_to_paper``."""
+def derived_rows(params: RobotParameters, q: np.ndarray, v: np.ndarray) -> dict[str, np.ndarray]:
+    """The log's ``com``, ``vcom`` and ``mu_G`` of rows of ``q`` (N, 6) and ``v`` (N, 5).
+
+    Eqs. (1)-(3) vectorised, operation for operation as :func:`~pinhop.model.analytic.
+    cog_position`, :func:`~pinhop.model.analytic.cog_velocity` and
+    :func:`~pinhop.model.analytic.angular_momentum` compute them from the paper's
+    coordinates (:func:`pinhop.model.coordinates.q_to_paper`), so the rows are theirs bit for
+    bit (a test holds them equal), with each absolute angle's sine and cosine computed once.
+    """
     c, s = q[:, 2], q[:, 3]
-    theta1 = np.arctan2(s, c)
-    theta3 = theta1 + q[:, 4] + q[:, 5]
-    xdot = c * v[:, 0] - s * v[:, 1]
-    ydot = s * v[:, 0] + c * v[:, 1]
-    theta3dot = v[:, 2] + v[:, 3] + v[:, 4]
-    return (q[:, 0], q[:, 1], q[:, 4], q[:, 5], theta3, xdot, ydot, v[:, 3], v[:, 4], theta3dot)
+    theta12, theta23 = q[:, 4], q[:, 5]
+    theta3 = np.arctan2(s, c) + theta12 + theta23
+    xdot_foot = c * v[:, 0] - s * v[:, 1]
+    ydot_foot = s * v[:, 0] + c * v[:, 1]
+    theta12dot, theta23dot = v[:, 3], v[:, 4]
+    theta3dot = v[:, 2] + theta12dot + theta23dot
+    theta2 = theta3 - theta23
+    theta1 = theta2 - theta12
+    w2 = theta3dot - theta23dot
+    w1 = w2 - theta12dot
+    a, b, c3 = params.cog_lever_a, params.cog_lever_b, params.cog_lever_c
+    # the levers' projections: a cos(theta1), a sin(theta1), ...
+    ca, sa = a * np.cos(theta1), a * np.sin(theta1)
+    cb, sb = b * np.cos(theta2), b * np.sin(theta2)
+    cc, sc = c3 * np.cos(theta3), c3 * np.sin(theta3)
+    com, vcom = np.empty((q.shape[0], 2)), np.empty((q.shape[0], 2))
+    com[:, 0] = q[:, 0] + (ca + cb + cc)
+    com[:, 1] = q[:, 1] + (sa + sb + sc)
+    vcom[:, 0] = xdot_foot - sa * w1 - sb * w2 - sc * theta3dot
+    vcom[:, 1] = ydot_foot + ca * w1 + cb * w2 + cc * theta3dot
+    mu_g = angular_momentum(params, theta12, theta23, theta12dot, theta23dot, theta3dot)
+    return {"com": com, "vcom": vcom, "mu_G": np.asarray(mu_g, dtype=float).reshape(-1)}

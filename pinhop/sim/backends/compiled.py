@@ -210,9 +210,9 @@ class _Run:
         self.stop = stop
         self.state = native.PhState()
         # numpy views of the state's arrays (the library writes them in place)
-        self._q = np.ctypeslib.as_array(self.state.q)
-        self._v = np.ctypeslib.as_array(self.state.v)
-        self._force = np.ctypeslib.as_array(self.state.force)
+        self._q = np.frombuffer(self.state.q, dtype=np.float64)
+        self._v = np.frombuffer(self.state.v, dtype=np.float64)
+        self._force = np.frombuffer(self.state.force, dtype=np.float64)
         self.source = native.PhSource()
         self.log = native.PhLog()
         self._log_t: np.ndarray | None = None
@@ -446,8 +446,24 @@ class _Run:
         return SimulationResult(result_log, self._failure, wall, int(st.steps))
 
 
+class _NoBar:
+    """The progress bar of a run that shows none.
+
+    A disabled tqdm still starts its monitor thread and its multiprocessing lock:
+    milliseconds on a short run's first call.
+    """
+
+    def update(self, n: float) -> None:
+        """Nothing to show."""
+
+    def close(self) -> None:
+        """Nothing to close."""
+
+
 def _progress_bar(show: bool | None, duration: float) -> Any:
     """A tqdm bar over the simulated time (shown for runs of 5 s or more on a terminal)."""
     if show is None:
         show = duration >= 5.0 and sys.stderr.isatty()
-    return tqdm(total=duration, unit="s", disable=not show, desc="simulating", leave=False)
+    if not show:
+        return _NoBar()
+    return tqdm(total=duration, unit="s", desc="simulating", leave=False)
