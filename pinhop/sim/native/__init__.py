@@ -75,6 +75,8 @@ def _declare(lib: ctypes.CDLL) -> None:
     lib.ph_model_free.restype = None
     lib.ph_model_terrain_callbacks.argtypes = [vp, TERRAIN_FN, TERRAIN_FN]
     lib.ph_model_terrain_callbacks.restype = None
+    lib.ph_cog_estimate.argtypes = [vp, p, p]
+    lib.ph_cog_estimate.restype = None
     lib.ph_run_new.argtypes = [vp]
     lib.ph_run_new.restype = vp
     lib.ph_run_free.argtypes = [vp]
@@ -325,6 +327,18 @@ class NativeModel:
             height, slope_fn = wrap(terrain.height), wrap(terrain.slope)  # type: ignore[attr-defined]
             self._callbacks = (terrain, height, slope_fn)  # alive as long as the model
             self.lib.ph_model_terrain_callbacks(handle, height, slope_fn)
+
+    def cog_estimate(self, q: np.ndarray) -> tuple[float, float, float]:
+        """The compiled step's cheap COG at ``q`` (the low-COG check's first look).
+
+        Returns:
+            (x, y, error): the COG [m] and its largest distance from Pinocchio's measured
+            when the model was built [m] (inf: the check never uses it).
+        """
+        out = np.zeros(3)
+        self.lib.ph_cog_estimate(self.handle, dptr(np.ascontiguousarray(q, dtype=float)),
+                                 dptr(out))
+        return float(out[0]), float(out[1]), float(out[2])
 
     def __del__(self) -> None:
         handle = getattr(self, "handle", None)

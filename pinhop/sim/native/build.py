@@ -45,15 +45,22 @@ class NativeBuildError(RuntimeError):
 
 
 #: Compiler flags (besides the includes). No floating-point contraction: the library must
-#: do the Python oracle's arithmetic operation for operation (FMA would round differently).
-FLAGS = ("-O2", "-std=c++17", "-fPIC", "-shared", "-fvisibility=hidden", "-ffp-contract=off")
+#: do the Python oracle's arithmetic operation for operation (FMA would round differently);
+#: no -ffast-math and no -march (the wheel runs on any x86-64). -O3 and no errno from the math
+#: functions change no result (IEEE arithmetic either way) and take 15 % off a step.
+FLAGS = ("-O3", "-std=c++17", "-fPIC", "-shared", "-fvisibility=hidden", "-ffp-contract=off",
+         "-fno-math-errno", "-fno-semantic-interposition", "-fno-plt")
+#: GCC's inliner allowed further into Pinocchio's small spatial-algebra functions (6 % fewer
+#: instructions per step, counted with callgrind); not given to other compilers.
+GCC_FLAGS = ("--param=max-inline-insns-single=2000", "--param=max-inline-insns-auto=200",
+             "--param=inline-unit-growth=400", "--param=large-function-growth=1000")
 
 
 def source_hash(source: Path = SOURCE, layout: Path = LAYOUT) -> str:
     """16 hex digits of the SHA-256 of the source, the layout and the flags: stamps a build."""
     digest = hashlib.sha256(source.read_bytes())
     digest.update(layout.read_bytes())
-    digest.update(repr((FLAGS, DEFINES)).encode())
+    digest.update(repr((FLAGS, GCC_FLAGS, DEFINES)).encode())
     return digest.hexdigest()[:16]
 
 
@@ -117,6 +124,16 @@ def compiler() -> str:
     raise NativeBuildError("no C++ compiler found (set CXX, or install g++)")
 
 
+def is_gcc(cxx: str) -> bool:
+    """True when the compiler command ``cxx`` runs GCC (its ``--version`` says so)."""
+    try:
+        done = subprocess.run([*cxx.split(), "--version"], capture_output=True, text=True,
+                              check=False, timeout=60)
+    except (OSError, subprocess.TimeoutExpired):
+        return False
+    return "Free Software Foundation" in done.stdout and "clang" not in done.stdout.lower()
+
+
 def build(output: Path, search: list[str] | None = None, verbose: bool = False) -> Path:
     """Compile the library to ``output`` (atomically: a failed build leaves no file).
 
@@ -142,7 +159,7 @@ def build(output: Path, search: list[str] | None = None, verbose: bool = False) 
     ) as generated:
         generate_header(Path(generated))
         command = [
-            *cxx.split(), *FLAGS,
+            *cxx.split(), *FLAGS, *(GCC_FLAGS if is_gcc(cxx) else ()),
             *(f"-D{d}" for d in DEFINES),
             f'-DPINHOP_SOURCE_HASH="{source_hash()}"',
             f"-I{generated}",

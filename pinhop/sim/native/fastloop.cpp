@@ -131,10 +131,65 @@ using Vec = Eigen::VectorXd;
 typedef pinocchio::ModelTpl<double, 0, pinocchio::HopperJointCollectionTpl> Model;
 typedef pinocchio::DataTpl<double, 0, pinocchio::HopperJointCollectionTpl> Data;
 
+// A cheap COG of the planar chain for the low-COG check: the bodies' COGs composed in 2-D
+// from the joint placements (rotations about z), the levers and the masses, without
+// Pinocchio's forward kinematics (a tenth of its cost). `error` is its largest distance from
+// Pinocchio's centerOfMass over sample configurations, measured when the model is built
+// (inf: not a planar chain, never used); the check uses it only far from its threshold.
+struct PlanarCog {
+  double rot[3][2] = {}, pos[3][2] = {}, lever[3][2] = {}, mass[3] = {}, total = 0;
+  double error = std::numeric_limits<double>::infinity();
+
+  explicit PlanarCog(const Model& model) {
+    for (int j = 0; j < 3; ++j) {
+      const auto& placement = model.jointPlacements[j + 1];
+      rot[j][0] = placement.rotation()(0, 0); rot[j][1] = placement.rotation()(1, 0);
+      pos[j][0] = placement.translation()[0]; pos[j][1] = placement.translation()[1];
+      const auto& inertia = model.inertias[j + 1];
+      lever[j][0] = inertia.lever()[0]; lever[j][1] = inertia.lever()[1];
+      mass[j] = inertia.mass();
+      total += mass[j];
+    }
+    Data data(model);
+    Eigen::VectorXd q(6);
+    double worst = 0.0;
+    for (int i = 0; i < 125; ++i) {  // a 5 x 5 x 5 grid of the three angles
+      double a = -3.0 + 1.5 * (i % 5), b = -2.9 + 1.45 * ((i / 5) % 5), c = -2.8 + 1.4 * (i / 25);
+      q << 0.7 - 0.01 * i, 0.3 + 0.02 * i, std::cos(a), std::sin(a), b, c;
+      const auto& exact = pinocchio::centerOfMass(model, data, q);
+      double x, y;
+      at(q.data(), x, y);
+      worst = std::max({worst, std::fabs(x - exact[0]), std::fabs(y - exact[1])});
+    }
+    if (worst < 1e-12) error = worst;
+  }
+
+  void at(const double* q, double& x, double& y) const {
+    // frame of body 1: placement 1 times the planar joint (x, y, cos, sin)
+    double c = rot[0][0] * q[2] - rot[0][1] * q[3], s = rot[0][1] * q[2] + rot[0][0] * q[3];
+    double ox = pos[0][0] + rot[0][0] * q[0] - rot[0][1] * q[1];
+    double oy = pos[0][1] + rot[0][1] * q[0] + rot[0][0] * q[1];
+    double sx = 0.0, sy = 0.0;
+    for (int j = 0; j < 3; ++j) {
+      if (j > 0) {  // frame of body j: the previous frame times placement j times Rz(q)
+        ox += c * pos[j][0] - s * pos[j][1];
+        oy += s * pos[j][0] + c * pos[j][1];
+        double pc = c * rot[j][0] - s * rot[j][1], ps = s * rot[j][0] + c * rot[j][1];
+        double qc = std::cos(q[3 + j]), qs = std::sin(q[3 + j]);
+        c = pc * qc - ps * qs; s = ps * qc + pc * qs;
+      }
+      sx += mass[j] * (ox + c * lever[j][0] - s * lever[j][1]);
+      sy += mass[j] * (oy + s * lever[j][0] + c * lever[j][1]);
+    }
+    x = sx / total; y = sy / total;
+  }
+};
+
 // The compiled model: immutable once built, shared by any number of runs.
 struct PhModel {
   Model model;
   Terrain terrain;
+  PlanarCog cog{model};
 };
 
 // One run: its own Data and scratch model (the armature of the implicit solve), the
@@ -535,6 +590,21 @@ struct PhRun {
   }
 
   // ---- failure criteria: a code, its numbers in failure_value ----------------------
+  // True when the COG is surely more than `min` above the terrain under it: the cheap COG
+  // (within 1e-9 m of Pinocchio's, its measured error being < 1e-12 m) at least 1 mm more
+  // than `min` above a piece of the terrain that holds every abscissa within 1e-9 m of it.
+  // False: Pinocchio's COG decides (near the threshold, over an edge, a callback terrain).
+  bool cog_surely_above(double min) const {
+    const PlanarCog& cog = pm->cog;
+    const Terrain& ground = terrain();
+    if (!(cog.error < 1e-12) || ground.fn_height != nullptr) return false;
+    double x, y;
+    cog.at(q.data(), x, y);
+    const double near = 1e-9;
+    if (ground.piece(x - near) != ground.piece(x + near)) return false;
+    double highest = std::max(ground.height(x - near), ground.height(x + near));
+    return y - near - highest > min + 1e-3;
+  }
   int check(const double* torque) {
     double q0 = q[0], q1 = q[1], c1 = q[2], s1 = q[3], q4 = q[4], q5 = q[5];
     double speed = 0.0;
@@ -544,7 +614,7 @@ struct PhRun {
       failure_value[0] = speed;
       return FAILURE_DIVERGED;
     }
-    if (!std::isnan(cfg.min_cog)) {
+    if (!std::isnan(cfg.min_cog) && !cog_surely_above(cfg.min_cog)) {
       const auto& com = pinocchio::centerOfMass(work, data, q);
       double height = com[1] - terrain().height(com[0]);
       if (height < cfg.min_cog) { failure_value[0] = height; return FAILURE_LOW_COG; }
@@ -1030,6 +1100,13 @@ PH_API int ph_run(void* run, PhState* state, const PhSource* source, const PhLog
 }
 
 // ---- primitives, for the oracle tests ---------------------------------------------------
+
+// The cheap COG of the low-COG check at q (out: x, y, and its error measured at the build).
+PH_API void ph_cog_estimate(void* model, const double* q, double* out) {
+  const PlanarCog& cog = static_cast<PhModel*>(model)->cog;
+  cog.at(q, out[0], out[1]);
+  out[2] = cog.error;
+}
 
 // Pinocchio's ABA with an armature (out: acceleration, nv).
 PH_API void ph_aba(void* run, const double* q, const double* v, const double* tau,
