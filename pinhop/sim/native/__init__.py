@@ -90,7 +90,7 @@ def _declare(lib: ctypes.CDLL) -> None:
     lib.ph_run.argtypes = [vp, ctypes.POINTER(PhState), ctypes.POINTER(PhSource),
                            ctypes.POINTER(PhLog), d]
     lib.ph_run.restype = i
-    lib.ph_aba.argtypes = [vp, p, p, p, p, p]
+    lib.ph_aba.argtypes = [vp, p, p, p, p, i, p]
     lib.ph_aba.restype = None
     lib.ph_push_generalized.argtypes = [vp, p, ctypes.c_int, p, p, p]
     lib.ph_push_generalized.restype = None
@@ -378,13 +378,19 @@ class NativeRun:
     # -- primitives (the oracle tests call these) -------------------------------------
 
     def aba(
-        self, q: np.ndarray, v: np.ndarray, tau: np.ndarray, armature: np.ndarray | None = None
+        self, q: np.ndarray, v: np.ndarray, tau: np.ndarray, armature: np.ndarray | None = None,
+        reference: bool = False,
     ) -> np.ndarray:
-        """Pinocchio's ABA through the library, with an optional armature."""
+        """The step's ABA through the library, with an optional armature.
+
+        ``reference=True``: Pinocchio's own ``aba`` compiled in the library (the step's
+        trimmed copy must equal it bit for bit).
+        """
         arrays = [np.ascontiguousarray(a, dtype=float) for a in (q, v, tau)]
         arm = np.zeros(5) if armature is None else np.ascontiguousarray(armature, dtype=float)
         out = np.zeros(5)
-        self.lib.ph_aba(self.handle, *(dptr(a) for a in arrays), dptr(arm), dptr(out))
+        self.lib.ph_aba(self.handle, *(dptr(a) for a in arrays), dptr(arm), int(reference),
+                        dptr(out))
         return out
 
     def push_generalized(

@@ -131,6 +131,71 @@ using Vec = Eigen::VectorXd;
 typedef pinocchio::ModelTpl<double, 0, pinocchio::HopperJointCollectionTpl> Model;
 typedef pinocchio::DataTpl<double, 0, pinocchio::HopperJointCollectionTpl> Data;
 
+// Pinocchio's ABA (local convention: pinocchio/src/algorithm/aba.hxx, abaLocalConvention)
+// for the joint accelerations only, operation for operation the same for ddq, with two
+// savings: the bodies' 6 x 6 inertia matrices (Yaba's start) are built once per run, not
+// at every call, and the bodies' accelerations and forces after the backward pass, which
+// the step never reads, are not computed. A test holds it equal to pinocchio::aba bit for bit.
+typedef Data::Inertia::Matrix6 Matrix6;
+
+struct AccelerationPass1 : pinocchio::fusion::JointUnaryVisitorBase<AccelerationPass1> {
+  typedef boost::fusion::vector<const Model&, Data&, const Vec&, const Vec&> ArgsType;
+  template <typename JointModel>
+  static void algo(const pinocchio::JointModelBase<JointModel>& jmodel,
+                   pinocchio::JointDataBase<typename JointModel::JointDataDerived>& jdata,
+                   const Model& model, Data& data, const Vec& q, const Vec& v) {
+    const auto i = jmodel.id();
+    jmodel.calc(jdata.derived(), q, v);
+    const auto parent = model.parents[i];
+    data.liMi[i] = model.jointPlacements[i] * jdata.M();
+    data.v[i] = jdata.v();
+    if (parent > 0) data.v[i] += data.liMi[i].actInv(data.v[parent]);
+    data.a_gf[i] = jdata.c() + (data.v[i] ^ jdata.v());
+    data.h[i] = model.inertias[i] * data.v[i];
+    data.f[i] = data.v[i].cross(data.h[i]);  // -f_ext; Yaba[i] is set by the caller
+  }
+};
+
+struct AccelerationPass3 : pinocchio::fusion::JointUnaryVisitorBase<AccelerationPass3> {
+  typedef boost::fusion::vector<const Model&, Data&> ArgsType;
+  template <typename JointModel>
+  static void algo(const pinocchio::JointModelBase<JointModel>& jmodel,
+                   pinocchio::JointDataBase<typename JointModel::JointDataDerived>& jdata,
+                   const Model& model, Data& data) {
+    const auto i = jmodel.id();
+    const auto parent = model.parents[i];
+    data.a_gf[i] += data.liMi[i].actInv(data.a_gf[parent]);
+    jmodel.jointVelocitySelector(data.ddq).noalias() =
+        jdata.Dinv() * jmodel.jointVelocitySelector(data.u) -
+        jdata.UDinv().transpose() * data.a_gf[i].toVector();
+    data.a_gf[i] += jdata.S() * jmodel.jointVelocitySelector(data.ddq);
+  }
+};
+
+// The joint accelerations of pinocchio::aba(model, data, q, v, tau) (`inertia`: each
+// body's model.inertias[i].matrix(), index 0 unused).
+const Vec& accelerations(const Model& model, Data& data, const Matrix6* inertia, const Vec& q,
+                         const Vec& v, const Vec& tau) {
+  typedef pinocchio::impl::AbaLocalConventionBackwardStep<double, 0,
+                                                         pinocchio::HopperJointCollectionTpl>
+      Pass2;
+  data.v[0].setZero();
+  data.a_gf[0] = -model.gravity;
+  data.f[0].setZero();
+  data.u = tau;
+  const auto n = static_cast<pinocchio::JointIndex>(model.njoints);
+  for (pinocchio::JointIndex i = 1; i < n; ++i) {
+    AccelerationPass1::run(model.joints[i], data.joints[i],
+                           AccelerationPass1::ArgsType(model, data, q, v));
+    data.Yaba[i] = inertia[i];
+  }
+  for (pinocchio::JointIndex i = n - 1; i > 0; --i)
+    Pass2::run(model.joints[i], data.joints[i], Pass2::ArgsType(model, data));
+  for (pinocchio::JointIndex i = 1; i < n; ++i)
+    AccelerationPass3::run(model.joints[i], data.joints[i], AccelerationPass3::ArgsType(model, data));
+  return data.ddq;
+}
+
 // A cheap COG of the planar chain for the low-COG check: the bodies' COGs composed in 2-D
 // from the joint placements (rotations about z), the levers and the masses, without
 // Pinocchio's forward kinematics (a tenth of its cost). `error` is its largest distance from
@@ -203,9 +268,13 @@ struct PhRun {
   PhConfig cfg;
   std::string error;
 
+  Matrix6 body_inertia[4];  // each body's 6 x 6 inertia matrix (for accelerations(), 0 unused)
+
   explicit PhRun(const PhModel* m) : pm(m), work(m->model), data(work), data_inv(work), data_push(work) {
     work.armature.setZero();
     std::memset(&cfg, 0, sizeof cfg);
+    body_inertia[0].setZero();
+    for (int i = 1; i < 4; ++i) body_inertia[i] = work.inertias[i].matrix();
   }
   const Terrain& terrain() const { return pm->terrain; }
 
@@ -369,7 +438,7 @@ struct PhRun {
     if (explicit_euler()) {
       // the naive baseline: every force explicit, v+ = v + s a, q+ = q (+) s v+
       work.armature.setZero();
-      const Vec& a = pinocchio::aba(work, data, iq, iv, itau);
+      const Vec& a = accelerations(work, data, body_inertia, iq, iv, itau);
       v_out = iv + step * a;
       dq = step * v_out;
       pinocchio::integrate(work, iq, dq, q_out);
@@ -390,7 +459,7 @@ struct PhRun {
         work.armature[i] = theta[i] * (ikd[i] + (0.5 * step) * ikp[i]);
         tmp[i] = itau[i] + theta[i] * ig1[i];
       }
-      const Vec& a = pinocchio::aba(work, data, iq, iv, tmp);
+      const Vec& a = accelerations(work, data, body_inertia, iq, iv, tmp);
       for (int i = 0; i < 5; ++i) dv[i] = step * a[i];
     } else {
       Eigen::Matrix<double, 5, 5> matrix;
@@ -1108,12 +1177,14 @@ PH_API void ph_cog_estimate(void* model, const double* q, double* out) {
   out[2] = cog.error;
 }
 
-// Pinocchio's ABA with an armature (out: acceleration, nv).
+// The step's ABA with an armature (out: acceleration, nv); `reference`: Pinocchio's own.
 PH_API void ph_aba(void* run, const double* q, const double* v, const double* tau,
-                   const double* armature, double* out) {
+                   const double* armature, int reference, double* out) {
   PhRun* r = static_cast<PhRun*>(run);
   r->work.armature = cvec(armature, 5);
-  Vec a = pinocchio::aba(r->work, r->data, Vec(cvec(q, 6)), Vec(cvec(v, 5)), Vec(cvec(tau, 5)));
+  Vec qv(cvec(q, 6)), vv(cvec(v, 5)), tv(cvec(tau, 5));
+  Vec a = reference ? pinocchio::aba(r->work, r->data, qv, vv, tv)
+                    : accelerations(r->work, r->data, r->body_inertia, qv, vv, tv);
   r->work.armature.setZero();
   std::memcpy(out, a.data(), sizeof(double) * 5);
 }
