@@ -59,7 +59,7 @@ from pinhop.model.analytic import cog_offset, momentum_coefficients
 from pinhop.model.coordinates import paper_to_q, paper_to_v
 from pinhop.model.robot import Robot, RobotParameters, load_robot
 from pinhop.planning.polynomials import BoundaryState, QuinticPolynomial
-from pinhop.sim.log import TOUCHDOWN
+from pinhop.sim.log import TOUCHDOWN, LogRecorder, SimulationLog
 from pinhop.sim.simulator import (
     BASELINE_DT,
     DEFAULT_DT_FLIGHT,
@@ -302,8 +302,22 @@ class TimedScheduledController(TimedController):
         return schedule
 
 
+class TimedRecorder(LogRecorder):
+    """A log recorder that measures the wall time of :meth:`finish` (the log's COG rows)."""
+
+    seconds = 0.0
+
+    def finish(self, *args: object, **kwargs: object) -> SimulationLog:
+        start = time.perf_counter()
+        log = super().finish(*args, **kwargs)  # type: ignore[arg-type]
+        self.seconds = time.perf_counter() - start
+        return log
+
+
 #: Controller wall time of each result, by id (filled by :func:`run`).
 CONTROLLER_SECONDS: dict[int, tuple[float, int]] = {}
+#: Wall time of the log's finish of each result [s], by id (filled by :func:`run`).
+FINISH_SECONDS: dict[int, float] = {}
 
 
 def run(
@@ -330,8 +344,10 @@ def run(
             seen[0] = len(events)  # type: ignore[arg-type]
         return seen[1] >= hops
 
-    result = simulator.run(timed, q0, v0, duration, stop=stop)
+    recorder = TimedRecorder()
+    result = simulator.run(timed, q0, v0, duration, stop=stop, recorder=recorder)
     CONTROLLER_SECONDS[id(result)] = (timed.seconds, timed.calls)
+    FINISH_SECONDS[id(result)] = recorder.seconds
     return result
 
 
@@ -411,6 +427,13 @@ def main(argv: list[str] | None = None) -> int:
         * (fast.wall_time - CONTROLLER_SECONDS[id(fast)][0])
         / max(fast.steps, 1),
         "backend": backend,
+        # where the simulator's share goes: the compiled loop, the log's finish (outside
+        # wall_s), and the rest of the Python side (calls back, observations, sources)
+        "native_loop_us_per_step": 1e6 * float(fast.log.meta.get("native_time", math.nan))
+        / max(fast.steps, 1),
+        "log_finish_ms": 1e3 * FINISH_SECONDS[id(fast)],
+        "python_side_ms": 1e3 * (fast.wall_time - CONTROLLER_SECONDS[id(fast)][0]
+                                 - float(fast.log.meta.get("native_time", math.nan))),
         "every_step_realtime_factor": python.realtime_factor,
         "every_step_wall_s": python.wall_time,
         "schedules_vs_every_step_speedup": python.wall_time / fast.wall_time,
@@ -424,7 +447,10 @@ def main(argv: list[str] | None = None) -> int:
         f"{DEFAULT_DT_STANCE:g} stance): {fast.steps} steps, "
         f"{fast.wall_time:.3f} s wall, {fast.realtime_factor:.1f}x real time "
         f"(controller {summary['controller_wall_s']:.3f} s in {summary['controller_calls']} "
-        f"calls, simulator {summary['simulator_us_per_step']:.1f} us per step)"
+        f"calls, simulator {summary['simulator_us_per_step']:.1f} us per step: compiled loop "
+        f"{summary['native_loop_us_per_step']:.2f} us per step, Python side "
+        f"{summary['python_side_ms']:.1f} ms; then the log's finish "
+        f"{summary['log_finish_ms']:.1f} ms)"
     )
     moved = summary["schedules_vs_every_step"]
     print(
@@ -469,7 +495,7 @@ import json, sys, time
 from pinhop.control.hopping import HoppingController
 from pinhop.experiments.paper import steady_state
 from pinhop.model.robot import load_robot
-from pinhop.sim.log import TOUCHDOWN
+from pinhop.sim.log import TOUCHDOWN, LogRecorder, SimulationLog
 from pinhop.sim.simulator import Simulator, event_driven
 import pinhop
 hops, baseline = int(sys.argv[1]), sys.argv[2] == "1"

@@ -347,6 +347,7 @@ class _Run:
             now, self._end = verdict(stop(observation, self._events), self._end)
             st.record_only = int(now)
         self._failure: FailureReport | None = None
+        self._native_time = 0.0  # wall time inside the compiled loop [s]
 
     def _run_stretch(self) -> tuple[int, float]:
         """Run the native loop up to the next push instant or the end: (return code, horizon)."""
@@ -359,8 +360,10 @@ class _Run:
             st.push_joint = active.joint
             st.push_point[:] = active.point
             st.push_force[:] = active.force
+        started = _time.perf_counter()
         code = self.lib.ph_run(self.native.handle, ctypes.byref(st), ctypes.byref(self.source),
                                ctypes.byref(self.log), horizon)
+        self._native_time += _time.perf_counter() - started
         self.recorder.commit(st.log_size)
         errors = self.native.model.callback_errors
         if errors:
@@ -435,6 +438,7 @@ class _Run:
             "control_period": settings.control_period,
             "steps": int(st.steps),
             "wall_time": wall,
+            "native_time": self._native_time,
             "ground": asdict(settings.ground),
             "terrain": repr(settings.terrain),
             "pushes": [[w[0], w[1], *w[2].force_vector, w[2].body]
