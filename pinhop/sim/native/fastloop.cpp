@@ -198,7 +198,7 @@ const Vec& accelerations(const Model& model, Data& data, const Matrix6* inertia,
 
 // A cheap COG of the planar chain for the low-COG check: the bodies' COGs composed in 2-D
 // from the joint placements (rotations about z), the levers and the masses, without
-// Pinocchio's forward kinematics (a tenth of its cost). `error` is its largest distance from
+// Pinocchio's forward kinematics (no 3-D transforms). `error` is its largest distance from
 // Pinocchio's centerOfMass over sample configurations, measured when the model is built
 // (inf: not a planar chain, never used); the check uses it only far from its threshold.
 struct PlanarCog {
