@@ -26,9 +26,8 @@ def effective_inertia_floor(model: pin.Model, samples: int = 64) -> np.ndarray:
     root = model.joints[1]
     lower[: root.nq] = -1.0
     upper[: root.nq] = 1.0
-    draws = default_rng(42).random((samples, model.nq))
-    configurations = [pin.neutral(model)]
-    configurations += [pin.normalize(model, lower + (upper - lower) * d) for d in draws]
+    draws = lower + (upper - lower) * default_rng(42).random((samples, model.nq))
+    configurations = [pin.neutral(model)] + [pin.normalize(model, d) for d in draws]
     # (M^-1)_jj: computeMinverse fills the upper triangle, the diagonal included
     diagonals = np.array([np.diag(pin.computeMinverse(model, data, q)) for q in configurations])
     floor = np.min(1.0 / diagonals, axis=0)
