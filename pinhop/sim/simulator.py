@@ -31,8 +31,10 @@ moves the first foothold by 11 mm: the planned touch-down is tangential, so the 
 time amplifies sub-millimetre errors of the foot height. Steps also end on the instants a
 :class:`~pinhop.control.interface.ScheduledController`'s schedule expires (the switch from a
 stance to the next flight), so that switch is not quantised to the step grid (quantised, it
-made the closed loop amplify round-off ~30x per hop). A step costs about 1.5 us compiled;
-a controller without schedules adds its own cost and about 8 us of binding per call
+made the closed loop amplify round-off ~30x per hop). A step costs about 1.3 us compiled
+(CPU time over the section 4.1 run, 9,100 instructions by callgrind; 2.0 us before the step's
+trimmed ABA, the cheap low-COG check and -O3); a controller without schedules adds its own
+cost and about 8 us of binding per call
 (measured: 9.7 us per step with a constant command, against 51 us on the former Python
 loop).
 

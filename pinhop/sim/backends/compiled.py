@@ -15,7 +15,7 @@ failure messages and the log. ``ph_run`` steps until something needs Python:
 * a failure, the end.
 
 A :class:`~pinhop.control.interface.ScheduledController` therefore runs whole phases in
-C++ (about 1.5 us per step); any other controller is called at each control instant (its
+C++ (about 1.3 us per step); any other controller is called at each control instant (its
 cost plus about 8 us of binding per call).
 """
 
