@@ -358,8 +358,9 @@ class LogRecorder:
     ) -> SimulationLog:
         """The rows so far as a :class:`SimulationLog`.
 
-        The log holds the buffers' rows themselves (no copy; rows recorded later go to new
-        buffers). With a sink, the remaining rows go to it and the log's rows are empty.
+        The log holds the buffers themselves, shrunk to the rows (no copy; rows recorded
+        later go to new buffers). With a sink, the remaining rows go to it and the log's rows
+        are empty.
         """
         self._params = params
         if self.sink is not None:
@@ -367,11 +368,16 @@ class LogRecorder:
                 self._flush()
             rows = self._rows(params)
         else:
-            # the log takes the rows without a copy; the recorder keeps them as its rows
-            # with no room left, so a later row goes to new buffers, never into this log
-            rows = self._rows(params, copy=False)
-            self._buffers = {name: rows[name] for name in _RECORDED}
+            # the log takes the rows without a copy: each buffer shrinks to its rows in place
+            # (numpy refuses while another reference or a view of it is alive: then a copy),
+            # and the recorder, with no room left, puts a later row into new buffers
+            for name in _RECORDED:
+                try:
+                    self._buffers[name].resize((self._size, *_ROW_FIELDS[name]), refcheck=True)
+                except ValueError:
+                    self._buffers[name] = self._buffers[name][: self._size].copy()
             self._capacity = self._size
+            rows = self._rows(params, copy=False)
         return SimulationLog(
             **rows,
             events=tuple(self.events),

@@ -63,3 +63,18 @@ def test_finished_log_keeps_its_rows_when_the_recorder_goes_on(robot):
     again = recorder.finish(robot.params)
     assert len(again) == 40
     assert np.array_equal(again.q[:30], q[:30]) and np.array_equal(again.q[30:], -q[30:40])
+
+
+def test_finished_log_holds_exactly_its_rows(robot):
+    q, v = _states(100)
+    recorder = LogRecorder(capacity=4096)
+    for i in range(100):
+        recorder.append(0.01 * i, q[i], v[i], np.zeros(5), True, q[i, :2], np.zeros(2), None)
+    kept = recorder.writable()[0]["v"][:3]  # a view of a buffer: that one is copied instead
+    log = recorder.finish(robot.params)
+    for name in ("t", "q", "tau", "phase", "foot", "grf", "zmp", "zmp_valid", "saturated"):
+        array = getattr(log, name)
+        assert len(array) == 100 and array.base is not None  # a view of the shrunk buffer
+        assert array.base.shape[0] == 100, name  # no 4096-row buffer kept alive
+    assert np.array_equal(log.v, v[:100]) and log.v.base is not kept.base
+    assert np.array_equal(kept, v[:3])

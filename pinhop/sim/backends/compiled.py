@@ -446,6 +446,7 @@ class _Run:
             "t_start": float(t0),
             "t_end": float(st.t),
         }
+        self._log_t = None  # no reference of ours keeps the recorder from shrinking its buffers
         result_log = self.recorder.finish(settings.robot.params, self._failure, meta)
         return SimulationResult(result_log, self._failure, wall, int(st.steps))
 
