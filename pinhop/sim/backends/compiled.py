@@ -15,7 +15,7 @@ failure messages and the log. ``ph_run`` steps until something needs Python:
 * a failure, the end.
 
 A :class:`~pinhop.control.interface.ScheduledController` therefore runs whole phases in
-C++ (about 1.5 us per step); any other controller is called at each control instant (its
+C++ (about 1.3 us per step); any other controller is called at each control instant (its
 cost plus about 8 us of binding per call).
 """
 
@@ -212,9 +212,9 @@ class _Run:
         self.stop = stop
         self.state = native.PhState()
         # numpy views of the state's arrays (the library writes them in place)
-        self._q = np.ctypeslib.as_array(self.state.q)
-        self._v = np.ctypeslib.as_array(self.state.v)
-        self._force = np.ctypeslib.as_array(self.state.force)
+        self._q = np.frombuffer(self.state.q, dtype=np.float64)
+        self._v = np.frombuffer(self.state.v, dtype=np.float64)
+        self._force = np.frombuffer(self.state.force, dtype=np.float64)
         self.source = native.PhSource()
         self.log = native.PhLog()
         self._log_t: np.ndarray | None = None
@@ -349,6 +349,7 @@ class _Run:
             now, self._end = verdict(stop(observation, self._events), self._end)
             st.record_only = int(now)
         self._failure: FailureReport | None = None
+        self._native_time = 0.0  # wall time inside the compiled loop [s]
 
     def _run_stretch(self) -> tuple[int, float]:
         """Run the native loop up to the next push instant or the end: (return code, horizon)."""
@@ -361,8 +362,10 @@ class _Run:
             st.push_joint = active.joint
             st.push_point[:] = active.point
             st.push_force[:] = active.force
+        started = _time.perf_counter()
         code = self.lib.ph_run(self.native.handle, ctypes.byref(st), ctypes.byref(self.source),
                                ctypes.byref(self.log), horizon)
+        self._native_time += _time.perf_counter() - started
         self.recorder.commit(st.log_size)
         errors = self.native.model.callback_errors
         if errors:
@@ -437,6 +440,7 @@ class _Run:
             "control_period": settings.control_period,
             "steps": int(st.steps),
             "wall_time": wall,
+            "native_time": self._native_time,
             "ground": asdict(settings.ground),
             "terrain": repr(settings.terrain),
             "pushes": [[w[0], w[1], *w[2].force_vector, w[2].body]
@@ -444,12 +448,29 @@ class _Run:
             "t_start": float(t0),
             "t_end": float(st.t),
         }
+        self._log_t = None  # no reference of ours keeps the recorder from shrinking its buffers
         result_log = self.recorder.finish(settings.robot.params, self._failure, meta)
         return SimulationResult(result_log, self._failure, wall, int(st.steps))
+
+
+class _NoBar:
+    """The progress bar of a run that shows none.
+
+    A disabled tqdm still starts its monitor thread and its multiprocessing lock:
+    milliseconds on a short run's first call.
+    """
+
+    def update(self, n: float) -> None:
+        """Nothing to show."""
+
+    def close(self) -> None:
+        """Nothing to close."""
 
 
 def _progress_bar(show: bool | None, duration: float) -> Any:
     """A tqdm bar over the simulated time (shown for runs of 5 s or more on a terminal)."""
     if show is None:
         show = duration >= 5.0 and sys.stderr.isatty()
-    return tqdm(total=duration, unit="s", disable=not show, desc="simulating", leave=False)
+    if not show:
+        return _NoBar()
+    return tqdm(total=duration, unit="s", desc="simulating", leave=False)

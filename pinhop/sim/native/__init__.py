@@ -75,6 +75,8 @@ def _declare(lib: ctypes.CDLL) -> None:
     lib.ph_model_free.restype = None
     lib.ph_model_terrain_callbacks.argtypes = [vp, TERRAIN_FN, TERRAIN_FN]
     lib.ph_model_terrain_callbacks.restype = None
+    lib.ph_cog_estimate.argtypes = [vp, p, p]
+    lib.ph_cog_estimate.restype = None
     lib.ph_run_new.argtypes = [vp]
     lib.ph_run_new.restype = vp
     lib.ph_run_free.argtypes = [vp]
@@ -88,7 +90,7 @@ def _declare(lib: ctypes.CDLL) -> None:
     lib.ph_run.argtypes = [vp, ctypes.POINTER(PhState), ctypes.POINTER(PhSource),
                            ctypes.POINTER(PhLog), d]
     lib.ph_run.restype = i
-    lib.ph_aba.argtypes = [vp, p, p, p, p, p]
+    lib.ph_aba.argtypes = [vp, p, p, p, p, i, p]
     lib.ph_aba.restype = None
     lib.ph_push_generalized.argtypes = [vp, p, ctypes.c_int, p, p, p]
     lib.ph_push_generalized.restype = None
@@ -330,6 +332,18 @@ class NativeModel:
             self._callbacks = (terrain, height, slope_fn)  # alive as long as the model
             self.lib.ph_model_terrain_callbacks(handle, height, slope_fn)
 
+    def cog_estimate(self, q: np.ndarray) -> tuple[float, float, float]:
+        """The compiled step's cheap COG at ``q`` (the low-COG check's first look).
+
+        Returns:
+            (x, y, error): the COG [m] and its largest distance from Pinocchio's measured
+            when the model was built [m] (inf: the check never uses it).
+        """
+        out = np.zeros(3)
+        self.lib.ph_cog_estimate(self.handle, dptr(np.ascontiguousarray(q, dtype=float)),
+                                 dptr(out))
+        return float(out[0]), float(out[1]), float(out[2])
+
     def __del__(self) -> None:
         handle = getattr(self, "handle", None)
         if handle is not None:
@@ -368,13 +382,19 @@ class NativeRun:
     # -- primitives (the oracle tests call these) -------------------------------------
 
     def aba(
-        self, q: np.ndarray, v: np.ndarray, tau: np.ndarray, armature: np.ndarray | None = None
+        self, q: np.ndarray, v: np.ndarray, tau: np.ndarray, armature: np.ndarray | None = None,
+        reference: bool = False,
     ) -> np.ndarray:
-        """Pinocchio's ABA through the library, with an optional armature."""
+        """The step's ABA through the library, with an optional armature.
+
+        ``reference=True``: Pinocchio's own ``aba`` compiled in the library (the step's
+        trimmed copy must equal it bit for bit).
+        """
         arrays = [np.ascontiguousarray(a, dtype=float) for a in (q, v, tau)]
         arm = np.zeros(5) if armature is None else np.ascontiguousarray(armature, dtype=float)
         out = np.zeros(5)
-        self.lib.ph_aba(self.handle, *(dptr(a) for a in arrays), dptr(arm), dptr(out))
+        self.lib.ph_aba(self.handle, *(dptr(a) for a in arrays), dptr(arm), int(reference),
+                        dptr(out))
         return out
 
     def push_generalized(

@@ -149,10 +149,130 @@ using Vec = Eigen::VectorXd;
 typedef pinocchio::ModelTpl<double, 0, pinocchio::HopperJointCollectionTpl> Model;
 typedef pinocchio::DataTpl<double, 0, pinocchio::HopperJointCollectionTpl> Data;
 
+// Pinocchio's ABA (local convention: pinocchio/src/algorithm/aba.hxx, abaLocalConvention)
+// for the joint accelerations only, operation for operation the same for ddq, with two
+// savings: the bodies' 6 x 6 inertia matrices (Yaba's start) are built once per run, not
+// at every call, and the bodies' accelerations and forces after the backward pass, which
+// the step never reads, are not computed. A test holds it equal to pinocchio::aba bit for bit.
+typedef Data::Inertia::Matrix6 Matrix6;
+
+struct AccelerationPass1 : pinocchio::fusion::JointUnaryVisitorBase<AccelerationPass1> {
+  typedef boost::fusion::vector<const Model&, Data&, const Vec&, const Vec&> ArgsType;
+  template <typename JointModel>
+  static void algo(const pinocchio::JointModelBase<JointModel>& jmodel,
+                   pinocchio::JointDataBase<typename JointModel::JointDataDerived>& jdata,
+                   const Model& model, Data& data, const Vec& q, const Vec& v) {
+    const auto i = jmodel.id();
+    jmodel.calc(jdata.derived(), q, v);
+    const auto parent = model.parents[i];
+    data.liMi[i] = model.jointPlacements[i] * jdata.M();
+    data.v[i] = jdata.v();
+    if (parent > 0) data.v[i] += data.liMi[i].actInv(data.v[parent]);
+    data.a_gf[i] = jdata.c() + (data.v[i] ^ jdata.v());
+    data.h[i] = model.inertias[i] * data.v[i];
+    data.f[i] = data.v[i].cross(data.h[i]);  // -f_ext; Yaba[i] is set by the caller
+  }
+};
+
+struct AccelerationPass3 : pinocchio::fusion::JointUnaryVisitorBase<AccelerationPass3> {
+  typedef boost::fusion::vector<const Model&, Data&> ArgsType;
+  template <typename JointModel>
+  static void algo(const pinocchio::JointModelBase<JointModel>& jmodel,
+                   pinocchio::JointDataBase<typename JointModel::JointDataDerived>& jdata,
+                   const Model& model, Data& data) {
+    const auto i = jmodel.id();
+    const auto parent = model.parents[i];
+    data.a_gf[i] += data.liMi[i].actInv(data.a_gf[parent]);
+    jmodel.jointVelocitySelector(data.ddq).noalias() =
+        jdata.Dinv() * jmodel.jointVelocitySelector(data.u) -
+        jdata.UDinv().transpose() * data.a_gf[i].toVector();
+    data.a_gf[i] += jdata.S() * jmodel.jointVelocitySelector(data.ddq);
+  }
+};
+
+// The joint accelerations of pinocchio::aba(model, data, q, v, tau) (`inertia`: each
+// body's model.inertias[i].matrix(), index 0 unused).
+const Vec& accelerations(const Model& model, Data& data, const Matrix6* inertia, const Vec& q,
+                         const Vec& v, const Vec& tau) {
+  typedef pinocchio::impl::AbaLocalConventionBackwardStep<double, 0,
+                                                         pinocchio::HopperJointCollectionTpl>
+      Pass2;
+  data.v[0].setZero();
+  data.a_gf[0] = -model.gravity;
+  data.f[0].setZero();
+  data.u = tau;
+  const auto n = static_cast<pinocchio::JointIndex>(model.njoints);
+  for (pinocchio::JointIndex i = 1; i < n; ++i) {
+    AccelerationPass1::run(model.joints[i], data.joints[i],
+                           AccelerationPass1::ArgsType(model, data, q, v));
+    data.Yaba[i] = inertia[i];
+  }
+  for (pinocchio::JointIndex i = n - 1; i > 0; --i)
+    Pass2::run(model.joints[i], data.joints[i], Pass2::ArgsType(model, data));
+  for (pinocchio::JointIndex i = 1; i < n; ++i)
+    AccelerationPass3::run(model.joints[i], data.joints[i], AccelerationPass3::ArgsType(model, data));
+  return data.ddq;
+}
+
+// A cheap COG of the planar chain for the low-COG check: the bodies' COGs composed in 2-D
+// from the joint placements (rotations about z), the levers and the masses, without
+// Pinocchio's forward kinematics (no 3-D transforms). `error` is its largest distance from
+// Pinocchio's centerOfMass over sample configurations, measured when the model is built
+// (inf: not a planar chain, never used); the check uses it only far from its threshold.
+struct PlanarCog {
+  double rot[3][2] = {}, pos[3][2] = {}, lever[3][2] = {}, mass[3] = {}, total = 0;
+  double error = std::numeric_limits<double>::infinity();
+
+  explicit PlanarCog(const Model& model) {
+    for (int j = 0; j < 3; ++j) {
+      const auto& placement = model.jointPlacements[j + 1];
+      rot[j][0] = placement.rotation()(0, 0); rot[j][1] = placement.rotation()(1, 0);
+      pos[j][0] = placement.translation()[0]; pos[j][1] = placement.translation()[1];
+      const auto& inertia = model.inertias[j + 1];
+      lever[j][0] = inertia.lever()[0]; lever[j][1] = inertia.lever()[1];
+      mass[j] = inertia.mass();
+      total += mass[j];
+    }
+    Data data(model);
+    Eigen::VectorXd q(6);
+    double worst = 0.0;
+    for (int i = 0; i < 125; ++i) {  // a 5 x 5 x 5 grid of the three angles
+      double a = -3.0 + 1.5 * (i % 5), b = -2.9 + 1.45 * ((i / 5) % 5), c = -2.8 + 1.4 * (i / 25);
+      q << 0.7 - 0.01 * i, 0.3 + 0.02 * i, std::cos(a), std::sin(a), b, c;
+      const auto& exact = pinocchio::centerOfMass(model, data, q);
+      double x, y;
+      at(q.data(), x, y);
+      worst = std::max({worst, std::fabs(x - exact[0]), std::fabs(y - exact[1])});
+    }
+    if (worst < 1e-12) error = worst;
+  }
+
+  void at(const double* q, double& x, double& y) const {
+    // frame of body 1: placement 1 times the planar joint (x, y, cos, sin)
+    double c = rot[0][0] * q[2] - rot[0][1] * q[3], s = rot[0][1] * q[2] + rot[0][0] * q[3];
+    double ox = pos[0][0] + rot[0][0] * q[0] - rot[0][1] * q[1];
+    double oy = pos[0][1] + rot[0][1] * q[0] + rot[0][0] * q[1];
+    double sx = 0.0, sy = 0.0;
+    for (int j = 0; j < 3; ++j) {
+      if (j > 0) {  // frame of body j: the previous frame times placement j times Rz(q)
+        ox += c * pos[j][0] - s * pos[j][1];
+        oy += s * pos[j][0] + c * pos[j][1];
+        double pc = c * rot[j][0] - s * rot[j][1], ps = s * rot[j][0] + c * rot[j][1];
+        double qc = std::cos(q[3 + j]), qs = std::sin(q[3 + j]);
+        c = pc * qc - ps * qs; s = ps * qc + pc * qs;
+      }
+      sx += mass[j] * (ox + c * lever[j][0] - s * lever[j][1]);
+      sy += mass[j] * (oy + s * lever[j][0] + c * lever[j][1]);
+    }
+    x = sx / total; y = sy / total;
+  }
+};
+
 // The compiled model: immutable once built, shared by any number of runs.
 struct PhModel {
   Model model;
   Terrain terrain;
+  PlanarCog cog{model};
 };
 
 // One run: its own Data and scratch model (the armature of the implicit solve), the
@@ -166,9 +286,13 @@ struct PhRun {
   PhConfig cfg;
   std::string error;
 
+  Matrix6 body_inertia[4];  // each body's 6 x 6 inertia matrix (for accelerations(), 0 unused)
+
   explicit PhRun(const PhModel* m) : pm(m), work(m->model), data(work), data_inv(work), data_push(work) {
     work.armature.setZero();
     std::memset(&cfg, 0, sizeof cfg);
+    body_inertia[0].setZero();
+    for (int i = 1; i < 4; ++i) body_inertia[i] = work.inertias[i].matrix();
   }
   const Terrain& terrain() const { return pm->terrain; }
 
@@ -512,7 +636,7 @@ struct PhRun {
     if (explicit_euler()) {
       // the naive baseline: every force explicit, v+ = v + s a, q+ = q (+) s v+
       work.armature.setZero();
-      const Vec& a = pinocchio::aba(work, data, iq, iv, itau);
+      const Vec& a = accelerations(work, data, body_inertia, iq, iv, itau);
       v_out = iv + step * a;
       dq = step * v_out;
       pinocchio::integrate(work, iq, dq, q_out);
@@ -533,7 +657,7 @@ struct PhRun {
         work.armature[i] = theta[i] * (ikd[i] + (0.5 * step) * ikp[i]);
         tmp[i] = itau[i] + theta[i] * ig1[i];
       }
-      const Vec& a = pinocchio::aba(work, data, iq, iv, tmp);
+      const Vec& a = accelerations(work, data, body_inertia, iq, iv, tmp);
       for (int i = 0; i < 5; ++i) dv[i] = step * a[i];
     } else {
       Eigen::Matrix<double, 5, 5> matrix;
@@ -734,6 +858,21 @@ struct PhRun {
   }
 
   // ---- failure criteria: a code, its numbers in failure_value ----------------------
+  // True when the COG is surely more than `min` above the terrain under it: the cheap COG
+  // (within 1e-9 m of Pinocchio's, its measured error being < 1e-12 m) at least 1 mm more
+  // than `min` above a piece of the terrain that holds every abscissa within 1e-9 m of it.
+  // False: Pinocchio's COG decides (near the threshold, over an edge, a callback terrain).
+  bool cog_surely_above(double min) const {
+    const PlanarCog& cog = pm->cog;
+    const Terrain& ground = terrain();
+    if (!(cog.error < 1e-12) || ground.fn_height != nullptr) return false;
+    double x, y;
+    cog.at(q.data(), x, y);
+    const double near = 1e-9;
+    if (ground.piece(x - near) != ground.piece(x + near)) return false;
+    double highest = std::max(ground.height(x - near), ground.height(x + near));
+    return y - near - highest > min + 1e-3;
+  }
   int check(const double* torque) {
     double q0 = q[0], q1 = q[1], c1 = q[2], s1 = q[3], q4 = q[4], q5 = q[5];
     double speed = 0.0;
@@ -743,7 +882,7 @@ struct PhRun {
       failure_value[0] = speed;
       return FAILURE_DIVERGED;
     }
-    if (!std::isnan(cfg.min_cog)) {
+    if (!std::isnan(cfg.min_cog) && !cog_surely_above(cfg.min_cog)) {
       const auto& com = pinocchio::centerOfMass(work, data, q);
       double height = com[1] - terrain().height(com[0]);
       if (height < cfg.min_cog) { failure_value[0] = height; return FAILURE_LOW_COG; }
@@ -1246,12 +1385,21 @@ PH_API int ph_run(void* run, PhState* state, const PhSource* source, const PhLog
 
 // ---- primitives, for the oracle tests ---------------------------------------------------
 
-// Pinocchio's ABA with an armature (out: acceleration, nv).
+// The cheap COG of the low-COG check at q (out: x, y, and its error measured at the build).
+PH_API void ph_cog_estimate(void* model, const double* q, double* out) {
+  const PlanarCog& cog = static_cast<PhModel*>(model)->cog;
+  cog.at(q, out[0], out[1]);
+  out[2] = cog.error;
+}
+
+// The step's ABA with an armature (out: acceleration, nv); `reference`: Pinocchio's own.
 PH_API void ph_aba(void* run, const double* q, const double* v, const double* tau,
-                   const double* armature, double* out) {
+                   const double* armature, int reference, double* out) {
   PhRun* r = static_cast<PhRun*>(run);
   r->work.armature = cvec(armature, 5);
-  Vec a = pinocchio::aba(r->work, r->data, Vec(cvec(q, 6)), Vec(cvec(v, 5)), Vec(cvec(tau, 5)));
+  Vec qv(cvec(q, 6)), vv(cvec(v, 5)), tv(cvec(tau, 5));
+  Vec a = reference ? pinocchio::aba(r->work, r->data, qv, vv, tv)
+                    : accelerations(r->work, r->data, r->body_inertia, qv, vv, tv);
   r->work.armature.setZero();
   std::memcpy(out, a.data(), sizeof(double) * 5);
 }
