@@ -267,7 +267,7 @@ class HoppingController:
         self._phase_key += 1
         self._refs, self._landing_dips[spec] = self._flight_table(plan)
         if self.settings.late_references:  # a late contact finds the leg still moving
-            self._refs = extend_late(self._refs, plan)
+            self._refs = extend_late(self._refs, plan, self.settings.late_window)
         if self._landing_filter is not None:
             self._landing_filter.reset()
         self.records.append(HopRecord(
@@ -370,7 +370,8 @@ class HoppingController:
             self._estimator = BodyMassEstimator(self._nominal_robot)
         if self.settings.touchdown_filter:
             self._landing_filter = TouchdownFilter(
-                delay=self.settings.sensor_delay, extended=self.settings.late_references
+                delay=self.settings.sensor_delay, extended=self.settings.late_references,
+                late_window=self.settings.late_window,
             )
         self._start_flight(self._first_flight, self._first_spec, observation.time)
 

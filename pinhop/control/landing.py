@@ -132,12 +132,15 @@ def _from_paper(row: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return q, v
 
 
-def planned_states(plan: FlightPlan, times: np.ndarray) -> np.ndarray:
+def planned_states(plan: FlightPlan, times: np.ndarray, late_window: float = math.inf
+                   ) -> np.ndarray:
     """The plan's rows of :func:`_paper_state` at flight times ``times`` [s], shape (n, 10).
 
     Beyond T_fl (a late contact) the plan goes on as :func:`extend_late` continues the
     references: the shape at the scaled touch-down rates, the foot at the COG's velocity
-    plus the scaled share of the leg (the body's own rotation read the same way).
+    plus the scaled share of the leg (the body's own rotation read the same way). Beyond
+    ``T_fl + late_window`` (where the extended references end) the shape is held and the
+    foot goes on at the COG's velocity.
     """
     times = np.asarray(times, dtype=float)
     t = np.clip(times, 0.0, plan.T_fl)
@@ -151,13 +154,17 @@ def planned_states(plan: FlightPlan, times: np.ndarray) -> np.ndarray:
         (x, y, z12, z23, th3, xd, yd, d12, d23, d3, xa, ya, a12, a23, a3), axis=1
     )[: t.size]
     late = np.maximum(times - plan.T_fl, 0.0)[:, None]
+    moving = np.minimum(late, late_window)  # the extended references' share
     alpha = late_rate_scale(plan)
     rates = rows[:, 5:10].copy()
     rates[:, 2:] *= alpha  # the shape's rates scaled as extend_late scales them
     cog = np.asarray(plan.touchdown.cog_velocity)
     rates[:, :2] = cog + alpha * (rows[:, 5:7] - cog)  # the foot: the COG's plus the leg's
-    rows[:, :5] += np.where(late > 0.0, late * rates, 0.0)
-    rows[:, 5:10] = np.where(late > 0.0, rates, rows[:, 5:10])
+    held = np.zeros_like(rates)
+    held[:, :2] = cog  # the references ended: the shape held, the foot with the COG
+    rows[:, :5] += np.where(late > 0.0, moving * rates + (late - moving) * held, 0.0)
+    rows[:, 5:10] = np.where(late > late_window, held,
+                             np.where(late > 0.0, rates, rows[:, 5:10]))
     return rows[:, :10]
 
 
@@ -211,13 +218,16 @@ class TouchdownFilter:
             :func:`planned_states` continues the plan. Without (the paper's references stop
             at T_fl and the leg stops dead) the plan says nothing of the motion after T_fl:
             only the samples up to T_fl are fitted and a later contact keeps its sample.
+        late_window: How long past T_fl the extended references go on [s]; the same
+            rule then holds from ``T_fl + late_window`` on.
     """
 
     def __init__(self, window: float | None = None, delay: float = 0.0,
-                 extended: bool = False) -> None:
+                 extended: bool = False, late_window: float = LATE_WINDOW) -> None:
         self.window = float(window if window is not None else FILTER_WINDOW)
         self.delay = float(delay)
         self.extended = bool(extended)
+        self.late_window = float(late_window) if self.extended else 0.0
         self._times: list[float] = []
         self._rows: list[np.ndarray] = []
         self._last_q: np.ndarray | None = None
@@ -261,21 +271,22 @@ class TouchdownFilter:
         """
         times = np.asarray(self._times)
         keep = (times >= time - self.window) & (times < time)
-        if not self.extended:
-            keep &= times - takeoff_time <= plan.T_fl
-            if time - takeoff_time > plan.T_fl + HELD_LATENESS:
-                return q, v, time  # the leg stopped at T_fl: the plan is no guide
+        moving = plan.T_fl + self.late_window  # the references end (held from there on)
+        keep &= times - takeoff_time <= moving
+        if time - takeoff_time > moving + HELD_LATENESS:
+            return q, v, time  # the leg stopped: the plan says nothing of the motion since
         if int(keep.sum()) < MIN_FIT_SAMPLES or not math.isfinite(time):
             return q, v, time
         phase = times[keep] - takeoff_time
-        deviation = np.asarray(self._rows)[keep] - planned_states(plan, phase)
+        deviation = np.asarray(self._rows)[keep] - planned_states(plan, phase,
+                                                                 self.late_window)
         # a polynomial through each coordinate's deviation, centred for conditioning
         centre = float(phase.mean())
         powers = np.arange(FIT_DEGREE + 1)
         coefficients, *_ = np.linalg.lstsq((phase - centre)[:, None] ** powers, deviation,
                                            rcond=None)
         candidates = np.linspace(float(phase[-1]), time - takeoff_time, 11)
-        rows = planned_states(plan, candidates) + (
+        rows = planned_states(plan, candidates, self.late_window) + (
             (candidates - centre)[:, None] ** powers
         ) @ coefficients
         below = np.flatnonzero(rows[:, 1] <= float(q[1]))

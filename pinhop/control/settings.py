@@ -126,6 +126,8 @@ class ControllerSettings:
             issue 13): a steep landing makes early and late contacts land near the foothold.
         late_references: Continue the flight's references past T_fl
             (:func:`pinhop.control.landing.extend_late`) instead of holding them.
+        late_window: How long past T_fl the late references go on [s] before they are
+            held (a longer lateness is a flight gone high, e.g. off a soft ground, not noise).
         touchdown_filter: Take the touch-down state from a fit of the flight's samples
             instead of the last one (:class:`pinhop.control.landing.TouchdownFilter`).
         sensor_delay: Known delay of the observations [s] (0: none): the touch-down
@@ -150,6 +152,7 @@ class ControllerSettings:
     step_correction_limit: float = MAX_STEP_CORRECTION
     landing_descent: float = 0.0
     late_references: bool = False
+    late_window: float = 0.04
     touchdown_filter: bool = False
     sensor_delay: float = 0.0
     measured_stance_time: bool = False
@@ -173,6 +176,8 @@ class ControllerSettings:
             raise ConfigurationError(
                 f"landing_descent must be in [0, 2] m/s, got {self.landing_descent}"
             )
+        if not (math.isfinite(self.late_window) and 0.0 < self.late_window <= 0.1):
+            raise ConfigurationError(f"late_window must be in (0, 0.1] s, got {self.late_window}")
         if not (math.isfinite(self.sensor_delay) and 0.0 <= self.sensor_delay <= 0.1):
             raise ConfigurationError(f"sensor_delay must be in [0, 0.1] s, got {self.sensor_delay}")
         if not (math.isfinite(self.foothold_feedback) and 0.0 <= self.foothold_feedback <= 1.5):
