@@ -45,14 +45,25 @@ def robust_settings(base: ControllerSettings | None = None) -> ControllerSetting
 LANDING_DESCENT = 0.2
 
 
+#: How long past T_fl the references of :func:`landing_settings` go on [s]. The noise of
+#: issue 13 makes contacts a few ms late, which the late references take (seeds 1-6 of the
+#: noise row give the same steps with 10, 20 and 40 ms); on the softest ground
+#: (k = 3e4 N/m) every flight lands 16 - 18 ms late (the ground gives the sunk foot back
+#: at take-off and the robot flies high), and 40 ms of references move the leg that far on,
+#: the foot lands short, the foothold loop saturates and T_st < 0 at hop 11. With 10 ms the
+#: leg is held after a lateness that noise does not produce (5 ms: worse noise steps).
+LANDING_LATE_WINDOW = 0.01
+
+
 def landing_settings(base: ControllerSettings | None = None,
                      sensor_delay: float = 0.0) -> ControllerSettings:
     """:func:`robust_settings` with the touch-down of :mod:`pinhop.control.landing`.
 
-    A descending touch-down whose references go on past T_fl, the touch-down state fitted
-    to the flight's samples (``sensor_delay`` [s]: the observations' known delay), and
-    eq. (28) on the measured COG speed.
+    A descending touch-down whose references go on for ``LANDING_LATE_WINDOW`` past T_fl,
+    the touch-down state fitted to the flight's samples (``sensor_delay`` [s]: the
+    observations' known delay), and eq. (28) on the measured COG speed.
     """
     return dataclasses.replace(robust_settings(base), landing_descent=LANDING_DESCENT,
+                               late_references=True, late_window=LANDING_LATE_WINDOW,
                                touchdown_filter=True, sensor_delay=sensor_delay,
                                measured_stance_time=True)

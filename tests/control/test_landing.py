@@ -13,6 +13,7 @@ import pytest
 
 from pinhop.control.hopping import ControllerSettings
 from pinhop.control.landing import (
+    LATE_WINDOW,
     SPEED_TOLERANCE,
     TouchdownFilter,
     descending_motion,
@@ -22,11 +23,17 @@ from pinhop.control.landing import (
     planned_states,
 )
 from pinhop.control.observation import ContactInfo, Observation
-from pinhop.control.robust import LANDING_DESCENT, landing_settings, robust_settings
+from pinhop.control.robust import (
+    LANDING_DESCENT,
+    LANDING_LATE_WINDOW,
+    landing_settings,
+    robust_settings,
+)
 from pinhop.errors import ConfigurationError
 from pinhop.experiments.scenario import Scenario, TerrainSurprise, run_scenario
 from pinhop.model.coordinates import paper_to_q, paper_to_v
 from pinhop.model.robot import load_robot
+from pinhop.sim.ground import GroundParameters
 from pinhop.planning.flight import (
     PAPER_OBJECTIVE,
     PAPER_TAKEOFF,
@@ -125,6 +132,19 @@ def test_the_filter_recovers_the_state_under_noise(plan):
     assert times[-1] <= time <= plan.T_fl
 
 
+def test_planned_states_hold_the_shape_after_the_late_window(plan):
+    window = 0.01
+    times = plan.T_fl + np.array([0.0, 0.5 * window, 0.999 * window, 2.0 * window])
+    moving = planned_states(plan, times)  # references that go on and on
+    held = planned_states(plan, times, window)
+    np.testing.assert_array_equal(held[:3], moving[:3])
+    cog = np.asarray(plan.touchdown.cog_velocity)
+    np.testing.assert_allclose(held[3, 5:7], cog)  # the foot with the COG, the shape still
+    np.testing.assert_array_equal(held[3, 7:], 0.0)
+    at_end = planned_states(plan, np.array([plan.T_fl + window]))[0]
+    np.testing.assert_allclose(held[3, :5], at_end[:5] + window * held[3, 5:], atol=1e-12)
+
+
 def test_the_filter_keeps_the_sample_when_it_has_too_few(plan):
     filt = TouchdownFilter()
     row = planned_states(plan, np.array([0.1]))[0]
@@ -158,9 +178,13 @@ def test_settings_validate_and_default_off():
         ControllerSettings(landing_descent=-0.1)
     with pytest.raises(ConfigurationError, match="sensor_delay"):
         ControllerSettings(sensor_delay=0.5)
+    with pytest.raises(ConfigurationError, match="late_window"):
+        ControllerSettings(late_window=0.0)
+    assert settings.late_window == LATE_WINDOW and not settings.late_references
     landing = landing_settings(sensor_delay=2e-3)
     assert landing.landing_descent == LANDING_DESCENT and landing.touchdown_filter
     assert landing.estimate_body_mass and landing.measured_stance_time
+    assert landing.late_references and landing.late_window == LANDING_LATE_WINDOW
 
 
 # -- the closed loop: each setting on and off -----------------------------------------------
@@ -238,3 +262,20 @@ def test_a_known_delay_dates_the_touchdown_when_the_foot_landed(robot):
     # seen a sample period (1 ms) plus the delay late; told the delay, only the sampling
     assert np.all(lags[0.0] >= 2e-3 - 1e-9) and np.all(lags[0.0] <= 3e-3 + 1e-9)
     assert np.all(lags[2e-3] >= -1e-9) and np.all(lags[2e-3] <= 1e-3 + 1e-9)
+
+
+def test_a_short_late_window_takes_the_soft_ground(robot):
+    # issue 13: k = 3e4 N/m; every flight lands 16 - 18 ms late there. References that go
+    # on 40 ms past T_fl move the leg on, the foot lands short, the foothold loop saturates
+    # and eq. (28) fails (T_st < 0 at hop 11); held after 10 ms the run completes.
+    ground = GroundParameters.critically_damped(3e4)
+    runs = {}
+    for window in (LATE_WINDOW, LANDING_LATE_WINDOW):
+        settings = dataclasses.replace(landing_settings(), late_window=window)
+        runs[window] = run_scenario(Scenario.steady("soft", 30, controller=settings,
+                                                    ground=ground), robot)
+    assert not runs[LATE_WINDOW].completed
+    short = runs[LANDING_LATE_WINDOW]
+    assert short.completed
+    assert float(np.mean(np.abs(short.step_errors[-10:]))) < 2e-3  # measured 0.000 mm
+
