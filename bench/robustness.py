@@ -11,13 +11,15 @@ imported here only: pinhop never imports it).
 
 Controllers (``--controller``): ``baseline`` is ``ControllerSettings()`` (the defaults, the
 paper's controller with the foothold loop and the sinkage compensation); ``robust`` turns
-on the additions of :mod:`pinhop.control.robust`. Both run in one invocation so the numbers
-compare side by side.
+on the additions of :mod:`pinhop.control.robust`; ``recovery`` is ``robust`` with the push
+recovery of :mod:`pinhop.control.recovery` (``replan_flight``, ``recovery_objectives``). All
+run in one invocation so the numbers compare side by side; the cost of the recovery's watch
+(its schedules expire every ``check_period``) shows in the nominal rows' wall times.
 
 The last line is one JSON object: ``{"scenarios": [{"name", "controller", "completed",
 "mean_error_mm", "worst_error_mm", "hops_to_recover"}, ...]}``.
 
-    python bench/robustness.py                  # the full grid, both controllers
+    python bench/robustness.py                  # the full grid, all three controllers
     python bench/robustness.py --quick          # fewer hops and a coarse capture map
 """
 
@@ -52,6 +54,8 @@ def controllers() -> dict[str, ControllerSettings]:
     except ImportError:  # before the robust controller exists
         return out
     out["robust"] = robust_settings()
+    out["recovery"] = dataclasses.replace(out["robust"], replan_flight=True,
+                                          recovery_objectives=True)
     try:
         from pinhop.control.robust import landing_settings
     except ImportError:  # before the landing of issue 13's timing items
@@ -90,7 +94,7 @@ def scenarios(settings: ControllerSettings, hops: int, noise_seed: int = 1) -> l
             settings, sensor_delay=noise.delay if settings.touchdown_filter else 0.0)),
         steady("unknown +-2 cm steps every 3 hops", surprise=TerrainSurprise()),
     ]
-    for phase, size, fractions in (("flight", 6.0, (0.1, 0.5, 0.9)),
+    for phase, size, fractions in (("flight", 6.0, (0.05, 0.1, 0.3, 0.5, 0.7, 0.9, 0.95)),
                                    ("stance", 3.0, (0.1, 0.5, 0.9))):
         for sign in (1.0, -1.0):
             for fraction in fractions:
@@ -115,6 +119,30 @@ def capture_map(settings: ControllerSettings, phases: list[tuple[str, float]],
             row.append(bool(result.completed and recover is not None and recover <= 3))
         grid.append(row)
     return grid
+
+
+def watch_cost(robot: object, hops: int) -> None:
+    """Wall time of the unpushed run with the flight watch, over the default controller's.
+
+    The watch's schedules expire every ``check_period``, each expiry a call back from the
+    compiled backend into Python and a measurement of the COG momentum; the runs are
+    side by side in this process (the machine's load moves both).
+    """
+    from pinhop.control.recovery import RecoverySettings
+
+    def wall(settings: ControllerSettings) -> float:
+        start = time.perf_counter()
+        run_scenario(Scenario.steady("cost", hops, controller=settings), robot, progress=False)
+        return time.perf_counter() - start
+
+    base = min(wall(ControllerSettings()) for _ in range(2))
+    print(f"watch cost, {hops} unpushed hops: default {base:.2f} s", flush=True)
+    for period in (1e-3, 2e-3, 5e-3):
+        settings = dataclasses.replace(ControllerSettings(), replan_flight=True,
+                                       recovery=RecoverySettings(check_period=period))
+        seconds = min(wall(settings) for _ in range(2))
+        print(f"  check every {1e3 * period:.0f} ms: {seconds:.2f} s ({seconds / base:.2f}x)",
+              flush=True)
 
 
 def plot_maps(maps: dict[str, list[list[bool]]], phases: list[tuple[str, float]],
@@ -150,8 +178,9 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--hops", type=int, default=200, help="hops of each run (default 200)")
     parser.add_argument("--quick", action="store_true", help="40 hops and a coarse map")
-    parser.add_argument("--controller", choices=("baseline", "robust", "landing", "both"),
-                        default="both", help="one controller, or all of them (both)")
+    parser.add_argument("--controller",
+                        choices=("baseline", "robust", "recovery", "landing", "all"),
+                        default="all", help="one controller, or all of them")
     parser.add_argument("--only", default=None,
                         help="run only the scenarios whose name contains this text")
     parser.add_argument("--noise-seed", type=int, default=1, help="seed of the noise row")
@@ -162,7 +191,7 @@ def main(argv: list[str] | None = None) -> int:
     hops = 40 if args.quick else args.hops
     robot = load_robot()
     available = controllers()
-    names = list(available) if args.controller == "both" else [args.controller]
+    names = list(available) if args.controller == "all" else [args.controller]
     if any(name not in available for name in names):
         print(f"controller {names} not available (have {list(available)})", file=sys.stderr)
         return 2
@@ -191,6 +220,8 @@ def main(argv: list[str] | None = None) -> int:
                   f"{worst if worst is not None else float('nan'):11.3f} "
                   f"{'-' if recover is None else recover:>8} {wall:8.1f}  "
                   f"{'' if failure is None else failure.reason[:70]}", flush=True)
+    if "recovery" in names:
+        watch_cost(robot, hops)
     if not args.no_map:
         step = 0.25 if args.quick else 0.1
         fractions = [round(step / 2 + step * i, 3) for i in range(int(round(1 / step)))]

@@ -42,6 +42,7 @@ from pinhop.control.landing import (
     extend_late,
     measured_touchdown,
 )
+from pinhop.control.recovery import PushRecovery
 from pinhop.control.settings import (
     IMPACT_METHODS,
     MAX_STEP_CORRECTION,
@@ -136,6 +137,8 @@ class HoppingController:
         )
         self._data = robot.create_data()
         self._nominal_robot = robot
+        s = self.settings  # issue 13: push recovery (pinhop.control.recovery), off by default
+        self._recovery = PushRecovery(self) if s.replan_flight or s.recovery_objectives else None
         self._estimator: BodyMassEstimator | None = None
         self._flight_seen: Observation | None = None  # the first flight observation
         self._flight_last: Observation | None = None
@@ -297,6 +300,8 @@ class HoppingController:
         height_error = foot[1] - (start[1] + record.objective.step_height)
         if reject is not None and abs(height_error) > reject:
             correction = self._step_correction  # the ground surprised it: not a bias
+        if self._recovery is not None and self._recovery.pushed(self, record, q, v):
+            correction = self._step_correction  # a push is not a bias either
         # anti-windup: the loop trims millimetre biases; a bad landing is not its business
         limit = self.settings.step_correction_limit
         self._step_correction = min(max(correction, -limit), limit)
@@ -323,10 +328,14 @@ class HoppingController:
             measured_touchdown if self.settings.measured_stance_time else plan_touchdown
         )
         try:
-            touchdown = plan_touchdown_(
-                self.robot, q, v, record.flight, nxt, impact_method=self.settings.impact_method,
-                require_compression=False, held_torques=held,
-            )
+            if self._recovery is not None:  # after a push: from the measured state
+                touchdown, nxt = self._recovery.touchdown(self, record, q, v, spec, nxt, held)
+            else:
+                touchdown = plan_touchdown_(
+                    self.robot, q, v, record.flight, nxt,
+                    impact_method=self.settings.impact_method, require_compression=False,
+                    held_torques=held,
+                )
         except InfeasibleHopError as exc:
             raise InfeasibleHopError(f"stance after hop {record.index}: {exc}") from exc
         record.predicted_v_plus = touchdown.impact.v_plus
@@ -373,6 +382,8 @@ class HoppingController:
                 delay=self.settings.sensor_delay, extended=self.settings.late_references,
                 late_window=self.settings.late_window,
             )
+        if self._recovery is not None:
+            self._recovery.reset()
         self._start_flight(self._first_flight, self._first_spec, observation.time)
 
     def schedule(self, observation: Observation) -> CommandSchedule:
@@ -410,6 +421,10 @@ class HoppingController:
             assert self._next_flight is not None
             assert self._next_spec is not None
             self._start_flight(self._next_flight, self._next_spec, observation.time)
+        if self._recovery is not None:  # a watched phase: replanned, expires at the next check
+            watched = self._recovery.schedule(self, observation, self.phase == FLIGHT)
+            if watched is not None:
+                return watched
         return self._schedule_for(False, math.inf)
 
     def _schedule_for(self, early_contact: bool, expires_at: float) -> CommandSchedule:
