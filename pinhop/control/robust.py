@@ -48,10 +48,10 @@ LANDING_DESCENT = 0.2
 #: How long past T_fl the references of :func:`landing_settings` go on [s]. The noise of
 #: issue 13 makes contacts a few ms late, which the late references take (seeds 1-6 of the
 #: noise row give the same steps with 10, 20 and 40 ms); on the softest ground
-#: (k = 3e4 N/m) every flight lands 16 - 18 ms late (the ground gives the sunk foot back
-#: at take-off and the robot flies high), and 40 ms of references move the leg that far on,
-#: the foot lands short, the foothold loop saturates and T_st < 0 at hop 11. With 10 ms the
-#: leg is held after a lateness that noise does not produce (5 ms: worse noise steps).
+#: (k = 3e4 N/m) every flight lands 16 - 18 ms late (measured with the references held),
+#: and 40 ms of references move the leg that far on, the foot lands 17 mm short, the
+#: foothold loop saturates and T_st < 0 at hop 11. With 10 ms the leg is held after a
+#: lateness that the noise does not produce (5 ms: noisy steps up to 17 mm off).
 LANDING_LATE_WINDOW = 0.01
 
 
