@@ -55,13 +55,15 @@ FILTER_WINDOW = 0.12
 #: filtered speed scatters by ~1 cm/s, which eq. (28) would turn into stance-time noise; a
 #: flight that went wrong is off by 0.1 m/s (body mass -20 %).
 SPEED_TOLERANCE = 0.03
-#: With references held at T_fl, how late a contact the filter still extrapolates to [s].
+#: How late past the end of the flight's references (T_fl, or T_fl + the late window) a
+#: contact the filter still extrapolates to [s].
 HELD_LATENESS = 0.005
 #: Degree of the polynomial fitted to the deviations from the plan.
 FIT_DEGREE = 1
 #: Fewest samples for a fit; with fewer the measured state is used as it is.
 MIN_FIT_SAMPLES = 4
-#: How long after T_fl :func:`extend_late` continues the references [s] (a late contact).
+#: How long after T_fl :func:`extend_late` continues the references by default [s] (a late
+#: contact; ``ControllerSettings.late_window``).
 LATE_WINDOW = 0.04
 
 
