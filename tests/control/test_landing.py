@@ -33,7 +33,6 @@ from pinhop.errors import ConfigurationError
 from pinhop.experiments.scenario import Scenario, TerrainSurprise, run_scenario
 from pinhop.model.coordinates import paper_to_q, paper_to_v
 from pinhop.model.robot import load_robot
-from pinhop.sim.ground import GroundParameters
 from pinhop.planning.flight import (
     PAPER_OBJECTIVE,
     PAPER_TAKEOFF,
@@ -43,6 +42,7 @@ from pinhop.planning.flight import (
     plan_flight,
 )
 from pinhop.planning.touchdown import plan_touchdown
+from pinhop.sim.ground import GroundParameters
 from pinhop.sim.mismatch import RobotMismatch
 from pinhop.sim.sensors import SensorModel
 
