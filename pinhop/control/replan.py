@@ -56,6 +56,15 @@ PULLUP_GAINS = (0.0, 0.3, 0.6, 0.9, 1.2)
 #: Foot height above the ground a remainder must reach at the COG's apex when that is
 #: still ahead [m] (section 4.1 pulls the foot up to 0.05 m there).
 APEX_CLEARANCE = 0.03
+#: Before its last LATE_WINDOW [s], a remainder's foot must be this high above the ground
+#: [m], reached at CLEARANCE_RISE [m/s] from its height at the replan: a foot planned to
+#: skim the ground for tens of milliseconds (a low pull-up) meets it early under the
+#: tracking error, and the stance planned for the touch-down never starts (issue 13: the
+#: misses at 5-15 % of the flight and after early and late stance pushes landed 35-58 ms
+#: early).
+MID_CLEARANCE = 0.01
+CLEARANCE_RISE = 0.5
+LATE_WINDOW = 0.03
 
 
 @dataclass(frozen=True)
@@ -409,6 +418,7 @@ def _plan_with_pullup(params: RobotParameters, state: FlightState, start_acceler
     if low < floor:
         raise InfeasibleHopError(f"flight remainder: the foot would meet the ground "
                                  f"{floor - low:.4g} m deep before the touch-down")
+    _check_clearance(params, plan, request.height, float(heights[0]))
     apex = state.cog_velocity[1] / params.gravity  # eq. (19) from the measured state
     if 0.0 < apex < 0.75 * plan.duration:  # the foot is pulled up by the COG's apex
         height = float(plan.foot_height(params, np.array([apex]))[0]) - request.height
@@ -416,3 +426,18 @@ def _plan_with_pullup(params: RobotParameters, state: FlightState, start_acceler
             raise InfeasibleHopError(f"flight remainder: the foot would meet the ground "
                                      f"(only {height:.4g} m above it at the COG's apex)")
     return plan
+
+
+def _check_clearance(params: RobotParameters, plan: FlightRemainder, ground: float,
+                     start: float) -> None:
+    """Raise when the foot stays near the ground before the remainder's last part."""
+    end = plan.duration - LATE_WINDOW
+    if end <= 0.0:
+        return
+    u = np.linspace(0.0, end, 41)
+    low = min(ground, start) - GROUND_TOLERANCE
+    required = np.minimum(low + CLEARANCE_RISE * u, ground + MID_CLEARANCE)
+    short = float(np.max(required - plan.foot_height(params, u)))
+    if short > 0.0:
+        raise InfeasibleHopError(f"flight remainder: the foot would meet the ground (it "
+                                 f"passes {short:.4g} m too low before the touch-down)")
