@@ -56,15 +56,17 @@ PULLUP_GAINS = (0.0, 0.3, 0.6, 0.9, 1.2)
 #: Foot height above the ground a remainder must reach at the COG's apex when that is
 #: still ahead [m] (section 4.1 pulls the foot up to 0.05 m there).
 APEX_CLEARANCE = 0.03
-#: Before its last LATE_WINDOW [s], a remainder's foot must be this high above the ground
-#: [m], reached at CLEARANCE_RISE [m/s] from its height at the replan: a foot planned to
-#: skim the ground for tens of milliseconds (a low pull-up) meets it early under the
-#: tracking error, and the stance planned for the touch-down never starts (issue 13: the
-#: misses at 5-15 % of the flight and after early and late stance pushes landed 35-58 ms
-#: early).
+#: A remainder's foot must stay above the ground by APPROACH * s^2 at a time s before its
+#: touch-down (half the nominal flight's approach, ~5.8 s^2), at most MID_CLEARANCE [m],
+#: and reach that at CLEARANCE_RISE [m/s] from its height at the replan; checked until
+#: LATE_WINDOW [s] before the touch-down. A foot planned to skim the ground for tens of
+#: milliseconds (a low pull-up) meets it early under the tracking error, and the stance
+#: planned for the touch-down never starts (issue 13: the misses at 5-15 % of the flight
+#: and after early and late stance pushes landed 35-58 ms early).
+APPROACH = 3.0
 MID_CLEARANCE = 0.01
 CLEARANCE_RISE = 0.5
-LATE_WINDOW = 0.03
+LATE_WINDOW = 0.015
 
 
 @dataclass(frozen=True)
@@ -436,7 +438,8 @@ def _check_clearance(params: RobotParameters, plan: FlightRemainder, ground: flo
         return
     u = np.linspace(0.0, end, 41)
     low = min(ground, start) - GROUND_TOLERANCE
-    required = np.minimum(low + CLEARANCE_RISE * u, ground + MID_CLEARANCE)
+    approach = np.minimum(APPROACH * (plan.duration - u) ** 2, MID_CLEARANCE)
+    required = np.minimum(low + CLEARANCE_RISE * u, ground + approach)
     short = float(np.max(required - plan.foot_height(params, u)))
     if short > 0.0:
         raise InfeasibleHopError(f"flight remainder: the foot would meet the ground (it "

@@ -62,8 +62,9 @@ def test_edge_push_recovered(robot, phase, impulse, fraction):
 def test_replanned_flights_clear_the_ground(robot):
     """Every remainder flown after an early-flight push keeps the foot clear of the ground.
 
-    Until its last ``LATE_WINDOW`` the foot is at least ``MID_CLEARANCE`` above the ground
-    (reached at ``CLEARANCE_RISE`` from where it was at the replan), and the pushed flight
+    Until its last ``LATE_WINDOW`` the foot is at least ``APPROACH * s^2`` (s: the time to
+    the touch-down; at most ``MID_CLEARANCE``) above the ground, reached at
+    ``CLEARANCE_RISE`` from where it was at the replan, and the pushed flight
     lands within 10 ms of the remainder's touch-down (it met the ground 51 ms early before).
     """
     captured: list[HoppingController] = []
@@ -98,8 +99,9 @@ def test_replanned_flights_clear_the_ground(robot):
         end = plan.duration - replan.LATE_WINDOW
         u = np.linspace(0.0, end, 81)
         heights = plan.foot_height(params, u)
+        approach = np.minimum(replan.APPROACH * (plan.duration - u) ** 2, replan.MID_CLEARANCE)
         required = np.minimum(min(0.0, heights[0]) - replan.GROUND_TOLERANCE
-                              + replan.CLEARANCE_RISE * u, replan.MID_CLEARANCE)
+                              + replan.CLEARANCE_RISE * u, approach)
         assert np.all(heights >= required - 1e-6), (plan.state.time, float(heights.min()))
     recovery = captured[-1]._recovery
     assert recovery is not None and recovery.replans.get(8, 0) >= 1, recovery.replans
