@@ -59,10 +59,9 @@ APEX_CLEARANCE = 0.03
 #: A remainder's foot must stay above the ground by APPROACH * s^2 at a time s before its
 #: touch-down (half the nominal flight's approach, ~5.8 s^2), at most MID_CLEARANCE [m],
 #: and reach that at CLEARANCE_RISE [m/s] from its height at the replan; checked until
-#: LATE_WINDOW [s] before the touch-down, for a remainder that starts with the foot near the
-#: ground and the COG rising (the first part of a flight). A foot planned to skim the ground
-#: for tens of milliseconds (a low pull-up) meets it early under the tracking error, and the
-#: stance planned for the touch-down never starts (issue 13: the misses at 5-15 % of the flight
+#: LATE_WINDOW [s] before the touch-down. A foot planned to skim the ground for tens of
+#: milliseconds (a low pull-up) meets it early under the tracking error, and the stance
+#: planned for the touch-down never starts (issue 13: the misses at 5-15 % of the flight
 #: and after early and late stance pushes landed 35-58 ms early).
 APPROACH = 3.0
 MID_CLEARANCE = 0.01
@@ -421,8 +420,7 @@ def _plan_with_pullup(params: RobotParameters, state: FlightState, start_acceler
     if low < floor:
         raise InfeasibleHopError(f"flight remainder: the foot would meet the ground "
                                  f"{floor - low:.4g} m deep before the touch-down")
-    if state.cog_velocity[1] > 0.0 and heights[0] < request.height + MID_CLEARANCE:
-        _check_clearance(params, plan, request.height, float(heights[0]))  # just lifted off
+    _check_clearance(params, plan, request.height, float(heights[0]))
     apex = state.cog_velocity[1] / params.gravity  # eq. (19) from the measured state
     if 0.0 < apex < 0.75 * plan.duration:  # the foot is pulled up by the COG's apex
         height = float(plan.foot_height(params, np.array([apex]))[0]) - request.height
