@@ -17,8 +17,8 @@ import numpy as np
 import pytest
 
 from pinhop.control import replan
-from pinhop.control.recovery import PushRecovery
 from pinhop.control.hopping import ControllerSettings, HoppingController
+from pinhop.control.recovery import PushRecovery
 from pinhop.experiments.scenario import Scenario, ScenarioResult, run_scenario
 from pinhop.model.robot import load_robot
 from pinhop.sim.disturbance import Push
