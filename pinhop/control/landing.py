@@ -39,14 +39,8 @@ from pinhop.control.schedule import ReferenceTable
 from pinhop.model.coordinates import paper_to_q, paper_to_v, q_to_paper, v_to_paper
 from pinhop.model.robot import Robot
 from pinhop.planning.flight import FlightPlan, FootMotion, KickFactors
-from pinhop.planning.impact import (
-    ImpactMethod,
-    compute_impact,
-    post_impact_acceleration,
-    touchdown_torques,
-)
-from pinhop.planning.stance import plan_stance, stance_time
-from pinhop.planning.touchdown import Touchdown, cog_x
+from pinhop.planning.impact import ImpactMethod
+from pinhop.planning.touchdown import Touchdown, plan_touchdown
 
 #: Flight samples the filter fits by default: the last 120 ms of the flight [s].
 FILTER_WINDOW = 0.12
@@ -103,22 +97,15 @@ def measured_touchdown(
     for the way it has to go (T_st < 0 two hops later). Here Xdot_G^old is the COG's
     measured forward speed at touch-down (``q, v`` before the impact, the model's COG).
     """
-    impact = compute_impact(robot, q, v, impact_method, require_compression)
-    if held_torques is None:
-        held_torques = touchdown_torques(robot, *flight.touchdown_state_q_v_a())
-    a_plus = post_impact_acceleration(robot, q, impact.v_plus, held_torques)
     data = robot.model.createData()
     pin.centerOfMass(robot.model, data, q, v)
-    takeoff = next_flight.takeoff_state_q_v_a()
     speed = float(data.vcom[0][0])
     if abs(speed - flight.objective.velocity) <= SPEED_TOLERANCE:
         speed = flight.objective.velocity  # noise of the measurement, not a flight gone wrong
-    duration = stance_time(  # eq. (28), measured speed before
-        cog_x(robot.params, q), cog_x(robot.params, takeoff[0]),
-        speed, next_flight.objective.velocity,
+    return plan_touchdown(
+        robot, q, v, flight, next_flight, impact_method=impact_method,
+        require_compression=require_compression, held_torques=held_torques, cog_speed=speed,
     )
-    stance = plan_stance(robot, (q, impact.v_plus, a_plus), takeoff, duration)
-    return Touchdown(impact, held_torques, a_plus, duration, stance)
 
 
 def _paper_state(q: np.ndarray, v: np.ndarray) -> np.ndarray:

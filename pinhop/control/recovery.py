@@ -75,6 +75,14 @@ FOLLOW_UP_TIME = 0.015
 STANCE_SAMPLES = 31
 
 
+def measured_speed(velocity: float) -> float:
+    """A measured forward COG speed for eq. (28) [m/s], kept above 1 mm/s.
+
+    A robot pushed to a stop still gets a finite stance time.
+    """
+    return max(float(velocity), 1e-3)
+
+
 @dataclass(frozen=True)
 class RecoverySettings:
     """Tuning of the push recovery (used when one of its switches is on).
@@ -294,22 +302,16 @@ class PushRecovery:
         if spec is None:
             return 0.0
         q, v, held = remainder.touchdown_state(ctrl.robot.params, request.foot_velocity)
-        flight = self._measured_flight(record.flight, remainder.state.cog_velocity[0])
         try:
             nxt = ctrl._plan_flight(spec, remainder.foothold)
             touchdown = plan_touchdown(
-                ctrl.robot, q, v, flight, nxt, impact_method=ctrl.settings.impact_method,
-                require_compression=False, held_torques=held)
+                ctrl.robot, q, v, record.flight, nxt, impact_method=ctrl.settings.impact_method,
+                require_compression=False, held_torques=held,
+                cog_speed=measured_speed(remainder.state.cog_velocity[0]))
         except PinhopError:
             return -math.inf
         assert touchdown.stance is not None
         return stance_margin(ctrl._nominal_robot, touchdown.stance)
-
-    @staticmethod
-    def _measured_flight(flight: FlightPlan, velocity: float) -> FlightPlan:
-        """``flight`` with the measured forward COG velocity, for eq. (28)."""
-        objective = dataclasses.replace(flight.objective, velocity=max(velocity, 1e-3))
-        return dataclasses.replace(flight, objective=objective)
 
     # -- the touch-down --------------------------------------------------------------------
 
@@ -331,17 +333,16 @@ class PushRecovery:
                   v: np.ndarray, spec: HopSpec, nxt: FlightPlan,
                   held: np.ndarray | None) -> tuple[Touchdown, FlightPlan]:
         """Plan the stance after ``record``'s flight; after a push, from what was measured."""
-        flight = record.flight
         measured = measure_flight(ctrl.robot.params, q, v, 0.0)
         pushed = self.pushed(ctrl, record, q, v)
-        if pushed:  # eq. (28) with the COG speed the robot has, not the one planned
-            flight = self._measured_flight(flight, measured.cog_velocity[0])
+        # eq. (28) with the COG speed the robot has after a push, not the one planned
+        speed = measured_speed(measured.cog_velocity[0]) if pushed else None
 
         def stance(next_flight: FlightPlan) -> Touchdown:
             return plan_touchdown(
-                ctrl.robot, q, v, flight, next_flight,
+                ctrl.robot, q, v, record.flight, next_flight,
                 impact_method=ctrl.settings.impact_method, require_compression=False,
-                held_torques=held,
+                held_torques=held, cog_speed=speed,
             )
 
         if not (pushed and self.objectives):

@@ -75,6 +75,7 @@ def plan_touchdown(
     ankle_torque: float = 0.0,
     require_compression: bool = True,
     held_torques: np.ndarray | None = None,
+    cog_speed: float | None = None,
 ) -> Touchdown:
     """Impact, held torques, post-impact accelerations and the stance to ``next_flight``.
 
@@ -91,6 +92,9 @@ def plan_touchdown(
         held_torques: The held generalized forces if the caller has them already (a
             controller's last flight feed-forward, the same inverse dynamics); ``None``:
             computed from ``flight``'s touch-down state and ``ankle_torque``.
+        cog_speed: Xdot_G of the flight that ended, for eq. (28) [m/s]; ``None``: its
+            planned velocity (the paper). A controller passes the measured speed when the
+            flight went wrong (a wrong model, a push).
 
     Returns:
         The :class:`Touchdown`.
@@ -117,7 +121,7 @@ def plan_touchdown(
     duration = stance_time(  # eq. (28)
         cog_x(params, q),
         cog_x(params, takeoff[0]),
-        flight.objective.velocity,
+        flight.objective.velocity if cog_speed is None else cog_speed,
         next_flight.objective.velocity,
     )
     stance = planned_stance(robot, (q, impact.v_plus, a_plus), takeoff, duration)

@@ -112,3 +112,26 @@ def test_planned_stance_is_plan_stance(robot: Robot, plans: tuple[FlightPlan, Fl
         planned_stance(robot, moving, end, touchdown.stance_time)
     with pytest.raises(ConfigurationError):
         plan_stance(robot, (q[:4], start[1], start[2]), end, touchdown.stance_time)
+
+
+def test_plan_touchdown_takes_a_measured_cog_speed_for_eq_28(
+    robot: Robot, plans: tuple[FlightPlan, FlightPlan]
+) -> None:
+    """``cog_speed`` replaces only Xdot_G^old of eq. (28): the planned speed gives the same
+    stance, a faster one the stance time eq. (28) gives for it (the controller's landing and
+    push recovery both use it)."""
+    from pinhop.planning.stance import stance_time
+    from pinhop.planning.touchdown import cog_x
+
+    first, second = plans
+    q, v = _touchdown_state(first)
+    planned = plan_touchdown(robot, q, v, first, second)
+    same = plan_touchdown(robot, q, v, first, second, cog_speed=first.objective.velocity)
+    assert same.stance_time == planned.stance_time
+    faster = plan_touchdown(robot, q, v, first, second, cog_speed=1.2)
+    expected = stance_time(cog_x(robot.params, q),
+                           cog_x(robot.params, second.takeoff_state_q_v_a()[0]),
+                           1.2, second.objective.velocity)
+    assert faster.stance_time == expected
+    assert faster.stance_time != planned.stance_time
+    np.testing.assert_array_equal(faster.impact.v_plus, planned.impact.v_plus)
