@@ -46,6 +46,7 @@ from pinhop.model.coordinates import (
 from pinhop.model.dynamics import point_jacobian
 from pinhop.model.robot import Robot, RobotParameters
 from pinhop.options import Option
+from pinhop.planning import touchdown_kernels
 from pinhop.planning.stance import ankle_contact_3d, checked_state, stance_forward_dynamics
 
 
@@ -120,10 +121,13 @@ def _finish(
     percussions: tuple[np.ndarray, np.ndarray, np.ndarray],
     method: str,
     require_compression: bool,
+    energies: tuple[float | None, float | None] = (None, None),
 ) -> ImpactResult:
-    data = robot.scratch_data()
-    before = _kinetic_energy(robot, data, q, v_minus)
-    after = _kinetic_energy(robot, data, q, v_plus)
+    before, after = energies
+    if before is None or after is None:
+        data = robot.scratch_data()
+        before = _kinetic_energy(robot, data, q, v_minus)
+        after = _kinetic_energy(robot, data, q, v_plus)
     result = ImpactResult(
         q=q.copy(),
         v_minus=v_minus.copy(),
@@ -252,19 +256,30 @@ def impact_newton_euler(
 def _newton_euler(
     robot: Robot, q: np.ndarray, v_minus: np.ndarray, require_compression: bool
 ) -> ImpactResult:
-    """:func:`impact_newton_euler` of a checked state."""
-    a_mat, rhs = _newton_euler_system(robot.params, q_to_paper(q), v_to_paper(q, v_minus))
-    pf, pk, ph = slice(3, 5), slice(5, 7), slice(7, 9)
-    x = np.linalg.solve(a_mat, rhs)
-    v_plus = paper_to_v(q, 0.0, 0.0, x[0], x[1], x[2])
+    """:func:`impact_newton_euler` of a checked state.
+
+    The system is built and solved by the compiled kernel when it is there
+    (:mod:`pinhop.planning.touchdown_kernels`, with the kinetic energies), otherwise here.
+    """
+    compiled = touchdown_kernels.impact(robot, q, v_minus)
+    if compiled is None:
+        a_mat, rhs = _newton_euler_system(robot.params, q_to_paper(q), v_to_paper(q, v_minus))
+        x = np.linalg.solve(a_mat, rhs).tolist()
+        energies: tuple[float | None, float | None] = (None, None)
+    else:
+        x, before, after = compiled
+        energies = (before, after)
+    # paper_to_v(q, 0, 0, *x[0:3]): the foot at rest
+    v_plus = np.array([0.0, 0.0, x[2] - x[1] - x[0], x[0], x[1]])
     return _finish(
         robot,
         q,
         v_minus,
         v_plus,
-        (x[pf].copy(), x[pk].copy(), x[ph].copy()),
+        (np.array(x[3:5]), np.array(x[5:7]), np.array(x[7:9])),
         "newton-euler",
         require_compression,
+        energies,
     )
 
 

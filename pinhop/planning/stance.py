@@ -21,6 +21,7 @@ from pinhop.model.analytic import cog_position
 from pinhop.model.coordinates import check_configuration, paper_to_q
 from pinhop.model.dynamics import point_bias_acceleration, point_jacobian
 from pinhop.model.robot import Robot, RobotParameters
+from pinhop.planning import touchdown_kernels
 from pinhop.planning.polynomials import BoundaryState, QuinticPolynomial, evaluate_together
 
 State = tuple[np.ndarray, np.ndarray, np.ndarray]
@@ -96,6 +97,22 @@ def foot_fixed_dynamics(
     """:func:`stance_forward_dynamics` of inputs checked already (the planners' hot path).
 
     ``q``, ``v``, ``tau``: float arrays of the model's sizes, finite, ``tau[0:2] = 0``.
+    Compiled (:func:`pinhop.planning.touchdown_kernels.foot_fixed`, the fixed-base chain)
+    when the library is there and the model is the paper's chain, otherwise
+    :func:`foot_fixed_dynamics_pinocchio`; they agree to round-off.
+    """
+    compiled = touchdown_kernels.foot_fixed(robot, q, v, tau)
+    if compiled is not None:
+        return compiled
+    return foot_fixed_dynamics_pinocchio(robot, q, v, tau, data)
+
+
+def foot_fixed_dynamics_pinocchio(
+    robot: Robot, q: np.ndarray, v: np.ndarray, tau: np.ndarray, data: pin.Data | None = None
+) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`foot_fixed_dynamics` by Pinocchio, the reference of the compiled kernel.
+
+    The KKT system of ``crba``, the nonlinear effects and the ankle's Jacobian.
     """
     model = robot.model
     data = robot.scratch_data() if data is None else data
@@ -314,7 +331,22 @@ def _boundary(q: np.ndarray, v: np.ndarray, a: np.ndarray, theta1: float) -> tup
 
 
 def _check_path(robot: Robot, plan: StancePlan) -> None:
-    """Joint limits and ground clearance of the knee and hip along the planned stance."""
+    """Joint limits and ground clearance of the knee and hip along the planned stance.
+
+    The compiled check (:func:`pinhop.planning.touchdown_kernels.stance_path_fault`) when
+    it is there; a fault it finds (or no kernel) runs :func:`_check_path_reference`, which
+    raises with the message.
+    """
+    polys = (plan.theta12, plan.theta23, plan.theta1)
+    fault = touchdown_kernels.stance_path_fault(
+        robot, tuple(p.coefficients for p in polys), plan.duration, CHECK_SAMPLES
+    )
+    if fault is not False:
+        _check_path_reference(robot, plan)
+
+
+def _check_path_reference(robot: Robot, plan: StancePlan) -> None:
+    """:func:`_check_path` in numpy (the reference of the compiled check)."""
     model = robot.model
     times = plan.sample_times()
     th12, th23, th1 = plan.angles(times)

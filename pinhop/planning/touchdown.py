@@ -14,11 +14,11 @@ state) and by the hopping controller (on the measured one, the foot put on its f
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
-from pinhop.model.analytic import cog_position
 from pinhop.model.coordinates import check_configuration, q_to_paper
 from pinhop.model.robot import Robot, RobotParameters
 from pinhop.planning.flight import FlightPlan
@@ -59,9 +59,15 @@ class Touchdown:
 def cog_x(params: RobotParameters, q: np.ndarray) -> float:
     """X_G of a Pinocchio configuration, eq. (1) [m]."""
     pose = q_to_paper(q)
-    x, _ = cog_position(params, pose.x_foot, pose.y_foot, pose.theta12, pose.theta23,
-                        pose.theta3)
-    return float(x)
+    # cog_position's X_G in math on floats (its numpy on scalars costs more than the sum)
+    theta2 = pose.theta3 - pose.theta23
+    theta1 = theta2 - pose.theta12
+    offset = (
+        params.cog_lever_a * math.cos(theta1)
+        + params.cog_lever_b * math.cos(theta2)
+        + params.cog_lever_c * math.cos(pose.theta3)
+    )
+    return pose.x_foot + offset
 
 
 def plan_touchdown(
