@@ -21,3 +21,17 @@ def require_native() -> None:
     if os.environ.get("CI") or os.environ.get("PINHOP_REQUIRE_NATIVE", "") not in ("", "0"):
         pytest.fail(f"the native backend is required in CI: {reason}")
     pytest.skip(reason)
+
+
+def require_kernels() -> None:
+    """Skip when the compiled kernels (pinhop.native) are not built; in CI fail instead."""
+    import os
+
+    import pinhop.native
+
+    reason = pinhop.native.unavailable_reason()
+    if reason is None:
+        return
+    if os.environ.get("CI") or os.environ.get("PINHOP_REQUIRE_NATIVE", "") not in ("", "0"):
+        pytest.fail(f"the compiled kernels are required in CI: {reason}")
+    pytest.skip(reason)

@@ -2,7 +2,7 @@
 
 The layers run model -> planning -> feasibility -> control -> sim -> experiments -> cli (a
 layer imports only from the layers before it, and from the base modules errors, atomic,
-paths and validation), and nothing in pinhop imports the visualisation (viz / pinhop_viz).
+paths, validation and native), and nothing in pinhop imports the visualisation (viz / pinhop_viz).
 Every import counts, at module level or inside a function, so a lazy import cannot hide an
 upward arrow or a cycle.
 """
@@ -18,7 +18,7 @@ PACKAGE = Path(__file__).resolve().parent.parent / "pinhop"
 #: Layer of each top-level part of pinhop (a lower number may not import a higher one).
 LAYERS = {
     "errors": 0, "atomic": 0, "paths": 0, "options": 0, "deprecation": 0, "version": 0,
-    "validation": 0,
+    "validation": 0, "native": 0,
     "model": 1, "planning": 2, "feasibility": 3, "control": 4, "sim": 5, "experiments": 6,
     "calibrate": 6, "cli": 7, "__main__": 8, "__init__": 8,
 }

@@ -20,8 +20,9 @@ from pathlib import Path
 
 import pinocchio as pin
 
+import pinhop.native
+from pinhop.native.build import FASTLOOP, KERNELS
 from pinhop.sim import native
-from pinhop.sim.native.build import LIBRARY_NAME
 
 WHEEL_URDF = "pinhop/data/planar_hopper.urdf"
 
@@ -43,6 +44,8 @@ _PROBE = textwrap.dedent(
         "mass": sum(inertia.mass for inertia in model.inertias),
         "native": __import__("pinhop.sim.native").sim.native.unavailable_reason(),
         "native_file": __import__("pinhop.sim.native").sim.native.__file__,
+        "kernels": __import__("pinhop.native").native.unavailable_reason(),
+        "kernels_file": __import__("pinhop.native").native.__file__,
     }))
     """
 )
@@ -83,11 +86,10 @@ def test_wheel_ships_urdf_and_installed_copy_loads_it(repo_root: Path, tmp_path:
 
     pip = [sys.executable, "-m", "pip"]
     env = dict(os.environ)
-    built = repo_root / "pinhop" / "sim" / "native" / LIBRARY_NAME
-    if native.available():
-        # the checkout's library is of this very source: the wheel takes a copy instead of
-        # compiling it again (30 s); `make install` compiles it in CI
-        env["PINHOP_NATIVE_PREBUILT"] = str(built)
+    if native.available() and pinhop.native.use_kernels():
+        # the checkout's libraries are of these very sources: the wheel takes copies instead
+        # of compiling them again (30 s); `make install` compiles them in CI
+        env["PINHOP_NATIVE_PREBUILT"] = str(repo_root)
         env["PINHOP_REQUIRE_NATIVE"] = "1"
     _run([*pip, "wheel", "--no-deps", "-w", str(wheel_dir), str(repo_root)], env=env)
     wheels = sorted(wheel_dir.glob("pinhop-*.whl"))
@@ -100,9 +102,10 @@ def test_wheel_ships_urdf_and_installed_copy_loads_it(repo_root: Path, tmp_path:
         assert "pinhop/paths.py" in names, f"pinhop/paths.py missing from wheel; it holds {names}"
         courses = {n for n in names if n.startswith("pinhop/data/courses/")}  # issue 14
         assert "pinhop/data/courses/stairs_up.toml" in courses, f"no built-in courses: {names}"
-        library = f"pinhop/sim/native/{LIBRARY_NAME}"
         if native.available():
-            assert library in names, f"{library} missing from the wheel"
+            for library in (FASTLOOP, KERNELS):
+                member = f"pinhop/{library.package}/{library.file_name}"
+                assert member in names, f"{member} missing from the wheel"
             pure = wheels[0].name.endswith("-none-any.whl")
             assert not pure, "a wheel with a compiled library is tagged pure"
         assert wheel.read(WHEEL_URDF) == source_urdf.read_bytes(), (
@@ -152,6 +155,8 @@ def test_wheel_ships_urdf_and_installed_copy_loads_it(repo_root: Path, tmp_path:
         # the wheel's compiled backend loads from the install (not from the checkout)
         assert found["native"] is None, found["native"]
         assert found["native_file"].startswith(str(target)), found["native_file"]
+        assert found["kernels"] is None, found["kernels"]
+        assert found["kernels_file"].startswith(str(target)), found["kernels_file"]
 
 
 # Runs the installed core's CLI with the visualisation's dependencies made unimportable.

@@ -248,7 +248,7 @@ def test_a_field_moved_on_one_side_is_refused(monkeypatch):
 
 
 def test_the_header_is_generated_from_layout_into_the_build_dir(tmp_path):
-    from pinhop.sim.native import build
+    from pinhop.native import build
 
     header = build.generate_header(tmp_path)
     text = header.read_text()
@@ -257,8 +257,12 @@ def test_the_header_is_generated_from_layout_into_the_build_dir(tmp_path):
         assert f"struct {struct} {{" in text
         for name, _, _ in fields:
             assert f'"{struct}", "{name}"' in text
-    assert not (build.SOURCE.parent / build.HEADER_NAME).exists()  # never in the checkout
-    assert build.source_hash() != build.source_hash(layout=build.SOURCE)  # the layout counts
+    library = build.FASTLOOP
+    for folder in (library.directory, library.directory / "src"):  # never in the checkout
+        assert not (folder / build.HEADER_NAME).exists()
+    sources = library.sources()
+    assert sources and all(path.suffix in (".cpp", ".h") for path in sources)
+    assert library.source_hash() != library.source_hash(layout=sources[0])  # the layout counts
 
 
 # -- runs without a lock -----------------------------------------------------------------

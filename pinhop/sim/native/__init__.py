@@ -10,8 +10,8 @@ type and count, every structure's size, the enums) and wraps its two objects:
 :class:`NativeModel` (Pinocchio's Model and the terrain, immutable) and :class:`NativeRun`
 (one run's Data and state: runs on one model need no lock).
 
-The library is built by ``pip install`` (the build hook compiles ``fastloop.cpp``; see
-:mod:`pinhop.sim.native.build`). :func:`load` returns it, or raises
+The library is built by ``pip install`` (the build hook compiles ``src/*.cpp``; see
+:mod:`pinhop.native.build`). :func:`load` returns it, or raises
 :class:`NativeUnavailable` saying why (no compiler at install time, a stale build, a
 boundary mismatch).
 """
@@ -27,8 +27,8 @@ import numpy as np
 import pinocchio as pin
 
 from pinhop.errors import PinhopError
+from pinhop.native.build import FASTLOOP
 from pinhop.sim.native import layout
-from pinhop.sim.native.build import LIBRARY_NAME, SOURCE, source_hash
 
 ABI_VERSION = layout.ABI_VERSION
 
@@ -173,13 +173,18 @@ def compiled_enums(lib: ctypes.CDLL) -> dict[str, int]:
     return out
 
 
+def source_hash() -> str:
+    """The hash a current build of the library carries (its sources, layout and flags)."""
+    return FASTLOOP.source_hash()
+
+
 @functools.cache
 def _load() -> ctypes.CDLL | str:
-    path = SOURCE.with_name(LIBRARY_NAME)
+    path = FASTLOOP.path
     if not path.is_file():
         return (
             f"the native library {path.name} was not built (pip install needs a C++17 "
-            "compiler; `python -m pinhop.sim.native.build` builds it in a source checkout)"
+            "compiler; `python -m pinhop.native.build` builds it in a source checkout)"
         )
     try:
         lib = ctypes.CDLL(str(path))
@@ -191,11 +196,11 @@ def _load() -> ctypes.CDLL | str:
     except (OSError, AttributeError) as exc:
         return f"the native library {path} does not load: {exc}"
     built = lib.ph_source_hash().decode()
-    if SOURCE.is_file() and built != source_hash():
+    if FASTLOOP.has_sources() and built != source_hash():
         return (
             f"the native library {path.name} is stale (built from source {built}, the source "
             f"is now {source_hash()}): reinstall (`make install`) or run "
-            "`python -m pinhop.sim.native.build`"
+            "`python -m pinhop.native.build`"
         )
     mismatch = boundary_mismatch(lib)
     if mismatch is not None:
