@@ -341,7 +341,7 @@ def _check_path(robot: Robot, plan: StancePlan) -> None:
     fault = touchdown_kernels.stance_path_fault(
         robot, tuple(p.coefficients for p in polys), plan.duration, CHECK_SAMPLES
     )
-    if fault is not False:
+    if fault != 0:  # None (no kernel) or a fault
         _check_path_reference(robot, plan)
 
 

@@ -28,6 +28,7 @@ from collections.abc import Iterator
 
 import numpy as np
 
+from pinhop import native
 from pinhop.model.robot import Robot, RobotParameters
 
 #: Doubles per parameter array (the kernels' ``Param`` enum).
@@ -63,18 +64,20 @@ class _Kernels:
             raise ImportError(f"touchdown kernels: {count()} parameters, expected {PARAM_COUNT}")
 
 
-def _load() -> _Kernels | None:
-    try:
-        from pinhop.native import kernels
-    except ImportError:
-        return None
-    lib = kernels()
-    if lib is None or not hasattr(lib, "pk_impact_newton_euler"):
-        return None
-    return _Kernels(lib)
+_wrapped: dict[int, _Kernels] = {}
 
 
-_KERNELS = _load()
+def _kernels() -> _Kernels | None:
+    """The library's touch-down functions, or ``None`` (see :func:`available`)."""
+    if not _state["enabled"]:
+        return None
+    lib = native.kernels()  # None when not built, stale, or PINHOP_KERNELS=0
+    if lib is None:
+        return None
+    wrapped = _wrapped.get(id(lib))
+    if wrapped is None:
+        wrapped = _wrapped[id(lib)] = _Kernels(lib)
+    return wrapped
 
 
 @contextlib.contextmanager
@@ -90,7 +93,7 @@ def enabled(on: bool) -> Iterator[None]:
 
 def available() -> bool:
     """True when the compiled kernels are loaded and switched on."""
-    return _KERNELS is not None and _state["enabled"]
+    return _kernels() is not None
 
 
 class _Buffers(threading.local):
@@ -176,10 +179,6 @@ def paper_chain(robot: Robot) -> bool:
     return gx == 0.0 and gz == 0.0 and gy < 0.0
 
 
-def _put(values: np.ndarray | list[float] | tuple[float, ...], start: int) -> None:
-    _buffers.inp[start:start + len(values)] = values
-
-
 def impact(
     robot: Robot, q: np.ndarray, v: np.ndarray
 ) -> tuple[list[float], float | None, float | None] | None:
@@ -190,13 +189,14 @@ def impact(
         (theta12dot+, theta23dot+, theta3dot+, P_F, P_K, P_H); the energies [J] are those of
         the paper's chain (``None`` each unless :func:`paper_chain`, then Pinocchio's).
     """
-    if not available():
+    kernels = _kernels()
+    if kernels is None:
         return None
     _, params_at = _params_array(robot.params)
     buffers = _buffers
     buffers.inp[0:6] = q
     buffers.inp[6:11] = v
-    if _KERNELS.impact(params_at, buffers.at[0], buffers.at[6], buffers.out_at) != 0:
+    if kernels.impact(params_at, buffers.at[0], buffers.at[6], buffers.out_at) != 0:
         return None
     out = buffers.out[0:11].tolist()
     if not paper_chain(robot):
@@ -208,7 +208,8 @@ def foot_fixed(
     robot: Robot, q: np.ndarray, v: np.ndarray, tau: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray] | None:
     """``foot_fixed_dynamics`` of checked inputs, compiled; ``None``: use the Python path."""
-    if not available() or not paper_chain(robot):
+    kernels = _kernels()
+    if kernels is None or not paper_chain(robot):
         return None
     _, params_at = _params_array(robot.params)
     buffers = _buffers
@@ -216,7 +217,7 @@ def foot_fixed(
     buffers.inp[6:11] = v
     buffers.inp[11:16] = tau
     at = buffers.at
-    if _KERNELS.foot_fixed(params_at, at[0], at[6], at[11], buffers.out_at) != 0:
+    if kernels.foot_fixed(params_at, at[0], at[6], at[11], buffers.out_at) != 0:
         return None
     out = buffers.out
     return out[0:5].copy(), out[5:7].copy()
@@ -227,16 +228,21 @@ def stance_path_fault(
     coefficients: tuple[tuple[float, ...], tuple[float, ...], tuple[float, ...]],
     duration: float,
     samples: int,
-) -> bool | None:
-    """Whether ``stance._check_path`` would find a fault; ``None``: use the Python path.
+) -> int | None:
+    """The first fault ``stance._check_path`` would find; ``None``: use the Python path.
 
     ``coefficients``: the quintics of theta12, theta23, theta1 (c0..c5 in s = t / T each).
     The kernel computes the same samples and polynomial values as the Python check (same
     operations); its sines may differ from numpy's by an ulp, which can only matter for a
     sample exactly on a bound, so the caller runs the Python check when a fault is found
     (which raises with its message).
+
+    Returns:
+        0: none; 1, 2: the knee's, the hip's angle leaves its limits; 3, 4: the knee, the
+        hip goes below the foothold.
     """
-    if not available():
+    kernels = _kernels()
+    if kernels is None:
         return None
     model = robot.model
     (_, knee), (_, hip) = robot.limited_joints
@@ -246,5 +252,5 @@ def stance_path_fault(
     buffers.inp[0:18] = coefficients[0] + coefficients[1] + coefficients[2]
     buffers.inp[18:22] = (lower[knee], upper[knee], lower[hip], upper[hip])
     at = buffers.at
-    _KERNELS.path(params_at, at[0], duration, samples, at[18], buffers.fault_at)
-    return bool(buffers.fault[0])
+    kernels.path(params_at, at[0], duration, samples, at[18], buffers.fault_at)
+    return int(buffers.fault[0])
