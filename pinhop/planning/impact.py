@@ -39,7 +39,6 @@ from pinhop.errors import ConfigurationError, ContactError
 from pinhop.model.coordinates import (
     PaperCoordinates,
     check_configuration,
-    paper_to_v,
     q_to_paper,
     v_to_paper,
 )
@@ -265,10 +264,24 @@ def _newton_euler(
     if compiled is None:
         a_mat, rhs = _newton_euler_system(robot.params, q_to_paper(q), v_to_paper(q, v_minus))
         x = np.linalg.solve(a_mat, rhs).tolist()
-        energies: tuple[float | None, float | None] = (None, None)
-    else:
-        x, before, after = compiled
-        energies = (before, after)
+        return newton_euler_result(robot, q, v_minus, x, (None, None), require_compression)
+    x, before, after = compiled
+    return newton_euler_result(robot, q, v_minus, x, (before, after), require_compression)
+
+
+def newton_euler_result(
+    robot: Robot,
+    q: np.ndarray,
+    v_minus: np.ndarray,
+    x: list[float],
+    energies: tuple[float | None, float | None],
+    require_compression: bool,
+) -> ImpactResult:
+    """The :class:`ImpactResult` of the Newton-Euler system's solution ``x``.
+
+    ``x``: (theta12dot+, theta23dot+, theta3dot+, P_F, P_K, P_H); ``energies``: the kinetic
+    energies before and after if known (``None``: from Pinocchio).
+    """
     # paper_to_v(q, 0, 0, *x[0:3]): the foot at rest
     v_plus = np.array([0.0, 0.0, x[2] - x[1] - x[0], x[0], x[1]])
     return _finish(

@@ -22,7 +22,11 @@ from pinhop.model.coordinates import check_configuration, paper_to_q
 from pinhop.model.dynamics import point_bias_acceleration, point_jacobian
 from pinhop.model.robot import Robot, RobotParameters
 from pinhop.planning import touchdown_kernels
-from pinhop.planning.polynomials import BoundaryState, QuinticPolynomial, evaluate_together
+from pinhop.planning.polynomials import (
+    QuinticPolynomial,
+    evaluate_together,
+    quintic_coefficients,
+)
 
 State = tuple[np.ndarray, np.ndarray, np.ndarray]
 
@@ -49,9 +53,9 @@ def checked_generalized_force(robot: Robot, tau: np.ndarray) -> np.ndarray:
     """``tau`` as a float array, checked: shape (nv,), finite, no force on the root's shift."""
     tau = np.asarray(tau, dtype=float)
     nv = robot.model.nv
-    if tau.shape != (nv,) or not np.all(np.isfinite(tau)):
+    if tau.shape != (nv,) or not all(map(math.isfinite, tau.tolist())):
         raise ConfigurationError(f"tau must be a finite vector of shape ({nv},), got {tau}")
-    if np.any(tau[0:2] != 0.0):
+    if tau[0] != 0.0 or tau[1] != 0.0:
         raise ConfigurationError(
             f"tau[0:2] must be zero (no actuator drives the planar root's translation), got "
             f"{tau[0:2]}"
@@ -322,14 +326,6 @@ def _at_rest(state: State, name: str) -> State:
     return q, v, a
 
 
-def _boundary(q: np.ndarray, v: np.ndarray, a: np.ndarray, theta1: float) -> tuple:
-    return (
-        BoundaryState(float(q[4]), float(v[3]), float(a[3])),
-        BoundaryState(float(q[5]), float(v[4]), float(a[4])),
-        BoundaryState(theta1, float(v[2]), float(a[2])),
-    )
-
-
 def _check_path(robot: Robot, plan: StancePlan) -> None:
     """Joint limits and ground clearance of the knee and hip along the planned stance.
 
@@ -416,25 +412,34 @@ def planned_stance(robot: Robot, start: State, end: State, duration: float) -> S
         )
     q0, v0, a0 = _at_rest(start, "stance start")
     q1, v1, a1 = _at_rest(end, "stance end (next take-off)")
-    offset = math.hypot(q1[0] - q0[0], q1[1] - q0[1])
+    # on Python floats (numpy's per-operation cost on scalars exceeds the arithmetic)
+    (x0, y0, cos0, sin0, knee0, hip0), (x1, y1, cos1, sin1, knee1, hip1) = q0.tolist(), q1.tolist()
+    offset = math.hypot(x1 - x0, y1 - y0)
     if offset > FOOT_TOLERANCE:
         raise InfeasibleHopError(
-            f"the foot must stay put during stance: start foothold ({q0[0]:.6g}, {q0[1]:.6g}) m "
-            f"and next take-off foothold ({q1[0]:.6g}, {q1[1]:.6g}) m differ by {offset:.3g} m"
+            f"the foot must stay put during stance: start foothold ({x0:.6g}, {y0:.6g}) m "
+            f"and next take-off foothold ({x1:.6g}, {y1:.6g}) m differ by {offset:.3g} m"
         )
-    theta1_start = math.atan2(q0[3], q0[2])
-    theta1_end = math.atan2(q1[3], q1[2])
+    theta1_start = math.atan2(sin0, cos0)
+    theta1_end = math.atan2(sin1, cos1)
     # the same physical angle, the representative nearest to the start (no full turn)
     theta1_end += 2 * math.pi * round((theta1_start - theta1_end) / (2 * math.pi))
-    b0 = _boundary(q0, v0, a0, theta1_start)
-    b1 = _boundary(q1, v1, a1, theta1_end)
-    polys = [QuinticPolynomial.from_boundary(s, e, duration) for s, e in zip(b0, b1, strict=True)]
+    (_, _, w0, d12_0, d23_0), (_, _, w1, d12_1, d23_1) = v0.tolist(), v1.tolist()
+    (_, _, e0, e12_0, e23_0), (_, _, e1, e12_1, e23_1) = a0.tolist(), a1.tolist()
+    T = duration
+
+    def quintic(start: tuple[float, ...], end: tuple[float, ...]) -> QuinticPolynomial:
+        # QuinticPolynomial.from_boundary (duration checked above), the same arithmetic
+        return QuinticPolynomial(T, quintic_coefficients(
+            start[0], start[1] * T, start[2] * T * T, end[0], end[1] * T, end[2] * T * T
+        ))
+
     plan = StancePlan(
         duration=float(duration),
-        foothold=(float(q0[0]), float(q0[1])),
-        theta12=polys[0],
-        theta23=polys[1],
-        theta1=polys[2],
+        foothold=(x0, y0),
+        theta12=quintic((knee0, d12_0, e12_0), (knee1, d12_1, e12_1)),
+        theta23=quintic((hip0, d23_0, e23_0), (hip1, d23_1, e23_1)),
+        theta1=quintic((theta1_start, w0, e0), (theta1_end, w1, e1)),
         start=(q0.copy(), v0.copy(), a0.copy()),
         end=(q1.copy(), v1.copy(), a1.copy()),
         params=robot.params,

@@ -21,11 +21,13 @@ import numpy as np
 
 from pinhop.model.coordinates import check_configuration, q_to_paper
 from pinhop.model.robot import Robot, RobotParameters
+from pinhop.planning import touchdown_kernels
 from pinhop.planning.flight import FlightPlan
 from pinhop.planning.impact import (
     ImpactMethod,
     ImpactResult,
     impact_of_checked,
+    newton_euler_result,
     touchdown_torques,
 )
 from pinhop.planning.stance import (
@@ -114,19 +116,30 @@ def plan_touchdown(
     q = np.asarray(q, dtype=float)
     v = np.asarray(v, dtype=float)
     check_configuration(robot, q, v)
-    impact = impact_of_checked(robot, q, v, method, require_compression)
     if held_torques is None:
         held_torques = touchdown_torques(robot, *flight.touchdown_state_q_v_a(), ankle_torque)
     else:
         held_torques = checked_generalized_force(robot, held_torques)
-    a_plus, _ = foot_fixed_dynamics(robot, q, impact.v_plus, held_torques)
-    if next_flight is None:
+    takeoff = None if next_flight is None else next_flight.takeoff_state_q_v_a()
+    compiled = (
+        touchdown_kernels.touchdown(robot, q, v, held_torques, q if takeoff is None else takeoff[0])
+        if method == ImpactMethod.NEWTON_EULER
+        else None
+    )
+    if compiled is None:  # the Python path (the reference of the compiled one)
+        impact = impact_of_checked(robot, q, v, method, require_compression)
+        a_plus, _ = foot_fixed_dynamics(robot, q, impact.v_plus, held_torques)
+    else:  # the same steps in one compiled call
+        x, before, after, a_plus, x_cog, x_cog_takeoff = compiled
+        impact = newton_euler_result(robot, q, v, x, (before, after), require_compression)
+    if next_flight is None or takeoff is None:
         return Touchdown(impact, held_torques, a_plus, None, None)
-    takeoff = next_flight.takeoff_state_q_v_a()
-    params = robot.params
+    if compiled is None:
+        params = robot.params
+        x_cog, x_cog_takeoff = cog_x(params, q), cog_x(params, takeoff[0])
     duration = stance_time(  # eq. (28)
-        cog_x(params, q),
-        cog_x(params, takeoff[0]),
+        x_cog,
+        x_cog_takeoff,
         flight.objective.velocity if cog_speed is None else cog_speed,
         next_flight.objective.velocity,
     )

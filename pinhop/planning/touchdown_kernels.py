@@ -9,6 +9,8 @@ oracle the tests compare it with on random states:
 * :func:`foot_fixed` -- the foot-fixed equations of motion (``stance.foot_fixed_dynamics``'s
   KKT solve on Pinocchio's ``crba`` / ``nonLinearEffects`` / ankle Jacobian) as what they
   are with the ankle at the planar root's origin: a fixed-base three-link chain;
+* :func:`touchdown` -- the two above and eq. (28)'s COG abscissas in one call (the
+  touch-down pipeline's numbers);
 * :func:`stance_path_fault` -- the decision of ``stance._check_path`` (joint limits, knee and
   hip above the foothold at the check samples).
 
@@ -32,7 +34,7 @@ from pinhop import native
 from pinhop.model.robot import Robot, RobotParameters
 
 #: Doubles per parameter array (the kernels' ``Param`` enum).
-PARAM_COUNT = 13
+PARAM_COUNT = 16
 _INPUT, _OUTPUT = 64, 32
 #: Cached per-object entries kept before the caches are cleared (a body-mass estimate makes
 #: a new robot per touch-down).
@@ -49,9 +51,9 @@ class _Kernels:
         self.impact = lib.pk_impact_newton_euler
         self.impact.argtypes = [ptr, ptr, ptr, ptr]
         self.impact.restype = i64
-        self.energy = lib.pk_kinetic_energy
-        self.energy.argtypes = [ptr, ptr, ptr]
-        self.energy.restype = ctypes.c_double
+        self.touchdown = lib.pk_touchdown
+        self.touchdown.argtypes = [ptr, ptr, ptr, ptr, ptr, ptr]
+        self.touchdown.restype = i64
         self.foot_fixed = lib.pk_foot_fixed_dynamics
         self.foot_fixed.argtypes = [ptr, ptr, ptr, ptr, ptr]
         self.foot_fixed.restype = i64
@@ -113,6 +115,7 @@ class _Buffers(threading.local):
 _buffers = _Buffers()
 _params_cache: dict[int, tuple[RobotParameters, np.ndarray, int]] = {}
 _chain_cache: dict[int, tuple[Robot, bool]] = {}
+_limits_cache: dict[int, tuple[Robot, np.ndarray, int]] = {}
 
 
 def _params_array(params: RobotParameters) -> tuple[np.ndarray, int]:
@@ -124,12 +127,28 @@ def _params_array(params: RobotParameters) -> tuple[np.ndarray, int]:
     values += [link.mass for link in params.links]
     values += [link.inertia for link in params.links]
     values += [params.alpha, params.beta, params.gamma, params.gravity]
+    values += [params.cog_lever_a, params.cog_lever_b, params.cog_lever_c]
     array = np.array(values, dtype=float)
     array.flags.writeable = False
     if len(_params_cache) >= _CACHE_LIMIT:
         _params_cache.clear()
     _params_cache[id(params)] = (params, array, array.ctypes.data)
     return array, array.ctypes.data
+
+
+def _limits_at(robot: Robot) -> int:
+    """Address of the knee's and the hip's (lower, upper) limits (cached per robot)."""
+    entry = _limits_cache.get(id(robot))
+    if entry is None or entry[0] is not robot:
+        model = robot.model
+        (_, knee), (_, hip) = robot.limited_joints
+        lower, upper = model.lowerPositionLimit, model.upperPositionLimit
+        limits = np.array([lower[knee], upper[knee], lower[hip], upper[hip]], dtype=float)
+        limits.flags.writeable = False
+        if len(_limits_cache) >= _CACHE_LIMIT:
+            _limits_cache.clear()
+        entry = _limits_cache[id(robot)] = (robot, limits, limits.ctypes.data)
+    return entry[2]
 
 
 def _is_paper_chain(robot: Robot) -> bool:
@@ -244,13 +263,40 @@ def stance_path_fault(
     kernels = _kernels()
     if kernels is None:
         return None
-    model = robot.model
-    (_, knee), (_, hip) = robot.limited_joints
-    lower, upper = model.lowerPositionLimit, model.upperPositionLimit
     _, params_at = _params_array(robot.params)
     buffers = _buffers
     buffers.inp[0:18] = coefficients[0] + coefficients[1] + coefficients[2]
-    buffers.inp[18:22] = (lower[knee], upper[knee], lower[hip], upper[hip])
     at = buffers.at
-    kernels.path(params_at, at[0], duration, samples, at[18], buffers.fault_at)
+    kernels.path(params_at, at[0], duration, samples, _limits_at(robot), buffers.fault_at)
     return int(buffers.fault[0])
+
+
+def touchdown(
+    robot: Robot, q: np.ndarray, v: np.ndarray, tau: np.ndarray, q_takeoff: np.ndarray
+) -> tuple[list[float], float, float, np.ndarray, float, float] | None:
+    """The touch-down pipeline's numbers in one call; ``None``: use the Python path.
+
+    Checked inputs: the state ``q, v`` before the impact, the held generalized forces
+    ``tau``, the next take-off's configuration ``q_takeoff``. Only for the paper's chain.
+
+    Returns:
+        ``(x, energy_before, energy_after, a_plus, x_cog, x_cog_takeoff)``: :func:`impact`'s
+        numbers, :func:`foot_fixed`'s acceleration after the impact with ``tau`` held, and
+        X_G of ``q`` and of ``q_takeoff`` (``pinhop.planning.touchdown.cog_x``), each the
+        same bits as the separate kernels give.
+    """
+    kernels = _kernels()
+    if kernels is None or not paper_chain(robot):
+        return None
+    _, params_at = _params_array(robot.params)
+    buffers = _buffers
+    inp = buffers.inp
+    inp[0:6] = q
+    inp[6:11] = v
+    inp[11:16] = tau
+    inp[16:22] = q_takeoff
+    at = buffers.at
+    if kernels.touchdown(params_at, at[0], at[6], at[11], at[16], buffers.out_at) != 0:
+        return None
+    out = buffers.out[0:18].tolist()
+    return out[0:9], out[9], out[10], np.array(out[11:16]), out[16], out[17]

@@ -31,6 +31,7 @@ from pinhop.planning.stance import (
     foot_fixed_dynamics,
     foot_fixed_dynamics_pinocchio,
 )
+from pinhop.planning.touchdown import cog_x
 from tests.native_support import require_kernels
 
 STATES = 300
@@ -182,3 +183,20 @@ def test_switched_off_the_kernels_answer_none(robot: Robot) -> None:
         assert touchdown_kernels.impact(robot, q, v) is None
         assert touchdown_kernels.foot_fixed(robot, q, v, np.zeros(5)) is None
         assert touchdown_kernels.stance_path_fault(robot, ((0.0,) * 6,) * 3, 1.0, 11) is None
+
+
+def test_the_fused_kernel_gives_the_separate_kernels_bits(robot: Robot) -> None:
+    """pk_touchdown = impact, then foot-fixed dynamics at v_plus, then eq. (28)'s X_G."""
+    require_kernels()
+    states = list(_random_states(robot, 7, 60))
+    for (q, v, rng), (q_to, _, _) in zip(states[:30], states[30:], strict=True):
+        tau = np.concatenate([[0.0, 0.0], rng.normal(scale=50.0, size=3)])
+        fused = touchdown_kernels.touchdown(robot, q, v, tau, q_to)
+        assert fused is not None
+        x, before, after, a_plus, x_cog, x_cog_takeoff = fused
+        assert (x, before, after) == touchdown_kernels.impact(robot, q, v)
+        v_plus = np.array([0.0, 0.0, x[2] - x[1] - x[0], x[0], x[1]])
+        separate = touchdown_kernels.foot_fixed(robot, q, v_plus, tau)
+        np.testing.assert_array_equal(a_plus, separate[0])
+        assert x_cog == cog_x(robot.params, q)
+        assert x_cog_takeoff == cog_x(robot.params, q_to)

@@ -19,7 +19,9 @@
 namespace {
 
 // layout of the parameter array (pinhop/planning/touchdown_kernels.py packs it)
-enum Param { L1, L2, L3, M1, M2, M3, I1, I2, I3, ALPHA, BETA, GAMMA, GRAV, NPARAM };
+// (the COG levers A, B, C of eq. (2) last)
+enum Param { L1, L2, L3, M1, M2, M3, I1, I2, I3, ALPHA, BETA, GAMMA, GRAV, LEVER_A, LEVER_B,
+             LEVER_C, NPARAM };
 
 // Solve a x = b in place (a: n x n row-major, b: n) by Gaussian elimination with partial
 // pivoting (LAPACK's dgesv pivots the same way). Returns 0, or 1 for a singular matrix.
@@ -198,16 +200,8 @@ void chain_moments(const double* p, const double cs[3][2], const double w[3], co
   }
 }
 
-}  // namespace
-
-// Number of doubles in the parameter array (the wrapper checks it).
-PK_API int64_t pk_touchdown_param_count() { return NPARAM; }
-
-// The impact of section 3.3 by the paper's Newton-Euler equations.
-// q[6], v[5]: Pinocchio state just before the impact. out[11]: the system's unknowns
-// (theta12dot+, theta23dot+, theta3dot+, P_F, P_K, P_H), then the kinetic energies before
-// and after [J]. Returns 0, or 1 when the system is singular.
-PK_API int64_t pk_impact_newton_euler(const double* p, const double* q, const double* v, double* out) {
+// pk_impact_newton_euler's work.
+int64_t impact_core(const double* p, const double* q, const double* v, double* out) {
   // q_to_paper and v_to_paper (pinhop/model/coordinates.py)
   const double theta1 = std::atan2(q[3], q[2]);
   const double theta3 = theta1 + q[4] + q[5];
@@ -224,26 +218,12 @@ PK_API int64_t pk_impact_newton_euler(const double* p, const double* q, const do
   return 0;
 }
 
-// Kinetic energy of a Pinocchio state q[6], v[5] [J] (Pinocchio's computeKineticEnergy).
-PK_API double pk_kinetic_energy(const double* p, const double* q, const double* v) {
-  const double theta1 = std::atan2(q[3], q[2]);
-  const double theta3 = theta1 + q[4] + q[5];
-  Chain c;
-  chain_of(p, q[4], q[5], theta3, &c);
-  const double foot[2] = {q[2] * v[0] + -q[3] * v[1], q[3] * v[0] + q[2] * v[1]};
-  const double u[3] = {v[3], v[4], v[2] + v[3] + v[4]};
-  return kinetic_energy(p, c, foot, u);
-}
-
-// Foot-fixed forward dynamics: M a + h = tau + J^T R with J a + Jdot v = 0 at the ankle F
-// (the root joint's origin). q[6], v[5], tau[5] (tau[0:2] unused: zero by contract).
-// out[7]: the Pinocchio acceleration a (5) and the ground reaction R (world X, Y) [N].
 // The foot's world acceleration is zero, so the joints move as a fixed-base chain:
 // M (3 x 3, from the chain's moments at unit accelerations) and the bias h (rates and
 // gravity) give the joint accelerations; a[0:2] = (w1 v_y, -w1 v_x) keeps the root's
-// origin unaccelerated; R = sum m_i (a_Gi - g). Returns 0, or 1 for a singular M.
-PK_API int64_t pk_foot_fixed_dynamics(const double* p, const double* q, const double* v,
-                               const double* tau, double* out) {
+// origin unaccelerated; R = sum m_i (a_Gi - g).
+int64_t foot_fixed_core(const double* p, const double* q, const double* v, const double* tau,
+                        double* out) {
   const double theta1 = std::atan2(q[3], q[2]);
   const double th[3] = {theta1, theta1 + q[4], theta1 + q[4] + q[5]};
   double cs[3][2];
@@ -277,13 +257,62 @@ PK_API int64_t pk_foot_fixed_dynamics(const double* p, const double* q, const do
   return 0;
 }
 
+// X_G of a Pinocchio configuration, eq. (1): pinhop.planning.touchdown.cog_x.
+double cog_x(const double* p, const double* q) {
+  const double theta3 = std::atan2(q[3], q[2]) + q[4] + q[5];
+  const double theta2 = theta3 - q[5];
+  const double theta1 = theta2 - q[4];
+  return q[0] + (p[LEVER_A] * std::cos(theta1) + p[LEVER_B] * std::cos(theta2) +
+                 p[LEVER_C] * std::cos(theta3));
+}
+
+}  // namespace
+
+// The impact of section 3.3 by the paper's Newton-Euler equations.
+// q[6], v[5]: Pinocchio state just before the impact. out[11]: the system's unknowns
+// (theta12dot+, theta23dot+, theta3dot+, P_F, P_K, P_H), then the kinetic energies before
+// and after [J]. Returns 0, or 1 when the system is singular.
+PK_API int64_t pk_impact_newton_euler(const double* p, const double* q, const double* v,
+                                      double* out) {
+  return impact_core(p, q, v, out);
+}
+
+// Foot-fixed forward dynamics: M a + h = tau + J^T R with J a + Jdot v = 0 at the ankle F
+// (the root joint's origin). q[6], v[5], tau[5] (tau[0:2] unused: zero by contract).
+// out[7]: the Pinocchio acceleration a (5) and the ground reaction R (world X, Y) [N].
+// Returns 0, or 1 for a singular mass matrix.
+PK_API int64_t pk_foot_fixed_dynamics(const double* p, const double* q, const double* v,
+                                      const double* tau, double* out) {
+  return foot_fixed_core(p, q, v, tau, out);
+}
+
+// The touch-down pipeline's numbers in one call (pinhop.planning.touchdown.plan_touchdown):
+// the impact of q[6], v[5] (out[0:11] as pk_impact_newton_euler), the post-impact
+// acceleration with the held torques tau[5] (out[11:16], pk_foot_fixed_dynamics at
+// v_plus = (0, 0, x2 - x1 - x0, x0, x1)), and X_G of q and of the next take-off's q_to[6]
+// (out[16], out[17], eq. (28)'s COG abscissas). Returns 0, or 1 for a singular system.
+PK_API int64_t pk_touchdown(const double* p, const double* q, const double* v,
+                            const double* tau, const double* q_to, double* out) {
+  if (impact_core(p, q, v, out) != 0) return 1;
+  const double v_plus[5] = {0.0, 0.0, out[2] - out[1] - out[0], out[0], out[1]};
+  double dynamics[7];
+  if (foot_fixed_core(p, q, v_plus, tau, dynamics) != 0) return 1;
+  for (int k = 0; k < 5; ++k) out[11 + k] = dynamics[k];
+  out[16] = cog_x(p, q);
+  out[17] = cog_x(p, q_to);
+  return 0;
+}
+
+// Number of doubles in the parameter array (the wrapper checks it).
+PK_API int64_t pk_touchdown_param_count() { return NPARAM; }
+
 // The first fault of a planned stance at n equally spaced samples of [0, duration] (numpy's
 // linspace): coefficients[18]: the quintics of theta12, theta23, theta1 in s = t / T (c0..c5
 // each); limits[4]: knee lower, upper, hip lower, upper [rad]; p: lengths l1, l2.
 // fault[2]: (kind, sample) with kind 0 none, 1 knee limit, 2 hip limit (the first sample out
 // of its limits), 3 knee, 4 hip below the foothold (the lowest sample, height <= 0).
-PK_API void pk_stance_path(const double* p, const double* coefficients, double duration, int64_t n,
-                    const double* limits, int64_t* fault) {
+PK_API void pk_stance_path(const double* p, const double* coefficients, double duration,
+                           int64_t n, const double* limits, int64_t* fault) {
   fault[0] = 0;
   fault[1] = 0;
   if (n < 2) return;
