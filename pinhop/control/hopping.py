@@ -35,6 +35,7 @@ from pinhop.control.interface import (
     ReferenceTable,
     SinkageCompensation,
     joint_positions,
+    validated_zmp_window,
 )
 from pinhop.control.landing import (
     TouchdownFilter,
@@ -175,7 +176,9 @@ class HoppingController:
         self._zmp_window = (-self.settings.zmp_margin * l_f2, self.settings.zmp_margin * l_f1)
         # the window travels with the command, so a backend applies it with the normal force
         # of each step; the torque bounds from the observed force serve backends that don't
-        self._window = self._zmp_window if self.settings.truncate_ankle else None
+        self._window = validated_zmp_window(
+            "HoppingController", self._zmp_window if self.settings.truncate_ankle else None
+        )  # checked once: the schedules are built of checked parts (CommandSchedule.of_checked)
 
     # -- planning -------------------------------------------------------------------------
 
@@ -432,17 +435,18 @@ class HoppingController:
         cached = self._schedule
         if cached is not None and cached[0] == key:
             return cached[1]
+        start = float(self._phase_start)
         if self.done:
             assert self._hold_table is not None
-            schedule = CommandSchedule(
-                self._phase_start, self._hold_table, self._gain_arrays[2],
-                self._gain_arrays[3], self._window,
+            schedule = CommandSchedule.of_checked(
+                start, self._hold_table, self._gain_arrays[2], self._gain_arrays[3],
+                self._window,
             )
         elif self.phase == FLIGHT:
             assert self._refs is not None
-            schedule = CommandSchedule(
-                self._phase_start, self._refs, self._gain_arrays[0], self._gain_arrays[1],
-                expires_at=expires_at,
+            schedule = CommandSchedule.of_checked(
+                start, self._refs, self._gain_arrays[0], self._gain_arrays[1],
+                expires_at=float(expires_at),
             )
         else:
             assert self._refs is not None
@@ -454,9 +458,9 @@ class HoppingController:
                 if self.settings.compensate_sinkage
                 else None
             )
-            schedule = CommandSchedule(
-                self._phase_start, self._refs, self._gain_arrays[2], self._gain_arrays[3],
-                self._window, sinkage, expires_at=self._phase_start + self._refs.duration,
+            schedule = CommandSchedule.of_checked(
+                start, self._refs, self._gain_arrays[2], self._gain_arrays[3],
+                self._window, sinkage, expires_at=start + self._refs.duration,
             )
         self._schedule = (key, schedule)
         return schedule

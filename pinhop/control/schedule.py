@@ -190,6 +190,33 @@ class CommandSchedule:
         ):
             object.__setattr__(self, name, value)
 
+    @classmethod
+    def of_checked(
+        cls,
+        start: float,
+        table: ReferenceTable,
+        kp: np.ndarray,
+        kd: np.ndarray,
+        zmp_window: tuple[float, float] | None = None,
+        sinkage: SinkageCompensation | None = None,
+        expires_at: float = math.inf,
+    ) -> CommandSchedule:
+        """The schedule of parts its caller checked once (a controller's per-phase path).
+
+        ``kp``, ``kd``: read-only float arrays of shape (3,), finite and >= 0;
+        ``zmp_window``: as :func:`~pinhop.control.command.validated_zmp_window` returns it;
+        ``start`` a finite float, ``expires_at`` a float, not NaN. What the constructor
+        would build, without its checks.
+        """
+        schedule = object.__new__(cls)
+        for name, value in (
+            ("start", start), ("table", table), ("kp", kp), ("kd", kd),
+            ("zmp_window", zmp_window), ("sinkage", sinkage), ("expires_at", expires_at),
+            ("_native", None),
+        ):
+            object.__setattr__(schedule, name, value)
+        return schedule
+
     def __setattr__(self, name: str, value: object) -> None:
         """Refuse: a schedule is immutable (build a new one instead)."""
         raise AttributeError(f"CommandSchedule is immutable: cannot set {name!r}")
