@@ -30,8 +30,8 @@ from collections.abc import Iterator
 
 import numpy as np
 
-from pinhop import native
-from pinhop.model.robot import Robot, RobotParameters
+from pinhop.model.robot import Robot
+from pinhop.native import kernels as native_kernels
 
 #: Doubles per parameter array (the kernels' ``Param`` enum).
 PARAM_COUNT = 16
@@ -73,7 +73,7 @@ def _kernels() -> _Kernels | None:
     """The library's touch-down functions, or ``None`` (see :func:`available`)."""
     if not _state["enabled"]:
         return None
-    lib = native.kernels()  # None when not built, stale, or PINHOP_KERNELS=0
+    lib = native_kernels()  # None when not built, stale, or PINHOP_KERNELS=0
     if lib is None:
         return None
     wrapped = _wrapped.get(id(lib))
@@ -113,42 +113,51 @@ class _Buffers(threading.local):
 
 
 _buffers = _Buffers()
-_params_cache: dict[int, tuple[RobotParameters, np.ndarray, int]] = {}
-_chain_cache: dict[int, tuple[Robot, bool]] = {}
-_limits_cache: dict[int, tuple[Robot, np.ndarray, int]] = {}
 
 
-def _params_array(params: RobotParameters) -> tuple[np.ndarray, int]:
-    """The kernels' parameter array of ``params`` and its address (cached per object)."""
-    entry = _params_cache.get(id(params))
-    if entry is not None and entry[0] is params:
-        return entry[1], entry[2]
-    values = [link.length for link in params.links]
-    values += [link.mass for link in params.links]
-    values += [link.inertia for link in params.links]
-    values += [params.alpha, params.beta, params.gamma, params.gravity]
-    values += [params.cog_lever_a, params.cog_lever_b, params.cog_lever_c]
-    array = np.array(values, dtype=float)
-    array.flags.writeable = False
-    if len(_params_cache) >= _CACHE_LIMIT:
-        _params_cache.clear()
-    _params_cache[id(params)] = (params, array, array.ctypes.data)
-    return array, array.ctypes.data
+class _RobotEntry:
+    """What the kernels need of one robot at one gravity, read once.
 
+    Its parameter array and its knee and hip limits (with their addresses), and whether it
+    is the paper's chain (:func:`paper_chain`).
+    """
 
-def _limits_at(robot: Robot) -> int:
-    """Address of the knee's and the hip's (lower, upper) limits (cached per robot)."""
-    entry = _limits_cache.get(id(robot))
-    if entry is None or entry[0] is not robot:
+    __slots__ = ("robot", "gravity", "arrays", "params_at", "limits_at", "chain")
+
+    def __init__(self, robot: Robot, gravity: list[float], structural: bool) -> None:
+        params = robot.params
+        values = [link.length for link in params.links]
+        values += [link.mass for link in params.links]
+        values += [link.inertia for link in params.links]
+        values += [params.alpha, params.beta, params.gamma, params.gravity]
+        values += [params.cog_lever_a, params.cog_lever_b, params.cog_lever_c]
         model = robot.model
         (_, knee), (_, hip) = robot.limited_joints
         lower, upper = model.lowerPositionLimit, model.upperPositionLimit
-        limits = np.array([lower[knee], upper[knee], lower[hip], upper[hip]], dtype=float)
-        limits.flags.writeable = False
-        if len(_limits_cache) >= _CACHE_LIMIT:
-            _limits_cache.clear()
-        entry = _limits_cache[id(robot)] = (robot, limits, limits.ctypes.data)
-    return entry[2]
+        limits = [lower[knee], upper[knee], lower[hip], upper[hip]]
+        self.robot = robot
+        self.gravity = gravity
+        self.arrays = (np.array(values, dtype=float), np.array(limits, dtype=float))
+        for array in self.arrays:
+            array.flags.writeable = False
+        self.params_at = self.arrays[0].ctypes.data
+        self.limits_at = self.arrays[1].ctypes.data
+        gx, gy, gz = gravity
+        self.chain = structural and gx == 0.0 and gz == 0.0 and gy < 0.0
+
+
+_entries: dict[int, _RobotEntry] = {}
+
+
+def _entry(robot: Robot) -> _RobotEntry:
+    """The robot's entry: built at its first use, and again when its gravity changed."""
+    gravity = robot.model.gravity.linear.tolist()
+    entry = _entries.get(id(robot))
+    if entry is None or entry.robot is not robot or entry.gravity != gravity:
+        if len(_entries) >= _CACHE_LIMIT:
+            _entries.clear()
+        entry = _entries[id(robot)] = _RobotEntry(robot, gravity, _is_paper_chain(robot))
+    return entry
 
 
 def _is_paper_chain(robot: Robot) -> bool:
@@ -185,17 +194,9 @@ def paper_chain(robot: Robot) -> bool:
 
     The planar root at the ankle F, revolute knee and hip about Z placed along each link's
     x axis at the links' lengths, each link's COM on its axis with the parameters' mass and
-    inertia, and gravity along -Y. Checked once per robot (the gravity at every call).
+    inertia, and gravity along -Y. Checked once per robot and gravity.
     """
-    entry = _chain_cache.get(id(robot))
-    if entry is None or entry[0] is not robot:
-        if len(_chain_cache) >= _CACHE_LIMIT:
-            _chain_cache.clear()
-        entry = _chain_cache[id(robot)] = (robot, _is_paper_chain(robot))
-    if not entry[1]:
-        return False
-    gx, gy, gz = robot.model.gravity.linear.tolist()
-    return gx == 0.0 and gz == 0.0 and gy < 0.0
+    return _entry(robot).chain
 
 
 def impact(
@@ -211,14 +212,14 @@ def impact(
     kernels = _kernels()
     if kernels is None:
         return None
-    _, params_at = _params_array(robot.params)
+    entry = _entry(robot)
     buffers = _buffers
     buffers.inp[0:6] = q
     buffers.inp[6:11] = v
-    if kernels.impact(params_at, buffers.at[0], buffers.at[6], buffers.out_at) != 0:
+    if kernels.impact(entry.params_at, buffers.at[0], buffers.at[6], buffers.out_at) != 0:
         return None
     out = buffers.out[0:11].tolist()
-    if not paper_chain(robot):
+    if not entry.chain:
         return out[0:9], None, None
     return out[0:9], out[9], out[10]
 
@@ -228,15 +229,17 @@ def foot_fixed(
 ) -> tuple[np.ndarray, np.ndarray] | None:
     """``foot_fixed_dynamics`` of checked inputs, compiled; ``None``: use the Python path."""
     kernels = _kernels()
-    if kernels is None or not paper_chain(robot):
+    if kernels is None:
         return None
-    _, params_at = _params_array(robot.params)
+    entry = _entry(robot)
+    if not entry.chain:
+        return None
     buffers = _buffers
     buffers.inp[0:6] = q
     buffers.inp[6:11] = v
     buffers.inp[11:16] = tau
     at = buffers.at
-    if kernels.foot_fixed(params_at, at[0], at[6], at[11], buffers.out_at) != 0:
+    if kernels.foot_fixed(entry.params_at, at[0], at[6], at[11], buffers.out_at) != 0:
         return None
     out = buffers.out
     return out[0:5].copy(), out[5:7].copy()
@@ -263,11 +266,11 @@ def stance_path_fault(
     kernels = _kernels()
     if kernels is None:
         return None
-    _, params_at = _params_array(robot.params)
+    entry = _entry(robot)
     buffers = _buffers
     buffers.inp[0:18] = coefficients[0] + coefficients[1] + coefficients[2]
     at = buffers.at
-    kernels.path(params_at, at[0], duration, samples, _limits_at(robot), buffers.fault_at)
+    kernels.path(entry.params_at, at[0], duration, samples, entry.limits_at, buffers.fault_at)
     return int(buffers.fault[0])
 
 
@@ -286,9 +289,11 @@ def touchdown(
         same bits as the separate kernels give.
     """
     kernels = _kernels()
-    if kernels is None or not paper_chain(robot):
+    if kernels is None:
         return None
-    _, params_at = _params_array(robot.params)
+    entry = _entry(robot)
+    if not entry.chain:
+        return None
     buffers = _buffers
     inp = buffers.inp
     inp[0:6] = q
@@ -296,7 +301,7 @@ def touchdown(
     inp[11:16] = tau
     inp[16:22] = q_takeoff
     at = buffers.at
-    if kernels.touchdown(params_at, at[0], at[6], at[11], at[16], buffers.out_at) != 0:
+    if kernels.touchdown(entry.params_at, at[0], at[6], at[11], at[16], buffers.out_at) != 0:
         return None
     out = buffers.out[0:18].tolist()
     return out[0:9], out[9], out[10], np.array(out[11:16]), out[16], out[17]

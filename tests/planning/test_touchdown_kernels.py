@@ -200,3 +200,19 @@ def test_the_fused_kernel_gives_the_separate_kernels_bits(robot: Robot) -> None:
         np.testing.assert_array_equal(a_plus, separate[0])
         assert x_cog == cog_x(robot.params, q)
         assert x_cog_takeoff == cog_x(robot.params, q_to)
+
+
+def test_a_gravity_changed_after_use_is_followed(robot: Robot) -> None:
+    """The per-robot entry is rebuilt when model.gravity changes (the params follow it)."""
+    require_kernels()
+    other = _other_robot(robot, lambda model: None)
+    q, v, rng = next(_random_states(other, 8, 1))
+    tau = np.concatenate([[0.0, 0.0], rng.normal(scale=50.0, size=3)])
+    for gravity in ((0.0, -9.81, 0.0), (0.0, -3.7, 0.0)):
+        other.model.gravity.linear = np.array(gravity)
+        compiled = touchdown_kernels.foot_fixed(other, q, v, tau)
+        assert compiled is not None
+        a_ref, _ = foot_fixed_dynamics_pinocchio(other, q, v, tau)
+        assert _relative(compiled[0], a_ref) < 1e-11, gravity
+    other.model.gravity.linear = np.array([0.3, -3.7, 0.0])
+    assert touchdown_kernels.foot_fixed(other, q, v, tau) is None
