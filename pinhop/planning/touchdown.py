@@ -10,6 +10,12 @@ state) and by the hopping controller (on the measured one, the foot put on its f
 3. eq. (28) gives the stance time from the COG positions at touch-down and at the next
    take-off and the two flights' velocities;
 4. the stance quintics join the post-impact state to the next flight's take-off state.
+
+Steps 1-3's numbers (the Newton-Euler impact, the foot-fixed accelerations, eq. (28)'s COG
+abscissas) come from one compiled call when the kernels are built
+(:func:`pinhop.planning.touchdown_kernels.touchdown`); otherwise, for another impact model
+or a robot that is not the paper's chain, from the Python functions, which stay the
+reference (they agree to round-off, tests/planning/test_touchdown_kernels.py).
 """
 
 from __future__ import annotations
@@ -108,6 +114,8 @@ def plan_touchdown(
         The :class:`Touchdown`.
 
     Raises:
+        ConfigurationError: A malformed or non-finite state, impact method or held torques
+            (checked first).
         InfeasibleHopError: T_st <= 0 or the stance cannot reach the next take-off.
         ContactError: ``require_compression`` and the ground would have to pull.
     """
@@ -132,7 +140,7 @@ def plan_touchdown(
     else:  # the same steps in one compiled call
         x, before, after, a_plus, x_cog, x_cog_takeoff = compiled
         impact = newton_euler_result(robot, q, v, x, (before, after), require_compression)
-    if next_flight is None or takeoff is None:
+    if takeoff is None or next_flight is None:
         return Touchdown(impact, held_torques, a_plus, None, None)
     if compiled is None:
         params = robot.params

@@ -199,6 +199,15 @@ def paper_chain(robot: Robot) -> bool:
     return _entry(robot).chain
 
 
+def _chain_kernels(robot: Robot) -> tuple[_Kernels, _RobotEntry] | None:
+    """The kernels and the robot's entry when both are there and it is the paper's chain."""
+    kernels = _kernels()
+    if kernels is None:
+        return None
+    entry = _entry(robot)
+    return (kernels, entry) if entry.chain else None
+
+
 def impact(
     robot: Robot, q: np.ndarray, v: np.ndarray
 ) -> tuple[list[float], float | None, float | None] | None:
@@ -228,12 +237,10 @@ def foot_fixed(
     robot: Robot, q: np.ndarray, v: np.ndarray, tau: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray] | None:
     """``foot_fixed_dynamics`` of checked inputs, compiled; ``None``: use the Python path."""
-    kernels = _kernels()
-    if kernels is None:
+    chain = _chain_kernels(robot)
+    if chain is None:
         return None
-    entry = _entry(robot)
-    if not entry.chain:
-        return None
+    kernels, entry = chain
     buffers = _buffers
     buffers.inp[0:6] = q
     buffers.inp[6:11] = v
@@ -288,12 +295,10 @@ def touchdown(
         X_G of ``q`` and of ``q_takeoff`` (``pinhop.planning.touchdown.cog_x``), each the
         same bits as the separate kernels give.
     """
-    kernels = _kernels()
-    if kernels is None:
+    chain = _chain_kernels(robot)
+    if chain is None:
         return None
-    entry = _entry(robot)
-    if not entry.chain:
-        return None
+    kernels, entry = chain
     buffers = _buffers
     inp = buffers.inp
     inp[0:6] = q
