@@ -50,9 +50,9 @@ from pinhop.control.settings import (
     HopRecord,
     TrackingGains,
 )
+from pinhop.control.tables import flight_table, stance_table
 from pinhop.errors import ConfigurationError, InfeasibleHopError
 from pinhop.feasibility.guard import SelectShapes, guarded_source
-from pinhop.model.analytic import chain_inverse_dynamics
 from pinhop.model.robot import Robot
 from pinhop.planning.flight import FlightPlan, HopObjective, plan_flight
 from pinhop.planning.sequence import HopSpec
@@ -71,27 +71,6 @@ __all__ = [
     "HoppingController",
     "TrackingGains",
 ]
-
-
-def _grid_minimum(values: np.ndarray, where: np.ndarray) -> float:
-    """The minimum of a smooth function sampled on a uniform grid, among the ``where`` points.
-
-    The vertex of the parabola through the lowest point and its two neighbours.
-    """
-    masked = np.where(where, values, np.inf)
-    i = int(np.argmin(masked))
-    if i == 0 or i == values.size - 1 or not (where[i - 1] and where[i + 1]):
-        return float(values[i])
-    lo, mid, hi = float(values[i - 1]), float(values[i]), float(values[i + 1])
-    curvature = lo - 2.0 * mid + hi
-    if curvature <= 0.0:
-        return mid
-    return mid - (hi - lo) ** 2 / (8.0 * curvature)
-
-
-def _grid(duration: float, step: float) -> tuple[np.ndarray, float]:
-    n = max(int(math.ceil(duration / step)), 2) + 1
-    return np.linspace(0.0, duration, n), duration / (n - 1)
 
 
 class HoppingController:
@@ -227,42 +206,12 @@ class HoppingController:
 
     def _flight_table(self, plan: FlightPlan) -> tuple[ReferenceTable, float]:
         """The flight's reference table, and the plan's landing dip measured on its grid."""
-        times, step = _grid(plan.T_fl, self.settings.reference_step)
-        sampled = plan.sample_grid(times, foot=(2, 0))
-        (z12, z23, th3), (d12, d23, d3), (a12, a23, a3) = sampled.angles
-        q_ref = np.stack([th3 - z23 - z12, z12, z23], axis=1)
-        v_ref = np.stack([d3 - d23 - d12, d12, d23], axis=1)
-        tau = np.zeros_like(q_ref)
-        if self.settings.gains.feedforward:
-            # The computed torque of the flying robot at every grid point, batched: the plan
-            # keeps the COG ballistic and mu_G constant, so with the plan's own foot
-            # acceleration the base rows of the inverse dynamics vanish and the knee and hip
-            # rows are the floating-base torques (tests compare with
-            # floating_base_inverse_dynamics).
-            _, tau[:, 1], tau[:, 2] = chain_inverse_dynamics(
-                self.robot.params, (z12, z23, th3), (d12, d23, d3), (a12, a23, a3),
-                sampled.foot[0],
-            )
-        heights = sampled.foot[1][1]
-        landing = plan.takeoff_foot[1] + plan.objective.step_height
-        dip = max(0.0, landing - _grid_minimum(heights, times >= 0.75 * plan.T_fl))
-        return ReferenceTable(plan.T_fl, step, q_ref, v_ref, tau), dip
+        s = self.settings
+        return flight_table(self.robot.params, plan, s.reference_step, s.gains.feedforward)
 
     def _stance_references(self, plan: StancePlan) -> ReferenceTable:
-        times, step = _grid(plan.duration, self.settings.reference_step)
-        (t12, t23, t1), (d12, d23, d1), (a12, a23, a1) = plan.sample(times)
-        q_ref = np.stack([t1, t12, t23], axis=1)
-        v_ref = np.stack([d1, d12, d23], axis=1)
-        tau = np.zeros_like(q_ref)
-        if self.settings.gains.feedforward:
-            # The foot stands still: the stance inverse dynamics' actuated rows, batched
-            # (those of stance_inverse_dynamics without its checks; a test compares them).
-            tau[:, 0], tau[:, 1], tau[:, 2] = chain_inverse_dynamics(
-                self.robot.params,
-                (t12, t23, t1 + t12 + t23), (d12, d23, d1 + d12 + d23),
-                (a12, a23, a1 + a12 + a23),
-            )
-        return ReferenceTable(plan.duration, step, q_ref, v_ref, tau)
+        s = self.settings
+        return stance_table(self.robot.params, plan, s.reference_step, s.gains.feedforward)
 
     def _start_flight(self, plan: FlightPlan, spec: HopSpec, time: float) -> None:
         self.phase = FLIGHT

@@ -1,0 +1,108 @@
+"""ctypes wrapper of the compiled reference-table kernels (``src/tables.cpp``).
+
+Plain float vectors in, numpy arrays out: the packing of robots and plans into the vectors
+lives with the callers (:mod:`pinhop.control.tables`), which keep the Python implementation
+as the reference and as the fallback when the library is not built (every function here then
+returns None).
+"""
+
+from __future__ import annotations
+
+import ctypes
+from functools import lru_cache
+
+import numpy as np
+
+from pinhop.native import kernels
+
+#: Doubles per robot vector and per flight vector (the kernels' layouts, checked at load).
+ROBOT_SIZE = 22
+FLIGHT_SIZE = 29
+#: Doubles per stance vector: the quintics' duration, then 6 coefficients each of theta12,
+#: theta23 and theta1.
+STANCE_SIZE = 19
+#: Doubles per table row: q_ref, step * v_ref, v_ref, tau_ff (ReferenceTable's layout).
+ROW = 12
+
+_P = ctypes.c_void_p
+_I = ctypes.c_int64
+_D = ctypes.c_double
+
+
+@lru_cache(maxsize=1)
+def _library() -> ctypes.CDLL | None:
+    lib = kernels()
+    if lib is None or not hasattr(lib, "pk_flight_table"):
+        return None
+    for name in ("pk_tables_robot_size", "pk_tables_flight_size"):
+        getattr(lib, name).restype = _I
+        getattr(lib, name).argtypes = []
+    if (lib.pk_tables_robot_size(), lib.pk_tables_flight_size()) != (ROBOT_SIZE, FLIGHT_SIZE):
+        raise RuntimeError("pinhop's compiled table kernels do not match their wrapper: rebuild")
+    lib.pk_flight_table.restype = _I
+    lib.pk_flight_table.argtypes = [_P, _P, _P, _I, _I, _D, _P, _P]
+    lib.pk_stance_table.restype = _I
+    lib.pk_stance_table.argtypes = [_P, _P, _D, _I, _I, _P]
+    return lib
+
+
+def available() -> bool:
+    """True when the compiled table kernels are built and loaded."""
+    return _library() is not None
+
+
+def _address(array: np.ndarray) -> int:
+    return array.__array_interface__["data"][0]
+
+
+def flight_rows(
+    plan_robot: np.ndarray,
+    dynamics_robot: np.ndarray,
+    plan: np.ndarray,
+    n: int,
+    feedforward: bool,
+    dip_from: float,
+) -> tuple[np.ndarray, float] | None:
+    """The flight table's rows (n, 12) and its lowest foot height from ``dip_from`` on.
+
+    Args:
+        plan_robot: Robot vector of the parameters the plan was made with (eq. 16, the COG).
+        dynamics_robot: Robot vector of the inverse dynamics.
+        plan: Flight vector (contiguous float64, :data:`FLIGHT_SIZE`).
+        n: Grid points (>= 2) from 0 to T_fl.
+        feedforward: Compute the knee and hip torques (else zero).
+        dip_from: Time from which the foot's lowest point is sought [s].
+
+    Returns:
+        None when the library is not built; the minimum is NaN when no grid time reaches
+        ``dip_from``.
+    """
+    lib = _library()
+    if lib is None:
+        return None
+    rows = np.empty((n, ROW))
+    scratch = np.empty(n + 1)
+    robots = np.concatenate((plan_robot, dynamics_robot))
+    status = lib.pk_flight_table(
+        _address(robots), _address(robots) + 8 * ROBOT_SIZE, _address(plan), n,
+        int(feedforward), dip_from, _address(rows), _address(scratch),
+    )
+    if status != 0:
+        raise ValueError(f"pk_flight_table needs n >= 2 grid points, got {n}")
+    return rows, float(scratch[n])
+
+
+def stance_rows(
+    robot: np.ndarray, polynomials: np.ndarray, duration: float, n: int, feedforward: bool
+) -> np.ndarray | None:
+    """The stance table's rows (n, 12), or None when the library is not built."""
+    lib = _library()
+    if lib is None:
+        return None
+    rows = np.empty((n, ROW))
+    status = lib.pk_stance_table(
+        _address(robot), _address(polynomials), duration, n, int(feedforward), _address(rows)
+    )
+    if status != 0:
+        raise ValueError(f"pk_stance_table needs n >= 2 grid points, got {n}")
+    return rows
