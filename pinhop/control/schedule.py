@@ -81,6 +81,23 @@ class ReferenceTable:
         return self.rows[:, 9:12]
 
     @classmethod
+    def of_rows(cls, duration: float, step: float, rows: np.ndarray) -> ReferenceTable:
+        """A table from its rows as :attr:`rows` lays them out (what a compiled builder writes).
+
+        The caller vouches for the shape (n, 12), n >= 2, and for ``duration`` and ``step``;
+        the rows are still checked to be finite. ``rows`` is taken over, not copied.
+        """
+        if not np.isfinite(rows).all():
+            raise ConfigurationError("ReferenceTable rows must be finite")
+        table = cls.__new__(cls)
+        table.duration = float(duration)
+        table.step = float(step)
+        rows.flags.writeable = False
+        table.rows = rows
+        table._rows = None
+        return table
+
+    @classmethod
     def constant(cls, q_ref: np.ndarray) -> ReferenceTable:
         """A table that holds ``q_ref`` at zero rate and zero feed-forward torque."""
         q = np.asarray(q_ref, dtype=float).reshape(1, 3)

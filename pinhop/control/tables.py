@@ -130,6 +130,13 @@ def robot_vector(params: RobotParameters) -> np.ndarray:
     return out
 
 
+@lru_cache(maxsize=32)
+def _robot_pair(plan_params: RobotParameters, params: RobotParameters) -> np.ndarray:
+    out = np.concatenate((robot_vector(plan_params), robot_vector(params)))
+    out.flags.writeable = False
+    return out
+
+
 def flight_vector(plan: FlightPlan) -> np.ndarray:
     """``plan`` in the kernels' flight layout."""
     knee, hip = plan.theta12_polynomial, plan.theta23_polynomial
@@ -157,10 +164,6 @@ def stance_vector(plan: StancePlan) -> np.ndarray:
     return np.array((duration, *(c for p in polys for c in p.coefficients)), dtype=float)
 
 
-def _table_of_rows(duration: float, step: float, rows: np.ndarray) -> ReferenceTable:
-    return ReferenceTable(duration, step, rows[:, 0:3], rows[:, 6:9], rows[:, 9:12])
-
-
 def flight_table(
     params: RobotParameters, plan: FlightPlan, step: float, feedforward: bool,
     compiled: bool = True,
@@ -170,12 +173,13 @@ def flight_table(
         return flight_table_python(params, plan, step, feedforward)
     n = max(int(math.ceil(plan.T_fl / step)), 2) + 1
     out = native.flight_rows(
-        robot_vector(plan.params), robot_vector(params), flight_vector(plan), n, feedforward,
+        _robot_pair(plan.params, params), flight_vector(plan), n, feedforward,
         DIP_FROM * plan.T_fl,
     )
     assert out is not None
     rows, minimum = out
-    return _table_of_rows(plan.T_fl, plan.T_fl / (n - 1), rows), _landing_dip(plan, minimum)
+    table = ReferenceTable.of_rows(plan.T_fl, plan.T_fl / (n - 1), rows)
+    return table, _landing_dip(plan, minimum)
 
 
 def stance_table(
@@ -190,4 +194,4 @@ def stance_table(
         robot_vector(params), stance_vector(plan), plan.duration, n, feedforward
     )
     assert rows is not None
-    return _table_of_rows(plan.duration, plan.duration / (n - 1), rows)
+    return ReferenceTable.of_rows(plan.duration, plan.duration / (n - 1), rows)

@@ -56,8 +56,7 @@ def _address(array: np.ndarray) -> int:
 
 
 def flight_rows(
-    plan_robot: np.ndarray,
-    dynamics_robot: np.ndarray,
+    robots: np.ndarray,
     plan: np.ndarray,
     n: int,
     feedforward: bool,
@@ -66,8 +65,8 @@ def flight_rows(
     """The flight table's rows (n, 12) and its lowest foot height from ``dip_from`` on.
 
     Args:
-        plan_robot: Robot vector of the parameters the plan was made with (eq. 16, the COG).
-        dynamics_robot: Robot vector of the inverse dynamics.
+        robots: Two robot vectors, contiguous float64: the parameters the plan was made with
+            (eq. 16, the COG), then those of the inverse dynamics.
         plan: Flight vector (contiguous float64, :data:`FLIGHT_SIZE`).
         n: Grid points (>= 2) from 0 to T_fl.
         feedforward: Compute the knee and hip torques (else zero).
@@ -80,16 +79,18 @@ def flight_rows(
     lib = _library()
     if lib is None:
         return None
-    rows = np.empty((n, ROW))
-    scratch = np.empty(n + 1)
-    robots = np.concatenate((plan_robot, dynamics_robot))
+    if robots.shape != (2 * ROBOT_SIZE,) or plan.shape != (FLIGHT_SIZE,):
+        raise ValueError("pk_flight_table: wrong robot or flight vector size")
+    buffer = np.empty(n * (ROW + 1) + 1)  # the rows, then the heights and the minimum
+    address = _address(buffer)
+    robot = _address(robots)
     status = lib.pk_flight_table(
-        _address(robots), _address(robots) + 8 * ROBOT_SIZE, _address(plan), n,
-        int(feedforward), dip_from, _address(rows), _address(scratch),
+        robot, robot + 8 * ROBOT_SIZE, _address(plan), n, int(feedforward), dip_from,
+        address, address + 8 * ROW * n,
     )
     if status != 0:
         raise ValueError(f"pk_flight_table needs n >= 2 grid points, got {n}")
-    return rows, float(scratch[n])
+    return buffer[: ROW * n].reshape(n, ROW), float(buffer[-1])
 
 
 def stance_rows(
@@ -99,6 +100,8 @@ def stance_rows(
     lib = _library()
     if lib is None:
         return None
+    if robot.shape != (ROBOT_SIZE,) or polynomials.shape != (STANCE_SIZE,):
+        raise ValueError("pk_stance_table: wrong robot or stance vector size")
     rows = np.empty((n, ROW))
     status = lib.pk_stance_table(
         _address(robot), _address(polynomials), duration, n, int(feedforward), _address(rows)
