@@ -130,24 +130,35 @@ def robot_vector(params: RobotParameters) -> np.ndarray:
     return out
 
 
-@lru_cache(maxsize=32)
+#: (id, id) -> (plan parameters, dynamics parameters, their two robot vectors). Found by
+#: identity (each entry holds its keys alive, so an id is not reused while cached): hashing
+#: a RobotParameters costs more than the compiled table's Python side.
+_PAIRS: dict[tuple[int, int], tuple[RobotParameters, RobotParameters, np.ndarray]] = {}
+
+
 def _robot_pair(plan_params: RobotParameters, params: RobotParameters) -> np.ndarray:
+    entry = _PAIRS.get((id(plan_params), id(params)))
+    if entry is not None and entry[0] is plan_params and entry[1] is params:
+        return entry[2]
+    if len(_PAIRS) >= 32:
+        _PAIRS.clear()
     out = np.concatenate((robot_vector(plan_params), robot_vector(params)))
     out.flags.writeable = False
+    _PAIRS[(id(plan_params), id(params))] = (plan_params, params, out)
     return out
 
 
-def flight_vector(plan: FlightPlan) -> np.ndarray:
+def flight_vector(plan: FlightPlan) -> tuple[float, ...]:
     """``plan`` in the kernels' flight layout."""
     knee, hip = plan.theta12_polynomial, plan.theta23_polynomial
     if knee.duration != hip.duration:
         raise ConfigurationError("a flight plan's knee and hip quintics must share a duration")
-    return np.array((
+    return (
         knee.duration, *knee.coefficients, *hip.coefficients, plan.K12, plan.K23,
         plan.T_fl, plan.t_star, plan.mu_G, plan.takeoff_shape.theta3,
         plan.objective.velocity, plan.Ydot_G_to, *plan.cog_takeoff,
         *_PIECE_RULE,
-    ), dtype=float)
+    )
 
 
 _PIECE_RULE = tuple(float(x) for x in (*PIECE_UNIT_NODES, *PIECE_UNIT_WEIGHTS))
@@ -155,13 +166,13 @@ if len(_PIECE_RULE) != 6:
     raise ImportError("the compiled flight table integrates eq. (16) with 3 nodes per piece")
 
 
-def stance_vector(plan: StancePlan) -> np.ndarray:
+def stance_vector(plan: StancePlan) -> tuple[float, ...]:
     """The stance's three quintics in the kernels' layout (their duration, coefficients)."""
     polys = (plan.theta12, plan.theta23, plan.theta1)
     duration = polys[0].duration
     if any(p.duration != duration for p in polys):
         raise ConfigurationError("a stance plan's quintics must share a duration")
-    return np.array((duration, *(c for p in polys for c in p.coefficients)), dtype=float)
+    return (duration, *polys[0].coefficients, *polys[1].coefficients, *polys[2].coefficients)
 
 
 def flight_table(
@@ -190,8 +201,7 @@ def stance_table(
     if not (compiled and native.available()):
         return stance_table_python(params, plan, step, feedforward)
     n = max(int(math.ceil(plan.duration / step)), 2) + 1
-    rows = native.stance_rows(
-        robot_vector(params), stance_vector(plan), plan.duration, n, feedforward
-    )
+    rows = native.stance_rows(_robot_pair(params, params), stance_vector(plan), plan.duration,
+                              n, feedforward)
     assert rows is not None
     return ReferenceTable.of_rows(plan.duration, plan.duration / (n - 1), rows)

@@ -9,6 +9,7 @@ returns None).
 from __future__ import annotations
 
 import ctypes
+from collections.abc import Sequence
 from functools import lru_cache
 
 import numpy as np
@@ -57,7 +58,7 @@ def _address(array: np.ndarray) -> int:
 
 def flight_rows(
     robots: np.ndarray,
-    plan: np.ndarray,
+    plan: Sequence[float],
     n: int,
     feedforward: bool,
     dip_from: float,
@@ -67,7 +68,7 @@ def flight_rows(
     Args:
         robots: Two robot vectors, contiguous float64: the parameters the plan was made with
             (eq. 16, the COG), then those of the inverse dynamics.
-        plan: Flight vector (contiguous float64, :data:`FLIGHT_SIZE`).
+        plan: The flight vector (:data:`FLIGHT_SIZE` floats).
         n: Grid points (>= 2) from 0 to T_fl.
         feedforward: Compute the knee and hip torques (else zero).
         dip_from: Time from which the foot's lowest point is sought [s].
@@ -79,33 +80,46 @@ def flight_rows(
     lib = _library()
     if lib is None:
         return None
-    if robots.shape != (2 * ROBOT_SIZE,) or plan.shape != (FLIGHT_SIZE,):
+    if robots.shape != (2 * ROBOT_SIZE,) or len(plan) != FLIGHT_SIZE:
         raise ValueError("pk_flight_table: wrong robot or flight vector size")
-    buffer = np.empty(n * (ROW + 1) + 1)  # the rows, then the heights and the minimum
+    # one buffer: the plan, the rows, then the heights and the minimum
+    buffer = np.empty(FLIGHT_SIZE + n * (ROW + 1) + 1)
+    buffer[:FLIGHT_SIZE] = plan
     address = _address(buffer)
     robot = _address(robots)
+    rows = address + 8 * FLIGHT_SIZE
     status = lib.pk_flight_table(
-        robot, robot + 8 * ROBOT_SIZE, _address(plan), n, int(feedforward), dip_from,
-        address, address + 8 * ROW * n,
+        robot, robot + 8 * ROBOT_SIZE, address, n, int(feedforward), dip_from,
+        rows, rows + 8 * ROW * n,
     )
     if status != 0:
         raise ValueError(f"pk_flight_table needs n >= 2 grid points, got {n}")
-    return buffer[: ROW * n].reshape(n, ROW), float(buffer[-1])
+    return buffer[FLIGHT_SIZE : FLIGHT_SIZE + ROW * n].reshape(n, ROW), float(buffer[-1])
 
 
 def stance_rows(
-    robot: np.ndarray, polynomials: np.ndarray, duration: float, n: int, feedforward: bool
+    robot: np.ndarray, polynomials: Sequence[float], duration: float, n: int, feedforward: bool
 ) -> np.ndarray | None:
-    """The stance table's rows (n, 12), or None when the library is not built."""
+    """The stance table's rows (n, 12), or None when the library is not built.
+
+    Args:
+        robot: A robot vector (contiguous float64; only its first :data:`ROBOT_SIZE` are read).
+        polynomials: The stance vector (:data:`STANCE_SIZE` floats).
+        duration: The stance's duration [s].
+        n: Grid points (>= 2) from 0 to ``duration``.
+        feedforward: Compute the ankle, knee and hip torques (else zero).
+    """
     lib = _library()
     if lib is None:
         return None
-    if robot.shape != (ROBOT_SIZE,) or polynomials.shape != (STANCE_SIZE,):
+    if robot.size < ROBOT_SIZE or len(polynomials) != STANCE_SIZE:
         raise ValueError("pk_stance_table: wrong robot or stance vector size")
-    rows = np.empty((n, ROW))
+    buffer = np.empty(STANCE_SIZE + ROW * n)
+    buffer[:STANCE_SIZE] = polynomials
+    address = _address(buffer)
     status = lib.pk_stance_table(
-        _address(robot), _address(polynomials), duration, n, int(feedforward), _address(rows)
+        _address(robot), address, duration, n, int(feedforward), address + 8 * STANCE_SIZE
     )
     if status != 0:
         raise ValueError(f"pk_stance_table needs n >= 2 grid points, got {n}")
-    return rows
+    return buffer[STANCE_SIZE:].reshape(n, ROW)
