@@ -15,13 +15,14 @@ import argparse
 import importlib.util
 import json
 import sys
+import time
 import timeit
 from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
 
-from pinhop.control import tables
+from pinhop.control import hopping, tables
 from pinhop.model.robot import load_robot
 from pinhop.native import tables as native
 
@@ -34,16 +35,34 @@ sys.modules[_SPEC.name] = simulate  # (its dataclasses look their module up)
 _SPEC.loader.exec_module(simulate)
 
 
+#: Wall time spent building tables in the current run [s], and the tables built.
+SPENT = [0.0, 0]
+
+
+def _timed(function):  # noqa: ANN001, ANN202 - a wrapper
+    def wrapper(*args, **kwargs):  # noqa: ANN002, ANN003, ANN202
+        start = time.perf_counter()
+        try:
+            return function(*args, **kwargs)
+        finally:
+            SPENT[0] += time.perf_counter() - start
+            SPENT[1] += 1
+
+    return wrapper
+
+
 @contextmanager
 def python_tables(on: bool):  # noqa: ANN201 - a context manager
-    """Within it, the controller builds its tables in Python when ``on``."""
-    saved = native.available
+    """Within it, the controller builds its tables in Python when ``on``, timed."""
+    saved = native.available, hopping.flight_table, hopping.stance_table
     if on:
         native.available = lambda: False  # type: ignore[assignment]
+    hopping.flight_table, hopping.stance_table = _timed(saved[1]), _timed(saved[2])
+    SPENT[:] = [0.0, 0]
     try:
         yield
     finally:
-        native.available = saved  # type: ignore[assignment]
+        native.available, hopping.flight_table, hopping.stance_table = saved
 
 
 def _closed_loop(robot, hops: int, repeat: int) -> dict[str, dict[str, float]]:
@@ -53,8 +72,9 @@ def _closed_loop(robot, hops: int, repeat: int) -> dict[str, dict[str, float]]:
         for mode in runs:
             with python_tables(mode == "python"):
                 result = simulate.run(robot, "steady", hops, duration)
+                spent = SPENT[0]
             seconds, calls = simulate.CONTROLLER_SECONDS[id(result)]
-            runs[mode].append((result, seconds, calls))
+            runs[mode].append((result, seconds, calls, spent))
     out: dict[str, dict[str, float]] = {}
     for mode, rows in runs.items():
         result = min(rows, key=lambda r: r[0].wall_time)[0]
@@ -63,6 +83,7 @@ def _closed_loop(robot, hops: int, repeat: int) -> dict[str, dict[str, float]]:
         out[mode] = {
             "controller_ms": 1e3 * controller, "wall_ms": 1e3 * wall,
             "share": controller / wall, "calls": rows[0][2],
+            "tables_ms": 1e3 * min(r[3] for r in rows),
             "hops": len(simulate.footfalls(result)),
         }
         out[mode]["_result"] = result  # type: ignore[assignment]
@@ -101,7 +122,7 @@ def main(argv: list[str] | None = None) -> int:
     for mode, row in loop.items():
         print(f"{mode:>8} tables: controller {row['controller_ms']:.1f} ms per run "
               f"({row['calls']} calls) of {row['wall_ms']:.1f} ms wall: "
-              f"{100 * row['share']:.1f} %")
+              f"{100 * row['share']:.1f} %; the tables {row['tables_ms']:.1f} ms of it")
     ratio = loop["python"]["controller_ms"] / loop["compiled"]["controller_ms"]
     moved = float(np.abs(simulate.footfalls(results["python"])
                          - simulate.footfalls(results["compiled"])).max())

@@ -193,7 +193,10 @@ class CommandSchedule:
             raise ConfigurationError("CommandSchedule.expires_at must not be NaN")
         gains = [np.asarray(g, dtype=float) for g in (kp, kd)]
         for name, gain in zip(("kp", "kd"), gains, strict=True):
-            if gain.shape != (3,) or not np.isfinite(gain).all() or gain.min() < 0.0:
+            # three Python floats checked beat three numpy reductions (a schedule per phase)
+            if gain.shape != (3,) or not all(
+                math.isfinite(x) and x >= 0.0 for x in gain.tolist()
+            ):
                 raise ConfigurationError(
                     f"CommandSchedule.{name} must be 3 finite gains >= 0, got {gain}"
                 )
