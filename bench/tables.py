@@ -14,6 +14,7 @@ from __future__ import annotations
 import argparse
 import importlib.util
 import json
+import os
 import sys
 import time
 import timeit
@@ -54,15 +55,19 @@ def _timed(function):  # noqa: ANN001, ANN202 - a wrapper
 @contextmanager
 def python_tables(on: bool):  # noqa: ANN201 - a context manager
     """Within it, the controller builds its tables in Python when ``on``, timed."""
-    saved = native.available, hopping.flight_table, hopping.stance_table
+    saved = hopping.flight_table, hopping.stance_table, os.environ.get("PINHOP_KERNELS")
     if on:
-        native.available = lambda: False  # type: ignore[assignment]
-    hopping.flight_table, hopping.stance_table = _timed(saved[1]), _timed(saved[2])
+        os.environ["PINHOP_KERNELS"] = "0"  # pinhop.native's switch to the Python paths
+    hopping.flight_table, hopping.stance_table = _timed(saved[0]), _timed(saved[1])
     SPENT[:] = [0.0, 0]
     try:
         yield
     finally:
-        native.available, hopping.flight_table, hopping.stance_table = saved
+        hopping.flight_table, hopping.stance_table = saved[0], saved[1]
+        if saved[2] is None:
+            os.environ.pop("PINHOP_KERNELS", None)
+        else:
+            os.environ["PINHOP_KERNELS"] = saved[2]
 
 
 def _closed_loop(robot, hops: int, repeat: int) -> dict[str, dict[str, float]]:

@@ -9,8 +9,8 @@ returns None).
 from __future__ import annotations
 
 import ctypes
+import functools
 from collections.abc import Sequence
-from functools import lru_cache
 
 import numpy as np
 
@@ -30,11 +30,17 @@ _I = ctypes.c_int64
 _D = ctypes.c_double
 
 
-@lru_cache(maxsize=1)
 def _library() -> ctypes.CDLL | None:
+    """The kernels with the table functions declared, or None.
+
+    Asked at each call, so that ``PINHOP_KERNELS=0`` switches to the Python tables at once.
+    """
     lib = kernels()
-    if lib is None or not hasattr(lib, "pk_flight_table"):
-        return None
+    return None if lib is None else _declared(lib)
+
+
+@functools.cache
+def _declared(lib: ctypes.CDLL) -> ctypes.CDLL:
     for name in ("pk_tables_robot_size", "pk_tables_flight_size"):
         getattr(lib, name).restype = _I
         getattr(lib, name).argtypes = []
@@ -48,7 +54,7 @@ def _library() -> ctypes.CDLL | None:
 
 
 def available() -> bool:
-    """True when the compiled table kernels are built and loaded."""
+    """True when the compiled table kernels are built, loaded and not switched off."""
     return _library() is not None
 
 

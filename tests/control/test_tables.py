@@ -16,7 +16,7 @@ import math
 
 import numpy as np
 import pytest
-from native_support import require_native
+from native_support import require_kernels, require_native
 
 from pinhop.control import tables
 from pinhop.errors import InfeasibleHopError
@@ -36,9 +36,14 @@ from pinhop.planning.stance import StancePlan
 RTOL = 1e-12
 STEP = 2e-3  # the controller's default reference step [s]
 
-compiled = pytest.mark.skipif(
-    not native.available(), reason="the kernels library (pinhop/native) is not built"
-)
+
+@pytest.fixture
+def _kernels() -> None:
+    require_kernels()  # skips when the kernels are not built (fails in CI)
+    assert native.available()
+
+
+compiled = pytest.mark.usefixtures("_kernels")
 
 
 def _close(got: np.ndarray, want: np.ndarray, what: str) -> None:
@@ -166,7 +171,8 @@ def test_stance_tables_of_random_plans(robot: Robot) -> None:
 
 def test_the_fallback_is_the_python_reference(robot: Robot, paper_plans, monkeypatch) -> None:
     """Without the library the tables are the Python ones, to the bit."""
-    monkeypatch.setattr(native, "available", lambda: False)
+    monkeypatch.setenv("PINHOP_KERNELS", "0")  # the documented switch to the Python paths
+    assert not native.available()
     plan = paper_plans[1]
     got, dip = tables.flight_table(robot.params, plan, STEP, True)
     want, want_dip = tables.flight_table_python(robot.params, plan, STEP, True)
@@ -193,7 +199,7 @@ def test_a_bad_grid_is_refused() -> None:
 def _footholds(robot: Robot, config, monkeypatch, use_compiled: bool) -> np.ndarray:
     with monkeypatch.context() as patch:
         if not use_compiled:
-            patch.setattr(native, "available", lambda: False)
+            patch.setenv("PINHOP_KERNELS", "0")
         result = run_experiment(config, robot, progress=False)
     assert result.ok, result.simulation.failure
     return np.array([r.foothold for r in result.records])

@@ -20,8 +20,7 @@
 #include <cmath>
 #include <cstdint>
 
-// Exported when the library is built with -fvisibility=hidden.
-#define PK_API __attribute__((visibility("default")))
+#include "pk.h"
 
 namespace {
 
@@ -304,8 +303,6 @@ double grid_minimum(const double* heights, int64_t first, int64_t n) {
 
 }  // namespace
 
-extern "C" {
-
 //! Layout sizes, checked by the Python wrapper.
 PK_API int64_t pk_tables_robot_size() { return 22; }
 PK_API int64_t pk_tables_flight_size() { return 29; }
@@ -393,5 +390,3 @@ PK_API int64_t pk_stance_table(const double* robot, const double* polys, double 
     }
     return 0;
 }
-
-}  // extern "C"
