@@ -16,17 +16,16 @@ Two implementations of each table:
 from __future__ import annotations
 
 import math
-from functools import lru_cache
 
 import numpy as np
 
 from pinhop.control.schedule import ReferenceTable
 from pinhop.errors import ConfigurationError
-from pinhop.model.analytic import chain_inverse_dynamics, momentum_constants
+from pinhop.model.analytic import chain_inverse_dynamics
 from pinhop.model.robot import RobotParameters
 from pinhop.native import tables as native
 from pinhop.planning.flight import FlightPlan
-from pinhop.planning.flight.grids import PIECE_UNIT_NODES, PIECE_UNIT_WEIGHTS
+from pinhop.planning.flight.compiled import flight_vector, robot_pair
 from pinhop.planning.stance import StancePlan
 
 #: The landing dip is measured over the flight's last quarter.
@@ -117,55 +116,6 @@ def stance_table_python(
 # -- the compiled tables -------------------------------------------------------------------
 
 
-@lru_cache(maxsize=32)
-def robot_vector(params: RobotParameters) -> np.ndarray:
-    """``params`` in the kernels' robot layout (read-only; cached per parameter set)."""
-    k = momentum_constants(params)
-    values = [x for link in params.links
-              for x in (link.length, link.mass, link.inertia, link.com_ratio)]
-    values += [params.gravity, params.cog_lever_a, params.cog_lever_b, params.cog_lever_c,
-               k.d1, k.d2, k.d3, k.e12, k.e13, k.e23]
-    out = np.array(values, dtype=float)
-    out.flags.writeable = False
-    return out
-
-
-#: (id, id) -> (plan parameters, dynamics parameters, their two robot vectors). Found by
-#: identity (each entry holds its keys alive, so an id is not reused while cached): hashing
-#: a RobotParameters costs more than the compiled table's Python side.
-_PAIRS: dict[tuple[int, int], tuple[RobotParameters, RobotParameters, np.ndarray]] = {}
-
-
-def _robot_pair(plan_params: RobotParameters, params: RobotParameters) -> np.ndarray:
-    entry = _PAIRS.get((id(plan_params), id(params)))
-    if entry is not None and entry[0] is plan_params and entry[1] is params:
-        return entry[2]
-    if len(_PAIRS) >= 32:
-        _PAIRS.clear()
-    out = np.concatenate((robot_vector(plan_params), robot_vector(params)))
-    out.flags.writeable = False
-    _PAIRS[(id(plan_params), id(params))] = (plan_params, params, out)
-    return out
-
-
-def flight_vector(plan: FlightPlan) -> tuple[float, ...]:
-    """``plan`` in the kernels' flight layout."""
-    knee, hip = plan.theta12_polynomial, plan.theta23_polynomial
-    if knee.duration != hip.duration:
-        raise ConfigurationError("a flight plan's knee and hip quintics must share a duration")
-    return (
-        knee.duration, *knee.coefficients, *hip.coefficients, plan.K12, plan.K23,
-        plan.T_fl, plan.t_star, plan.mu_G, plan.takeoff_shape.theta3,
-        plan.objective.velocity, plan.Ydot_G_to, *plan.cog_takeoff,
-        *_PIECE_RULE,
-    )
-
-
-_PIECE_RULE = tuple(float(x) for x in (*PIECE_UNIT_NODES, *PIECE_UNIT_WEIGHTS))
-if len(_PIECE_RULE) != 6:
-    raise ImportError("the compiled flight table integrates eq. (16) with 3 nodes per piece")
-
-
 def stance_vector(plan: StancePlan) -> tuple[float, ...]:
     """The stance's three quintics in the kernels' layout (their duration, coefficients)."""
     polys = (plan.theta12, plan.theta23, plan.theta1)
@@ -184,7 +134,7 @@ def flight_table(
         return flight_table_python(params, plan, step, feedforward)
     n = max(int(math.ceil(plan.T_fl / step)), 2) + 1
     out = native.flight_rows(
-        _robot_pair(plan.params, params), flight_vector(plan), n, feedforward,
+        robot_pair(plan.params, params), flight_vector(plan), n, feedforward,
         DIP_FROM * plan.T_fl,
     )
     assert out is not None
@@ -201,7 +151,7 @@ def stance_table(
     if not (compiled and native.available()):
         return stance_table_python(params, plan, step, feedforward)
     n = max(int(math.ceil(plan.duration / step)), 2) + 1
-    rows = native.stance_rows(_robot_pair(params, params), stance_vector(plan), plan.duration,
+    rows = native.stance_rows(robot_pair(params, params), stance_vector(plan), plan.duration,
                               n, feedforward)
     assert rows is not None
     return ReferenceTable.of_rows(plan.duration, plan.duration / (n - 1), rows)

@@ -50,6 +50,8 @@ def _declared(lib: ctypes.CDLL) -> ctypes.CDLL:
     lib.pk_flight_table.argtypes = [_P, _P, _P, _I, _I, _D, _P, _P]
     lib.pk_stance_table.restype = _I
     lib.pk_stance_table.argtypes = [_P, _P, _D, _I, _I, _P]
+    lib.pk_flight_takeoff.restype = _I
+    lib.pk_flight_takeoff.argtypes = [_P, _P, _P]
     return lib
 
 
@@ -129,3 +131,26 @@ def stance_rows(
     if status != 0:
         raise ValueError(f"pk_stance_table needs n >= 2 grid points, got {n}")
     return buffer[STANCE_SIZE:].reshape(n, ROW)
+
+
+def takeoff_angles(robots: np.ndarray, plan: Sequence[float]) -> tuple[float, ...] | None:
+    """A flight's take-off angles and their two derivatives (9 floats), or None if not built.
+
+    Args:
+        robots: Robot vector(s), contiguous float64 (the first :data:`ROBOT_SIZE` are read:
+            the parameters the plan was made with).
+        plan: The flight vector (:data:`FLIGHT_SIZE` floats).
+
+    Returns:
+        (z12, z12dot, z12ddot, z23, z23dot, z23ddot, theta3, theta3dot, theta3ddot).
+    """
+    lib = _library()
+    if lib is None:
+        return None
+    if robots.size < ROBOT_SIZE or len(plan) != FLIGHT_SIZE:
+        raise ValueError("pk_flight_takeoff: wrong robot or flight vector size")
+    buffer = np.empty(FLIGHT_SIZE + 9)
+    buffer[:FLIGHT_SIZE] = plan
+    address = _address(buffer)
+    lib.pk_flight_takeoff(_address(robots), address, address + 8 * FLIGHT_SIZE)
+    return tuple(buffer[FLIGHT_SIZE:].tolist())

@@ -215,3 +215,16 @@ def test_the_paper_footholds_do_not_move(robot: Robot, monkeypatch, section: str
     want = _footholds(robot, config, monkeypatch, False)
     assert got.shape == want.shape
     assert np.abs(got - want).max() <= 1e-9
+
+
+@compiled
+def test_takeoff_states_are_the_python_ones_to_the_bit(robot: Robot, paper_plans,
+                                                        monkeypatch) -> None:
+    """FlightPlan.takeoff_state_q_v_a through the kernel: at t = 0 the same arithmetic."""
+    plans = paper_plans + _random_plans(robot, paper_plans[0], 30, seed=11)
+    got = [plan.takeoff_state_q_v_a() for plan in plans]
+    monkeypatch.setenv("PINHOP_KERNELS", "0")
+    for k, plan in enumerate(plans):
+        want = plan.takeoff_state_q_v_a()
+        for a, b, name in zip(got[k], want, "qva", strict=True):
+            assert np.array_equal(a, b), (k, name, a - b)

@@ -390,3 +390,24 @@ PK_API int64_t pk_stance_table(const double* robot, const double* polys, double 
     }
     return 0;
 }
+
+//! The plan's take-off angles (FlightPlan.takeoff_state_q_v_a's): the corrected knee and
+//! hip angles at t = 0 with their first two derivatives, theta3 (the take-off shape's) with
+//! eq. (16)'s rate and its derivative, into ``out`` (z12, z12dot, z12ddot, z23, ..., theta3,
+//! ...: 9 doubles). At t = 0 the power basis, Horner's rule and the pull-up profile give the
+//! same bits, so these equal the Python evaluators' exactly.
+PK_API int64_t pk_flight_takeoff(const double* plan_robot, const double* plan, double* out) {
+    const Robot r = read_robot(plan_robot);
+    const Flight f = read_flight(plan);
+    double z12[3], z23[3], A[3];
+    corrected(f, 0.0, 2, z12, z23);
+    coefficients(r, z12[0], z23[0], A);
+    const double rate = rate_of(f.mu, A, z12[1], z23[1]);
+    const double th3[3] = {f.theta3_base, rate, acceleration_of(r, A, rate, z12, z23)};
+    for (int d = 0; d < 3; ++d) {
+        out[d] = z12[d];
+        out[3 + d] = z23[d];
+        out[6 + d] = th3[d];
+    }
+    return 0;
+}

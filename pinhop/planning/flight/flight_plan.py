@@ -14,6 +14,7 @@ from pinhop.errors import ConfigurationError
 from pinhop.model import analytic
 from pinhop.model.coordinates import Shape, paper_to_a, paper_to_q, paper_to_v
 from pinhop.model.robot import RobotParameters
+from pinhop.planning.flight import compiled
 from pinhop.planning.flight.grids import (
     DENSE_NODES,
     DENSE_WEIGHTS,
@@ -462,11 +463,13 @@ class FlightPlan:
         G's motion minus eqs. (1)-(2) leaves (~1e-16), which would otherwise decide whether a
         simulator starts the foot pressing on or lifting off the ground.
         """
-        memo = self._boundary_memo(0.0)
-        (p12, p23), (v12, v23), (a12, a23) = (
-            (float(x), float(y)) for x, y in (memo["angles", d] for d in (0, 1, 2))
-        )
-        th3, th3d, th3dd = (float(self._theta3_on(0.0, memo, d)) for d in (0, 1, 2))
+        angles = compiled.takeoff_angles(self)  # the kernel's: the same bits (when built)
+        if angles is None:
+            memo = self._boundary_memo(0.0)
+            z = [memo["angles", d] for d in (0, 1, 2)]
+            angles = tuple(float(x) for x in (*(p[0] for p in z), *(p[1] for p in z), *(
+                self._theta3_on(0.0, memo, d) for d in (0, 1, 2))))
+        p12, v12, a12, p23, v23, a23, th3, th3d, th3dd = angles
         q = paper_to_q(p12, p23, th3, *self.takeoff_foot)
         v = paper_to_v(q, 0.0, 0.0, v12, v23, th3d)
         a = paper_to_a(q, v, 0.0, 0.0, a12, a23, th3dd)
