@@ -3,10 +3,16 @@
 Runs the section 4.1 closed loop (``--hops`` hops, default 20, with bench/simulate.py's
 timed controller proxy) alternately with the compiled table kernels and with the Python
 tables (the fallback the controller uses when the kernels library is not built), best of
-``--repeat`` runs each, and prints for each: the controller's wall time per run, the run's
-wall time and the controller's share of it; then the ratio, the footfalls' largest
-difference between the two, and the tables alone (a section 4.1 flight and stance table
-per call). The last line is one JSON object with these numbers.
+``--repeat`` runs each, and prints for each: the controller's time per run (every call into
+it), the run's time and the controller's share of it, the tables' time inside it; then the
+ratio, the footfalls' largest difference between the two, and the tables alone (a section
+4.1 flight and stance table per call). The last line is one JSON object with these numbers.
+
+The loop's times are CPU time (``time.process_time``; the minimum over the runs), as in
+bench/controller.py: on a shared machine other processes inflate wall time by a varying
+factor (the run's wall time is printed beside). ``PINHOP_KERNELS=0`` switches every
+compiled kernel off in the Python runs, so the take-off states
+(``FlightPlan.takeoff_state_q_v_a``) differ too.
 """
 
 from __future__ import annotations
@@ -42,20 +48,27 @@ SPENT = [0.0, 0]
 
 def _timed(function):  # noqa: ANN001, ANN202 - a wrapper
     def wrapper(*args, **kwargs):  # noqa: ANN002, ANN003, ANN202
-        start = time.perf_counter()
+        start = time.process_time()
         try:
             return function(*args, **kwargs)
         finally:
-            SPENT[0] += time.perf_counter() - start
+            SPENT[0] += time.process_time() - start
             SPENT[1] += 1
 
     return wrapper
+
+
+class _CpuClock:
+    """bench/simulate.py's ``time`` module with CPU time for its wall clock (its proxies)."""
+
+    perf_counter = staticmethod(time.process_time)
 
 
 @contextmanager
 def python_tables(on: bool):  # noqa: ANN201 - a context manager
     """Within it, the controller builds its tables in Python when ``on``, timed."""
     saved = hopping.flight_table, hopping.stance_table, os.environ.get("PINHOP_KERNELS")
+    simulate.time = _CpuClock  # the controller's time in CPU seconds
     if on:
         os.environ["PINHOP_KERNELS"] = "0"  # pinhop.native's switch to the Python paths
     hopping.flight_table, hopping.stance_table = _timed(saved[0]), _timed(saved[1])
@@ -64,6 +77,7 @@ def python_tables(on: bool):  # noqa: ANN201 - a context manager
         yield
     finally:
         hopping.flight_table, hopping.stance_table = saved[0], saved[1]
+        simulate.time = time
         if saved[2] is None:
             os.environ.pop("PINHOP_KERNELS", None)
         else:
@@ -76,18 +90,21 @@ def _closed_loop(robot, hops: int, repeat: int) -> dict[str, dict[str, float]]:
     for _ in range(repeat):
         for mode in runs:
             with python_tables(mode == "python"):
+                start = time.process_time()
                 result = simulate.run(robot, "steady", hops, duration)
+                cpu = time.process_time() - start
                 spent = SPENT[0]
             seconds, calls = simulate.CONTROLLER_SECONDS[id(result)]
-            runs[mode].append((result, seconds, calls, spent))
+            runs[mode].append((result, seconds, calls, spent, cpu))
     out: dict[str, dict[str, float]] = {}
     for mode, rows in runs.items():
         result = min(rows, key=lambda r: r[0].wall_time)[0]
         controller = min(r[1] for r in rows)
-        wall = min(r[0].wall_time for r in rows)
+        cpu = min(r[4] for r in rows)
         out[mode] = {
-            "controller_ms": 1e3 * controller, "wall_ms": 1e3 * wall,
-            "share": controller / wall, "calls": rows[0][2],
+            "controller_ms": 1e3 * controller, "run_ms": 1e3 * cpu,
+            "wall_ms": 1e3 * min(r[0].wall_time for r in rows),
+            "share": controller / cpu, "calls": rows[0][2],
             "tables_ms": 1e3 * min(r[3] for r in rows),
             "hops": len(simulate.footfalls(result)),
         }
@@ -126,8 +143,8 @@ def main(argv: list[str] | None = None) -> int:
     results = {mode: loop[mode].pop("_result") for mode in loop}
     for mode, row in loop.items():
         print(f"{mode:>8} tables: controller {row['controller_ms']:.1f} ms per run "
-              f"({row['calls']} calls) of {row['wall_ms']:.1f} ms wall: "
-              f"{100 * row['share']:.1f} %; the tables {row['tables_ms']:.1f} ms of it")
+              f"({row['calls']} calls) of {row['run_ms']:.1f} ms: {100 * row['share']:.1f} %; "
+              f"the tables {row['tables_ms']:.1f} ms of it (wall {row['wall_ms']:.1f} ms)")
     ratio = loop["python"]["controller_ms"] / loop["compiled"]["controller_ms"]
     moved = float(np.abs(simulate.footfalls(results["python"])
                          - simulate.footfalls(results["compiled"])).max())

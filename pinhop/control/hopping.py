@@ -50,7 +50,7 @@ from pinhop.control.settings import (
     HopRecord,
     TrackingGains,
 )
-from pinhop.control.tables import flight_table, stance_table
+from pinhop.control.tables import flight_table, landing_heights, stance_table
 from pinhop.errors import ConfigurationError, InfeasibleHopError
 from pinhop.feasibility.guard import SelectShapes, guarded_source
 from pinhop.model.robot import Robot
@@ -188,8 +188,7 @@ class HoppingController:
         dip = self._landing_dips.get(spec)
         if dip is None:
             nominal = plan(commanded)
-            times = np.linspace(0.75 * nominal.T_fl, nominal.T_fl, 64)
-            heights = nominal.sample_grid(times, orders=(), foot=(0,)).foot[0][1]
+            heights = landing_heights(nominal)
             dip = max(0.0, foot[1] + commanded.step_height - float(np.min(heights)))
         raised = dataclasses.replace(
             commanded, step_height=commanded.step_height + dip + clearance

@@ -26,6 +26,7 @@ from pinhop.model.robot import RobotParameters
 from pinhop.native import tables as native
 from pinhop.planning.flight import FlightPlan
 from pinhop.planning.flight.compiled import flight_vector, robot_pair
+from pinhop.planning.flight.compiled import foot_heights as compiled_heights
 from pinhop.planning.stance import StancePlan
 
 #: The landing dip is measured over the flight's last quarter.
@@ -52,6 +53,20 @@ def grid_minimum(values: np.ndarray, where: np.ndarray) -> float:
     if curvature <= 0.0:
         return mid
     return mid - (hi - lo) ** 2 / (8.0 * curvature)
+
+
+def landing_heights(plan: FlightPlan, points: int = 64) -> np.ndarray:
+    """The plan's foot heights on ``points`` times over its last quarter [m].
+
+    By the compiled kernel when it is built, else by :meth:`FlightPlan.sample_grid` (the
+    reference; the two agree to round-off).
+    """
+    start = DIP_FROM * plan.T_fl
+    heights = compiled_heights(plan, start, points)
+    if heights is None:
+        times = np.linspace(start, plan.T_fl, points)
+        heights = plan.sample_grid(times, orders=(), foot=(0,)).foot[0][1]
+    return heights
 
 
 def _landing_dip(plan: FlightPlan, minimum: float) -> float:

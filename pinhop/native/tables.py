@@ -52,6 +52,8 @@ def _declared(lib: ctypes.CDLL) -> ctypes.CDLL:
     lib.pk_stance_table.argtypes = [_P, _P, _D, _I, _I, _P]
     lib.pk_flight_takeoff.restype = _I
     lib.pk_flight_takeoff.argtypes = [_P, _P, _P]
+    lib.pk_flight_heights.restype = _I
+    lib.pk_flight_heights.argtypes = [_P, _P, _P, _I, _D, _D, _I, _P]
     return lib
 
 
@@ -154,3 +156,34 @@ def takeoff_angles(robots: np.ndarray, plan: Sequence[float]) -> tuple[float, ..
     address = _address(buffer)
     lib.pk_flight_takeoff(_address(robots), address, address + 8 * FLIGHT_SIZE)
     return tuple(buffer[FLIGHT_SIZE:].tolist())
+
+
+def foot_heights(
+    robots: np.ndarray, plan: Sequence[float], rule: np.ndarray, start: float, stop: float,
+    n: int,
+) -> np.ndarray | None:
+    """A flight's foot heights on ``numpy.linspace(start, stop, n)``, or None if not built.
+
+    Args:
+        robots: Robot vector(s), contiguous float64 (the first :data:`ROBOT_SIZE` are read:
+            the parameters the plan was made with).
+        plan: The flight vector (:data:`FLIGHT_SIZE` floats).
+        rule: The quadrature of theta3 at ``start``: its nodes on [0, 1], then its weights
+            (contiguous float64, even size).
+        start: First time [s], in [0, stop).
+        stop: Last time [s].
+        n: Points (>= 2).
+    """
+    lib = _library()
+    if lib is None:
+        return None
+    if robots.size < ROBOT_SIZE or len(plan) != FLIGHT_SIZE or rule.size % 2:
+        raise ValueError("pk_flight_heights: wrong robot, flight or rule vector size")
+    buffer = np.empty(FLIGHT_SIZE + n)
+    buffer[:FLIGHT_SIZE] = plan
+    address = _address(buffer)
+    status = lib.pk_flight_heights(_address(robots), address, _address(rule), rule.size // 2,
+                                   start, stop, n, address + 8 * FLIGHT_SIZE)
+    if status != 0:
+        raise ValueError(f"pk_flight_heights needs n >= 2 points, got {n}")
+    return buffer[FLIGHT_SIZE:]

@@ -30,6 +30,7 @@ from pinhop.planning.flight import (
     FlightPlan,
     plan_flight,
 )
+from pinhop.planning.flight.compiled import foot_heights as compiled_heights
 from pinhop.planning.polynomials import QuinticPolynomial
 from pinhop.planning.stance import StancePlan
 
@@ -228,3 +229,18 @@ def test_takeoff_states_are_the_python_ones_to_the_bit(robot: Robot, paper_plans
         want = plan.takeoff_state_q_v_a()
         for a, b, name in zip(got[k], want, "qva", strict=True):
             assert np.array_equal(a, b), (k, name, a - b)
+
+
+@compiled
+def test_landing_heights_are_the_sampled_ones(robot: Robot, paper_plans) -> None:
+    """The landing dip's foot heights (last quarter, 64 points): to 1e-12 m (round-off:
+    theta3 at the first point by the 24-node rule summed in another order than numpy's)."""
+    plans = paper_plans + _random_plans(robot, paper_plans[0], 20, seed=13)
+    for k, plan in enumerate(plans):
+        got = tables.landing_heights(plan)
+        times = np.linspace(0.75 * plan.T_fl, plan.T_fl, 64)
+        want = plan.sample_grid(times, orders=(), foot=(0,)).foot[0][1]
+        assert got.shape == want.shape
+        assert np.abs(got - want).max() <= 1e-12 * max(1.0, np.abs(want).max()), k
+    with pytest.raises(ValueError, match="n >= 2"):
+        compiled_heights(paper_plans[0], 0.0, 1)

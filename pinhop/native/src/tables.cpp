@@ -301,6 +301,36 @@ double grid_minimum(const double* heights, int64_t first, int64_t n) {
     return mid - (hi - lo) * (hi - lo) / (8.0 * curvature);
 }
 
+//! Orders 0 .. top of ``q`` at ``t`` by Horner's rule (QuinticPolynomial._at_normalised).
+void quintic_horner(const Quintic& q, double t, int top, double* out) {
+    const double T = q.duration, s = t / T;
+    const double* c = q.c;
+    out[0] = c[0] + s * (c[1] + s * (c[2] + s * (c[3] + s * (c[4] + s * c[5]))));
+    if (top < 1) return;
+    out[1] = (c[1] + s * (2 * c[2] + s * (3 * c[3] + s * (4 * c[4] + s * 5 * c[5])))) / T;
+    if (top < 2) return;
+    out[2] = (2 * c[2] + s * (6 * c[3] + s * (12 * c[4] + s * 20 * c[5]))) / (T * T);
+}
+
+//! theta3 at ``t`` as FlightPlan.theta3 integrates it: the take-off's theta3 plus t times
+//! the ``count``-node rule (``rule``: nodes, then weights, on [0, 1]) over eq. (16) on
+//! [0, t], with the quintics by Horner's rule.
+double theta3_at(const Robot& r, const Flight& f, double t, const double* rule, int64_t count) {
+    double integral = 0.0;
+    for (int64_t j = 0; j < count; ++j) {
+        const double tj = t * rule[j];
+        double knee[2], hip[2], prof[2], A[3];
+        quintic_horner(f.knee, tj, 1, knee);
+        quintic_horner(f.hip, tj, 1, hip);
+        profile_orders(f.profile, tj, 1, prof);
+        const double z12 = knee[0] + f.K12 * prof[0], z23 = hip[0] + f.K23 * prof[0];
+        coefficients(r, z12, z23, A);
+        const double rate = rate_of(f.mu, A, knee[1] + f.K12 * prof[1], hip[1] + f.K23 * prof[1]);
+        integral = integral + rate * rule[count + j];
+    }
+    return f.theta3_base + t * integral;
+}
+
 }  // namespace
 
 //! Layout sizes, checked by the Python wrapper.
@@ -408,6 +438,34 @@ PK_API int64_t pk_flight_takeoff(const double* plan_robot, const double* plan, d
         out[d] = z12[d];
         out[3 + d] = z23[d];
         out[6 + d] = th3[d];
+    }
+    return 0;
+}
+
+//! The plan's foot heights on numpy.linspace(start, stop, n) into ``heights``, as
+//! FlightPlan.sample_grid(times, orders=(), foot=(0,)) gives them: theta3 at ``start`` by
+//! the dense rule (``rule``: ``count`` nodes then weights; FlightPlan.theta3's), then
+//! integrated piece by piece. Returns 0, or 1 when n < 2.
+PK_API int64_t pk_flight_heights(const double* plan_robot, const double* plan, const double* rule,
+                                 int64_t count, double start, double stop, int64_t n,
+                                 double* heights) {
+    if (n < 2) return 1;
+    const Robot r = read_robot(plan_robot);
+    const Flight f = read_flight(plan);
+    const double base = start == 0.0 ? f.theta3_base : theta3_at(r, f, start, rule, count);
+    const double step = (stop - start) / static_cast<double>(n - 1);
+    double cumulative = 0.0, t = start;
+    for (int64_t i = 0; i < n; ++i) {
+        if (i > 0) {
+            const double next = i == n - 1 ? stop : static_cast<double>(i) * step + start;
+            cumulative = cumulative + piece_integral(r, f, t, next);
+            t = next;
+        }
+        double z12[2], z23[2];
+        corrected(f, t, 1, z12, z23);
+        const double th[3] = {z12[0], z23[0], cumulative + base};
+        const double zero[3] = {0.0, 0.0, 0.0};
+        heights[i] = foot_height(r, f, absolute(th, zero, zero), t);
     }
     return 0;
 }

@@ -1,9 +1,10 @@
 """Flight plans for the compiled kernels (``pinhop/native/src/tables.cpp``): their layouts.
 
 The robot vector (:func:`robot_vector`) and the flight vector (:func:`flight_vector`) are what
-the kernels read: the controller's tables (:mod:`pinhop.control.tables`) and the plan's
-take-off state (:func:`takeoff_angles`, behind :meth:`FlightPlan.takeoff_state_q_v_a`). Each
-caller keeps its Python evaluation as the reference and the fallback.
+the kernels read: the controller's tables (:mod:`pinhop.control.tables`), the plan's
+take-off state (:func:`takeoff_angles`, behind :meth:`FlightPlan.takeoff_state_q_v_a`) and
+its foot heights (:func:`foot_heights`, the controller's landing dip). Each caller keeps its
+Python evaluation as the reference and the fallback.
 """
 
 from __future__ import annotations
@@ -17,7 +18,12 @@ from pinhop.errors import ConfigurationError
 from pinhop.model.analytic import momentum_constants
 from pinhop.model.robot import RobotParameters
 from pinhop.native import tables as native
-from pinhop.planning.flight.grids import PIECE_UNIT_NODES, PIECE_UNIT_WEIGHTS
+from pinhop.planning.flight.grids import (
+    DENSE_NODES,
+    DENSE_WEIGHTS,
+    PIECE_UNIT_NODES,
+    PIECE_UNIT_WEIGHTS,
+)
 
 if TYPE_CHECKING:
     from pinhop.planning.flight.flight_plan import FlightPlan
@@ -25,6 +31,9 @@ if TYPE_CHECKING:
 _PIECE_RULE = tuple(float(x) for x in (*PIECE_UNIT_NODES, *PIECE_UNIT_WEIGHTS))
 if len(_PIECE_RULE) != 6:
     raise ImportError("the compiled flight table integrates eq. (16) with 3 nodes per piece")
+#: FlightPlan.theta3's rule (nodes, then weights), for the kernels.
+_DENSE_RULE = np.concatenate((DENSE_NODES, DENSE_WEIGHTS))
+_DENSE_RULE.flags.writeable = False
 
 
 @lru_cache(maxsize=32)
@@ -78,3 +87,13 @@ def takeoff_angles(plan: FlightPlan) -> tuple[float, ...] | None:
     The same bits as the plan's Python evaluators (tests/control/test_tables.py).
     """
     return native.takeoff_angles(robot_pair(plan.params, plan.params), flight_vector(plan))
+
+
+def foot_heights(plan: FlightPlan, start: float, n: int) -> np.ndarray | None:
+    """The foot heights on ``numpy.linspace(start, T_fl, n)``, or None if not built.
+
+    ``plan.sample_grid(times, orders=(), foot=(0,)).foot[0][1]`` on that grid, to round-off
+    (tests/control/test_tables.py).
+    """
+    return native.foot_heights(robot_pair(plan.params, plan.params), flight_vector(plan),
+                               _DENSE_RULE, start, plan.T_fl, n)
