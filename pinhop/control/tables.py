@@ -141,11 +141,10 @@ def stance_vector(plan: StancePlan) -> tuple[float, ...]:
 
 
 def flight_table(
-    params: RobotParameters, plan: FlightPlan, step: float, feedforward: bool,
-    compiled: bool = True,
+    params: RobotParameters, plan: FlightPlan, step: float, feedforward: bool
 ) -> tuple[ReferenceTable, float]:
-    """:func:`flight_table_python`, by the compiled kernel when it is built and ``compiled``."""
-    if not (compiled and native.available()):
+    """:func:`flight_table_python`, by the compiled kernel when it is built (one call)."""
+    if not native.available():
         return flight_table_python(params, plan, step, feedforward)
     n = max(int(math.ceil(plan.T_fl / step)), 2) + 1
     out = native.flight_rows(
@@ -159,11 +158,10 @@ def flight_table(
 
 
 def stance_table(
-    params: RobotParameters, plan: StancePlan, step: float, feedforward: bool,
-    compiled: bool = True,
+    params: RobotParameters, plan: StancePlan, step: float, feedforward: bool
 ) -> ReferenceTable:
-    """:func:`stance_table_python`, by the compiled kernel when it is built and ``compiled``."""
-    if not (compiled and native.available()):
+    """:func:`stance_table_python`, by the compiled kernel when it is built (one call)."""
+    if not native.available():
         return stance_table_python(params, plan, step, feedforward)
     n = max(int(math.ceil(plan.duration / step)), 2) + 1
     rows = native.stance_rows(robot_pair(params, params), stance_vector(plan), plan.duration,

@@ -10,12 +10,14 @@
 // flight's last quarter (the landing dip of pinhop.control.hopping).
 // pk_stance_table: the stance plan's three quintics on the grid and the foot-fixed
 // inverse dynamics' three torques.
+// pk_flight_takeoff: the plan's angles at t = 0 (FlightPlan.takeoff_state_q_v_a's, same bits).
+// pk_flight_heights: the plan's foot heights on a grid from any time (the landing dip's).
 //
-// Both write the table in ReferenceTable's row layout: per grid point q_ref (3), step * v_ref
+// The table kernels write ReferenceTable's row layout: per grid point q_ref (3), step * v_ref
 // (3), v_ref (3), tau_ff (3). The arithmetic is the Python reference's, operation for
-// operation (build with -ffp-contract=off), except the quintics' and the quadrature's sums,
-// which numpy does in a matrix product (BLAS: another order): tests hold the tables to
-// 1e-12 relative. No allocation: every grid point is computed in one pass.
+// operation (build with -ffp-contract=off), except the quintics' and the quadratures' sums,
+// which numpy does in matrix products (BLAS: another order): tests hold the tables to 1e-12
+// relative. No allocation: every grid point is computed in one pass.
 
 #include <cmath>
 #include <cstdint>
@@ -24,9 +26,9 @@
 
 namespace {
 
-//! Robot vector layout (pinhop.control.tables.robot_vector): per link (lower leg, upper
-//! leg, body) length, mass, inertia, COM ratio; then g, the COG levers a, b, c and the
-//! constants d1, d2, d3, e12, e13, e23 of eq. (3).
+//! Robot vector layout (pinhop.planning.flight.compiled.robot_vector): per link (lower
+//! leg, upper leg, body) length, mass, inertia, COM ratio; then g, the COG levers a, b, c
+//! and the constants d1, d2, d3, e12, e13, e23 of eq. (3).
 struct Robot {
     double length[3], mass[3], inertia[3], ratio[3];
     double g, a, b, c;
@@ -106,7 +108,7 @@ void profile_orders(const Profile& f, double t, int top, double* out) {
     out[2] = -6.0 * f.kappa * du + lin * ddu;
 }
 
-//! Plan vector layout (pinhop.control.tables.flight_vector).
+//! Flight vector layout (pinhop.planning.flight.compiled.flight_vector).
 struct Flight {
     Quintic knee, hip;
     double K12, K23;
