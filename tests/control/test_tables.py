@@ -19,7 +19,7 @@ import pytest
 from native_support import require_kernels, require_native
 
 from pinhop.control import tables
-from pinhop.errors import InfeasibleHopError
+from pinhop.errors import ConfigurationError, InfeasibleHopError
 from pinhop.experiments.paper import run_experiment, steady_state_config, transition_config
 from pinhop.model.robot import LinkParameters, Robot, RobotParameters, load_robot
 from pinhop.native import tables as native
@@ -244,3 +244,17 @@ def test_landing_heights_are_the_sampled_ones(robot: Robot, paper_plans) -> None
         assert np.abs(got - want).max() <= 1e-12 * max(1.0, np.abs(want).max()), k
     with pytest.raises(ValueError, match="n >= 2"):
         compiled_heights(paper_plans[0], 0.0, 1)
+
+
+def test_a_table_of_rows_is_the_table_and_checks_them() -> None:
+    rng = np.random.default_rng(2)
+    q, v, tau = (rng.normal(size=(5, 3)) for _ in range(3))
+    want = tables.ReferenceTable(0.4, 0.1, q, v, tau)
+    got = tables.ReferenceTable.of_rows(0.4, 0.1, np.array(want.rows))
+    assert np.array_equal(got.rows, want.rows) and not got.rows.flags.writeable
+    for t in (0.0, 0.13, 0.4, 0.5):
+        assert all(np.array_equal(a, b) for a, b in zip(got.at(t), want.at(t), strict=True))
+    rows = np.array(want.rows)
+    rows[2, 10] = np.nan
+    with pytest.raises(ConfigurationError, match="finite"):
+        tables.ReferenceTable.of_rows(0.4, 0.1, rows)
