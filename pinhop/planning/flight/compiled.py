@@ -10,12 +10,13 @@ Python evaluation as the reference and the fallback.
 from __future__ import annotations
 
 from functools import lru_cache
-from typing import TYPE_CHECKING
+from typing import Protocol
 
 import numpy as np
 
 from pinhop.errors import ConfigurationError
 from pinhop.model.analytic import momentum_constants
+from pinhop.model.coordinates import Shape
 from pinhop.model.robot import RobotParameters
 from pinhop.native import tables as native
 from pinhop.planning.flight.grids import (
@@ -24,9 +25,28 @@ from pinhop.planning.flight.grids import (
     PIECE_UNIT_NODES,
     PIECE_UNIT_WEIGHTS,
 )
+from pinhop.planning.flight.inputs import HopObjective
+from pinhop.planning.polynomials import QuinticPolynomial
 
-if TYPE_CHECKING:
-    from pinhop.planning.flight.flight_plan import FlightPlan
+
+class FlightPlan(Protocol):
+    """What the kernels read of a :class:`~pinhop.planning.flight.FlightPlan`.
+
+    (A protocol: the plan's module calls this one, so this one does not import it.)
+    """
+
+    theta12_polynomial: QuinticPolynomial
+    theta23_polynomial: QuinticPolynomial
+    K12: float
+    K23: float
+    T_fl: float
+    t_star: float
+    mu_G: float
+    takeoff_shape: Shape
+    objective: HopObjective
+    Ydot_G_to: float
+    cog_takeoff: tuple[float, float]
+    params: RobotParameters
 
 _PIECE_RULE = tuple(float(x) for x in (*PIECE_UNIT_NODES, *PIECE_UNIT_WEIGHTS))
 if len(_PIECE_RULE) != 6:

@@ -14,7 +14,7 @@ from pinhop.errors import ConfigurationError
 from pinhop.model import analytic
 from pinhop.model.coordinates import Shape, paper_to_a, paper_to_q, paper_to_v
 from pinhop.model.robot import RobotParameters
-from pinhop.planning.flight import compiled
+from pinhop.planning.flight.compiled import takeoff_angles
 from pinhop.planning.flight.grids import (
     DENSE_NODES,
     DENSE_WEIGHTS,
@@ -463,7 +463,7 @@ class FlightPlan:
         G's motion minus eqs. (1)-(2) leaves (~1e-16), which would otherwise decide whether a
         simulator starts the foot pressing on or lifting off the ground.
         """
-        angles = compiled.takeoff_angles(self)  # the kernel's: the same bits (when built)
+        angles = takeoff_angles(self)  # the kernel's: the same bits (when built)
         if angles is None:
             memo = self._boundary_memo(0.0)
             z = [memo["angles", d] for d in (0, 1, 2)]
