@@ -13,8 +13,9 @@ take-off -> flight) and plans each hop with the planners of :mod:`pinhop.plannin
   a feed-forward torque from inverse dynamics (free-floating in flight, foot fixed in
   stance). The ankle torque is truncated so that the ZMP stays in the foot (section 3.4).
 
-The references are tabulated once per phase on a fine grid (vectorised planner calls and one
-inverse-dynamics solve per grid point), so a control step costs an interpolation only.
+The references are tabulated once per phase on a fine grid (:mod:`pinhop.control.tables`:
+one compiled call per table, or vectorised planner calls and a batched inverse dynamics), so
+a control step costs an interpolation only.
 It sees the robot only through :class:`~pinhop.control.interface.Observation` and answers
 with :class:`~pinhop.control.interface.JointCommand`: any physics engine can drive it.
 """
