@@ -81,6 +81,23 @@ class ReferenceTable:
         return self.rows[:, 9:12]
 
     @classmethod
+    def of_rows(cls, duration: float, step: float, rows: np.ndarray) -> ReferenceTable:
+        """A table from its rows as :attr:`rows` lays them out (what a compiled builder writes).
+
+        The caller vouches for the shape (n, 12), n >= 2, and for ``duration`` and ``step``;
+        the rows are still checked to be finite. ``rows`` is taken over, not copied.
+        """
+        if not np.isfinite(rows).all():
+            raise ConfigurationError("ReferenceTable rows must be finite")
+        table = cls.__new__(cls)
+        table.duration = float(duration)
+        table.step = float(step)
+        rows.flags.writeable = False
+        table.rows = rows
+        table._rows = None
+        return table
+
+    @classmethod
     def constant(cls, q_ref: np.ndarray) -> ReferenceTable:
         """A table that holds ``q_ref`` at zero rate and zero feed-forward torque."""
         q = np.asarray(q_ref, dtype=float).reshape(1, 3)
@@ -176,7 +193,10 @@ class CommandSchedule:
             raise ConfigurationError("CommandSchedule.expires_at must not be NaN")
         gains = [np.asarray(g, dtype=float) for g in (kp, kd)]
         for name, gain in zip(("kp", "kd"), gains, strict=True):
-            if gain.shape != (3,) or not np.isfinite(gain).all() or gain.min() < 0.0:
+            # three Python floats checked beat three numpy reductions (a schedule per phase)
+            if gain.shape != (3,) or not all(
+                math.isfinite(x) and x >= 0.0 for x in gain.tolist()
+            ):
                 raise ConfigurationError(
                     f"CommandSchedule.{name} must be 3 finite gains >= 0, got {gain}"
                 )
