@@ -1,19 +1,23 @@
-"""The compiled physics step (``fastloop.cpp``) and its ctypes binding.
+"""The compiled physics step (``src/``) and its ctypes binding.
 
-``fastloop.cpp`` is the one implementation of the simulator's continuous dynamics: the
-ground over a piecewise-linear terrain, the linearly implicit step (and the explicit Euler
-baseline), the flight projection, the event location, the actuator law with the drives'
-limits, the failure criteria, and the loop that runs them until something discrete needs
-Python. :mod:`pinhop.sim.backends.compiled` drives it. This module only loads the library,
-checks its boundary against :mod:`pinhop.sim.native.layout` (every field's name, offset,
-type and count, every structure's size, the enums) and wraps its two objects:
-:class:`NativeModel` (Pinocchio's Model and the terrain, immutable) and :class:`NativeRun`
-(one run's Data and state: runs on one model need no lock).
+The C++ under ``pinhop/sim/native/src/`` is the one implementation of the simulator's
+continuous dynamics: the ground over a piecewise-linear terrain (``ground.h``, the pivoting
+foot ``pivot.h``), the linearly implicit step and the explicit Euler baseline
+(``integrator.h``), the flight projection (``projection.h``), the event location
+(``events.h``, ``step.h``), the actuator law with the drives' limits (``actuator.h``), the
+failure criteria (``failure.h``), and the loop that runs them until something discrete
+needs Python (``loop.h``), one concept per file, compiled as one translation unit
+(``api.cpp``, the C API, includes them). :mod:`pinhop.sim.backends.compiled` drives it.
+This module only loads the library, checks its boundary against
+:mod:`pinhop.sim.native.layout` (every field's name, offset, type and count, every
+structure's size, the enums) and wraps its two objects: :class:`NativeModel` (Pinocchio's
+Model and the terrain, immutable) and :class:`NativeRun` (one run's Data and state: runs on
+one model need no lock).
 
-The library is built by ``pip install`` (the build hook compiles ``fastloop.cpp``; see
+The library is built by ``pip install`` (the build hook compiles ``src/``; see
 :mod:`pinhop.sim.native.build`). :func:`load` returns it, or raises
-:class:`NativeUnavailable` saying why (no compiler at install time, a stale build, a
-boundary mismatch).
+:class:`NativeUnavailable` saying why (no compiler at install time, a stale build: the
+sources' hash differs from the one it was built from, a boundary mismatch).
 """
 
 from __future__ import annotations
@@ -22,6 +26,7 @@ import ctypes
 import functools
 import math
 from collections.abc import Sequence
+from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
@@ -175,7 +180,7 @@ def compiled_enums(lib: ctypes.CDLL) -> dict[str, int]:
 
 @functools.cache
 def _load() -> ctypes.CDLL | str:
-    path = SOURCE.with_name(LIBRARY_NAME)
+    path = Path(__file__).with_name(LIBRARY_NAME)
     if not path.is_file():
         return (
             f"the native library {path.name} was not built (pip install needs a C++17 "

@@ -24,7 +24,9 @@ import tempfile
 from collections.abc import Iterator
 from pathlib import Path
 
-SOURCE = Path(__file__).with_name("fastloop.cpp")
+#: The sources: the one translation unit src/api.cpp and the parts it includes (src/*.h).
+SOURCE_DIR = Path(__file__).with_name("src")
+SOURCE = SOURCE_DIR / "api.cpp"
 #: The boundary's one definition, from which the build generates the C++ header.
 LAYOUT = Path(__file__).with_name("layout.py")
 #: Name of the generated header (written to the build directory, never to the checkout).
@@ -56,9 +58,16 @@ GCC_FLAGS = ("--param=max-inline-insns-single=2000", "--param=max-inline-insns-a
              "--param=inline-unit-growth=400", "--param=large-function-growth=1000")
 
 
-def source_hash(source: Path = SOURCE, layout: Path = LAYOUT) -> str:
-    """16 hex digits of the SHA-256 of the source, the layout and the flags: stamps a build."""
-    digest = hashlib.sha256(source.read_bytes())
+def sources(directory: Path = SOURCE_DIR) -> list[Path]:
+    """The library's source files: ``src/*.cpp`` and ``src/*.h``, sorted."""
+    return sorted([*directory.glob("*.cpp"), *directory.glob("*.h")])
+
+
+def source_hash(directory: Path = SOURCE_DIR, layout: Path = LAYOUT) -> str:
+    """16 hex digits of the SHA-256 of the sources, the layout and the flags: stamps a build."""
+    digest = hashlib.sha256()
+    for path in sources(directory):
+        digest.update(path.name.encode() + b"\0" + path.read_bytes())
     digest.update(layout.read_bytes())
     digest.update(repr((FLAGS, GCC_FLAGS, DEFINES)).encode())
     return digest.hexdigest()[:16]
@@ -224,7 +233,7 @@ def _copy_prebuilt(library: Path, output: Path) -> Path:
 
 def main() -> int:
     """Rebuild the library next to its source (for a source checkout)."""
-    target = SOURCE.with_name(LIBRARY_NAME)
+    target = Path(__file__).with_name(LIBRARY_NAME)
     try:
         build(target, verbose=True)
     except NativeBuildError as exc:
