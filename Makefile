@@ -10,7 +10,7 @@ PYTHON ?= $(shell command -v python3.11 2>/dev/null || command -v python3)
 install: $(VENV)/.installed
 
 # the core (pinhop) and, beside it, its visualisation (pinhop-viz, import name pinhop_viz)
-$(VENV)/.installed: pyproject.toml viz/pyproject.toml hatch_build.py pinhop/sim/native/fastloop.cpp pinhop/sim/native/build.py pinhop/sim/native/layout.py
+$(VENV)/.installed: pyproject.toml viz/pyproject.toml hatch_build.py $(wildcard pinhop/sim/native/src/*) pinhop/sim/native/build.py pinhop/sim/native/layout.py
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --upgrade pip
 	$(PY) -m pip install -e ".[test,mujoco,table,cluster]" -e viz

@@ -1,4 +1,4 @@
-"""Wheel build hook: compile pinhop's native inner loop (pinhop/sim/native/fastloop.cpp).
+"""Wheel build hook: compile pinhop's native inner loop (pinhop/sim/native/src/).
 
 Runs inside ``pip install`` (hatchling's custom build hook). The compiler logic lives in
 ``pinhop/sim/native/build.py``, loaded by path (pinhop itself is not importable here).

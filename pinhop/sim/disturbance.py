@@ -248,7 +248,7 @@ def generalized_force(model: pin.Model, data: pin.Data, q: np.ndarray, push: Act
                       ) -> tuple[np.ndarray, tuple[float, float]]:
     """``J_p^T F`` of a push at configuration ``q`` (nv,) and the point in the world [m].
 
-    Pinocchio in Python: the oracle's version of ``push_generalized`` in ``fastloop.cpp``
+    Pinocchio in Python: the oracle's version of ``push_generalized`` in ``src/push.h``
     (the same operations).
     """
     if push.joint == 0:

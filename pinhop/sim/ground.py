@@ -25,7 +25,7 @@ normal and tangent, ``p, u`` the foot's position and velocity, the flat foot's f
   slides (``f_t = -sign(s_dot) mu f_n``) and the anchor is dragged along so that the spring
   stays at the cap.
 
-The force law is computed by the compiled step (``pinhop/sim/native/fastloop.cpp``; its
+The force law is computed by the compiled step (``pinhop/sim/native/src/ground.h``; its
 slow Python oracle is ``tests/sim/oracle/ground.py``); this module holds its parameters.
 
 Defaults (:class:`GroundParameters`): k = 1e6 N/m with damping critical for the mass of the

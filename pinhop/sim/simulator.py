@@ -11,7 +11,7 @@ dynamics advance with the ground of :mod:`pinhop.sim.ground` on a terrain of
 :mod:`pinhop.sim.terrain`. The flight's COG parabola and angular momentum are kept exact.
 Each step is logged (:mod:`pinhop.sim.log`).
 
-The physics exists once, compiled (``pinhop/sim/native/fastloop.cpp``, bound by
+The physics exists once, compiled (``pinhop/sim/native/src/``, bound by
 :mod:`pinhop.sim.native`) and run by a backend of :mod:`pinhop.sim.backends`: the compiled
 one, which calls back into Python at the discrete instants only. Its slow pure-Python
 oracle lives in ``tests/sim/oracle/`` (the tests compare both primitive by primitive).

@@ -2,7 +2,7 @@
 
 The robot stands holding its posture (COG above the ankle) on a stone whose edge is near
 the ankle. Simulated with the sole's support (pinhop.sim.terrain.sole_support) and the
-pivoting foot (fastloop.cpp's PIVOT mode, tests/sim/oracle/pivot.py), a foot whose ankle
+pivoting foot (src/pivot.h's PIVOT mode, tests/sim/oracle/pivot.py), a foot whose ankle
 is 2 cm short of the stone (heel over the gap, toe on the stone) rolls back over its edge
 and the run fails "tipped"; 2 cm onto the stone it stands. The compiled run and the
 oracle's agree step for step.

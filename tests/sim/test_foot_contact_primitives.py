@@ -2,7 +2,7 @@
 linearisation against finite differences.
 
 The sole's support (which surface carries it, how much of it) and the pivoting foot's
-force and linearisation of fastloop.cpp are compared with tests/sim/oracle on random
+force and linearisation of src/pivot.h are compared with tests/sim/oracle on random
 states over a terrain with a gap, a step up, a step down and slopes (relative 1e-12, as
 tests/sim/test_oracle_primitives.py: both do the same arithmetic in the same order).
 """

@@ -1,6 +1,6 @@
 """The compiled step's primitives against the pure-Python oracle, one by one.
 
-Each primitive of fastloop.cpp (ground force and its linearisation, one implicit step on
+Each primitive of src/ (ground force and its linearisation, one implicit step on
 both solution paths, one explicit step, the flight projection, the event location, the
 actuator law) is called through its test entry point on random states and compared with
 the oracle's (tests/sim/oracle). Both do the same arithmetic in the same order, so they

@@ -1,7 +1,7 @@
 """pinhop's backend: the compiled physics step, driven from Python at the discrete instants.
 
 The continuous dynamics (ground, integrator, flight projection, event location, actuator
-law, failure criteria) run in ``fastloop.cpp`` (:mod:`pinhop.sim.native`). Python keeps
+law, failure criteria) run in C++ (``src/``, :mod:`pinhop.sim.native`). Python keeps
 what is discrete: the controller's calls, the contact events, the stop condition, the
 failure messages and the log. ``ph_run`` steps until something needs Python:
 

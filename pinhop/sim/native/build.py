@@ -1,4 +1,4 @@
-"""Compile pinhop's native inner loop (``fastloop.cpp``) against Pinocchio's C++ headers.
+"""Compile pinhop's native inner loop (``src/``) against Pinocchio's C++ headers.
 
 Used by the wheel's build hook (``hatch_build.py`` at the repository root, run by
 ``pip install``) and by ``python -m pinhop.sim.native.build`` to rebuild in place. The

@@ -1,6 +1,6 @@
 """The boundary between Python and the compiled step, defined once.
 
-Everything both sides of ``fastloop.cpp`` must agree on lives here: the structures passed
+Everything both sides of the C++ (``src/``) must agree on lives here: the structures passed
 through ctypes (their fields, in order, with their types and counts), the return codes of
 ``ph_run``, the failure codes, the contact modes, the event kinds and the other enums.
 The build (:mod:`pinhop.sim.native.build`) generates the C++ header ``ph_layout.h`` from
@@ -14,8 +14,8 @@ is installed): standard library only.
 
 from __future__ import annotations
 
-#: Bump when a function signature of fastloop.cpp changes (the layouts are checked field by
-#: field, the signatures are not).
+#: Bump when an exported function's signature (src/api.cpp, src/probes.h) changes (the
+#: layouts are checked field by field, the signatures are not).
 ABI_VERSION = 6
 
 #: Field types: name -> (C++ type, ctypes type name).

@@ -1,7 +1,7 @@
 """Oracle: the compliant ground in pure Python (the compiled step's ground, slowly).
 
 The model is documented in :mod:`pinhop.sim.ground`; this is the Python implementation the
-simulator ran before the physics moved to ``fastloop.cpp``, kept as the reference the
+simulator ran before the physics moved to ``src/ground.h``, kept as the reference the
 tests compare the compiled ground with.
 """
 

@@ -1,6 +1,6 @@
 """Oracle: the time steppers in pure Python (the compiled step's integrators, slowly).
 
-The scheme below is what ``pinhop/sim/native/fastloop.cpp`` computes; this module is the
+The scheme below is what ``pinhop/sim/native/src/integrator.h`` computes; this module is the
 Python implementation the simulator ran before, kept as the tests' reference.
 
 Time steppers over Pinocchio's dynamics, with the stiff terms treated implicitly.

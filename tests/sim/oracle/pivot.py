@@ -1,4 +1,4 @@
-"""Oracle: the pivoting foot (PIVOT mode) in pure Python (fastloop.cpp's pivot_force).
+"""Oracle: the pivoting foot (PIVOT mode) in pure Python (src/pivot.h's pivot_force).
 
 When the ankle torque tau leaves the window ``[-N behind, N ahead]`` of the sole's support
 (:func:`pinhop.sim.terrain.sole_support`), the massless foot turns about the support's end
@@ -195,7 +195,7 @@ def dragged_pivot(p: GroundParameters, pivot: Pivot, contact: PivotContact
 
 
 class PivotingRun:
-    """The run loop's pivoting-foot hooks (fastloop.cpp's pivot_hook), mixed into
+    """The run loop's pivoting-foot hooks (src/pivot.h's pivot_hook), mixed into
     oracle.simulator._Run (which holds mode, ground, contact, foot, velocity, anchor)."""
 
     mode: int

@@ -1,6 +1,6 @@
 """Oracle: the simulator's run loop in pure Python (the slow reference of the compiled one).
 
-This is the Python backend pinhop ran before its physics moved to ``fastloop.cpp``: the
+This is the Python backend pinhop ran before its physics moved to C++ (``src/``): the
 same loop (ground of :mod:`oracle.ground`, integrators, flight projection and event
 location of :mod:`oracle.integrator`, the actuator law with the drives' limits, the failure
 criteria), operation for operation. :class:`OracleBackend` implements
