@@ -29,6 +29,7 @@
 // A slow Python oracle of every primitive lives in tests/sim/oracle/ (the tests compare
 // them primitive by primitive and over whole runs; their entry points are in probes.h).
 
+#include "aba.h"
 #include "actuator.h"
 #include "commands.h"
 #include "common.h"

@@ -9,6 +9,8 @@
 
 namespace {
 
+// The ground under the sole with the ankle at (x, y): the carrying surface's line and the
+// supported sole (the surfaces within reach() of the ankle carry it, the highest of them).
 inline Support PhRun::support(double x, double y) const {
   const Terrain& T = terrain();
   Support s;

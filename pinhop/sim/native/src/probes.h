@@ -5,6 +5,7 @@
 // end of api.cpp (its one translation unit).
 #pragma once
 
+#include "aba.h"
 #include "run.h"
 
 namespace {
