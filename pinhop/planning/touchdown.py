@@ -10,22 +10,30 @@ state) and by the hopping controller (on the measured one, the foot put on its f
 3. eq. (28) gives the stance time from the COG positions at touch-down and at the next
    take-off and the two flights' velocities;
 4. the stance quintics join the post-impact state to the next flight's take-off state.
+
+Steps 1-3's numbers (the Newton-Euler impact, the foot-fixed accelerations, eq. (28)'s COG
+abscissas) come from one compiled call when the kernels are built
+(:func:`pinhop.planning.touchdown_kernels.touchdown`); otherwise, for another impact model
+or a robot that is not the paper's chain, from the Python functions, which stay the
+reference (they agree to round-off, tests/planning/test_touchdown_kernels.py).
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
-from pinhop.model.analytic import cog_position
 from pinhop.model.coordinates import check_configuration, q_to_paper
 from pinhop.model.robot import Robot, RobotParameters
+from pinhop.planning import touchdown_kernels
 from pinhop.planning.flight import FlightPlan
 from pinhop.planning.impact import (
     ImpactMethod,
     ImpactResult,
     impact_of_checked,
+    newton_euler_result,
     touchdown_torques,
 )
 from pinhop.planning.stance import (
@@ -59,9 +67,15 @@ class Touchdown:
 def cog_x(params: RobotParameters, q: np.ndarray) -> float:
     """X_G of a Pinocchio configuration, eq. (1) [m]."""
     pose = q_to_paper(q)
-    x, _ = cog_position(params, pose.x_foot, pose.y_foot, pose.theta12, pose.theta23,
-                        pose.theta3)
-    return float(x)
+    # cog_position's X_G in math on floats (its numpy on scalars costs more than the sum)
+    theta2 = pose.theta3 - pose.theta23
+    theta1 = theta2 - pose.theta12
+    offset = (
+        params.cog_lever_a * math.cos(theta1)
+        + params.cog_lever_b * math.cos(theta2)
+        + params.cog_lever_c * math.cos(pose.theta3)
+    )
+    return pose.x_foot + offset
 
 
 def plan_touchdown(
@@ -100,6 +114,8 @@ def plan_touchdown(
         The :class:`Touchdown`.
 
     Raises:
+        ConfigurationError: A malformed or non-finite state, impact method or held torques
+            (checked first).
         InfeasibleHopError: T_st <= 0 or the stance cannot reach the next take-off.
         ContactError: ``require_compression`` and the ground would have to pull.
     """
@@ -108,19 +124,30 @@ def plan_touchdown(
     q = np.asarray(q, dtype=float)
     v = np.asarray(v, dtype=float)
     check_configuration(robot, q, v)
-    impact = impact_of_checked(robot, q, v, method, require_compression)
     if held_torques is None:
         held_torques = touchdown_torques(robot, *flight.touchdown_state_q_v_a(), ankle_torque)
     else:
         held_torques = checked_generalized_force(robot, held_torques)
-    a_plus, _ = foot_fixed_dynamics(robot, q, impact.v_plus, held_torques)
-    if next_flight is None:
+    takeoff = None if next_flight is None else next_flight.takeoff_state_q_v_a()
+    compiled = (
+        touchdown_kernels.touchdown(robot, q, v, held_torques, q if takeoff is None else takeoff[0])
+        if method == ImpactMethod.NEWTON_EULER
+        else None
+    )
+    if compiled is None:  # the Python path (the reference of the compiled one)
+        impact = impact_of_checked(robot, q, v, method, require_compression)
+        a_plus, _ = foot_fixed_dynamics(robot, q, impact.v_plus, held_torques)
+    else:  # the same steps in one compiled call
+        x, before, after, a_plus, x_cog, x_cog_takeoff = compiled
+        impact = newton_euler_result(robot, q, v, x, (before, after), require_compression)
+    if takeoff is None or next_flight is None:
         return Touchdown(impact, held_torques, a_plus, None, None)
-    takeoff = next_flight.takeoff_state_q_v_a()
-    params = robot.params
+    if compiled is None:
+        params = robot.params
+        x_cog, x_cog_takeoff = cog_x(params, q), cog_x(params, takeoff[0])
     duration = stance_time(  # eq. (28)
-        cog_x(params, q),
-        cog_x(params, takeoff[0]),
+        x_cog,
+        x_cog_takeoff,
         flight.objective.velocity if cog_speed is None else cog_speed,
         next_flight.objective.velocity,
     )
