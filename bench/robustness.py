@@ -61,6 +61,11 @@ def controllers() -> dict[str, ControllerSettings]:
     except ImportError:  # before the landing of issue 13's timing items
         return out
     out["landing"] = landing_settings()
+    try:
+        from pinhop.control.robust import combined_settings
+    except ImportError:  # before the one profile of every row
+        return out
+    out["combined"] = combined_settings()
     return out
 
 
@@ -179,7 +184,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--hops", type=int, default=200, help="hops of each run (default 200)")
     parser.add_argument("--quick", action="store_true", help="40 hops and a coarse map")
     parser.add_argument("--controller",
-                        choices=("baseline", "robust", "recovery", "landing", "all"),
+                        choices=("baseline", "robust", "recovery", "landing", "combined", "all"),
                         default="all", help="one controller, or all of them")
     parser.add_argument("--only", default=None,
                         help="run only the scenarios whose name contains this text")
@@ -220,7 +225,7 @@ def main(argv: list[str] | None = None) -> int:
                   f"{worst if worst is not None else float('nan'):11.3f} "
                   f"{'-' if recover is None else recover:>8} {wall:8.1f}  "
                   f"{'' if failure is None else failure.reason[:70]}", flush=True)
-    if "recovery" in names:
+    if "recovery" in names or "combined" in names:
         watch_cost(robot, hops)
     if not args.no_map:
         step = 0.25 if args.quick else 0.1

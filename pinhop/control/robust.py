@@ -67,3 +67,16 @@ def landing_settings(base: ControllerSettings | None = None,
                                late_references=True, late_window=LANDING_LATE_WINDOW,
                                touchdown_filter=True, sensor_delay=sensor_delay,
                                measured_stance_time=True)
+
+
+def combined_settings(base: ControllerSettings | None = None,
+                      sensor_delay: float = 0.0) -> ControllerSettings:
+    """One profile for every row of issue 13: :func:`landing_settings` and push recovery.
+
+    The landing's touch-down (descent, late references, filtered touch-down state, eq. (28)
+    on the measured speed) with the flight watch and replanning (``replan_flight``) and the
+    recovery hop after a push (``recovery_objectives``) of :mod:`pinhop.control.recovery`;
+    the watch and the replanner work against the flight the landing flies.
+    """
+    return dataclasses.replace(landing_settings(base, sensor_delay), replan_flight=True,
+                               recovery_objectives=True)
