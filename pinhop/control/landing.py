@@ -56,6 +56,13 @@ HELD_LATENESS = 0.005
 FIT_DEGREE = 1
 #: Fewest samples for a fit; with fewer the measured state is used as it is.
 MIN_FIT_SAMPLES = 4
+#: The touch-down sample's positions may lie this far (RMS over the five, in units of each
+#: coordinate's residual scatter about the fit) from the fitted line before the sample is
+#: taken as it is. Noisy samples (issue 13's sensors) lie within ~2 (measured 0.6 - 2.1 over
+#: 20 hops); noiseless ones that a watch samples every 2 ms lie 4.8 - 16 scatters off
+#: (the tracking error of a flight's end is not a line, and the sample is exact): there the
+#: fit moved the touch-down state by up to 12 mrad (knee) and the steps by ~0.7 mm.
+FIT_CONSISTENCY = 3.0
 #: How long after T_fl :func:`extend_late` continues the references by default [s] (a late
 #: contact; ``ControllerSettings.late_window``).
 LATE_WINDOW = 0.04
@@ -197,6 +204,23 @@ def extend_late(table: ReferenceTable, plan: FlightPlan, duration: float = LATE_
     )
 
 
+def _consistent(plan: FlightPlan, basis: np.ndarray, deviation: np.ndarray,
+                coefficients: np.ndarray, centred: float, phase: float, q: np.ndarray,
+                v: np.ndarray, late_window: float) -> bool:
+    """Whether the sample ``(q, v)`` at flight time ``phase`` fits the line (see FIT_CONSISTENCY).
+
+    ``centred`` is ``phase`` less the fit's centre; the scatter of each position is the RMS of
+    its residuals (with the fit's two degrees of freedom removed).
+    """
+    residuals = deviation[:, :5] - basis @ coefficients[:, :5]
+    dof = max(basis.shape[0] - basis.shape[1], 1)
+    scatter = np.sqrt(np.sum(residuals**2, axis=0) / dof)
+    fitted = planned_states(plan, np.array([phase]), late_window)[0, :5] + (
+        centred ** np.arange(basis.shape[1])) @ coefficients[:, :5]
+    off = (_paper_state(np.asarray(q), np.asarray(v))[:5] - fitted) / np.maximum(scatter, 1e-12)
+    return bool(np.sqrt(np.mean(off**2)) <= FIT_CONSISTENCY)
+
+
 class TouchdownFilter:
     """The flight's samples, and the touch-down state fitted to them (see the module doc).
 
@@ -272,8 +296,11 @@ class TouchdownFilter:
         # a polynomial through each coordinate's deviation, centred for conditioning
         centre = float(phase.mean())
         powers = np.arange(FIT_DEGREE + 1)
-        coefficients, *_ = np.linalg.lstsq((phase - centre)[:, None] ** powers, deviation,
-                                           rcond=None)
+        basis = (phase - centre)[:, None] ** powers
+        coefficients, *_ = np.linalg.lstsq(basis, deviation, rcond=None)
+        if not _consistent(plan, basis, deviation, coefficients, time - takeoff_time - centre,
+                           time - takeoff_time, q, v, self.late_window):
+            return q, v, time  # the deviations are no line plus noise: the sample is better
         candidates = np.linspace(float(phase[-1]), time - takeoff_time, 11)
         rows = planned_states(plan, candidates, self.late_window) + (
             (candidates - centre)[:, None] ** powers
