@@ -63,6 +63,14 @@ MIN_FIT_SAMPLES = 4
 #: (the tracking error of a flight's end is not a line, and the sample is exact): there the
 #: fit moved the touch-down state by up to 12 mrad (knee) and the steps by ~0.7 mm.
 FIT_CONSISTENCY = 3.0
+#: The samples count as noisy, and the fit replaces the sample, only when the residual
+#: scatter about the fit exceeds these in the foot height Y_F [m] and in theta3 [rad] (the
+#: two coordinates the tracking error barely moves). Issue 13's sensors (2 mm on the foot,
+#: 5e-3 rad) scatter by 1.8 - 2.2 mm and 7 - 10 mrad; noiseless samples taken every 2 ms by
+#: the flight watch by at most 0.3 mm and 1.4 mrad (robot model 10 % off in the link
+#: masses), and there the fit's misfit (not noise) moved the steps by 3 mm. Noise below
+#: these floors is left in the sample (it costs less than the fit's misfit).
+NOISE_FLOOR = (1e-3, 3e-3)
 #: How long after T_fl :func:`extend_late` continues the references by default [s] (a late
 #: contact; ``ControllerSettings.late_window``).
 LATE_WINDOW = 0.04
@@ -106,13 +114,20 @@ def measured_touchdown(
     """
     data = robot.model.createData()
     pin.centerOfMass(robot.model, data, q, v)
-    speed = float(data.vcom[0][0])
-    if abs(speed - flight.objective.velocity) <= SPEED_TOLERANCE:
-        speed = flight.objective.velocity  # noise of the measurement, not a flight gone wrong
+    speed = landing_speed(float(data.vcom[0][0]), flight.objective.velocity)
     return plan_touchdown(
         robot, q, v, flight, next_flight, impact_method=impact_method,
         require_compression=require_compression, held_torques=held_torques, cog_speed=speed,
     )
+
+
+def landing_speed(measured: float, planned: float) -> float:
+    """The forward COG speed eq. (28) takes at a touch-down [m/s] (:func:`measured_touchdown`).
+
+    The measured one, unless it is within ``SPEED_TOLERANCE`` of the planned one (noise of
+    the measurement, not a flight gone wrong).
+    """
+    return planned if abs(measured - planned) <= SPEED_TOLERANCE else measured
 
 
 def _paper_state(q: np.ndarray, v: np.ndarray) -> np.ndarray:
@@ -172,8 +187,12 @@ def late_rate_scale(plan: FlightPlan) -> float:
     ``a = Xdot_G / (Xdot_G - Xdot_F)`` (0.5 for section 4.1's Xdot_F = -nu), which also
     leaves the foot descending (faster than the COG's share alone).
     """
-    xdot_g = float(plan.touchdown.cog_velocity[0])
-    xdot_f = float(plan.touchdown.foot_velocity[0])
+    return rate_scale(float(plan.touchdown.cog_velocity[0]),
+                      float(plan.touchdown.foot_velocity[0]))
+
+
+def rate_scale(xdot_g: float, xdot_f: float) -> float:
+    """:func:`late_rate_scale` from the touch-down's forward COG and foot velocities [-]."""
     if not xdot_g - xdot_f > 0.0:
         return 1.0
     return min(max(xdot_g / (xdot_g - xdot_f), 0.0), 1.0)
@@ -188,12 +207,22 @@ def extend_late(table: ReferenceTable, plan: FlightPlan, duration: float = LATE_
     speed): the angles continue at the touch-down rates times :func:`late_rate_scale`,
     so that the foot holds its x and descends, the feed-forward torques are held.
     """
-    n = max(int(math.ceil(duration / table.step)), 1)
-    s = table.step * np.arange(1, n + 1)[:, None]
     end = plan.sample(np.array([plan.T_fl, plan.T_fl]), orders=(0, 1), foot=())
     (z12, z23, th3), (d12, d23, d3) = (a[:, -1] for a in end.angles)
     q = np.array([th3 - z23 - z12, z12, z23])
     v = late_rate_scale(plan) * np.array([d3 - d23 - d12, d12, d23])
+    return continue_table(table, q, v, duration)
+
+
+def continue_table(table: ReferenceTable, q: np.ndarray, v: np.ndarray, duration: float
+                   ) -> ReferenceTable:
+    """``table`` continued ``duration`` [s] from the joint angles ``q`` at rates ``v``.
+
+    The feed-forward torques are held (:func:`extend_late`; a replanned flight's remainder,
+    :mod:`pinhop.control.recovery`, is continued the same way from its own end).
+    """
+    n = max(int(math.ceil(duration / table.step)), 1)
+    s = table.step * np.arange(1, n + 1)[:, None]
     q_late = q + s * v
     v_late = np.repeat(v[None, :], n, axis=0)
     tau_late = np.repeat(table.tau_ff[-1:], n, axis=0)
@@ -207,14 +236,17 @@ def extend_late(table: ReferenceTable, plan: FlightPlan, duration: float = LATE_
 def _consistent(plan: FlightPlan, basis: np.ndarray, deviation: np.ndarray,
                 coefficients: np.ndarray, centred: float, phase: float, q: np.ndarray,
                 v: np.ndarray, late_window: float) -> bool:
-    """Whether the sample ``(q, v)`` at flight time ``phase`` fits the line (see FIT_CONSISTENCY).
+    """Whether the fit should replace the sample ``(q, v)`` taken at flight time ``phase``.
 
-    ``centred`` is ``phase`` less the fit's centre; the scatter of each position is the RMS of
+    When the samples are noisy (NOISE_FLOOR) and the sample lies near the fitted line
+    (FIT_CONSISTENCY). ``centred`` is ``phase`` less the fit's centre; the scatter of each position is the RMS of
     its residuals (with the fit's two degrees of freedom removed).
     """
     residuals = deviation[:, :5] - basis @ coefficients[:, :5]
     dof = max(basis.shape[0] - basis.shape[1], 1)
     scatter = np.sqrt(np.sum(residuals**2, axis=0) / dof)
+    if scatter[1] <= NOISE_FLOOR[0] or scatter[4] <= NOISE_FLOOR[1]:
+        return False  # noiseless samples: the sample is exact, the fit is not
     fitted = planned_states(plan, np.array([phase]), late_window)[0, :5] + (
         centred ** np.arange(basis.shape[1])) @ coefficients[:, :5]
     off = (_paper_state(np.asarray(q), np.asarray(v))[:5] - fitted) / np.maximum(scatter, 1e-12)
@@ -300,7 +332,7 @@ class TouchdownFilter:
         coefficients, *_ = np.linalg.lstsq(basis, deviation, rcond=None)
         if not _consistent(plan, basis, deviation, coefficients, time - takeoff_time - centre,
                            time - takeoff_time, q, v, self.late_window):
-            return q, v, time  # the deviations are no line plus noise: the sample is better
+            return q, v, time  # not a line plus noise: the sample is better
         candidates = np.linspace(float(phase[-1]), time - takeoff_time, 11)
         rows = planned_states(plan, candidates, self.late_window) + (
             (candidates - centre)[:, None] ** powers

@@ -37,6 +37,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from pinhop.control.landing import continue_table, landing_speed, rate_scale
 from pinhop.control.replan import (
     FlightRemainder,
     FlightState,
@@ -273,7 +274,7 @@ class PushRecovery:
         guess = None if self._remainder is None else self._remainder.touchdown_angles[1]
         off = state.cog_velocity[0] - record.flight.objective.velocity
         step = math.copysign(self.settings.foothold_step, off)
-        best: tuple[float, FlightRemainder] | None = None
+        best: tuple[float, FlightRemainder, LandingRequest] | None = None
         for i in range(self.settings.foothold_candidates + 1):
             request = self._request(ctrl, record, i * step)
             try:
@@ -282,14 +283,19 @@ class PushRecovery:
                 continue
             score = self._landing_margin(ctrl, record, remainder, request)
             if best is None or score > best[0]:
-                best = (score, remainder)
+                best = (score, remainder, request)
             if score >= self.settings.stance_margin:
                 break
         if best is None:
             return  # keep flying the plan: the touch-down will do what it can
-        remainder = best[1]
+        remainder, request = best[1], best[2]
         times, step_t = _grid(remainder.touchdown_time, ctrl.settings.reference_step)
-        ctrl._refs = remainder.table(params, times, step_t, ctrl.settings.gains.feedforward)
+        table = remainder.table(params, times, step_t, ctrl.settings.gains.feedforward)
+        if ctrl.settings.late_references:  # a late contact finds the leg moving, as planned
+            scale = rate_scale(remainder.state.cog_velocity[0], request.foot_velocity[0])
+            table = continue_table(table, table.q_ref[-1], scale * table.v_ref[-1],
+                                   ctrl.settings.late_window)
+        ctrl._refs = table
         ctrl._phase_key += 1  # the references changed: no cached schedule applies
         ctrl._schedule = None
         self._remainder = remainder
@@ -337,6 +343,8 @@ class PushRecovery:
         pushed = self.pushed(ctrl, record, q, v)
         # eq. (28) with the COG speed the robot has after a push, not the one planned
         speed = measured_speed(measured.cog_velocity[0]) if pushed else None
+        if speed is None and ctrl.settings.measured_stance_time:  # as measured_touchdown does
+            speed = landing_speed(measured.cog_velocity[0], record.flight.objective.velocity)
 
         def stance(next_flight: FlightPlan) -> Touchdown:
             return plan_touchdown(
