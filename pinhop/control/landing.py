@@ -276,12 +276,24 @@ class TouchdownFilter:
         self._times: list[float] = []
         self._rows: list[np.ndarray] = []
         self._last_q: np.ndarray | None = None
+        #: Set by :meth:`stop` until the next :meth:`reset`.
+        self.stopped = False
 
     def reset(self) -> None:
         """Forget the samples (a new flight starts)."""
         self._times.clear()
         self._rows.clear()
         self._last_q = None
+        self.stopped = False
+
+    def stop(self) -> None:
+        """The flight no longer follows its plan (a replan): take its touch-down as sampled.
+
+        The fit is of the deviations from the flight plan; after a push replanned the
+        rest of the flight they are the push's, and the fitted touch-down state (up to
+        150 mm off in the step after a +6 N s push at 10 % of the flight) is not the robot's.
+        """
+        self.stopped = True
 
     def add(self, obs: Observation) -> None:
         """Record a flight observation (a sample seen again is recorded once)."""
@@ -320,7 +332,7 @@ class TouchdownFilter:
         keep &= times - takeoff_time <= moving
         if time - takeoff_time > moving + HELD_LATENESS:
             return q, v, time  # the leg stopped: the plan says nothing of the motion since
-        if int(keep.sum()) < MIN_FIT_SAMPLES or not math.isfinite(time):
+        if self.stopped or int(keep.sum()) < MIN_FIT_SAMPLES or not math.isfinite(time):
             return q, v, time
         phase = times[keep] - takeoff_time
         deviation = np.asarray(self._rows)[keep] - planned_states(plan, phase,

@@ -296,6 +296,8 @@ class PushRecovery:
             table = continue_table(table, table.q_ref[-1], scale * table.v_ref[-1],
                                    ctrl.settings.late_window)
         ctrl._refs = table
+        if ctrl._landing_filter is not None:  # the flight flown is no longer its plan
+            ctrl._landing_filter.stop()
         ctrl._phase_key += 1  # the references changed: no cached schedule applies
         ctrl._schedule = None
         self._remainder = remainder
