@@ -56,13 +56,6 @@ HELD_LATENESS = 0.005
 FIT_DEGREE = 1
 #: Fewest samples for a fit; with fewer the measured state is used as it is.
 MIN_FIT_SAMPLES = 4
-#: The touch-down sample's positions may lie this far (RMS over the five, in units of each
-#: coordinate's residual scatter about the fit) from the fitted line before the sample is
-#: taken as it is. Noisy samples (issue 13's sensors) lie within ~2 (measured 0.6 - 2.1 over
-#: 20 hops); noiseless ones that a watch samples every 2 ms lie 4.8 - 16 scatters off
-#: (the tracking error of a flight's end is not a line, and the sample is exact): there the
-#: fit moved the touch-down state by up to 12 mrad (knee) and the steps by ~0.7 mm.
-FIT_CONSISTENCY = 3.0
 #: The samples count as noisy, and the fit replaces the sample, only when the residual
 #: scatter about the fit exceeds these in the foot height Y_F [m] and in theta3 [rad] (the
 #: two coordinates the tracking error barely moves). Issue 13's sensors (2 mm on the foot,
@@ -233,24 +226,16 @@ def continue_table(table: ReferenceTable, q: np.ndarray, v: np.ndarray, duration
     )
 
 
-def _consistent(plan: FlightPlan, basis: np.ndarray, deviation: np.ndarray,
-                coefficients: np.ndarray, centred: float, phase: float, q: np.ndarray,
-                v: np.ndarray, late_window: float) -> bool:
-    """Whether the fit should replace the sample ``(q, v)`` taken at flight time ``phase``.
+def _noisy(basis: np.ndarray, deviation: np.ndarray, coefficients: np.ndarray) -> bool:
+    """Whether the fitted samples are noisy (their scatter about the fit over NOISE_FLOOR).
 
-    When the samples are noisy (NOISE_FLOOR) and the sample lies near the fitted line
-    (FIT_CONSISTENCY). ``centred`` is ``phase`` less the fit's centre; the scatter of each position is the RMS of
-    its residuals (with the fit's two degrees of freedom removed).
+    The scatter of a coordinate is the RMS of its residuals, the fit's degrees of freedom
+    removed.
     """
-    residuals = deviation[:, :5] - basis @ coefficients[:, :5]
+    residuals = deviation - basis @ coefficients
     dof = max(basis.shape[0] - basis.shape[1], 1)
     scatter = np.sqrt(np.sum(residuals**2, axis=0) / dof)
-    if scatter[1] <= NOISE_FLOOR[0] or scatter[4] <= NOISE_FLOOR[1]:
-        return False  # noiseless samples: the sample is exact, the fit is not
-    fitted = planned_states(plan, np.array([phase]), late_window)[0, :5] + (
-        centred ** np.arange(basis.shape[1])) @ coefficients[:, :5]
-    off = (_paper_state(np.asarray(q), np.asarray(v))[:5] - fitted) / np.maximum(scatter, 1e-12)
-    return bool(np.sqrt(np.mean(off**2)) <= FIT_CONSISTENCY)
+    return bool(scatter[1] > NOISE_FLOOR[0] and scatter[4] > NOISE_FLOOR[1])
 
 
 class TouchdownFilter:
@@ -342,9 +327,8 @@ class TouchdownFilter:
         powers = np.arange(FIT_DEGREE + 1)
         basis = (phase - centre)[:, None] ** powers
         coefficients, *_ = np.linalg.lstsq(basis, deviation, rcond=None)
-        if not _consistent(plan, basis, deviation, coefficients, time - takeoff_time - centre,
-                           time - takeoff_time, q, v, self.late_window):
-            return q, v, time  # not a line plus noise: the sample is better
+        if not _noisy(basis, deviation, coefficients):
+            return q, v, time  # a noiseless sample is exact, the fit is not
         candidates = np.linspace(float(phase[-1]), time - takeoff_time, 11)
         rows = planned_states(plan, candidates, self.late_window) + (
             (candidates - centre)[:, None] ** powers
