@@ -114,6 +114,12 @@ class RecoverySettings:
             coefficient) a planned recovery stance must keep to be taken at once [-].
         foothold_step: Spacing of the footholds a replanned flight tries [m].
         foothold_candidates: Footholds tried beyond the hop's own one.
+        takeoff_errors: A flight that leaves its plan with its forward COG velocity within
+            ``velocity_tolerance`` (its vertical velocity or angular momentum off: a soft
+            ground's take-off, MuJoCo's default contact sends the COG up 0.06 - 0.10 m/s
+            faster than planned) is replanned to the hop's own foothold only, and not
+            counted as pushed (the foothold loop learns its step, the next hop is the
+            objective's). Off: such a flight is a push like any other.
     """
 
     check_period: float = 2e-3
@@ -126,6 +132,7 @@ class RecoverySettings:
     stance_margin: float = 0.3
     foothold_step: float = 0.025
     foothold_candidates: int = 8
+    takeoff_errors: bool = False
 
     def __post_init__(self) -> None:
         """Validate the numbers."""
@@ -237,10 +244,13 @@ class PushRecovery:
         # once pushed, the rest of the push (it lasts ~10 ms) is followed more closely
         limit = FOLLOW_UP if tau - self._pushed_at < FOLLOW_UP_TIME else 1.0
         if off > limit and end - tau > self.settings.min_remaining:
-            if record.index not in self.disturbed:
+            # the forward COG velocity on its plan: a take-off error (takeoff_errors)
+            takeoff = (self.settings.takeoff_errors and record.index not in self.disturbed
+                       and abs(vx - expected[0]) <= self.settings.velocity_tolerance)
+            if record.index not in self.disturbed and not takeoff:
                 self.disturbed.add(record.index)
                 self._pushed_at = tau
-            self._replan_flight(ctrl, record, state)
+            self._replan_flight(ctrl, record, state, 0 if takeoff else None)
             self._window = self._window[-1:]  # the new plan's invariants start here
 
     def _request(self, ctrl: HoppingController, record: HopRecord,
@@ -258,7 +268,7 @@ class PushRecovery:
         )
 
     def _replan_flight(self, ctrl: HoppingController, record: HopRecord,
-                       state: FlightState) -> None:
+                       state: FlightState, candidates: int | None = None) -> None:
         """Replan the rest of the flight to the foothold whose stance keeps its margins.
 
         Footholds from the hop's own one outwards in the direction the COG velocity left the
@@ -266,7 +276,8 @@ class PushRecovery:
         of a COG that is too fast, and the stance after it brakes); for each, the remainder
         to it and the stance that eq. (28) gives from its predicted touch-down to the next
         hop's take-off are planned, and the first whose stance keeps ``stance_margin``
-        (:func:`stance_margin`) is flown, else the one with the best margin.
+        (:func:`stance_margin`) is flown, else the one with the best margin. ``candidates``:
+        footholds tried beyond the hop's own one (default ``foothold_candidates``).
         """
         assert ctrl._refs is not None
         params = ctrl.robot.params
@@ -275,7 +286,9 @@ class PushRecovery:
         off = state.cog_velocity[0] - record.flight.objective.velocity
         step = math.copysign(self.settings.foothold_step, off)
         best: tuple[float, FlightRemainder, LandingRequest] | None = None
-        for i in range(self.settings.foothold_candidates + 1):
+        if candidates is None:
+            candidates = self.settings.foothold_candidates
+        for i in range(candidates + 1):
             request = self._request(ctrl, record, i * step)
             try:
                 remainder = plan_remainder(params, state, start_acc, request, guess)
