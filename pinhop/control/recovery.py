@@ -120,6 +120,12 @@ class RecoverySettings:
             faster than planned) is replanned to the hop's own foothold only, and not
             counted as pushed (the foothold loop learns its step, the next hop is the
             objective's). Off: such a flight is a push like any other.
+        takeoff_check: When > 0 [s]: this long after the take-off, the COG velocity and
+            angular momentum averaged over the flight so far (the samples dated by the
+            known ``sensor_delay``) are compared with the plan once; a vertical velocity
+            off by more than ``takeoff_tolerance`` [m/s] with the forward one on plan
+            replans the flight to its own foothold from the averaged state, so a soft
+            ground's fast take-off lands when the COG does, not 15 - 18 ms after T_fl.
     """
 
     check_period: float = 2e-3
@@ -133,6 +139,8 @@ class RecoverySettings:
     foothold_step: float = 0.025
     foothold_candidates: int = 8
     takeoff_errors: bool = False
+    takeoff_check: float = 0.0
+    takeoff_tolerance: float = 0.03
 
     def __post_init__(self) -> None:
         """Validate the numbers."""
@@ -149,6 +157,10 @@ class RecoverySettings:
             raise ConfigurationError(
                 "RecoverySettings: foothold_step must be in (0, 0.1] m and foothold_candidates "
                 f"in [0, 50], got {self.foothold_step}, {self.foothold_candidates}")
+        if not (0.0 <= self.takeoff_check <= 0.2 and 1e-4 <= self.takeoff_tolerance <= 1.0):
+            raise ConfigurationError(
+                "RecoverySettings: takeoff_check must be in [0, 0.2] s and takeoff_tolerance "
+                f"in [1e-4, 1] m/s, got {self.takeoff_check}, {self.takeoff_tolerance}")
         if not 1 <= self.velocity_candidates <= 50:
             raise ConfigurationError("RecoverySettings.velocity_candidates must be in [1, 50], "
                                      f"got {self.velocity_candidates}")
@@ -187,6 +199,7 @@ class PushRecovery:
         self._remainder: FlightRemainder | None = None
         self._window: list[tuple[float, float, float, float]] = []
         self._pushed_at = -math.inf
+        self._takeoff = None
         #: Hops whose flight was replanned or left its plan (their steps are the push's).
         self.disturbed: set[int] = set()
         #: Per hop: the number of flight replans (for reports and tests).
@@ -221,6 +234,9 @@ class PushRecovery:
         if record is not self._record:
             self._record, self._remainder, self._window = record, None, []
             self._pushed_at = -math.inf
+            self._takeoff: list[float] | None = [0.0, 0.0, 0.0, 0.0]
+        if self._takeoff is not None and self._check_takeoff(ctrl, record, obs):
+            return
         plan = record.flight
         tau = obs.time - ctrl._phase_start
         params = ctrl.robot.params
@@ -253,13 +269,45 @@ class PushRecovery:
             self._replan_flight(ctrl, record, state, 0 if takeoff else None)
             self._window = self._window[-1:]  # the new plan's invariants start here
 
+    def _check_takeoff(self, ctrl: HoppingController, record: HopRecord,
+                       obs: Observation) -> bool:
+        """Add ``obs`` to the take-off average; replan once it says so (``takeoff_check``)."""
+        s = self.settings
+        if s.takeoff_check <= 0.0 or self._remainder is not None or self._takeoff is None:
+            self._takeoff = None
+            return False
+        params, plan = ctrl.robot.params, record.flight
+        tau = obs.time - ctrl._phase_start - ctrl.settings.sensor_delay  # when sampled
+        state = measure_flight(params, obs.q, obs.v, tau)
+        g = params.gravity
+        for i, value in enumerate((1.0, state.cog_velocity[0], state.cog_velocity[1] + g * tau,
+                                   state.mu_G)):
+            self._takeoff[i] += value
+        if tau < s.takeoff_check:
+            return False
+        n, vx, vy_to, mu = self._takeoff
+        vx, vy_to, mu = vx / n, vy_to / n, mu / n
+        self._takeoff = None  # once per flight
+        if (abs(vy_to - plan.Ydot_G_to) <= s.takeoff_tolerance
+                or abs(vx - plan.objective.velocity) > s.velocity_tolerance
+                or plan.T_fl - tau <= s.min_remaining):
+            return False
+        averaged = dataclasses.replace(state, cog_velocity=(vx, vy_to - g * tau), mu_G=mu)
+        self._replan_flight(ctrl, record, averaged, 0)
+        self._window = []
+        return True
+
     def _request(self, ctrl: HoppingController, record: HopRecord,
                  offset: float) -> LandingRequest:
-        """The landing on the hop's foothold moved by ``offset`` [m]."""
+        """The landing on the hop's foothold moved by ``offset`` [m].
+
+        The foothold is the flight plan's (the objective's step plus the foothold loop's
+        correction: a replanned flight keeps the correction the loop learnt).
+        """
         plan = record.flight
         shape, motion, start = plan.touchdown_shape, plan.foot_motion, plan.takeoff_foot
         return LandingRequest(
-            foothold_x=start[0] + record.objective.step_length + offset,
+            foothold_x=start[0] + plan.objective.step_length + offset,
             height=start[1] + record.objective.step_height,
             clearance=ctrl.settings.touchdown_clearance,
             knee=shape.theta12, hip=shape.theta23, max_swing=self.settings.max_swing,

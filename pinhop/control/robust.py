@@ -28,6 +28,7 @@ from __future__ import annotations
 import dataclasses
 
 from pinhop.control.hopping import ControllerSettings
+from pinhop.control.recovery import RecoverySettings
 
 #: A landing height this far off the plan is a surprise of the ground [m].
 SURPRISE_HEIGHT = 0.005
@@ -69,6 +70,12 @@ def landing_settings(base: ControllerSettings | None = None,
                                measured_stance_time=True)
 
 
+#: When :func:`combined_settings` compares a flight's take-off with its plan [s after the
+#: take-off] (``RecoverySettings.takeoff_check``): 40 samples at 1 kHz average the noise of
+#: issue 13's sensors; the flights last ~0.36 s.
+TAKEOFF_CHECK = 0.04
+
+
 def combined_settings(base: ControllerSettings | None = None,
                       sensor_delay: float = 0.0) -> ControllerSettings:
     """One profile for every row of issue 13: :func:`landing_settings` and push recovery.
@@ -76,7 +83,14 @@ def combined_settings(base: ControllerSettings | None = None,
     The landing's touch-down (descent, late references, filtered touch-down state, eq. (28)
     on the measured speed) with the flight watch and replanning (``replan_flight``) and the
     recovery hop after a push (``recovery_objectives``) of :mod:`pinhop.control.recovery`;
-    the watch and the replanner work against the flight the landing flies.
+    the watch and the replanner work against the flight the landing flies. A flight that
+    leaves its plan with its forward velocity on plan is a take-off error, replanned to its
+    own foothold (``takeoff_errors``), and each flight's take-off is checked once, averaged
+    over its first ``TAKEOFF_CHECK`` (a soft ground's take-off: MuJoCo's default contact
+    sends the COG up 0.06 - 0.10 m/s faster than planned, every flight landed 17 - 18 ms
+    late).
     """
     return dataclasses.replace(landing_settings(base, sensor_delay), replan_flight=True,
-                               recovery_objectives=True)
+                               recovery_objectives=True,
+                               recovery=RecoverySettings(takeoff_errors=True,
+                                                         takeoff_check=TAKEOFF_CHECK))
