@@ -52,8 +52,14 @@ to 0.9 m/s, and the soft contact is discretised with it): the default contact's 
 steps scatter by 0.98 mm at 0.25 ms, 0.69 mm at 0.2 ms, 0.41 mm at 0.1 ms, 0.18 mm at
 0.05 ms.
 
+With issue 13's one robust profile (``--profile combined``,
+:func:`pinhop.control.robust.combined_settings`) the default contact's soft take-off (the
+COG leaves 0.06 - 0.10 m/s faster upward than planned, so every flight landed 17 - 18 ms
+late) is caught by the take-off check of :mod:`pinhop.control.recovery`, which replans each
+such flight to its own foothold from the averaged measured state.
+
 Run it: ``python examples/mujoco_hopper.py [--contact default|stiff|both] [--hops 20]
-[--json]``. Headless; prints the step lengths between successive touch-down footholds.
+[--profile default|combined] [--json]``. Headless; prints the step lengths between successive touch-down footholds.
 Needs the ``mujoco`` extra (``pip install -e ".[mujoco]"``).
 """
 
@@ -76,6 +82,7 @@ from pinhop.control.interface import (
     joint_positions,
     joint_velocities,
 )
+from pinhop.control.robust import combined_settings
 from pinhop.errors import ConfigurationError, ModelError, PinhopError
 from pinhop.model.robot import Robot, load_robot
 from pinhop.planning.flight import PAPER_OBJECTIVE, PAPER_TAKEOFF, PAPER_TOUCHDOWN
@@ -550,6 +557,11 @@ def main(argv: list[str] | None = None) -> int:
         "--add-foot-mass", action="store_true",
         help="add the foot to the robot instead of taking its mass out of the lower leg",
     )
+    parser.add_argument(
+        "--profile", choices=("default", "combined"), default="default",
+        help="controller settings: ControllerSettings() or pinhop.control.robust."
+        "combined_settings() (issue 13's one robust profile)",
+    )
     parser.add_argument("--json", action="store_true", help="also print one JSON line")
     args = parser.parse_args(argv)
     if args.hops < 1:
@@ -564,6 +576,7 @@ def main(argv: list[str] | None = None) -> int:
             result = run_mujoco(
                 name, args.hops, foot_mass_fraction=args.foot_mass,
                 foot_from_lower_leg=not args.add_foot_mass,
+                settings=combined_settings() if args.profile == "combined" else None,
             )
         except PinhopError as exc:
             parser.error(str(exc))

@@ -164,20 +164,22 @@ def test_mujoco_last_10_steps(run):
     )
 
 
-def test_mujoco_default_contact_with_the_landing_settings_meets_0_5_mm(example):
-    # Issue 13 (d) with pinhop.control.robust.landing_settings() (a descending touch-down,
-    # the filtered touch-down state, eq. (28) on the measured speed) but without its late
-    # references: MuJoCo's default contact is soft, every flight lands 10 - 18 ms late (as
-    # on pinhop's k = 3e4 N/m), and the references continued past T_fl put hop 2 10 - 14 mm
-    # short (windows of 2 - 40 ms). The default contact's last 10 within 0.5 mm: measured
-    # 0.35 mm (foot 1 % of the robot; the default settings: 2.3 mm at 0.8 %, hence their
-    # 2 mm bound above).
-    from pinhop.control.robust import landing_settings
+@pytest.mark.parametrize("contact", ["default", "stiff"])
+def test_mujoco_with_the_combined_profile_meets_issue_13(example, contact):
+    # Issue 13's acceptance with its one robust profile, pinhop.control.robust.
+    # combined_settings(): 20 hops, every step within 5 mm of 0.4 m after the first, the
+    # last 10 within 0.5 mm, on both contacts. MuJoCo's default contact is soft: each
+    # take-off sends the COG up 0.06 - 0.10 m/s faster than planned, and every flight
+    # landed 17 - 18 ms late (hop 2 14.7 mm short, the last 10 up to 1.3 mm off); the
+    # profile's take-off check replans each such flight to its own foothold from the state
+    # averaged over its first 40 ms. Measured: default 0.58 mm after the first, last 10
+    # 0.07 mm (every flight from hop 1 replanned once); stiff 0.42 / 0.34 mm (none).
+    from pinhop.control.robust import combined_settings
 
-    settings = dataclasses.replace(landing_settings(), late_references=False)
-    result = example.run_mujoco("default", HOPS, settings=settings)
+    result = example.run_mujoco(contact, HOPS, settings=combined_settings())
     assert result.failure is None, result.failure
     errors = 1e3 * (np.array(result.step_lengths) - OBJECTIVE_STEP)
+    assert len(errors) == HOPS
     assert np.abs(errors[1:]).max() < 5.0, np.round(errors, 3).tolist()
     assert np.abs(errors[-10:]).max() < 0.5, np.round(errors[-10:], 3).tolist()
 

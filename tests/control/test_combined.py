@@ -30,14 +30,16 @@ from pinhop.control.landing import (
     rate_scale,
 )
 from pinhop.control.observation import ContactInfo, Observation
-from pinhop.control.recovery import PushRecovery
-from pinhop.control.robust import combined_settings, landing_settings
+from pinhop.control.recovery import PushRecovery, RecoverySettings
+from pinhop.control.robust import TAKEOFF_CHECK, combined_settings, landing_settings
+from pinhop.errors import ConfigurationError
 from pinhop.experiments.config import PAPER_HOP
 from pinhop.experiments.scenario import Scenario, ScenarioResult, run_scenario
 from pinhop.model.coordinates import paper_to_q, paper_to_v
 from pinhop.model.robot import load_robot
 from pinhop.planning.flight import PAPER_OBJECTIVE, PAPER_TAKEOFF, PAPER_TOUCHDOWN, plan_flight
 from pinhop.sim.disturbance import Push
+from pinhop.sim.ground import GroundParameters
 from pinhop.sim.mismatch import RobotMismatch
 from pinhop.sim.sensors import SensorModel
 
@@ -227,3 +229,64 @@ def test_the_profile_takes_a_wrong_mass_and_noise(robot):
                         sample_period=1e-3, seed=1)
     noisy = _run(robot, combined_settings(sensor_delay=2e-3), 30, sensors=noise)
     assert noisy.completed and float(np.mean(noisy.step_errors[-20:])) < 5e-3
+
+
+class _Kept:
+    """Keeps the controllers run_scenario builds (their recovery's counts)."""
+
+    def __init__(self, monkeypatch):
+        import pinhop.experiments.scenario as scenario
+
+        self.made: list[HoppingController] = []
+        made = self.made
+
+        class Kept(HoppingController):
+            def __init__(self, *args, **kwargs):
+                super().__init__(*args, **kwargs)
+                made.append(self)
+
+        monkeypatch.setattr(scenario, "HoppingController", Kept)
+
+
+def test_takeoff_settings_validate_and_default_off():
+    settings = RecoverySettings()
+    assert not settings.takeoff_errors and settings.takeoff_check == 0.0
+    with pytest.raises(ConfigurationError, match="takeoff_check"):
+        RecoverySettings(takeoff_check=-0.01)
+    with pytest.raises(ConfigurationError, match="takeoff_tolerance"):
+        RecoverySettings(takeoff_tolerance=0.0)
+    profile = combined_settings().recovery
+    assert profile.takeoff_errors and profile.takeoff_check == TAKEOFF_CHECK
+
+
+def test_a_vertical_departure_is_replanned_in_place_not_as_a_push(robot, monkeypatch):
+    # +3 N s upward at 30 % of hop 3's flight: the forward velocity stays on plan. As a
+    # take-off error the flight is replanned to its own foothold and not counted as pushed
+    kept = _Kept(monkeypatch)
+    push = Push(impulse=(0.0, 3.0), phase="flight", hop=3, fraction=0.3)
+    runs = {}
+    for takeoff in (True, False):
+        recovery = dataclasses.replace(combined_settings().recovery, takeoff_errors=takeoff,
+                                       takeoff_check=0.0)
+        settings = dataclasses.replace(combined_settings(), recovery=recovery)
+        runs[takeoff] = (_run(robot, settings, 8, pushes=(push,)), kept.made[-1]._recovery)
+    result, watch = runs[True]
+    assert result.completed and watch.replans.get(3, 0) >= 1 and 3 not in watch.disturbed
+    assert float(result.step_errors[3]) < 5e-3  # measured below 1 mm: its own foothold
+    assert 3 in runs[False][1].disturbed
+
+
+def test_the_takeoff_check_replans_a_soft_grounds_flights(robot, monkeypatch):
+    # k = 3e4 N/m: every take-off is fast (as on MuJoCo's default contact) and lands late;
+    # the check replans each flight from hop 1 once, and the steps stay within 1 mm
+    # (measured 0.87 mm worst over 40 hops; 8.1 mm without the check)
+    kept = _Kept(monkeypatch)
+    ground = GroundParameters.critically_damped(3e4)
+    on = _run(robot, combined_settings(), 20, ground=ground)
+    watch = kept.made[-1]._recovery
+    assert on.completed and not watch.disturbed
+    assert all(watch.replans.get(k, 0) == 1 for k in range(2, 20)), watch.replans
+    assert float(np.max(on.step_errors)) < 1.5e-3
+    off = _run(robot, dataclasses.replace(combined_settings(), recovery=dataclasses.replace(
+        combined_settings().recovery, takeoff_check=0.0)), 20, ground=ground)
+    assert float(np.max(off.step_errors)) > 3e-3
