@@ -59,7 +59,8 @@ late) is caught by the take-off check of :mod:`pinhop.control.recovery`, which r
 such flight to its own foothold from the averaged measured state.
 
 Run it: ``python examples/mujoco_hopper.py [--contact default|stiff|both] [--hops 20]
-[--profile default|combined] [--json]``. Headless; prints the step lengths between successive touch-down footholds.
+[--profile default|combined] [--json]``. Headless; prints the step lengths between
+successive touch-down footholds.
 Needs the ``mujoco`` extra (``pip install -e ".[mujoco]"``).
 """
 

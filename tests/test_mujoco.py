@@ -8,7 +8,6 @@ fail under CI (``make install`` installs the extra, so CI always runs them).
 
 from __future__ import annotations
 
-import dataclasses
 import importlib.util
 import json
 import math
