@@ -199,7 +199,8 @@ class PushRecovery:
         self._remainder: FlightRemainder | None = None
         self._window: list[tuple[float, float, float, float]] = []
         self._pushed_at = -math.inf
-        self._takeoff = None
+        #: The take-off check's sums (count, Xdot_G, Ydot_G at take-off, mu_G) while open.
+        self._takeoff: list[float] | None = None
         #: Hops whose flight was replanned or left its plan (their steps are the push's).
         self.disturbed: set[int] = set()
         #: Per hop: the number of flight replans (for reports and tests).
@@ -234,7 +235,7 @@ class PushRecovery:
         if record is not self._record:
             self._record, self._remainder, self._window = record, None, []
             self._pushed_at = -math.inf
-            self._takeoff: list[float] | None = [0.0, 0.0, 0.0, 0.0]
+            self._takeoff = [0.0, 0.0, 0.0, 0.0]
         if self._takeoff is not None and self._check_takeoff(ctrl, record, obs):
             return
         plan = record.flight

@@ -28,7 +28,6 @@ from __future__ import annotations
 import dataclasses
 
 from pinhop.control.hopping import ControllerSettings
-from pinhop.control.recovery import RecoverySettings
 
 #: A landing height this far off the plan is a surprise of the ground [m].
 SURPRISE_HEIGHT = 0.005
@@ -90,7 +89,8 @@ def combined_settings(base: ControllerSettings | None = None,
     sends the COG up 0.06 - 0.10 m/s faster than planned, every flight landed 17 - 18 ms
     late).
     """
-    return dataclasses.replace(landing_settings(base, sensor_delay), replan_flight=True,
-                               recovery_objectives=True,
-                               recovery=RecoverySettings(takeoff_errors=True,
-                                                         takeoff_check=TAKEOFF_CHECK))
+    landing = landing_settings(base, sensor_delay)
+    recovery = dataclasses.replace(landing.recovery, takeoff_errors=True,
+                                   takeoff_check=TAKEOFF_CHECK)
+    return dataclasses.replace(landing, replan_flight=True, recovery_objectives=True,
+                               recovery=recovery)
