@@ -160,8 +160,11 @@ def _run(robot, settings, hops, **kwargs) -> ScenarioResult:
 
 def test_the_profile_is_the_landing_with_the_recovery():
     settings = combined_settings(sensor_delay=2e-3)
-    assert settings == dataclasses.replace(landing_settings(sensor_delay=2e-3),
-                                           replan_flight=True, recovery_objectives=True)
+    landing = landing_settings(sensor_delay=2e-3)
+    recovery = dataclasses.replace(landing.recovery, takeoff_errors=True,
+                                   takeoff_check=TAKEOFF_CHECK)
+    assert settings == dataclasses.replace(landing, replan_flight=True,
+                                           recovery_objectives=True, recovery=recovery)
 
 
 def test_the_watchs_samples_are_not_fitted_in_closed_loop(robot, monkeypatch):
