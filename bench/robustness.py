@@ -12,7 +12,9 @@ imported here only: pinhop never imports it).
 Controllers (``--controller``): ``baseline`` is ``ControllerSettings()`` (the defaults, the
 paper's controller with the foothold loop and the sinkage compensation); ``robust`` turns
 on the additions of :mod:`pinhop.control.robust`; ``recovery`` is ``robust`` with the push
-recovery of :mod:`pinhop.control.recovery` (``replan_flight``, ``recovery_objectives``). All
+recovery of :mod:`pinhop.control.recovery` (``replan_flight``, ``recovery_objectives``);
+``landing`` is :func:`pinhop.control.robust.landing_settings` and ``combined`` (the robust
+controller, issue 13's one profile) :func:`pinhop.control.robust.combined_settings`. All
 run in one invocation so the numbers compare side by side; the cost of the recovery's watch
 (its schedules expire every ``check_period``) shows in the nominal rows' wall times.
 
