@@ -267,7 +267,7 @@ class PushRecovery:
             if record.index not in self.disturbed and not takeoff:
                 self.disturbed.add(record.index)
                 self._pushed_at = tau
-            self._replan_flight(ctrl, record, state, 0 if takeoff else None)
+            self._replan_flight(ctrl, record, state, takeoff)
             self._window = self._window[-1:]  # the new plan's invariants start here
 
     def _check_takeoff(self, ctrl: HoppingController, record: HopRecord,
@@ -294,21 +294,22 @@ class PushRecovery:
                 or plan.T_fl - tau <= s.min_remaining):
             return False
         averaged = dataclasses.replace(state, cog_velocity=(vx, vy_to - g * tau), mu_G=mu)
-        self._replan_flight(ctrl, record, averaged, 0)
+        self._replan_flight(ctrl, record, averaged, takeoff=True)
         self._window = []
         return True
 
     def _request(self, ctrl: HoppingController, record: HopRecord,
-                 offset: float) -> LandingRequest:
+                 offset: float, planned: bool = False) -> LandingRequest:
         """The landing on the hop's foothold moved by ``offset`` [m].
 
-        The foothold is the flight plan's (the objective's step plus the foothold loop's
-        correction: a replanned flight keeps the correction the loop learnt).
+        The objective's foothold, or with ``planned`` the flight plan's (the objective's step
+        plus the foothold loop's correction, which a take-off error's replan keeps).
         """
         plan = record.flight
         shape, motion, start = plan.touchdown_shape, plan.foot_motion, plan.takeoff_foot
+        step = plan.objective.step_length if planned else record.objective.step_length
         return LandingRequest(
-            foothold_x=start[0] + plan.objective.step_length + offset,
+            foothold_x=start[0] + step + offset,
             height=start[1] + record.objective.step_height,
             clearance=ctrl.settings.touchdown_clearance,
             knee=shape.theta12, hip=shape.theta23, max_swing=self.settings.max_swing,
@@ -317,7 +318,7 @@ class PushRecovery:
         )
 
     def _replan_flight(self, ctrl: HoppingController, record: HopRecord,
-                       state: FlightState, candidates: int | None = None) -> None:
+                       state: FlightState, takeoff: bool = False) -> None:
         """Replan the rest of the flight to the foothold whose stance keeps its margins.
 
         Footholds from the hop's own one outwards in the direction the COG velocity left the
@@ -325,8 +326,8 @@ class PushRecovery:
         of a COG that is too fast, and the stance after it brakes); for each, the remainder
         to it and the stance that eq. (28) gives from its predicted touch-down to the next
         hop's take-off are planned, and the first whose stance keeps ``stance_margin``
-        (:func:`stance_margin`) is flown, else the one with the best margin. ``candidates``:
-        footholds tried beyond the hop's own one (default ``foothold_candidates``).
+        (:func:`stance_margin`) is flown, else the one with the best margin. A ``takeoff``
+        error (``RecoverySettings.takeoff_errors``) lands on the flight plan's own foothold.
         """
         assert ctrl._refs is not None
         params = ctrl.robot.params
@@ -335,10 +336,8 @@ class PushRecovery:
         off = state.cog_velocity[0] - record.flight.objective.velocity
         step = math.copysign(self.settings.foothold_step, off)
         best: tuple[float, FlightRemainder, LandingRequest] | None = None
-        if candidates is None:
-            candidates = self.settings.foothold_candidates
-        for i in range(candidates + 1):
-            request = self._request(ctrl, record, i * step)
+        for i in range(1 if takeoff else self.settings.foothold_candidates + 1):
+            request = self._request(ctrl, record, i * step, takeoff)
             try:
                 remainder = plan_remainder(params, state, start_acc, request, guess)
             except (InfeasibleHopError, np.linalg.LinAlgError):
