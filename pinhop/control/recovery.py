@@ -267,7 +267,10 @@ class PushRecovery:
             if record.index not in self.disturbed and not takeoff:
                 self.disturbed.add(record.index)
                 self._pushed_at = tau
-            self._replan_flight(ctrl, record, state, takeoff)
+            if takeoff:
+                self._replan_flight(ctrl, record, state, takeoff=True)
+            else:
+                self._replan_flight(ctrl, record, state)
             self._window = self._window[-1:]  # the new plan's invariants start here
 
     def _check_takeoff(self, ctrl: HoppingController, record: HopRecord,

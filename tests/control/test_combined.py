@@ -197,8 +197,8 @@ def test_a_replanned_flight_goes_on_past_its_touchdown(robot, monkeypatch):
     tables = []
     real = PushRecovery._replan_flight
 
-    def spy(self, ctrl, record, state, takeoff=False):
-        real(self, ctrl, record, state, takeoff)
+    def spy(self, ctrl, record, state, **kwargs):
+        real(self, ctrl, record, state, **kwargs)
         if self._remainder is not None:
             tables.append((self._remainder, ctrl._refs))
 

@@ -83,8 +83,8 @@ def test_replanned_flights_clear_the_ground(robot):
         flown.append(out)
         return out
 
-    def replan_flight(self, ctrl, record, state):  # noqa: ANN001, ANN202
-        original_replan(self, ctrl, record, state)
+    def replan_flight(self, ctrl, record, state, **kwargs):  # noqa: ANN001, ANN003, ANN202
+        original_replan(self, ctrl, record, state, **kwargs)
         if record.index == 8 and self._remainder is not None:
             chosen.append(self._remainder)
 
