@@ -12,7 +12,9 @@ imported here only: pinhop never imports it).
 Controllers (``--controller``): ``baseline`` is ``ControllerSettings()`` (the defaults, the
 paper's controller with the foothold loop and the sinkage compensation); ``robust`` turns
 on the additions of :mod:`pinhop.control.robust`; ``recovery`` is ``robust`` with the push
-recovery of :mod:`pinhop.control.recovery` (``replan_flight``, ``recovery_objectives``). All
+recovery of :mod:`pinhop.control.recovery` (``replan_flight``, ``recovery_objectives``);
+``landing`` is :func:`pinhop.control.robust.landing_settings` and ``combined`` (the robust
+controller, issue 13's one profile) :func:`pinhop.control.robust.combined_settings`. All
 run in one invocation so the numbers compare side by side; the cost of the recovery's watch
 (its schedules expire every ``check_period``) shows in the nominal rows' wall times.
 
@@ -61,6 +63,11 @@ def controllers() -> dict[str, ControllerSettings]:
     except ImportError:  # before the landing of issue 13's timing items
         return out
     out["landing"] = landing_settings()
+    try:
+        from pinhop.control.robust import combined_settings
+    except ImportError:  # before the one profile of every row
+        return out
+    out["combined"] = combined_settings()
     return out
 
 
@@ -179,7 +186,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--hops", type=int, default=200, help="hops of each run (default 200)")
     parser.add_argument("--quick", action="store_true", help="40 hops and a coarse map")
     parser.add_argument("--controller",
-                        choices=("baseline", "robust", "recovery", "landing", "all"),
+                        choices=("baseline", "robust", "recovery", "landing", "combined", "all"),
                         default="all", help="one controller, or all of them")
     parser.add_argument("--only", default=None,
                         help="run only the scenarios whose name contains this text")
@@ -220,7 +227,7 @@ def main(argv: list[str] | None = None) -> int:
                   f"{worst if worst is not None else float('nan'):11.3f} "
                   f"{'-' if recover is None else recover:>8} {wall:8.1f}  "
                   f"{'' if failure is None else failure.reason[:70]}", flush=True)
-    if "recovery" in names:
+    if "recovery" in names or "combined" in names:
         watch_cost(robot, hops)
     if not args.no_map:
         step = 0.25 if args.quick else 0.1

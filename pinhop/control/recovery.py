@@ -37,6 +37,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from pinhop.control.landing import continue_table, landing_speed, rate_scale
 from pinhop.control.replan import (
     FlightRemainder,
     FlightState,
@@ -113,6 +114,18 @@ class RecoverySettings:
             coefficient) a planned recovery stance must keep to be taken at once [-].
         foothold_step: Spacing of the footholds a replanned flight tries [m].
         foothold_candidates: Footholds tried beyond the hop's own one.
+        takeoff_errors: A flight that leaves its plan with its forward COG velocity within
+            ``velocity_tolerance`` (its vertical velocity or angular momentum off: a soft
+            ground's take-off, MuJoCo's default contact sends the COG up 0.06 - 0.10 m/s
+            faster than planned) is replanned to the hop's own foothold only, and not
+            counted as pushed (the foothold loop learns its step, the next hop is the
+            objective's). Off: such a flight is a push like any other.
+        takeoff_check: When > 0 [s]: this long after the take-off, the COG velocity and
+            angular momentum averaged over the flight so far (the samples dated by the
+            known ``sensor_delay``) are compared with the plan once; a vertical velocity
+            off by more than ``takeoff_tolerance`` [m/s] with the forward one on plan
+            replans the flight to its own foothold from the averaged state, so a soft
+            ground's fast take-off lands when the COG does, not 15 - 18 ms after T_fl.
     """
 
     check_period: float = 2e-3
@@ -125,6 +138,9 @@ class RecoverySettings:
     stance_margin: float = 0.3
     foothold_step: float = 0.025
     foothold_candidates: int = 8
+    takeoff_errors: bool = False
+    takeoff_check: float = 0.0
+    takeoff_tolerance: float = 0.03
 
     def __post_init__(self) -> None:
         """Validate the numbers."""
@@ -141,6 +157,10 @@ class RecoverySettings:
             raise ConfigurationError(
                 "RecoverySettings: foothold_step must be in (0, 0.1] m and foothold_candidates "
                 f"in [0, 50], got {self.foothold_step}, {self.foothold_candidates}")
+        if not (0.0 <= self.takeoff_check <= 0.2 and 1e-4 <= self.takeoff_tolerance <= 1.0):
+            raise ConfigurationError(
+                "RecoverySettings: takeoff_check must be in [0, 0.2] s and takeoff_tolerance "
+                f"in [1e-4, 1] m/s, got {self.takeoff_check}, {self.takeoff_tolerance}")
         if not 1 <= self.velocity_candidates <= 50:
             raise ConfigurationError("RecoverySettings.velocity_candidates must be in [1, 50], "
                                      f"got {self.velocity_candidates}")
@@ -179,6 +199,8 @@ class PushRecovery:
         self._remainder: FlightRemainder | None = None
         self._window: list[tuple[float, float, float, float]] = []
         self._pushed_at = -math.inf
+        #: The take-off check's sums (count, Xdot_G, Ydot_G at take-off, mu_G) while open.
+        self._takeoff: list[float] | None = None
         #: Hops whose flight was replanned or left its plan (their steps are the push's).
         self.disturbed: set[int] = set()
         #: Per hop: the number of flight replans (for reports and tests).
@@ -213,6 +235,9 @@ class PushRecovery:
         if record is not self._record:
             self._record, self._remainder, self._window = record, None, []
             self._pushed_at = -math.inf
+            self._takeoff = [0.0, 0.0, 0.0, 0.0]
+        if self._takeoff is not None and self._check_takeoff(ctrl, record, obs):
+            return
         plan = record.flight
         tau = obs.time - ctrl._phase_start
         params = ctrl.robot.params
@@ -236,19 +261,58 @@ class PushRecovery:
         # once pushed, the rest of the push (it lasts ~10 ms) is followed more closely
         limit = FOLLOW_UP if tau - self._pushed_at < FOLLOW_UP_TIME else 1.0
         if off > limit and end - tau > self.settings.min_remaining:
-            if record.index not in self.disturbed:
+            # the forward COG velocity on its plan: a take-off error (takeoff_errors)
+            takeoff = (self.settings.takeoff_errors and record.index not in self.disturbed
+                       and abs(vx - expected[0]) <= self.settings.velocity_tolerance)
+            if record.index not in self.disturbed and not takeoff:
                 self.disturbed.add(record.index)
                 self._pushed_at = tau
-            self._replan_flight(ctrl, record, state)
+            if takeoff:
+                self._replan_flight(ctrl, record, state, takeoff=True)
+            else:
+                self._replan_flight(ctrl, record, state)
             self._window = self._window[-1:]  # the new plan's invariants start here
 
+    def _check_takeoff(self, ctrl: HoppingController, record: HopRecord,
+                       obs: Observation) -> bool:
+        """Add ``obs`` to the take-off average; replan once it says so (``takeoff_check``)."""
+        s = self.settings
+        if s.takeoff_check <= 0.0 or self._remainder is not None or self._takeoff is None:
+            self._takeoff = None
+            return False
+        params, plan = ctrl.robot.params, record.flight
+        tau = obs.time - ctrl._phase_start - ctrl.settings.sensor_delay  # when sampled
+        state = measure_flight(params, obs.q, obs.v, tau)
+        g = params.gravity
+        for i, value in enumerate((1.0, state.cog_velocity[0], state.cog_velocity[1] + g * tau,
+                                   state.mu_G)):
+            self._takeoff[i] += value
+        if tau < s.takeoff_check:
+            return False
+        n, vx, vy_to, mu = self._takeoff
+        vx, vy_to, mu = vx / n, vy_to / n, mu / n
+        self._takeoff = None  # once per flight
+        if (abs(vy_to - plan.Ydot_G_to) <= s.takeoff_tolerance
+                or abs(vx - plan.objective.velocity) > s.velocity_tolerance
+                or plan.T_fl - tau <= s.min_remaining):
+            return False
+        averaged = dataclasses.replace(state, cog_velocity=(vx, vy_to - g * tau), mu_G=mu)
+        self._replan_flight(ctrl, record, averaged, takeoff=True)
+        self._window = []
+        return True
+
     def _request(self, ctrl: HoppingController, record: HopRecord,
-                 offset: float) -> LandingRequest:
-        """The landing on the hop's foothold moved by ``offset`` [m]."""
+                 offset: float, planned: bool = False) -> LandingRequest:
+        """The landing on the hop's foothold moved by ``offset`` [m].
+
+        The objective's foothold, or with ``planned`` the flight plan's (the objective's step
+        plus the foothold loop's correction, which a take-off error's replan keeps).
+        """
         plan = record.flight
         shape, motion, start = plan.touchdown_shape, plan.foot_motion, plan.takeoff_foot
+        step = plan.objective.step_length if planned else record.objective.step_length
         return LandingRequest(
-            foothold_x=start[0] + record.objective.step_length + offset,
+            foothold_x=start[0] + step + offset,
             height=start[1] + record.objective.step_height,
             clearance=ctrl.settings.touchdown_clearance,
             knee=shape.theta12, hip=shape.theta23, max_swing=self.settings.max_swing,
@@ -257,7 +321,7 @@ class PushRecovery:
         )
 
     def _replan_flight(self, ctrl: HoppingController, record: HopRecord,
-                       state: FlightState) -> None:
+                       state: FlightState, takeoff: bool = False) -> None:
         """Replan the rest of the flight to the foothold whose stance keeps its margins.
 
         Footholds from the hop's own one outwards in the direction the COG velocity left the
@@ -265,7 +329,8 @@ class PushRecovery:
         of a COG that is too fast, and the stance after it brakes); for each, the remainder
         to it and the stance that eq. (28) gives from its predicted touch-down to the next
         hop's take-off are planned, and the first whose stance keeps ``stance_margin``
-        (:func:`stance_margin`) is flown, else the one with the best margin.
+        (:func:`stance_margin`) is flown, else the one with the best margin. A ``takeoff``
+        error (``RecoverySettings.takeoff_errors``) lands on the flight plan's own foothold.
         """
         assert ctrl._refs is not None
         params = ctrl.robot.params
@@ -273,23 +338,30 @@ class PushRecovery:
         guess = None if self._remainder is None else self._remainder.touchdown_angles[1]
         off = state.cog_velocity[0] - record.flight.objective.velocity
         step = math.copysign(self.settings.foothold_step, off)
-        best: tuple[float, FlightRemainder] | None = None
-        for i in range(self.settings.foothold_candidates + 1):
-            request = self._request(ctrl, record, i * step)
+        best: tuple[float, FlightRemainder, LandingRequest] | None = None
+        for i in range(1 if takeoff else self.settings.foothold_candidates + 1):
+            request = self._request(ctrl, record, i * step, takeoff)
             try:
                 remainder = plan_remainder(params, state, start_acc, request, guess)
             except (InfeasibleHopError, np.linalg.LinAlgError):
                 continue
             score = self._landing_margin(ctrl, record, remainder, request)
             if best is None or score > best[0]:
-                best = (score, remainder)
+                best = (score, remainder, request)
             if score >= self.settings.stance_margin:
                 break
         if best is None:
             return  # keep flying the plan: the touch-down will do what it can
-        remainder = best[1]
+        remainder, request = best[1], best[2]
         times, step_t = _grid(remainder.touchdown_time, ctrl.settings.reference_step)
-        ctrl._refs = remainder.table(params, times, step_t, ctrl.settings.gains.feedforward)
+        table = remainder.table(params, times, step_t, ctrl.settings.gains.feedforward)
+        if ctrl.settings.late_references:  # a late contact finds the leg moving, as planned
+            scale = rate_scale(remainder.state.cog_velocity[0], request.foot_velocity[0])
+            table = continue_table(table, table.q_ref[-1], scale * table.v_ref[-1],
+                                   ctrl.settings.late_window)
+        ctrl._refs = table
+        if ctrl._landing_filter is not None:  # the flight flown is no longer its plan
+            ctrl._landing_filter.stop()
         ctrl._phase_key += 1  # the references changed: no cached schedule applies
         ctrl._schedule = None
         self._remainder = remainder
@@ -337,6 +409,8 @@ class PushRecovery:
         pushed = self.pushed(ctrl, record, q, v)
         # eq. (28) with the COG speed the robot has after a push, not the one planned
         speed = measured_speed(measured.cog_velocity[0]) if pushed else None
+        if speed is None and ctrl.settings.measured_stance_time:  # as measured_touchdown does
+            speed = landing_speed(measured.cog_velocity[0], record.flight.objective.velocity)
 
         def stance(next_flight: FlightPlan) -> Touchdown:
             return plan_touchdown(
