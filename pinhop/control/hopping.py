@@ -50,6 +50,7 @@ from pinhop.control.settings import (
     HopRecord,
     TrackingGains,
 )
+from pinhop.control.stance_recovery import StanceWatch
 from pinhop.errors import ConfigurationError, InfeasibleHopError
 from pinhop.feasibility.guard import SelectShapes, guarded_source
 from pinhop.model.analytic import chain_inverse_dynamics
@@ -139,6 +140,7 @@ class HoppingController:
         self._nominal_robot = robot
         s = self.settings  # issue 13: push recovery (pinhop.control.recovery), off by default
         self._recovery = PushRecovery(self) if s.replan_flight or s.recovery_objectives else None
+        self._stance_watch = StanceWatch(self) if s.stance_watch else None
         self._estimator: BodyMassEstimator | None = None
         self._flight_seen: Observation | None = None  # the first flight observation
         self._flight_last: Observation | None = None
@@ -384,6 +386,8 @@ class HoppingController:
             )
         if self._recovery is not None:
             self._recovery.reset()
+        if self._stance_watch is not None:
+            self._stance_watch.reset()
         self._start_flight(self._first_flight, self._first_spec, observation.time)
 
     def schedule(self, observation: Observation) -> CommandSchedule:
@@ -421,6 +425,10 @@ class HoppingController:
             assert self._next_flight is not None
             assert self._next_spec is not None
             self._start_flight(self._next_flight, self._next_spec, observation.time)
+        if self._stance_watch is not None and self.phase == STANCE:  # issue 13: stance pushes
+            watched = self._stance_watch.schedule(self, observation)
+            if watched is not None:
+                return watched
         if self._recovery is not None:  # a watched phase: replanned, expires at the next check
             watched = self._recovery.schedule(self, observation, self.phase == FLIGHT)
             if watched is not None:

@@ -9,6 +9,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from pinhop.control.recovery import RecoverySettings
+from pinhop.control.stance_recovery import StanceWatchSettings
 from pinhop.errors import ConfigurationError
 from pinhop.planning.flight import FlightPlan, FlightSettings, HopObjective
 from pinhop.planning.impact import ImpactMethod
@@ -140,6 +141,10 @@ class ControllerSettings:
         recovery_objectives: After a pushed flight, choose the next hop's velocity between
             the measured one and the objective with the feasibility evaluation.
         recovery: Tuning of the two above.
+        stance_watch: Watch the stance's momentum balance with the measured ground force and
+            replan the rest of a pushed stance from the measured state
+            (:mod:`pinhop.control.stance_recovery`).
+        stance_recovery: Tuning of ``stance_watch``.
     """
 
     gains: TrackingGains = field(default_factory=TrackingGains)
@@ -165,6 +170,8 @@ class ControllerSettings:
     replan_flight: bool = False
     recovery_objectives: bool = False
     recovery: RecoverySettings = field(default_factory=RecoverySettings)
+    stance_watch: bool = False
+    stance_recovery: StanceWatchSettings = field(default_factory=StanceWatchSettings)
 
     def __post_init__(self) -> None:
         """Validate the numbers."""
