@@ -62,10 +62,13 @@ class StanceWatchSettings:
     Attributes:
         check_period: Time between two checks in stance [s] (the stance's schedule expires
             this often; with sampled sensors the controller sees every sample anyway).
-        settle: Time after the touch-down before the balance starts [s]: the impact's
-            force peak lasts a few ms, too short for samples every few ms to integrate.
-        window: The balance's change is taken over this long [s] (a push lasts ~10 ms).
-        samples: Samples averaged at each end of the window (sensor noise).
+        settle: Time after the touch-down (or a contact regained after a bounce) before
+            the balance starts [s]: the impact's force peak lasts a few ms, too short for
+            samples every few ms to integrate.
+        window: The balance's change is taken over this long [s]: a push (~10 ms) and
+            ``average``.
+        average: The balance is averaged over this long at each end of the window [s]
+            (sensor noise: 4 samples of issue 13's 1 ms sensors, 2 checks without them).
         impulse_tolerance: Change of the balance that counts as a push [N s]. Unpushed,
             the balance moves by less than 0.35 N s (nominal, ground k = 3e4 N/m, body mass
             +-20 %) and 0.6 N s with issue 13's sensor noise and 2 ms delay; a 3 N s push
@@ -81,9 +84,9 @@ class StanceWatchSettings:
 
     check_period: float = 2e-3
     settle: float = 4e-3
-    window: float = 0.012
-    samples: int = 2
-    impulse_tolerance: float = 1.0
+    window: float = 0.016
+    average: float = 4e-3
+    impulse_tolerance: float = 1.5
     follow_up: float = 0.015
     follow_up_fraction: float = 0.3
     min_remaining: float = 0.02
@@ -94,18 +97,17 @@ class StanceWatchSettings:
         """Validate the numbers."""
         check_fields(self)
         for name, low, high in (("check_period", 1e-4, 0.02), ("settle", 0.0, 0.05),
-                                ("window", 1e-3, 0.1), ("impulse_tolerance", 1e-3, 100.0),
+                                ("window", 1e-3, 0.1), ("average", 0.0, 0.05),
+                                ("impulse_tolerance", 1e-3, 100.0),
                                 ("follow_up", 0.0, 0.1), ("follow_up_fraction", 0.01, 1.0),
                                 ("min_remaining", 0.0, 0.2), ("stance_margin", -1.0, 1.0)):
             value = getattr(self, name)
             if not low <= value <= high:
                 raise ConfigurationError(
                     f"StanceWatchSettings.{name} must be in [{low:g}, {high:g}], got {value}")
-        for name, low, high in (("samples", 1, 20), ("velocity_candidates", 1, 50)):
-            value = getattr(self, name)
-            if not low <= value <= high:
-                raise ConfigurationError(
-                    f"StanceWatchSettings.{name} must be in [{low}, {high}], got {value}")
+        if not 1 <= self.velocity_candidates <= 50:
+            raise ConfigurationError("StanceWatchSettings.velocity_candidates must be in "
+                                     f"[1, 50], got {self.velocity_candidates}")
 
 
 class ForceBalance:
@@ -128,27 +130,27 @@ class ForceBalance:
         self.times.append(time)
         self.residuals.append(momentum - self._impulse)
 
-    def change(self, window: float, samples: int) -> float:
+    def change(self, window: float, average: float) -> float:
         """How much the balance moved over the last ``window`` [N s] (0 with < 2 samples).
 
-        The mean of the last ``samples`` residuals minus the mean of the ``samples`` that
-        end ``window`` before the last one (the first ones of a younger balance).
+        The mean of the residuals of the last ``average`` seconds minus the mean of those of
+        the ``average`` seconds that end ``window`` before the last sample (the first
+        ``average`` seconds of a balance younger than that).
         """
-        n = len(self.times)
-        if n < 2:
+        if len(self.times) < 2:
             return 0.0
-        k = min(samples, n // 2) if n < 2 * samples else samples
-        end = int(np.searchsorted(self.times, self.times[-1] - window, side="right"))
-        end = min(max(end, k), n - k)
-        now = float(np.mean(self.residuals[n - k:]))
-        before = float(np.mean(self.residuals[end - k:end]))
-        return now - before
+        times, values = np.asarray(self.times), np.asarray(self.residuals)
+        eps = 1e-9
+        now = values[times > times[-1] - average - eps]
+        end = max(times[-1] - window, times[0] + average)
+        before = values[(times <= end + eps) & (times > end - average - eps)]
+        return float(np.mean(now) - np.mean(before if before.size else values[:1]))
 
-    def since(self, index: int, samples: int) -> float:
-        """How much the balance moved since sample ``index`` [N s]."""
-        n = len(self.residuals)
-        k = min(samples, n - index) if n > index else 1
-        return float(np.mean(self.residuals[n - k:])) - self.residuals[min(index, n - 1)]
+    def since(self, index: int, average: float) -> float:
+        """How much the balance moved since sample ``index`` [N s] (last ``average`` s)."""
+        times, values = np.asarray(self.times), np.asarray(self.residuals)
+        index = min(index, len(times) - 1)
+        return float(np.mean(values[times > times[-1] - average - 1e-9]) - values[index])
 
 
 class StanceWatch:
@@ -169,7 +171,7 @@ class StanceWatch:
         self._pushed_at = -math.inf
         self._replanned_at = 0  # the balance's sample index at the last replan
         self._current: StancePlan | None = None  # the stance replanned last, if any
-        self._speeds: list[float] = []  # the last measured forward COG speeds [m/s]
+        self._speeds: list[tuple[float, float]] = []  # (time, forward COG speed) [s, m/s]
         #: Per hop: the time into its stance a push was first seen [s].
         self.detections: dict[int, float] = {}
         #: Per hop: the number of stance replans.
@@ -187,8 +189,14 @@ class StanceWatch:
         if record is not self._record:
             self._record, self._balance, self._current = record, ForceBalance(), None
             self._pushed_at, self._replanned_at, self._speeds = -math.inf, 0, []
+            self._contact_at: float | None = record.touchdown_time
         if obs.contact.in_contact:
+            if self._contact_at is None:  # back on the ground after a bounce: a new impact
+                self._contact_at = obs.time - ctrl.settings.sensor_delay
+                self._balance, self._replanned_at, self._speeds = ForceBalance(), 0, []
             self._watch(ctrl, record, obs)
+        else:
+            self._contact_at = None
         base = ctrl._schedule_for(False, math.inf)
         return CommandSchedule(base.start, base.table, base.kp, base.kd, base.zmp_window,
                                base.sinkage,
@@ -198,15 +206,16 @@ class StanceWatch:
         s = self.settings
         sample_time = obs.time - ctrl.settings.sensor_delay
         since_touchdown = sample_time - record.touchdown_time
-        if since_touchdown < s.settle:
+        assert self._contact_at is not None
+        if sample_time - self._contact_at < s.settle:
             return
         params = ctrl.robot.params
         state = measure_flight(params, obs.q, obs.v, 0.0)
         mass = params.total_mass
-        self._speeds = [*self._speeds[-(s.samples - 1):], state.cog_velocity[0]] if (
-            s.samples > 1) else [state.cog_velocity[0]]
+        self._speeds = [*(x for x in self._speeds if x[0] > sample_time - s.average - 1e-9),
+                        (sample_time, state.cog_velocity[0])]
         self._balance.add(sample_time, mass * state.cog_velocity[0], float(obs.contact.force[0]))
-        change = self._balance.change(s.window, s.samples)
+        change = self._balance.change(s.window, s.average)
         largest = self.largest.get(record.index, 0.0)
         self.largest[record.index] = max(largest, abs(change))
         hop = record.index
@@ -215,8 +224,12 @@ class StanceWatch:
                 return
             self.detections[hop] = since_touchdown
             self._pushed_at = sample_time
+            recovery = getattr(ctrl, "_recovery", None)
+            if recovery is not None:  # the next flight's step is the push's, not a bias,
+                recovery.disturbed.add(hop + 1)  # and its take-off is watched closely
+                recovery.stance_pushed.add(hop + 1)
         elif sample_time - self._pushed_at > s.follow_up or abs(
-                self._balance.since(self._replanned_at, s.samples)) <= (
+                self._balance.since(self._replanned_at, s.average)) <= (
                     s.follow_up_fraction * s.impulse_tolerance):
             return
         self._replanned_at = len(self._balance.residuals) - 1
@@ -231,7 +244,7 @@ class StanceWatch:
         if ctrl._refs.duration - elapsed < s.min_remaining:
             return  # the take-off is too close: the flight watch takes it from there
         start = self._start_state(ctrl, plan, obs, elapsed)
-        speed = float(np.mean(self._speeds))
+        speed = float(np.mean([x[1] for x in self._speeds]))
         spec, nominal = ctrl._next_spec, ctrl._next_flight
         best: tuple[float, StancePlan, FlightPlan] | None = None
         n = s.velocity_candidates
@@ -299,6 +312,3 @@ class StanceWatch:
         ctrl._next_flight = nxt
         self._current = stance
         self.replans[record.index] = self.replans.get(record.index, 0) + 1
-        recovery = getattr(ctrl, "_recovery", None)
-        if recovery is not None:  # the next flight's step is the push's, not a bias
-            recovery.disturbed.add(record.index + 1)
