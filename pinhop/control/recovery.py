@@ -183,9 +183,10 @@ class PushRecovery:
         self.disturbed: set[int] = set()
         #: Per hop: the number of flight replans (for reports and tests).
         self.replans: dict[int, int] = {}
-        #: Hops taking off from a stance the stance watch saw pushed: their flight is
-        #: watched at the follow-up tolerance from its start (pinhop.control.stance_recovery).
-        self.stance_pushed: set[int] = set()
+        #: Hops whose take-off may be off its plan (a pushed or a recovery stance before):
+        #: their flight is watched at the follow-up tolerance from its start (set by
+        #: pinhop.control.stance_recovery).
+        self.watched_takeoffs: set[int] = set()
 
     # -- the watch -------------------------------------------------------------------------
 
@@ -215,7 +216,7 @@ class PushRecovery:
         record = ctrl.records[-1]
         if record is not self._record:
             self._record, self._remainder, self._window = record, None, []
-            self._pushed_at = 0.0 if record.index in self.stance_pushed else -math.inf
+            self._pushed_at = 0.0 if record.index in self.watched_takeoffs else -math.inf
         plan = record.flight
         tau = obs.time - ctrl._phase_start
         params = ctrl.robot.params

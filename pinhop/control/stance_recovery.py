@@ -190,6 +190,10 @@ class StanceWatch:
             self._record, self._balance, self._current = record, ForceBalance(), None
             self._pushed_at, self._replanned_at, self._speeds = -math.inf, 0, []
             self._contact_at: float | None = record.touchdown_time
+            recovery = getattr(ctrl, "_recovery", None)
+            if recovery is not None and record.index in recovery.disturbed:
+                recovery.watched_takeoffs.add(record.index + 1)  # a recovery stance: its
+                # take-off, at the limits of ZMP and friction, may be off too
         if obs.contact.in_contact:
             if self._contact_at is None:  # back on the ground after a bounce: a new impact
                 self._contact_at = obs.time - ctrl.settings.sensor_delay
@@ -227,7 +231,7 @@ class StanceWatch:
             recovery = getattr(ctrl, "_recovery", None)
             if recovery is not None:  # the next flight's step is the push's, not a bias,
                 recovery.disturbed.add(hop + 1)  # and its take-off is watched closely
-                recovery.stance_pushed.add(hop + 1)
+                recovery.watched_takeoffs.add(hop + 1)
         elif sample_time - self._pushed_at > s.follow_up or abs(
                 self._balance.since(self._replanned_at, s.average)) <= (
                     s.follow_up_fraction * s.impulse_tolerance):
