@@ -12,7 +12,8 @@ imported here only: pinhop never imports it).
 Controllers (``--controller``): ``baseline`` is ``ControllerSettings()`` (the defaults, the
 paper's controller with the foothold loop and the sinkage compensation); ``robust`` turns
 on the additions of :mod:`pinhop.control.robust`; ``recovery`` is ``robust`` with the push
-recovery of :mod:`pinhop.control.recovery` (``replan_flight``, ``recovery_objectives``). All
+recovery of :mod:`pinhop.control.recovery` (``replan_flight``, ``recovery_objectives``);
+``stance`` adds the stance watch of :mod:`pinhop.control.stance_recovery` (``stance_watch``). All
 run in one invocation so the numbers compare side by side; the cost of the recovery's watch
 (its schedules expire every ``check_period``) shows in the nominal rows' wall times.
 
@@ -56,6 +57,7 @@ def controllers() -> dict[str, ControllerSettings]:
     out["robust"] = robust_settings()
     out["recovery"] = dataclasses.replace(out["robust"], replan_flight=True,
                                           recovery_objectives=True)
+    out["stance"] = dataclasses.replace(out["recovery"], stance_watch=True)  # + stance watch
     try:
         from pinhop.control.robust import landing_settings
     except ImportError:  # before the landing of issue 13's timing items
@@ -66,6 +68,7 @@ def controllers() -> dict[str, ControllerSettings]:
     except ImportError:  # before the one profile of every row
         return out
     out["combined"] = combined_settings()
+    out["combined-no-stance"] = dataclasses.replace(out["combined"], stance_watch=False)
     return out
 
 
@@ -111,17 +114,25 @@ def scenarios(settings: ControllerSettings, hops: int, noise_seed: int = 1) -> l
 
 
 def capture_map(settings: ControllerSettings, phases: list[tuple[str, float]],
-                sizes: list[float], robot: object) -> list[list[bool]]:
-    """Recovered (within 5 mm within 3 hops) for each size (rows) and phase (columns)."""
+                sizes: list[float], robot: object,
+                hops: list[list[int | None]] | None = None) -> list[list[bool]]:
+    """Recovered (within 5 mm within 3 hops) for each size (rows) and phase (columns).
+
+    ``hops``, if given, gets each cell's hops to recover (None: not recovered), row by row.
+    """
     grid = []
     for size in sizes:
         row = []
+        if hops is not None:
+            hops.append([])
         for phase, fraction in phases:
             push = Push(impulse=(size, 0.0), phase=phase, hop=PUSH_HOP, fraction=fraction)
             result = run_scenario(Scenario.steady("map", PUSH_RUN, controller=settings,
                                                   pushes=(push,)), robot, progress=False)
             recover = result.hops_to_recover()
             row.append(bool(result.completed and recover is not None and recover <= 3))
+            if hops is not None:
+                hops[-1].append(recover if row[-1] else None)
         grid.append(row)
     return grid
 
@@ -184,12 +195,18 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--hops", type=int, default=200, help="hops of each run (default 200)")
     parser.add_argument("--quick", action="store_true", help="40 hops and a coarse map")
     parser.add_argument("--controller",
-                        choices=("baseline", "robust", "recovery", "landing", "combined", "all"),
+                        choices=(*controllers(), "all"),
                         default="all", help="one controller, or all of them")
     parser.add_argument("--only", default=None,
                         help="run only the scenarios whose name contains this text")
     parser.add_argument("--noise-seed", type=int, default=1, help="seed of the noise row")
     parser.add_argument("--no-map", action="store_true", help="skip the capture map")
+    parser.add_argument("--map-phase", choices=("both", "flight", "stance"), default="both",
+                        help="the map's phases (default both)")
+    parser.add_argument("--map-step", type=float, default=None,
+                        help="the map's phase step (default 0.1, 0.25 with --quick)")
+    parser.add_argument("--map-sizes", default=None,
+                        help="the map's impulses [N s], comma-separated (default +-2 to +-8)")
     parser.add_argument("--out", type=Path, default=Path("out/robustness"),
                         help="folder of capture_map.png")
     args = parser.parse_args(argv)
@@ -228,20 +245,26 @@ def main(argv: list[str] | None = None) -> int:
     if "recovery" in names or "combined" in names:
         watch_cost(robot, hops)
     if not args.no_map:
-        step = 0.25 if args.quick else 0.1
+        step = args.map_step or (0.25 if args.quick else 0.1)
         fractions = [round(step / 2 + step * i, 3) for i in range(int(round(1 / step)))]
-        phases = [("flight", f) for f in fractions] + [("stance", f) for f in fractions]
+        phases = [(p, f) for p in ("flight", "stance") if args.map_phase in (p, "both")
+                  for f in fractions]
         sizes = [-6.0, -3.0, 3.0, 6.0] if args.quick else [-8.0, -6.0, -4.0, -3.0, -2.0, 2.0,
                                                             3.0, 4.0, 6.0, 8.0]
+        if args.map_sizes:
+            sizes = [float(x) for x in args.map_sizes.split(",")]
         maps = {}
         for name in names:
             start = time.perf_counter()
-            maps[name] = capture_map(available[name], phases, sizes, robot)
+            hops_map: list[list[int | None]] = []
+            maps[name] = capture_map(available[name], phases, sizes, robot, hops_map)
             recovered = sum(sum(r) for r in maps[name])
             print(f"capture map {name}: {recovered}/{len(sizes) * len(phases)} recovered "
-                  f"({time.perf_counter() - start:.0f} s)", flush=True)
-            for size, row in zip(sizes, maps[name], strict=True):
-                print(f"  {size:+5.1f} N s  " + "".join("o" if ok else "." for ok in row))
+                  f"({time.perf_counter() - start:.0f} s); a recovered cell shows its hops",
+                  flush=True)
+            for size, row in zip(sizes, hops_map, strict=True):
+                print(f"  {size:+5.1f} N s  " + "".join("." if n is None else str(n)
+                                                        for n in row))
         path = args.out / "capture_map.png"
         plot_maps(maps, phases, sizes, path)
         print(f"capture map figure: {path}")

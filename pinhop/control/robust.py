@@ -76,7 +76,8 @@ def combined_settings(base: ControllerSettings | None = None,
     The landing's touch-down (descent, late references, filtered touch-down state, eq. (28)
     on the measured speed) with the flight watch and replanning (``replan_flight``) and the
     recovery hop after a push (``recovery_objectives``) of :mod:`pinhop.control.recovery`;
-    the watch and the replanner work against the flight the landing flies.
+    the watch and the replanner work against the flight the landing flies. The stance
+    watch (``stance_watch``, :mod:`pinhop.control.stance_recovery`) replans a pushed stance.
     """
     return dataclasses.replace(landing_settings(base, sensor_delay), replan_flight=True,
-                               recovery_objectives=True)
+                               recovery_objectives=True, stance_watch=True)
