@@ -80,6 +80,8 @@ class StanceWatchSettings:
         velocity_candidates: Next-flight velocities tried between the objective and the
             measured speed when the replanned stance misses its margins.
         stance_margin: Relative margin (ZMP, friction) a replanned stance must keep [-].
+        replan_floor: With no candidate stance above this margin [-], the stance is not
+            replanned (the push is still marked for the flight watch).
     """
 
     check_period: float = 2e-3
@@ -92,6 +94,7 @@ class StanceWatchSettings:
     min_remaining: float = 0.02
     velocity_candidates: int = 5
     stance_margin: float = 0.3
+    replan_floor: float = -1.0
 
     def __post_init__(self) -> None:
         """Validate the numbers."""
@@ -100,7 +103,8 @@ class StanceWatchSettings:
                                 ("window", 1e-3, 0.1), ("average", 0.0, 0.05),
                                 ("impulse_tolerance", 1e-3, 100.0),
                                 ("follow_up", 0.0, 0.1), ("follow_up_fraction", 0.01, 1.0),
-                                ("min_remaining", 0.0, 0.2), ("stance_margin", -1.0, 1.0)):
+                                ("min_remaining", 0.0, 0.2), ("stance_margin", -1.0, 1.0),
+                                ("replan_floor", -math.inf, 1.0)):
             value = getattr(self, name)
             if not low <= value <= high:
                 raise ConfigurationError(
@@ -172,6 +176,8 @@ class StanceWatch:
         self._replanned_at = 0  # the balance's sample index at the last replan
         self._current: StancePlan | None = None  # the stance replanned last, if any
         self._speeds: list[tuple[float, float]] = []  # (time, forward COG speed) [s, m/s]
+        self._contact_at: float | None = None  # when the foot last came down [s]
+        self._planned_next: FlightPlan | None = None  # the next flight planned at touch-down
         #: Per hop: the time into its stance a push was first seen [s].
         self.detections: dict[int, float] = {}
         #: Per hop: the number of stance replans.
@@ -189,7 +195,7 @@ class StanceWatch:
         if record is not self._record:
             self._record, self._balance, self._current = record, ForceBalance(), None
             self._pushed_at, self._replanned_at, self._speeds = -math.inf, 0, []
-            self._contact_at: float | None = record.touchdown_time
+            self._contact_at, self._planned_next = record.touchdown_time, ctrl._next_flight
             recovery = getattr(ctrl, "_recovery", None)
             if recovery is not None and record.index in recovery.disturbed:
                 recovery.watched_takeoffs.add(record.index + 1)  # a recovery stance: its
@@ -249,12 +255,13 @@ class StanceWatch:
             return  # the take-off is too close: the flight watch takes it from there
         start = self._start_state(ctrl, plan, obs, elapsed)
         speed = float(np.mean([x[1] for x in self._speeds]))
-        spec, nominal = ctrl._next_spec, ctrl._next_flight
+        spec, nominal = ctrl._next_spec, self._planned_next
+        assert nominal is not None
         best: tuple[float, StancePlan, FlightPlan] | None = None
         n = s.velocity_candidates
         for i in range(n + 1):
-            velocity = nominal.objective.velocity + (speed - nominal.objective.velocity) * i / (
-                n + 1)
+            objective = spec.objective.velocity
+            velocity = objective + (speed - objective) * i / (n + 1)
             if velocity <= 0.05:
                 continue
             try:
@@ -276,8 +283,8 @@ class StanceWatch:
                 best = (score, stance, nxt)
             if score >= s.stance_margin:
                 break
-        if best is None:
-            return
+        if best is None or best[0] < s.replan_floor:
+            return  # a stance that far off its limits would do worse than the references
         _, stance, nxt = best
         self._install(ctrl, record, stance, nxt, sample_time)
 

@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 from pinhop.control.hopping import ControllerSettings, HoppingController
-from pinhop.control.robust import robust_settings
+from pinhop.control.robust import combined_settings, robust_settings
 from pinhop.experiments.scenario import Scenario, ScenarioResult, run_scenario
 from pinhop.model.robot import load_robot
 from pinhop.sim.disturbance import Push
@@ -136,6 +136,7 @@ def test_unpushed_run_unchanged_with_the_watch(robot):
     assert controller._stance_watch.replans == {}
 
 
-def test_watch_off_by_default():
+def test_watch_off_by_default_and_in_the_combined_profile():
     assert ControllerSettings().stance_watch is False
-    assert HoppingController.__init__ is not None
+    assert robust_settings().stance_watch is False
+    assert combined_settings().stance_watch is True
