@@ -53,6 +53,10 @@ if TYPE_CHECKING:
 
 #: The controller as this module sees it (it cannot import pinhop.control.hopping: cycle).
 HoppingController = Any
+#: Recovery stances in a row after a stance push whose take-off is watched closely too
+#: (the pushed hop's next two take-offs; a longer chain would let sensor noise, which the
+#: close watch sees as a push, keep itself going: 200 noisy hops failed that way).
+WATCHED_CHAIN = 1
 
 
 @dataclass(frozen=True)
@@ -186,6 +190,9 @@ class StanceWatch:
         self.velocities: dict[int, float] = {}
         #: Largest |change| of the balance per hop's stance [N s] (for reports and tests).
         self.largest: dict[int, float] = {}
+        # hops whose take-off the flight watch watches closely: 0 right after a pushed
+        # stance, n after n recovery stances since
+        self._watched: dict[int, int] = {}
 
     def schedule(self, ctrl: HoppingController, obs: Observation) -> CommandSchedule | None:
         """The stance's schedule, replanned if needed, expiring at the next check."""
@@ -197,9 +204,14 @@ class StanceWatch:
             self._pushed_at, self._replanned_at, self._speeds = -math.inf, 0, []
             self._contact_at, self._planned_next = record.touchdown_time, ctrl._next_flight
             recovery = getattr(ctrl, "_recovery", None)
-            if recovery is not None and record.index in recovery.disturbed:
-                recovery.watched_takeoffs.add(record.index + 1)  # a recovery stance: its
-                # take-off, at the limits of ZMP and friction, may be off too
+            # the recovery stance after a pushed stance's flight: its take-off, at the limits
+            # of ZMP and friction, may be off too (only in the chain a stance push starts:
+            # the flight watch's own noise-triggered replans must not start one)
+            generation = self._watched.get(record.index, WATCHED_CHAIN) + 1
+            if recovery is not None and record.index in recovery.disturbed and (
+                    generation <= WATCHED_CHAIN):
+                recovery.watched_takeoffs.add(record.index + 1)
+                self._watched[record.index + 1] = generation
         if obs.contact.in_contact:
             if self._contact_at is None:  # back on the ground after a bounce: a new impact
                 self._contact_at = obs.time - ctrl.settings.sensor_delay
@@ -238,6 +250,7 @@ class StanceWatch:
             if recovery is not None:  # the next flight's step is the push's, not a bias,
                 recovery.disturbed.add(hop + 1)  # and its take-off is watched closely
                 recovery.watched_takeoffs.add(hop + 1)
+                self._watched[hop + 1] = 0
         elif sample_time - self._pushed_at > s.follow_up or abs(
                 self._balance.since(self._replanned_at, s.average)) <= (
                     s.follow_up_fraction * s.impulse_tolerance):
