@@ -84,8 +84,13 @@ class StanceWatchSettings:
         velocity_candidates: Next-flight velocities tried between the objective and the
             measured speed when the replanned stance misses its margins.
         stance_margin: Relative margin (ZMP, friction) a replanned stance must keep [-].
-        replan_floor: With no candidate stance above this margin [-], the stance is not
-            replanned (the push is still marked for the flight watch).
+        replan_floor: In the first ``early`` seconds of a stance, with no candidate stance
+            above this margin [-], the stance is not replanned (the push is still marked for
+            the flight watch): the state measured there is still off the plan by the
+            impact on the compliant ground, and a replan from it (-3 N s at 2.5 % of the
+            stance) failed where the references' servos recover in 2 hops. Later a
+            replanned stance does better than the old references even past its limits.
+        early: See ``replan_floor`` [s].
     """
 
     check_period: float = 2e-3
@@ -99,6 +104,7 @@ class StanceWatchSettings:
     velocity_candidates: int = 5
     stance_margin: float = 0.3
     replan_floor: float = -1.0
+    early: float = 0.03
 
     def __post_init__(self) -> None:
         """Validate the numbers."""
@@ -108,7 +114,7 @@ class StanceWatchSettings:
                                 ("impulse_tolerance", 1e-3, 100.0),
                                 ("follow_up", 0.0, 0.1), ("follow_up_fraction", 0.01, 1.0),
                                 ("min_remaining", 0.0, 0.2), ("stance_margin", -1.0, 1.0),
-                                ("replan_floor", -math.inf, 1.0)):
+                                ("replan_floor", -math.inf, 1.0), ("early", 0.0, 0.2)):
             value = getattr(self, name)
             if not low <= value <= high:
                 raise ConfigurationError(
@@ -296,8 +302,9 @@ class StanceWatch:
                 best = (score, stance, nxt)
             if score >= s.stance_margin:
                 break
-        if best is None or best[0] < s.replan_floor:
-            return  # a stance that far off its limits would do worse than the references
+        early = sample_time - record.touchdown_time < s.early
+        if best is None or (early and best[0] < s.replan_floor):
+            return  # early, a stance that far off its limits does worse than the references
         _, stance, nxt = best
         self._install(ctrl, record, stance, nxt, sample_time)
 
