@@ -27,6 +27,14 @@ flight, and the first velocity whose stance keeps its margins (and after which t
 objective's hop is feasible again) is taken. The push goes on for ~10 ms after it is first
 seen: the stance is replanned again while the balance keeps moving. With too little stance
 left the watch leaves the take-off to the flight watch.
+
+With the flight-push recovery on (``replan_flight``), a detected stance push also marks the
+next flight disturbed (its step is the push's: the foothold loop does not learn it, its
+touch-down chooses the recovery hop) and has its take-off watched at the flight watch's
+follow-up tolerance (:attr:`pinhop.control.recovery.PushRecovery.watched_takeoffs`), and
+the one after it too (a recovery stance works at its limits and takes off a little off):
+the flight after a pushed stance typically leaves its plan by less than the flight
+watch's tolerance, enough to land 15-20 mm off.
 """
 
 from __future__ import annotations

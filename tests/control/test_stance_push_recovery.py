@@ -101,6 +101,12 @@ def test_watch_sees_the_pushed_stance_only(robot, impulse, fraction):
     planned = controller.records[8].stance.duration
     assert 0.0 < watch.detections[8] - fraction * planned < 0.012  # during the push
     assert watch.replans.get(8, 0) >= 1
+    # the next flight is the push's (not learnt by the foothold loop), its take-off and
+    # at most the one after it watched closely
+    recovery = controller._recovery
+    assert 9 in recovery.disturbed
+    assert 9 in recovery.watched_takeoffs, recovery.watched_takeoffs
+    assert recovery.watched_takeoffs <= {9, 10}, recovery.watched_takeoffs
 
 
 @pytest.mark.parametrize(("impulse", "fraction"), [(3.0, 0.05), (-3.0, 0.05), (3.0, 0.35),
