@@ -205,6 +205,10 @@ class PushRecovery:
         self.disturbed: set[int] = set()
         #: Per hop: the number of flight replans (for reports and tests).
         self.replans: dict[int, int] = {}
+        #: Hops whose take-off may be off its plan (a pushed or a recovery stance before):
+        #: their flight is watched at the follow-up tolerance from its start (set by
+        #: pinhop.control.stance_recovery).
+        self.watched_takeoffs: set[int] = set()
 
     # -- the watch -------------------------------------------------------------------------
 
@@ -234,7 +238,7 @@ class PushRecovery:
         record = ctrl.records[-1]
         if record is not self._record:
             self._record, self._remainder, self._window = record, None, []
-            self._pushed_at = -math.inf
+            self._pushed_at = 0.0 if record.index in self.watched_takeoffs else -math.inf
             self._takeoff = [0.0, 0.0, 0.0, 0.0]
         if self._takeoff is not None and self._check_takeoff(ctrl, record, obs):
             return

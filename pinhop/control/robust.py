@@ -87,10 +87,11 @@ def combined_settings(base: ControllerSettings | None = None,
     own foothold (``takeoff_errors``), and each flight's take-off is checked once, averaged
     over its first ``TAKEOFF_CHECK`` (a soft ground's take-off: MuJoCo's default contact
     sends the COG up 0.06 - 0.10 m/s faster than planned, every flight landed 17 - 18 ms
-    late).
+    late). The stance watch (``stance_watch``, :mod:`pinhop.control.stance_recovery`)
+    replans a pushed stance.
     """
     landing = landing_settings(base, sensor_delay)
     recovery = dataclasses.replace(landing.recovery, takeoff_errors=True,
                                    takeoff_check=TAKEOFF_CHECK)
     return dataclasses.replace(landing, replan_flight=True, recovery_objectives=True,
-                               recovery=recovery)
+                               recovery=recovery, stance_watch=True)

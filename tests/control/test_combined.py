@@ -164,7 +164,8 @@ def test_the_profile_is_the_landing_with_the_recovery():
     recovery = dataclasses.replace(landing.recovery, takeoff_errors=True,
                                    takeoff_check=TAKEOFF_CHECK)
     assert settings == dataclasses.replace(landing, replan_flight=True,
-                                           recovery_objectives=True, recovery=recovery)
+                                           recovery_objectives=True, recovery=recovery,
+                                           stance_watch=True)
 
 
 def test_the_watchs_samples_are_not_fitted_in_closed_loop(robot, monkeypatch):
