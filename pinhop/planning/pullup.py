@@ -118,10 +118,7 @@ def _solutions(
     """Solutions (K12, K23, zeta12*, zeta23*, X2, branch) as plain tuples (hot path)."""
     A1, A2 = a, b
     if abs(B1) < 1e-12 * (abs(B2) + abs(a) + 1.0):
-        raise InfeasibleHopError(
-            "foot pull-up: the lower leg's absolute rate at t* is zero (B1 = 0), "
-            "eq. (27) cannot fix the knee correction"
-        )
+        raise b1_zero_error()
     A1B2 = A1 * A1 * B2 * B2
     B1s = B1 * B1
     qa = A1B2 - A2 * A2 * B1s
@@ -229,21 +226,40 @@ def pullup_gains(
     """
     candidates = _solutions(a, b, C1, B1, B2, zeta3, theta12, theta23)
     if not candidates:
-        raise InfeasibleHopError(
-            "foot pull-up: eqs. (26)-(27) have no real solution (the quadratic in "
-            f"X2 = sin(alpha2) has no root in [-1, 1]; C1 = {C1:.4g} m against levers "
-            f"a = {a:.4g} m, b = {b:.4g} m): the clearance target cannot be reached at t*"
-        )
+        raise no_root_error(a, b, C1)
     best = None
     size = math.inf
     for cand in candidates:
         if 0.0 < knee_sign * cand[2] < pi and abs(cand[0]) + abs(cand[1]) < size:
             best, size = cand, abs(cand[0]) + abs(cand[1])
     if best is None:
-        found = ", ".join(f"{math.degrees(c[2]):.1f}" for c in candidates)
-        raise InfeasibleHopError(
-            "foot pull-up: every real solution of eqs. (26)-(27) bends the knee the other "
-            f"way at t* (corrected knee angles {found} deg, the take-off and touch-down knees "
-            f"are {'positive' if knee_sign > 0 else 'negative'}); lower the clearance target"
-        )
+        raise knee_flip_error([c[2] for c in candidates], knee_sign)
     return best[0], best[1]
+
+
+# The errors of pullup_gains, shared with the compiled planner (planning/flight/compiled.py).
+def b1_zero_error() -> InfeasibleHopError:
+    """B1 = 0: eq. (27) does not fix the knee correction."""
+    return InfeasibleHopError(
+        "foot pull-up: the lower leg's absolute rate at t* is zero (B1 = 0), "
+        "eq. (27) cannot fix the knee correction"
+    )
+
+
+def no_root_error(a: float, b: float, C1: float) -> InfeasibleHopError:
+    """Eqs. (26)-(27) have no real solution."""
+    return InfeasibleHopError(
+        "foot pull-up: eqs. (26)-(27) have no real solution (the quadratic in "
+        f"X2 = sin(alpha2) has no root in [-1, 1]; C1 = {C1:.4g} m against levers "
+        f"a = {a:.4g} m, b = {b:.4g} m): the clearance target cannot be reached at t*"
+    )
+
+
+def knee_flip_error(zeta12: list[float], knee_sign: float) -> InfeasibleHopError:
+    """Every real solution bends the knee the other way (``zeta12``: their corrected knees)."""
+    found = ", ".join(f"{math.degrees(z):.1f}" for z in zeta12)
+    return InfeasibleHopError(
+        "foot pull-up: every real solution of eqs. (26)-(27) bends the knee the other "
+        f"way at t* (corrected knee angles {found} deg, the take-off and touch-down knees "
+        f"are {'positive' if knee_sign > 0 else 'negative'}); lower the clearance target"
+    )

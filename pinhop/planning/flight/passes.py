@@ -133,7 +133,6 @@ def steer_quintics(
     return mu, knee, hip
 
 
-
 def _star_quadrature(
     k: tuple[float, float, float, float, float, float],
     muT: float,
@@ -280,10 +279,7 @@ def iterate(
         result = evaluate_pass(flight, w, star)
         residual = result.residual
         if not math.isfinite(residual):
-            raise InfeasibleHopError(
-                f"pass {len(history) + 1}: the integrated body angle is not finite "
-                f"(theta3dot_td = {w!r} rad/s)"
-            )
+            raise not_finite_error(len(history) + 1, w)
         history.append(FlightPass(w, residual, result.mu))
         if abs(residual) < tol or len(history) >= limit:
             break
@@ -295,8 +291,22 @@ def iterate(
             w_next = w - residual / T  # the paper's update
         w_prev, r_prev, w = w, residual, w_next
     if secant and not abs(residual) < tol:
-        raise InfeasibleHopError(
-            f"the theta3dot_td iteration did not converge in {limit} passes "
-            f"(|theta3_real - theta3_td| = {abs(residual):.3g} rad > {tol:g} rad)"
-        )
+        raise not_converged_error(limit, abs(residual), tol)
     return result, history
+
+
+# The errors of iterate, shared with the compiled passes (planning/flight/compiled.py).
+def not_finite_error(pass_number: int, w: float) -> InfeasibleHopError:
+    """Pass ``pass_number`` (from 1) integrated a non-finite body angle."""
+    return InfeasibleHopError(
+        f"pass {pass_number}: the integrated body angle is not finite "
+        f"(theta3dot_td = {w!r} rad/s)"
+    )
+
+
+def not_converged_error(limit: int, residual: float, tol: float) -> InfeasibleHopError:
+    """The secant update did not reach ``tol`` in ``limit`` passes (``residual``: |last|)."""
+    return InfeasibleHopError(
+        f"the theta3dot_td iteration did not converge in {limit} passes "
+        f"(|theta3_real - theta3_td| = {residual:.3g} rad > {tol:g} rad)"
+    )

@@ -43,6 +43,7 @@ from pinhop.errors import ConfigurationError, InfeasibleHopError
 from pinhop.model import analytic
 from pinhop.model.coordinates import Shape
 from pinhop.model.robot import Robot, RobotParameters
+from pinhop.planning.flight.compiled import load_compiled_passes
 from pinhop.planning.flight.flight_plan import FlightPlan
 from pinhop.planning.flight.grids import (
     CHECK_POINTS,
@@ -61,6 +62,7 @@ from pinhop.planning.flight.inputs import (
     KickFactors,
 )
 from pinhop.planning.flight.joint_limits import JointLimits
+from pinhop.planning.flight.outputs import FlightPass
 from pinhop.planning.flight.passes import (
     FlightEnd,
     FlightProblem,
@@ -104,16 +106,17 @@ class _Extremes(NamedTuple):
     foot_min: float
 
 
-def _check_plan(
+def check_numbers(
     flight: FlightProblem,
     result: PassResult,
     levers: np.ndarray,
     cog_takeoff: tuple[float, float, float],
-    ground: float,
-    settings: FlightSettings,
-    limits: JointLimits | None,
-) -> _Extremes:
-    """The final plan on the check grid: foot height, knee sign, joint limits."""
+) -> tuple[float, ...]:
+    """The final plan on the check grid: the foot's lowest and highest points, the joints' spans.
+
+    Returns (foot-minimum time, its height, foot-apex time, its height, min and max of
+    zeta12, min and max of zeta23) [s, m, rad]; ``ph_flight_check`` computes the same.
+    """
     T = flight.T
     m = CHECK_POINTS
     yg_o, yd_o, g = cog_takeoff
@@ -128,17 +131,32 @@ def _check_plan(
     lows = grid.argmin(1).tolist()
     highs = grid.argmax(1).tolist()
     y_foot = grid[0].tolist()
-    foot_min_time, foot_min = refine_extremum(T, y_foot, lows[0])
-    foot_apex_time, foot_apex = refine_extremum(T, y_foot, highs[0])
+    return (
+        *refine_extremum(T, y_foot, lows[0]), *refine_extremum(T, y_foot, highs[0]),
+        grid.item(1, lows[1]), grid.item(1, highs[1]), grid.item(2, lows[2]),
+        grid.item(2, highs[2]),
+    )
+
+
+def _judge_plan(
+    numbers: tuple[float, ...],
+    knee_sign: float,
+    ground: float,
+    settings: FlightSettings,
+    limits: JointLimits | None,
+) -> _Extremes:
+    """Refuse a plan whose foot dips below the ground, knee straightens or joints leave limits.
+
+    ``numbers``: :func:`check_numbers`.
+    """
+    foot_min_time, foot_min, foot_apex_time, foot_apex, z12min, z12max, z23min, z23max = numbers
     if foot_min < ground - settings.ground_tolerance:
         raise InfeasibleHopError(
             f"the planned foot goes {ground - foot_min:.4g} m below the ground "
             f"(foot height {foot_min:.4f} m at t = {foot_min_time:.4f} s, ground at "
             f"{ground:.4f} m, tolerance {settings.ground_tolerance:g} m)"
         )
-    z12min, z23min = grid.item(1, lows[1]), grid.item(2, lows[2])
-    z12max, z23max = grid.item(1, highs[1]), grid.item(2, highs[2])
-    if (z12min if flight.pullup[4] > 0.0 else -z12max) <= 0.0:
+    if (z12min if knee_sign > 0.0 else -z12max) <= 0.0:
         raise InfeasibleHopError(
             "the corrected knee trajectory passes through the straight leg during flight "
             f"(zeta12 spans [{math.degrees(z12min):.2f}, {math.degrees(z12max):.2f}] deg)"
@@ -228,9 +246,14 @@ class FlightPlanner:
     Args:
         robot_or_params: A loaded :class:`Robot` (joint limits are then checked against the
             URDF) or bare :class:`RobotParameters` (no joint-limit check).
+        compiled: Run the theta3dot_td iteration in the compiled kernel when the kernels
+            library is built (:mod:`~pinhop.planning.flight.compiled`; equal to the Python
+            passes to round-off); ``False``: always the Python passes (the reference).
     """
 
-    def __init__(self, robot_or_params: Robot | RobotParameters) -> None:
+    def __init__(
+        self, robot_or_params: Robot | RobotParameters, *, compiled: bool = True
+    ) -> None:
         if isinstance(robot_or_params, Robot):
             params = robot_or_params.params
             self.limits: JointLimits | None = JointLimits.from_robot(robot_or_params)
@@ -250,6 +273,20 @@ class FlightPlanner:
         #: The boundary systems by shape (they depend on the shape and the robot only): a
         #: hop sequence plans with a few shapes over and over.
         self._ends: dict[Shape, FlightEnd] = {}
+        #: The compiled passes and check, or None for the Python ones.
+        self._compiled = load_compiled_passes() if compiled else None
+        self.compiled = self._compiled is not None
+
+    def _plan_python(
+        self,
+        flight: FlightProblem,
+        settings: FlightSettings,
+        w: float,
+        cog_takeoff: tuple[float, float, float],
+    ) -> tuple[PassResult, list[FlightPass], tuple[float, ...]]:
+        """The Python passes and check (where the compiled ones defer to them)."""
+        result, history = iterate(flight, settings, w)
+        return result, history, check_numbers(flight, result, self._levers, cog_takeoff)
 
     def _end(self, shape: Shape, which: str) -> FlightEnd:
         """:func:`_end` of this robot, kept per shape (a bounded cache)."""
@@ -304,11 +341,15 @@ class FlightPlanner:
             (nu, yd_o, yd_d),
             yg_o + yd_o * t_star - 0.5 * g * t_star * t_star - y_target,  # eq. (23): Y_G(t*)
         )
-        result, history = iterate(flight, settings, _first_rate(takeoff, touchdown, T,
-                                                                theta3dot_td_guess))
-        extremes = _check_plan(
-            flight, result, self._levers, (yg_o, yd_o, g), min(y0, yf_d), settings, self.limits
-        )
+        w = _first_rate(takeoff, touchdown, T, theta3dot_td_guess)
+        if self._compiled is None:
+            result, history = iterate(flight, settings, w)
+            numbers = check_numbers(flight, result, self._levers, (yg_o, yd_o, g))
+        else:
+            result, history, numbers = self._compiled.plan(
+                flight, settings, w, (yg_o, yd_o, g), self._plan_python
+            )
+        extremes = _judge_plan(numbers, flight.pullup[4], min(y0, yf_d), settings, self.limits)
         return FlightPlan(
             objective=objective,
             takeoff_shape=takeoff,
