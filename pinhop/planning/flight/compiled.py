@@ -20,6 +20,7 @@ from __future__ import annotations
 import ctypes
 import struct
 import threading
+from functools import lru_cache
 from collections.abc import Callable
 from typing import Any
 
@@ -34,7 +35,6 @@ from pinhop.planning.flight.grids import (
 from pinhop.planning.flight.inputs import FlightSettings, Update, Zeta3Star
 from pinhop.planning.flight.outputs import FlightPass
 from pinhop.planning.flight.passes import (
-    FlightEnd,
     FlightProblem,
     PassResult,
     iterate,
@@ -60,12 +60,15 @@ _DETAIL = _RESULT + _MAX_NODES  # where the error's numbers start (8), then the 
 _CHECK = _DETAIL + 8
 _HISTORY = _CHECK + 8
 
+_CHECK_NUMBERS = struct.Struct("8d")
+
 Plan = tuple[PassResult, list[FlightPass], tuple[float, ...]]
 
 
-def end_numbers(end: FlightEnd) -> tuple[float, ...]:
-    """The 18 numbers of one boundary system the kernel reads (inverse, lc, ls, esin)."""
-    return (*end.inverse, *end.lc, *end.ls, *end.esin)
+@lru_cache(maxsize=None)
+def _doubles_struct(count: int) -> struct.Struct:
+    """The struct of ``count`` doubles (reads the kernel's output in one call)."""
+    return struct.Struct(f"{count}d")
 
 
 def _profile_numbers(profile: ClearanceProfile) -> list[float]:
@@ -155,8 +158,7 @@ class CompiledPasses:
         fo, fd = flight.forcing
         a, b, c = flight.pullup[:3]
         _PROBLEM.pack_into(
-            self._problem, 0, T, *end_numbers(flight.takeoff), *end_numbers(flight.touchdown),
-            *fo, *fd, *flight.shapes, *flight.takeoff_rates, *flight.touchdown_rates,
+            self._problem, 0, T, *flight.takeoff.numbers, *flight.touchdown.numbers, *fo, *fd, *flight.shapes, *flight.takeoff_rates, *flight.touchdown_rates,
             *flight.pullup, *flight.quadrature, w, settings.tolerance,
             flight.shapes[2], yg_o, yd_o * T, 0.5 * g * T * T, a, b, c, T,
         )
@@ -205,7 +207,7 @@ class CompiledPasses:
             if code == _FALLBACK:
                 return python(flight, settings, w, cog_takeoff)
             result, history = self._unpacked(code, flight, settings)
-            return result, history, tuple(self._out[_CHECK:_CHECK + 8])
+            return result, history, _CHECK_NUMBERS.unpack_from(self._out, 8 * _CHECK)
 
     def _unpacked(
         self, code: int, flight: FlightProblem, settings: FlightSettings
@@ -214,12 +216,12 @@ class CompiledPasses:
         out = self._out
         if code < 0:
             raise _error(code, out[_DETAIL:_DETAIL + 8], flight, settings)
-        v = out[:_RESULT + flight.profile.nodes]
+        v = _doubles_struct(_RESULT + flight.profile.nodes).unpack_from(out)
         result = PassResult(
-            v[0], v[1], v[2], v[3], (tuple(v[4:10]), tuple(v[10:16])), (v[16], v[17]),
-            v[_RESULT:], (v[18], v[19], v[20], v[21]),
+            v[0], v[1], v[2], v[3], (v[4:10], v[10:16]), (v[16], v[17]), list(v[_RESULT:]),
+            (v[18], v[19], v[20], v[21]),
         )
-        flat = out[_HISTORY:_HISTORY + 3 * code]
+        flat = _doubles_struct(3 * code).unpack_from(out, 8 * _HISTORY)
         return result, [FlightPass(*flat[i:i + 3]) for i in range(0, 3 * code, 3)]
 
 

@@ -44,6 +44,8 @@ class FlightEnd(NamedTuple):
     #: -a c sin(theta3 - theta1) / det, m1, m2, m3) of eqs. (7)-(9) solved for the leg rates
     #: given theta3dot_td (``det`` is the first entry; zero for a straight knee).
     leg_rates: tuple[float, float, float, float, float, float]
+    #: inverse, lc, ls and esin in one tuple: what the compiled passes read of this end.
+    numbers: tuple[float, ...]
 
 
 class FlightProblem(NamedTuple):

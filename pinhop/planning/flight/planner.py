@@ -231,12 +231,12 @@ def _end(
         )
     det = a * b * math.sin(p12)  # zero for a straight knee
     safe = det if det != 0.0 else math.inf  # (_flight refuses a near-zero det)
+    lc, ls = (a * c1, b * c2, c * c3), (a * s1, b * s2, c * s3)
+    esin = (k.e12 * math.sin(p12), k.e23 * math.sin(p23), k.e13 * math.sin(p12 + p23))
     return FlightEnd(
-        inverse,
-        (a * c1, b * c2, c * c3),
-        (a * s1, b * s2, c * s3),
-        (k.e12 * math.sin(p12), k.e23 * math.sin(p23), k.e13 * math.sin(p12 + p23)),
+        inverse, lc, ls, esin,
         (det, b * c * math.sin(p3 - t2) / safe, -a * c * math.sin(p3 - t1) / safe, m1, m2, m3),
+        (*inverse, *lc, *ls, *esin),
     )
 
 
