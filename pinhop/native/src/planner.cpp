@@ -16,29 +16,13 @@
 // error on cos(inf), ZeroDivisionError), the call returns PH_PLAN_FALLBACK and the caller
 // runs the Python passes, so every such input gets exactly the Python path's behaviour.
 
-#include <cmath>
-#include <cstdint>
+#include "planner.h"
 
-#define PH_EXPORT extern "C" __attribute__((visibility("default")))
+#include <utility>
 
 namespace {
 
-// Error codes (pinhop/planning/flight/compiled.py mirrors them).
-constexpr int64_t PH_PLAN_NOT_FINITE = -1;    // detail: pass number, theta3dot_td
-constexpr int64_t PH_PLAN_B1_ZERO = -2;       // foot pull-up: B1 = 0
-constexpr int64_t PH_PLAN_NO_ROOT = -3;       // detail: C1
-constexpr int64_t PH_PLAN_KNEE_FLIPS = -4;    // detail: count, the candidates' zeta12*
-constexpr int64_t PH_PLAN_NOT_CONVERGED = -5; // detail: |residual|
-constexpr int64_t PH_PLAN_FALLBACK = -9;      // let the Python passes decide
-constexpr int64_t PH_PLAN_BAD_SIZE = -10;     // node counts out of range
-
-constexpr double kTwoPi = 2.0 * M_PI;
-constexpr double kUnitSlack = 1e-12;  // pinhop/planning/pullup.py _UNIT_SLACK
-constexpr int kMaxNodes = 64;
-constexpr int kResultSize = 22 + kMaxNodes;  // Out below, then the N node values
-constexpr int kDetailSize = 8;
-constexpr int kCheckSize = 8;  // ph_flight_check's numbers, after the detail
-constexpr int kMaxCheck = 256;  // check grid points
+using namespace pk_planner;
 
 // The per-plan problem (FlightProblem of passes.py), flattened; offsets into `problem`.
 struct End {
@@ -64,9 +48,6 @@ struct Problem {
   const double* w_star;        // N
 };
 
-// Problem layout: T, take-off end (18), touch-down end (18), forcing 4, shapes 6, take-off
-// rates 6, touch-down rates 6, pull-up 5, quadrature 6.
-constexpr int kProblemSize = 1 + 18 + 18 + 4 + 6 + 6 + 6 + 5 + 6;
 
 End end_at(const double* p) { return End{p, p + 9, p + 12, p + 15}; }
 
@@ -91,11 +72,6 @@ Problem unpack(const double* p, const double* prof, int n, int m) {
   return f;
 }
 
-struct Flags {
-  bool fallback = false;  // Python would raise an untyped error (domain, division by zero)
-  void angle(double x) { fallback |= std::isinf(x); }  // math.cos(inf) raises ValueError
-  void divisor(double x) { fallback |= x == 0.0; }
-};
 
 // boundary_accelerations of passes.py: eqs. (4)-(6) at one end.
 void boundary_accelerations(const End& e, const double* forcing, double u1, double u2,
@@ -161,19 +137,6 @@ void evaluate_rows(const Problem& f, const double* coefficients, double* row12, 
   }
 }
 
-// Eq. (16) at one state (analytic.theta3_rates): dtheta3/ds given mu_G T and s-rates.
-inline double theta3_rate(const double* k, double muT, double z12, double z23, double r12,
-                          double r23, Flags& flags) {
-  flags.angle(z12);
-  flags.angle(z23);
-  flags.angle(z12 + z23);
-  const double pp = k[1] * std::cos(z12);
-  const double rr = k[2] * std::cos(z12 + z23);
-  const double ss = pp + k[3] * std::cos(z23) + rr;
-  const double den = k[5] + ss + ss;
-  flags.divisor(den);
-  return (muT + (k[4] + ss + pp) * r23 + (k[0] + pp + rr) * r12) / den;
-}
 
 
 // One branch of eqs. (26)-(27): (K12, K23, zeta12*) (pullup.py _solutions).
@@ -303,12 +266,6 @@ double fsum(const double* x, const double* y, int count, Flags& flags) {
 }
 
 
-// One evaluated pass (PassResult of passes.py), as the out array holds it.
-enum Out : int {
-  kW = 0, kMu, kResidual, kTheta3Real, kKnee, kHip = kKnee + 6, kK12 = kHip + 6, kK23,
-  kStar,  // theta12*, theta23*, their s-rates
-  kIntegrand = kStar + 4,  // dtheta3/ds at the N nodes
-};
 
 // evaluate_pass of passes.py. ``star``: (zeta3*, zeta3dot*) or null for the uncorrected plan's.
 int64_t evaluate_pass(const Problem& f, double w, const double* star, double* out,
@@ -379,58 +336,11 @@ void corrected_star(const Problem& f, const double* out, double* star, Flags& fl
 }
 
 
-// The check grid of the final plan (planner.py _check_plan), per clearance fraction s*.
-struct CheckGrid {
-  int points;
-  const double* powers;       // points x 6: s^k
-  const double* f;            // points: the pull-up profile
-  const double* integration;  // points x N: dtheta3/ds at the nodes -> theta3(s) - theta3^to
-  const double* s;            // points
-};
-
-// refine_extremum of grids.py: (time, value) of the extremum near grid index i.
-void refine_extremum(const CheckGrid& g, double T, const double* y, int i, double* out,
-                     Flags& flags) {
-  const double* s = g.s;
-  if (i == 0 || i == g.points - 1) {
-    out[0] = s[i] * T;
-    out[1] = y[i];
-    return;
-  }
-  const double h1 = (s[i] - s[i - 1]) * T, h2 = (s[i + 1] - s[i]) * T;
-  flags.divisor(h1);
-  flags.divisor(h2);
-  const double d1 = (y[i] - y[i - 1]) / h1;
-  const double d2 = (y[i + 1] - y[i]) / h2;
-  const double curv = (d2 - d1) / (h1 + h2);
-  if (curv == 0.0) {
-    out[0] = s[i] * T;
-    out[1] = y[i];
-    return;
-  }
-  const double slope = d1 + curv * h1;
-  const double x = -slope / (2.0 * curv);
-  const double low = x < h2 ? x : h2;       // Python's min(h2, x)
-  const double tau = low > -h1 ? low : -h1;  // and max(-h1, that)
-  out[0] = s[i] * T + tau;
-  out[1] = y[i] + slope * tau + curv * tau * tau;
-}
-
-// numpy's argmin / argmax: the first NaN, else the first extremum.
-template <bool kMax>
-int arg_extremum(const double* y, int count) {
-  int best = 0;
-  for (int i = 0; i < count; ++i) {
-    if (std::isnan(y[i])) return i;
-    if (kMax ? y[i] > y[best] : y[i] < y[best]) best = i;
-  }
-  return best;
-}
-
 }  // namespace
 
+
 // A hook for the tests: eq. (16) at one state, as analytic.theta3_rates computes it.
-PH_EXPORT double ph_theta3_rate(const double* quadrature, double muT, double z12, double z23,
+PK_API double ph_theta3_rate(const double* quadrature, double muT, double z12, double z23,
                                 double r12, double r23) {
   Flags flags;
   return theta3_rate(quadrature, muT, z12, z23, r12, r23, flags);
@@ -445,7 +355,7 @@ PH_EXPORT double ph_theta3_rate(const double* quadrature, double muT, double z12
 // dtheta3/ds at the N nodes) in kResultSize numbers, then kDetailSize numbers for an error's
 // message, kCheckSize for ph_flight_plan's check, then (w, residual, mu) per pass (``sizes[2]``
 // at most). Returns the number of passes or a negative code.
-PH_EXPORT int64_t ph_flight_iterate(const double* problem, const double* profile,
+PK_API int64_t ph_flight_iterate(const double* problem, const double* profile,
                                     const int64_t* sizes, double* out) {
   const int64_t n = sizes[0], m = sizes[1], limit = sizes[2];
   if (n < 1 || n > kMaxNodes || m < 1 || m > kMaxNodes || limit < 1) return PH_PLAN_BAD_SIZE;
@@ -498,63 +408,4 @@ PH_EXPORT int64_t ph_flight_iterate(const double* problem, const double* profile
 }
 
 // The size of the problem array ph_flight_iterate reads (the wrapper checks its layout).
-PH_EXPORT int64_t ph_flight_problem_size() { return kProblemSize; }
-
-// The final plan on the check grid (planner.py _check_plan), from a pass's out array (see
-// ph_flight_iterate). grid: points, then s^0..s^5 (points x 6), f, the integration matrix
-// (points x N), s. cog: theta3^to, Y_G^to, T Ydot_G^to, g T^2 / 2, the levers a, b, c, T.
-// check: foot-minimum time and height, foot-apex time and height, min and max of zeta12,
-// of zeta23. Returns 0, or PH_PLAN_FALLBACK where Python would raise an untyped error.
-PH_EXPORT int64_t ph_flight_check(const double* pass, int64_t n, const double* grid,
-                                  const double* cog, double* check) {
-  const int points = static_cast<int>(grid[0]);
-  if (n < 1 || n > kMaxNodes || points < 3 || points > kMaxCheck) return PH_PLAN_BAD_SIZE;
-  const CheckGrid g{points, grid + 1, grid + 1 + 6 * points, grid + 1 + 7 * points,
-                    grid + 1 + (7 + n) * points};
-  const double* q12 = pass + kKnee;
-  const double* q23 = pass + kHip;
-  const double K12 = pass[kK12], K23 = pass[kK23];
-  const double* rate = pass + kIntegrand;
-  Flags flags;
-  double foot[kMaxCheck], z12[kMaxCheck], z23[kMaxCheck];
-  for (int i = 0; i < points; ++i) {
-    const double* pw = g.powers + 6 * i;
-    double a12 = 0.0, a23 = 0.0;
-    for (int k = 0; k < 6; ++k) {
-      a12 += pw[k] * q12[k];
-      a23 += pw[k] * q23[k];
-    }
-    z12[i] = a12 + K12 * g.f[i];
-    z23[i] = a23 + K23 * g.f[i];
-    double th3 = 0.0;
-    for (int j = 0; j < n; ++j) th3 += g.integration[n * i + j] * rate[j];
-    th3 += cog[0];
-    const double th2 = th3 - z23[i], th1 = th2 - z12[i];
-    const double si = g.s[i];
-    const double yg = cog[1] + si * cog[2] - si * si * cog[3];
-    flags.angle(th1);
-    flags.angle(th2);
-    flags.angle(th3);
-    foot[i] = yg - (cog[4] * std::sin(th1) + cog[5] * std::sin(th2) + cog[6] * std::sin(th3));
-  }
-  const double T = cog[7];
-  refine_extremum(g, T, foot, arg_extremum<false>(foot, points), check, flags);
-  refine_extremum(g, T, foot, arg_extremum<true>(foot, points), check + 2, flags);
-  check[4] = z12[arg_extremum<false>(z12, points)];
-  check[5] = z12[arg_extremum<true>(z12, points)];
-  check[6] = z23[arg_extremum<false>(z23, points)];
-  check[7] = z23[arg_extremum<true>(z23, points)];
-  return flags.fallback ? PH_PLAN_FALLBACK : 0;
-}
-
-// ph_flight_iterate, then on success ph_flight_check of its last pass (one call per plan):
-// ``problem`` holds check's ``cog`` after theta3dot_td and the tolerance, and the check's
-// numbers go after the detail in ``out``.
-PH_EXPORT int64_t ph_flight_plan(const double* problem, const double* profile,
-                                 const int64_t* sizes, const double* grid, double* out) {
-  const int64_t passes = ph_flight_iterate(problem, profile, sizes, out);
-  if (passes < 0) return passes;
-  double* check = out + kResultSize + kDetailSize;
-  const int64_t code = ph_flight_check(out, sizes[0], grid, problem + kProblemSize + 2, check);
-  return code < 0 ? code : passes;
-}
+PK_API int64_t ph_flight_problem_size() { return kProblemSize; }
