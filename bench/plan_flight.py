@@ -2,9 +2,11 @@
 
 Times one complete section 4.1 plan (median of many single calls, one process, one thread):
 the paper's update at n = 2, the paper's update run to |theta3_real - theta3_td| < 1e-6 rad,
-and the default secant update to the same tolerance. Then solves the same boundary-value
-problem the way one would without the paper's Chaplygin trick: scipy root-finding on
-theta3dot_td, each evaluation integrating the floating-base flight dynamics with Pinocchio
+and the default secant update to the same tolerance, with the compiled planner core when the
+kernels library is built (``PINHOP_KERNELS=0``: the Python passes), and the secant update on
+the Python passes (``FlightPlanner(compiled=False)``, the reference). Then solves the same
+boundary-value problem the way one would without the paper's Chaplygin trick: scipy
+root-finding on theta3dot_td, each evaluation integrating the floating-base flight dynamics with Pinocchio
 ABA, the joints forced along zeta12(t), zeta23(t) by computed torque. Prints the ratio.
 
 The last line is one JSON object (``us_per_plan_converged``, ``passes_converged``,
@@ -47,8 +49,10 @@ from pinhop.planning.flight import (  # noqa: E402
     PAPER_TAKEOFF,
     PAPER_TOUCHDOWN,
     FlightPlan,
+    FlightPlanner,
     FlightSettings,
     plan_flight,
+    planner_for,
 )
 
 
@@ -171,11 +175,15 @@ def main() -> None:
         "secant to 1e-6": FlightSettings(update="secant"),
     }
     results = {}
+    python_planner = FlightPlanner(robot, compiled=False)  # the reference passes, for a ratio
+    print(f"compiled planner core: {'yes' if planner_for(robot).compiled else 'no'}")
     print(f"{'variant':<16} {'us/plan':>9} {'passes':>7} {'|residual| [rad]':>17}")
-    for name, settings in variants.items():
-        def call(settings=settings):
-            return plan_flight(robot, PAPER_OBJECTIVE, PAPER_TAKEOFF, PAPER_TOUCHDOWN,
-                               settings=settings)
+    for name, settings in {**variants, "secant, Python": FlightSettings(update="secant")}.items():
+        planner = python_planner if name.endswith("Python") else planner_for(robot)
+
+        def call(settings=settings, planner=planner):
+            return planner.plan(PAPER_OBJECTIVE, PAPER_TAKEOFF, PAPER_TOUCHDOWN,
+                                settings=settings)
 
         plan = call()
         us = median_us(call, args.repeats)
@@ -200,6 +208,7 @@ def main() -> None:
         "us_per_plan_converged": round(converged_us, 2),
         "passes_converged": converged.passes,
         "residual_converged": abs(converged.residual),
+        "us_per_plan_converged_python_passes": round(results["secant, Python"][0], 2),
         "us_per_plan_paper": round(results["paper n=2"][0], 2),
         "passes_paper": results["paper n=2"][1].passes,
         "us_per_plan_paper_converged": round(results["paper to 1e-6"][0], 2),

@@ -30,6 +30,8 @@ small matrix product evaluating both quintics at all quadrature nodes. Eq. (17) 
 final plan is checked (foot height, knee, joint limits) on a 64-point grid clustered at the
 ends, with theta3 there from the Legendre interpolant of the integrand at the nodes (~1e-6
 rad). :meth:`FlightPlan.theta3` integrates eq. (16) afresh for each t (24 nodes, ~1e-13 rad).
+With the kernels library built, the passes and the check of a plan run in one compiled call
+(:mod:`~pinhop.planning.flight.compiled`, equal to these Python functions to round-off).
 """
 
 from __future__ import annotations
@@ -300,8 +302,9 @@ class FlightPlanner:
         settings: FlightSettings,
         w: float,
         cog_takeoff: tuple[float, float, float],
+        _fallback: object = None,
     ) -> tuple[PassResult, list[FlightPass], tuple[float, ...]]:
-        """The Python passes and check (where the compiled ones defer to them)."""
+        """The Python passes and check (the compiled ones' signature; they defer to this)."""
         result, history = iterate(flight, settings, w)
         return result, history, check_numbers(flight, result, self._levers, cog_takeoff)
 
@@ -359,13 +362,8 @@ class FlightPlanner:
             yg_o + yd_o * t_star - 0.5 * g * t_star * t_star - y_target,  # eq. (23): Y_G(t*)
         )
         w = _first_rate(takeoff, touchdown, T, theta3dot_td_guess)
-        if self._compiled is None:
-            result, history = iterate(flight, settings, w)
-            numbers = check_numbers(flight, result, self._levers, (yg_o, yd_o, g))
-        else:
-            result, history, numbers = self._compiled.plan(
-                flight, settings, w, (yg_o, yd_o, g), self._plan_python
-            )
+        run = self._plan_python if self._compiled is None else self._compiled.plan
+        result, history, numbers = run(flight, settings, w, (yg_o, yd_o, g), self._plan_python)
         extremes = _judge_plan(numbers, flight.pullup[4], min(y0, yf_d), settings, self.limits)
         return FlightPlan(
             objective=objective,
