@@ -6,8 +6,9 @@ and the default secant update to the same tolerance, with the compiled planner c
 kernels library is built (``PINHOP_KERNELS=0``: the Python passes), and the secant update on
 the Python passes (``FlightPlanner(compiled=False)``, the reference). Then solves the same
 boundary-value problem the way one would without the paper's Chaplygin trick: scipy
-root-finding on theta3dot_td, each evaluation integrating the floating-base flight dynamics with Pinocchio
-ABA, the joints forced along zeta12(t), zeta23(t) by computed torque. Prints the ratio.
+root-finding on theta3dot_td, each evaluation integrating the floating-base flight dynamics
+with Pinocchio ABA, the joints forced along zeta12(t), zeta23(t) by computed torque. Prints
+the ratio.
 
 The last line is one JSON object (``us_per_plan_converged``, ``passes_converged``,
 ``us_per_plan_paper``, ``ratio_vs_shooting``, ...).

@@ -20,8 +20,8 @@ from __future__ import annotations
 import ctypes
 import struct
 import threading
-from functools import lru_cache
 from collections.abc import Callable
+from functools import cache
 from typing import Any
 
 from pinhop.errors import InfeasibleHopError
@@ -65,7 +65,7 @@ _CHECK_NUMBERS = struct.Struct("8d")
 Plan = tuple[PassResult, list[FlightPass], tuple[float, ...]]
 
 
-@lru_cache(maxsize=None)
+@cache
 def _doubles_struct(count: int) -> struct.Struct:
     """The struct of ``count`` doubles (reads the kernel's output in one call)."""
     return struct.Struct(f"{count}d")
@@ -158,8 +158,9 @@ class CompiledPasses:
         fo, fd = flight.forcing
         a, b, c = flight.pullup[:3]
         _PROBLEM.pack_into(
-            self._problem, 0, T, *flight.takeoff.numbers, *flight.touchdown.numbers, *fo, *fd, *flight.shapes, *flight.takeoff_rates, *flight.touchdown_rates,
-            *flight.pullup, *flight.quadrature, w, settings.tolerance,
+            self._problem, 0, T, *flight.takeoff.numbers, *flight.touchdown.numbers, *fo, *fd,
+            *flight.shapes, *flight.takeoff_rates, *flight.touchdown_rates, *flight.pullup,
+            *flight.quadrature, w, settings.tolerance,
             flight.shapes[2], yg_o, yd_o * T, 0.5 * g * T * T, a, b, c, T,
         )
 
