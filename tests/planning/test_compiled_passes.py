@@ -220,6 +220,26 @@ def test_each_kernel_against_its_python_function(planners, robot: Robot) -> None
         assert all(map(_close, check_numbers(flight, got, levers, cog), numbers))
 
 
+def test_eq16_is_the_python_arithmetic_to_the_bit(robot: Robot) -> None:
+    """ph_theta3_rate against analytic.theta3_rates: same operations, same libm, same bits."""
+    require_kernels()
+    import pinhop.native
+    from pinhop.model import analytic
+    from pinhop.planning.flight.passes import quadrature_constants
+
+    lib = pinhop.native.kernels()
+    fn = lib.ph_theta3_rate
+    fn.restype = ctypes.c_double
+    fn.argtypes = (ctypes.c_void_p, *(ctypes.c_double,) * 5)
+    k = analytic.momentum_constants(robot.params)
+    quad = (ctypes.c_double * 6)(*quadrature_constants(k))
+    rng = np.random.default_rng(11)
+    states = rng.uniform((-3, -3, -20, -20, -2), (3, 3, 20, 20, 2), (2000, 5)).tolist()
+    for z12, z23, r12, r23, mu_t in states:
+        (ref,) = analytic.theta3_rates(k, mu_t, (z12,), (z23,), (r12,), (r23,))
+        assert fn(quad, mu_t, z12, z23, r12, r23) == ref
+
+
 def test_a_python_domain_error_runs_the_python_passes(planners) -> None:
     """Where Python raises math's ValueError (sin of inf) the kernel defers to Python."""
     _, compiled = planners

@@ -8,9 +8,10 @@
 //
 // Arithmetic: the same expressions in the same order as the Python (no FMA: the library is
 // built with -ffp-contract=off), glibc's sin/cos/asin/atan2 as Python's math module calls
-// them, IEEE remainder (exact), and math.fsum's exactly rounded sum. The one operation that
-// differs is the product of the quintics' coefficients with the evaluation matrix, which
-// numpy hands to BLAS (another summation order, FMA): plans agree with Python to round-off.
+// them, IEEE remainder (exact), and math.fsum's exactly rounded sum. What differs are the
+// small matrix products (the quintics at the quadrature nodes here, the check grid in
+// planner_check.cpp), which numpy hands to BLAS (another summation order, FMA) and these
+// kernels sum term by term: plans agree with Python to round-off, not to the bit.
 //
 // Where Python would raise something other than the planner's typed errors (math's domain
 // error on cos(inf), ZeroDivisionError), the call returns PH_PLAN_FALLBACK and the caller
@@ -341,7 +342,7 @@ void corrected_star(const Problem& f, const double* out, double* star, Flags& fl
 
 // A hook for the tests: eq. (16) at one state, as analytic.theta3_rates computes it.
 PK_API double ph_theta3_rate(const double* quadrature, double muT, double z12, double z23,
-                                double r12, double r23) {
+                             double r12, double r23) {
   Flags flags;
   return theta3_rate(quadrature, muT, z12, z23, r12, r23, flags);
 }
@@ -356,7 +357,7 @@ PK_API double ph_theta3_rate(const double* quadrature, double muT, double z12, d
 // message, kCheckSize for ph_flight_plan's check, then (w, residual, mu) per pass (``sizes[2]``
 // at most). Returns the number of passes or a negative code.
 PK_API int64_t ph_flight_iterate(const double* problem, const double* profile,
-                                    const int64_t* sizes, double* out) {
+                                 const int64_t* sizes, double* out) {
   const int64_t n = sizes[0], m = sizes[1], limit = sizes[2];
   if (n < 1 || n > kMaxNodes || m < 1 || m > kMaxNodes || limit < 1) return PH_PLAN_BAD_SIZE;
   double* detail = out + kResultSize;

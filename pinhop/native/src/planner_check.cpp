@@ -62,7 +62,7 @@ int arg_extremum(const double* y, int count) {
 // check: foot-minimum time and height, foot-apex time and height, min and max of zeta12,
 // of zeta23. Returns 0, or PH_PLAN_FALLBACK where Python would raise an untyped error.
 PK_API int64_t ph_flight_check(const double* pass, int64_t n, const double* grid,
-                                  const double* cog, double* check) {
+                               const double* cog, double* check) {
   const int points = static_cast<int>(grid[0]);
   if (n < 1 || n > kMaxNodes || points < 3 || points > kMaxCheck) return PH_PLAN_BAD_SIZE;
   const CheckGrid g{points, grid + 1, grid + 1 + 6 * points, grid + 1 + 7 * points,
@@ -107,7 +107,7 @@ PK_API int64_t ph_flight_check(const double* pass, int64_t n, const double* grid
 // ``problem`` holds check's ``cog`` after theta3dot_td and the tolerance, and the check's
 // numbers go after the detail in ``out``.
 PK_API int64_t ph_flight_plan(const double* problem, const double* profile,
-                                 const int64_t* sizes, const double* grid, double* out) {
+                              const int64_t* sizes, const double* grid, double* out) {
   const int64_t passes = ph_flight_iterate(problem, profile, sizes, out);
   if (passes < 0) return passes;
   double* check = out + kResultSize + kDetailSize;
