@@ -223,7 +223,7 @@ class CompiledPasses:
             (v[18], v[19], v[20], v[21]),
         )
         flat = _doubles_struct(3 * code).unpack_from(out, 8 * _HISTORY)
-        return result, [FlightPass(*flat[i:i + 3]) for i in range(0, 3 * code, 3)]
+        return result, list(map(FlightPass, flat[0::3], flat[1::3], flat[2::3]))
 
 
 def _error(
