@@ -188,8 +188,15 @@ class Robot:
         Raises:
             ModelError: ``model.gravity`` is zero or not finite.
         """
-        current = self.__dict__.get("_params", self.loaded_params)
-        gx, gy, gz = self.model.gravity.linear.tolist()
+        cache = self.__dict__
+        current = cache.get("_params", self.loaded_params)
+        gravity = cache.get("_gravity")
+        if gravity is None:
+            # the model's gravity (a reference that keeps the model alive) and a numpy view of
+            # its memory: reading the view skips Pinocchio's bindings (~4 us per access)
+            motion = self.model.gravity
+            gravity = cache["_gravity"] = (motion, motion.vector)
+        gx, gy, gz, _, _, _ = gravity[1].tolist()
         if gx == 0.0 and gz == 0.0 and -gy == current.gravity:
             return current
         magnitude = math.sqrt(gx * gx + gy * gy + gz * gz)

@@ -31,11 +31,9 @@ def planner_for(robot_or_params: Robot | RobotParameters) -> FlightPlanner:
     if isinstance(robot_or_params, Robot):
         # kept with the robot (derived data, like its parameters): it goes with the robot,
         # so no id() can be reused for another one
+        params = robot_or_params.params
         cache = robot_or_params.__dict__
         planner = cache.get("_flight_planner")
-        if planner is not None and planner.gravity_unchanged():
-            return planner  # (robot.params reads the gravity through Pinocchio: ~4 us)
-        params = robot_or_params.params
         if planner is None or planner.params is not params:
             planner = cache["_flight_planner"] = FlightPlanner(robot_or_params)
         return planner

@@ -256,15 +256,9 @@ class FlightPlanner:
     def __init__(
         self, robot_or_params: Robot | RobotParameters, *, compiled: bool = True
     ) -> None:
-        #: The robot model's gravity (a Pinocchio Motion, which keeps its model alive), its
-        #: numpy view and the values planned with: see :meth:`gravity_unchanged`.
-        self._gravity: tuple[object, np.ndarray, list[float]] | None = None
         if isinstance(robot_or_params, Robot):
             params = robot_or_params.params
             self.limits: JointLimits | None = JointLimits.from_robot(robot_or_params)
-            motion = robot_or_params.model.gravity
-            view = motion.vector
-            self._gravity = (motion, view, view.tolist())
         elif isinstance(robot_or_params, RobotParameters):
             params = robot_or_params
             self.limits = None
@@ -284,17 +278,6 @@ class FlightPlanner:
         #: The compiled passes and check, or None for the Python ones.
         self._compiled = load_compiled_passes() if compiled else None
         self.compiled = self._compiled is not None
-
-    def gravity_unchanged(self) -> bool:
-        """Whether the robot's model still has the gravity this planner was built with.
-
-        A view of the model's own gravity vector, read without going through Pinocchio's
-        bindings (``robot.params`` does, at every call); False for a planner of parameters.
-        """
-        if self._gravity is None:
-            return False
-        _, view, planned = self._gravity
-        return view.tolist() == planned
 
     def _plan_python(
         self,
