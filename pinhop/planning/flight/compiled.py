@@ -1,18 +1,20 @@
-"""The flight planner's passes through the compiled kernel ``ph_flight_iterate``.
+"""The flight planner's passes and final check through the compiled kernels.
 
 :func:`~pinhop.planning.flight.passes.iterate` (the theta3dot_td iteration of section 3.2.3)
-is the reference; ``pinhop/native/src/planner.cpp`` does the same arithmetic in scalar C in
-one call per plan, and :class:`CompiledPasses` packs a
-:class:`~pinhop.planning.flight.passes.FlightProblem` for it and unpacks its
-:class:`~pinhop.planning.flight.passes.PassResult` and history.
+and :func:`~pinhop.planning.flight.planner.check_numbers` (the final plan on its check grid)
+are the reference; ``pinhop/native/src/planner.cpp`` and ``planner_check.cpp`` do the same
+arithmetic in scalar C, both in one ``ph_flight_plan`` call per plan. :class:`CompiledPasses`
+packs a :class:`~pinhop.planning.flight.passes.FlightProblem` for it and unpacks the
+:class:`~pinhop.planning.flight.passes.PassResult`, the history and the check's numbers.
 
-The two agree to round-off, not to the bit: the quintics' values at the quadrature nodes are
-one small matrix product, which numpy hands to BLAS (its own summation order, with FMA) and
-the kernel sums term by term; every other operation is the Python's, in its order (tested in
+The two agree to round-off, not to the bit: the quintics' values at the quadrature nodes and
+the check grid are small matrix products, which numpy hands to BLAS (its own summation
+order, with FMA) and the kernels sum term by term; every other operation is the Python's,
+in its order (eq. (16) is equal to the bit; tested in
 ``tests/planning/test_compiled_passes.py``). Errors are the Python path's: the kernel
 reports the typed failures (a non-finite pass, the three pull-up failures, no convergence)
 with the numbers their messages need, and where Python would raise something else (math's
-domain error for cos(inf), a division by zero) the Python passes run instead.
+domain error for cos(inf), a division by zero) the Python passes and check run instead.
 """
 
 from __future__ import annotations
