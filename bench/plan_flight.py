@@ -19,7 +19,11 @@ interpreters, alternating, ``--rounds`` rounds, the CPU time per plan (``time.pr
 on a shared machine wall time is inflated by other processes) and the best of each side,
 and prints the ratio old / new (>= 1: this checkout is no slower).
 
-Usage: ``python bench/plan_flight.py [--repeats N] [--against DIR [--rounds R]]``
+``--closed-loop R`` also times the planner inside the section 4.1 closed loop (20 hops), the
+Python passes against the compiled core, alternating in one process, best of R.
+
+Usage: ``python bench/plan_flight.py [--repeats N] [--against DIR [--rounds R]]
+[--closed-loop R]``
 """
 
 from __future__ import annotations
@@ -31,6 +35,7 @@ for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
 
 import argparse  # noqa: E402
 import json  # noqa: E402
+import math  # noqa: E402
 import statistics  # noqa: E402
 import subprocess  # noqa: E402
 import sys  # noqa: E402
@@ -160,6 +165,46 @@ def side_by_side(old: Path, rounds: int, repeats: int = 5) -> dict:
             "ratio_old_over_new": ratio, "theta3dot_td_change": rates["new"] - rates["old"]}
 
 
+def closed_loop(robot, rounds: int) -> dict:
+    """CPU time of the flight planner inside the section 4.1 closed loop (20 hops).
+
+    The Python passes and the compiled core alternate in one process (each run's planner
+    calls timed with ``time.thread_time``; best of ``rounds`` each): the planner's share of
+    the controller as the closed loop sees it (cold caches, interleaved with the simulator).
+    """
+    from pinhop.experiments.paper import run_experiment, steady_state_config
+
+    planners = {"python": FlightPlanner(robot, compiled=False), "compiled": planner_for(robot)}
+    spent = [0.0, 0]
+    plan = FlightPlanner.plan
+
+    def timed(self, *args, **kwargs):
+        start = time.thread_time()
+        try:
+            return plan(self, *args, **kwargs)
+        finally:
+            spent[0] += time.thread_time() - start
+            spent[1] += 1
+
+    best = {name: (math.inf, 0) for name in planners}
+    FlightPlanner.plan = timed
+    try:
+        for _ in range(max(1, rounds)):
+            for name, planner in planners.items():
+                robot.__dict__["_flight_planner"] = planner  # what planner_for hands out
+                spent[:] = [0.0, 0]
+                run_experiment(steady_state_config(), robot=robot, progress=False)
+                best[name] = min(best[name], (spent[0], spent[1]))
+    finally:
+        FlightPlanner.plan = plan
+        robot.__dict__["_flight_planner"] = planners["compiled"]
+    (py_s, n), (c_s, _) = best["python"], best["compiled"]
+    print(f"closed loop (section 4.1, 20 hops, best of {rounds}): flight planner CPU "
+          f"{py_s * 1e3:.2f} ms (Python passes) vs {c_s * 1e3:.2f} ms (compiled) in {n} "
+          f"plans: ratio {py_s / c_s:.2f}")
+    return {"python_ms": py_s * 1e3, "compiled_ms": c_s * 1e3, "plans": n}
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--repeats", type=int, default=3000, help="timed calls per variant")
@@ -167,6 +212,8 @@ def main() -> None:
     parser.add_argument("--against", type=Path, default=None,
                         help="a checkout to time side by side with this one (see the doc)")
     parser.add_argument("--rounds", type=int, default=5, help="alternating rounds (--against)")
+    parser.add_argument("--closed-loop", type=int, default=0, metavar="R",
+                        help="also time the planner inside the 4.1 closed loop, R rounds")
     args = parser.parse_args()
 
     robot = load_robot()
@@ -204,8 +251,10 @@ def main() -> None:
     print(f"shooting / planner: {ratio:.0f}x; theta3dot_td: planner {converged.theta3dot_td:.9f}, "
           f"shooting {rate:.9f} rad/s")
     against = None if args.against is None else side_by_side(args.against, args.rounds)
+    loop = closed_loop(robot, args.closed_loop) if args.closed_loop else None
     print(json.dumps({
         "side_by_side": against,
+        "closed_loop_planner": loop,
         "us_per_plan_converged": round(converged_us, 2),
         "passes_converged": converged.passes,
         "residual_converged": abs(converged.residual),
