@@ -237,7 +237,8 @@ def pullup_gains(
     return best[0], best[1]
 
 
-# The errors of pullup_gains, shared with the compiled planner (planning/flight/compiled.py).
+# The errors of pullup_gains, shared with the compiled planner
+# (planning/flight/compiled_passes.py).
 def b1_zero_error() -> InfeasibleHopError:
     """B1 = 0: eq. (27) does not fix the knee correction."""
     return InfeasibleHopError(

@@ -34,7 +34,7 @@ from pinhop.planning.flight import (
     HopObjective,
     KickFactors,
 )
-from pinhop.planning.flight import compiled as compiled_module
+from pinhop.planning.flight import compiled_passes as compiled_module
 from pinhop.planning.flight.passes import iterate
 from pinhop.planning.flight.planner import check_numbers
 from tests.native_support import require_kernels

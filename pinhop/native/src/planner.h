@@ -9,7 +9,7 @@
 
 namespace pk_planner {
 
-// Error codes (pinhop/planning/flight/compiled.py mirrors them).
+// Error codes (pinhop/planning/flight/compiled_passes.py mirrors them).
 constexpr int64_t PH_PLAN_NOT_FINITE = -1;    // detail: pass number, theta3dot_td
 constexpr int64_t PH_PLAN_B1_ZERO = -2;       // foot pull-up: B1 = 0
 constexpr int64_t PH_PLAN_NO_ROOT = -3;       // detail: C1

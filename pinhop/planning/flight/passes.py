@@ -297,7 +297,7 @@ def iterate(
     return result, history
 
 
-# The errors of iterate, shared with the compiled passes (planning/flight/compiled.py).
+# The errors of iterate, shared with the compiled passes (flight/compiled_passes.py).
 def not_finite_error(pass_number: int, w: float) -> InfeasibleHopError:
     """Pass ``pass_number`` (from 1) integrated a non-finite body angle."""
     return InfeasibleHopError(

@@ -31,7 +31,8 @@ final plan is checked (foot height, knee, joint limits) on a 64-point grid clust
 ends, with theta3 there from the Legendre interpolant of the integrand at the nodes (~1e-6
 rad). :meth:`FlightPlan.theta3` integrates eq. (16) afresh for each t (24 nodes, ~1e-13 rad).
 With the kernels library built, the passes and the check of a plan run in one compiled call
-(:mod:`~pinhop.planning.flight.compiled`, equal to these Python functions to round-off).
+(:mod:`~pinhop.planning.flight.compiled_passes`, equal to these Python functions to
+round-off).
 """
 
 from __future__ import annotations
@@ -45,7 +46,7 @@ from pinhop.errors import ConfigurationError, InfeasibleHopError
 from pinhop.model import analytic
 from pinhop.model.coordinates import Shape
 from pinhop.model.robot import Robot, RobotParameters
-from pinhop.planning.flight.compiled import load_compiled_passes
+from pinhop.planning.flight.compiled_passes import load_compiled_passes
 from pinhop.planning.flight.flight_plan import FlightPlan
 from pinhop.planning.flight.grids import (
     CHECK_POINTS,
@@ -248,9 +249,10 @@ class FlightPlanner:
     Args:
         robot_or_params: A loaded :class:`Robot` (joint limits are then checked against the
             URDF) or bare :class:`RobotParameters` (no joint-limit check).
-        compiled: Run the theta3dot_td iteration in the compiled kernel when the kernels
-            library is built (:mod:`~pinhop.planning.flight.compiled`; equal to the Python
-            passes to round-off); ``False``: always the Python passes (the reference).
+        compiled: Run the theta3dot_td iteration and the check in the compiled kernels when
+            the kernels library is built (:mod:`~pinhop.planning.flight.compiled_passes`;
+            equal to the Python passes to round-off); ``False``: always the Python passes
+            (the reference). ``PINHOP_KERNELS=0`` is read when the planner is built.
     """
 
     def __init__(
