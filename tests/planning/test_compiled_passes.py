@@ -195,7 +195,7 @@ def _paper_problem(planner: FlightPlanner):
 
 
 def test_each_kernel_against_its_python_function(planners, robot: Robot) -> None:
-    """ph_flight_iterate against iterate, ph_flight_check against check_numbers."""
+    """pk_flight_iterate against iterate, pk_flight_check against check_numbers."""
     python, compiled = planners
     flight, w, cog = _paper_problem(compiled)
     passes = compiled._compiled
@@ -221,14 +221,14 @@ def test_each_kernel_against_its_python_function(planners, robot: Robot) -> None
 
 
 def test_eq16_is_the_python_arithmetic_to_the_bit(robot: Robot) -> None:
-    """ph_theta3_rate against analytic.theta3_rates: same operations, same libm, same bits."""
+    """pk_theta3_rate against analytic.theta3_rates: same operations, same libm, same bits."""
     require_kernels()
     import pinhop.native
     from pinhop.model import analytic
     from pinhop.planning.flight.passes import quadrature_constants
 
     lib = pinhop.native.kernels()
-    fn = lib.ph_theta3_rate
+    fn = lib.pk_theta3_rate
     fn.restype = ctypes.c_double
     fn.argtypes = (ctypes.c_void_p, *(ctypes.c_double,) * 5)
     k = analytic.momentum_constants(robot.params)
@@ -290,9 +290,9 @@ def test_the_kernel_checks_its_layout(robot) -> None:
 
     class Stale:
         def __init__(self, lib: ctypes.CDLL) -> None:
-            self.ph_flight_iterate = lib.ph_flight_iterate
-            self.ph_flight_plan = lib.ph_flight_plan
-            self.ph_flight_problem_size = ctypes.CFUNCTYPE(ctypes.c_int64)(lambda: 69)
+            self.pk_flight_iterate = lib.pk_flight_iterate
+            self.pk_flight_plan = lib.pk_flight_plan
+            self.pk_flight_problem_size = ctypes.CFUNCTYPE(ctypes.c_int64)(lambda: 69)
 
     import pinhop.native
 

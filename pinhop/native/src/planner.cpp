@@ -1,7 +1,7 @@
 // The flight planner's passes in scalar C (section 3.2.3): pinhop/planning/flight/passes.py
 // operation for operation, so that a compiled plan equals the Python one to round-off.
 //
-// One call, ph_flight_iterate, runs the whole theta3dot_td iteration of one plan: per pass the
+// One call, pk_flight_iterate, runs the whole theta3dot_td iteration of one plan: per pass the
 // boundary accelerations (eqs. 4-6), the two quintics, their values at the quadrature nodes,
 // theta3* along the uncorrected plan (eq. 16), the foot pull-up gains (eqs. 22-27), eq. (17)
 // along the corrected plan and the update of theta3dot_td (the paper's or the secant).
@@ -341,7 +341,7 @@ void corrected_star(const Problem& f, const double* out, double* star, Flags& fl
 
 
 // A hook for the tests: eq. (16) at one state, as analytic.theta3_rates computes it.
-PK_API double ph_theta3_rate(const double* quadrature, double muT, double z12, double z23,
+PK_API double pk_theta3_rate(const double* quadrature, double muT, double z12, double z23,
                              double r12, double r23) {
   Flags flags;
   return theta3_rate(quadrature, muT, z12, z23, r12, r23, flags);
@@ -354,9 +354,9 @@ PK_API double ph_theta3_rate(const double* quadrature, double muT, double z12, d
 // from the previous pass (0/1), the secant update (0/1). out: the last pass (w, mu,
 // residual, theta3_real, knee 6, hip 6, K12, K23, theta12*, theta23*, their s-rates,
 // dtheta3/ds at the N nodes) in kResultSize numbers, then kDetailSize numbers for an error's
-// message, kCheckSize for ph_flight_plan's check, then (w, residual, mu) per pass (``sizes[2]``
+// message, kCheckSize for pk_flight_plan's check, then (w, residual, mu) per pass (``sizes[2]``
 // at most). Returns the number of passes or a negative code.
-PK_API int64_t ph_flight_iterate(const double* problem, const double* profile,
+PK_API int64_t pk_flight_iterate(const double* problem, const double* profile,
                                  const int64_t* sizes, double* out) {
   const int64_t n = sizes[0], m = sizes[1], limit = sizes[2];
   if (n < 1 || n > kMaxNodes || m < 1 || m > kMaxNodes || limit < 1) return PH_PLAN_BAD_SIZE;
@@ -408,5 +408,5 @@ PK_API int64_t ph_flight_iterate(const double* problem, const double* profile,
   return passes;
 }
 
-// The size of the problem array ph_flight_iterate reads (the wrapper checks its layout).
-PK_API int64_t ph_flight_problem_size() { return kProblemSize; }
+// The size of the problem array pk_flight_iterate reads (the wrapper checks its layout).
+PK_API int64_t pk_flight_problem_size() { return kProblemSize; }

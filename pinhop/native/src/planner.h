@@ -23,7 +23,7 @@ constexpr double kUnitSlack = 1e-12;  // pinhop/planning/pullup.py _UNIT_SLACK
 constexpr int kMaxNodes = 64;
 constexpr int kResultSize = 22 + kMaxNodes;  // Out below, then the N node values
 constexpr int kDetailSize = 8;
-constexpr int kCheckSize = 8;  // ph_flight_check's numbers, after the detail
+constexpr int kCheckSize = 8;  // pk_flight_check's numbers, after the detail
 constexpr int kMaxCheck = 256;  // check grid points
 // Problem layout: T, take-off end (18), touch-down end (18), forcing 4, shapes 6, take-off
 // rates 6, touch-down rates 6, pull-up 5, quadrature 6.
@@ -59,6 +59,6 @@ inline double theta3_rate(const double* k, double muT, double z12, double z23, d
 
 }  // namespace pk_planner
 
-// ph_flight_iterate (planner.cpp), which ph_flight_plan (planner_check.cpp) calls.
-PK_API int64_t ph_flight_iterate(const double* problem, const double* profile,
+// pk_flight_iterate (planner.cpp), which pk_flight_plan (planner_check.cpp) calls.
+PK_API int64_t pk_flight_iterate(const double* problem, const double* profile,
                                  const int64_t* sizes, double* out);

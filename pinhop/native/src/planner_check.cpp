@@ -1,4 +1,4 @@
-// The final flight plan on its check grid (planner.py check_numbers), and ph_flight_plan:
+// The final flight plan on its check grid (planner.py check_numbers), and pk_flight_plan:
 // the passes and the check in one call. Same arithmetic rules as planner.cpp.
 #include "planner.h"
 
@@ -57,11 +57,11 @@ int arg_extremum(const double* y, int count) {
 }  // namespace
 
 // The final plan on the check grid (planner.py _check_plan), from a pass's out array (see
-// ph_flight_iterate). grid: points, then s^0..s^5 (points x 6), f, the integration matrix
+// pk_flight_iterate). grid: points, then s^0..s^5 (points x 6), f, the integration matrix
 // (points x N), s. cog: theta3^to, Y_G^to, T Ydot_G^to, g T^2 / 2, the levers a, b, c, T.
 // check: foot-minimum time and height, foot-apex time and height, min and max of zeta12,
 // of zeta23. Returns 0, or PH_PLAN_FALLBACK where Python would raise an untyped error.
-PK_API int64_t ph_flight_check(const double* pass, int64_t n, const double* grid,
+PK_API int64_t pk_flight_check(const double* pass, int64_t n, const double* grid,
                                const double* cog, double* check) {
   const int points = static_cast<int>(grid[0]);
   if (n < 1 || n > kMaxNodes || points < 3 || points > kMaxCheck) return PH_PLAN_BAD_SIZE;
@@ -103,14 +103,14 @@ PK_API int64_t ph_flight_check(const double* pass, int64_t n, const double* grid
   return flags.fallback ? PH_PLAN_FALLBACK : 0;
 }
 
-// ph_flight_iterate, then on success ph_flight_check of its last pass (one call per plan):
+// pk_flight_iterate, then on success pk_flight_check of its last pass (one call per plan):
 // ``problem`` holds check's ``cog`` after theta3dot_td and the tolerance, and the check's
 // numbers go after the detail in ``out``.
-PK_API int64_t ph_flight_plan(const double* problem, const double* profile,
+PK_API int64_t pk_flight_plan(const double* problem, const double* profile,
                               const int64_t* sizes, const double* grid, double* out) {
-  const int64_t passes = ph_flight_iterate(problem, profile, sizes, out);
+  const int64_t passes = pk_flight_iterate(problem, profile, sizes, out);
   if (passes < 0) return passes;
   double* check = out + kResultSize + kDetailSize;
-  const int64_t code = ph_flight_check(out, sizes[0], grid, problem + kProblemSize + 2, check);
+  const int64_t code = pk_flight_check(out, sizes[0], grid, problem + kProblemSize + 2, check);
   return code < 0 ? code : passes;
 }

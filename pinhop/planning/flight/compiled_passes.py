@@ -3,7 +3,7 @@
 :func:`~pinhop.planning.flight.passes.iterate` (the theta3dot_td iteration of section 3.2.3)
 and :func:`~pinhop.planning.flight.planner.check_numbers` (the final plan on its check grid)
 are the reference; ``pinhop/native/src/planner.cpp`` and ``planner_check.cpp`` do the same
-arithmetic in scalar C, both in one ``ph_flight_plan`` call per plan. :class:`CompiledPasses`
+arithmetic in scalar C, both in one ``pk_flight_plan`` call per plan. :class:`CompiledPasses`
 packs a :class:`~pinhop.planning.flight.passes.FlightProblem` for it and unpacks the
 :class:`~pinhop.planning.flight.passes.PassResult`, the history and the check's numbers.
 
@@ -45,10 +45,10 @@ from pinhop.planning.flight.passes import (
 )
 from pinhop.planning.pullup import b1_zero_error, knee_flip_error, no_root_error
 
-#: Codes ph_flight_iterate returns (planner.cpp).
+#: Codes pk_flight_iterate returns (planner.cpp).
 _NOT_FINITE, _B1_ZERO, _NO_ROOT, _KNEE_FLIPS, _NOT_CONVERGED, _FALLBACK = -1, -2, -3, -4, -5, -9
 #: The problem array: T, both ends (18 each), forcing 4, shapes 6, take-off and touch-down
-#: rates (6 each), pull-up 5, quadrature constants 6 (70, ``ph_flight_problem_size``); then
+#: rates (6 each), pull-up 5, quadrature constants 6 (70, ``pk_flight_problem_size``); then
 #: theta3dot_td of pass 1, the tolerance, and the check's theta3^to, Y_G^to, T Ydot_G^to,
 #: g T^2 / 2, levers a, b, c and T.
 _PROBLEM = struct.Struct("80d")
@@ -103,17 +103,17 @@ class CompiledPasses:
     """
 
     def __init__(self, library: Any) -> None:
-        for name in ("ph_flight_iterate", "ph_flight_plan"):
+        for name in ("pk_flight_iterate", "pk_flight_plan"):
             fn = getattr(library, name)
             fn.restype = ctypes.c_int64
-            fn.argtypes = (ctypes.c_void_p,) * (4 if name == "ph_flight_iterate" else 5)
-        size = library.ph_flight_problem_size
+            fn.argtypes = (ctypes.c_void_p,) * (4 if name == "pk_flight_iterate" else 5)
+        size = library.pk_flight_problem_size
         size.restype = ctypes.c_int64
         size.argtypes = ()
         if size() != _PROBLEM_CORE or CHECK_POINTS > _MAX_CHECK:
             raise ImportError("the kernels library's flight problem layout is not this one")
-        self._iterate_fn = library.ph_flight_iterate
-        self._plan_fn = library.ph_flight_plan
+        self._iterate_fn = library.pk_flight_iterate
+        self._plan_fn = library.pk_flight_plan
         self._problem = ctypes.create_string_buffer(_PROBLEM.size)
         self._sizes = (ctypes.c_int64 * 5)()
         self._out = (ctypes.c_double * (_HISTORY + 3 * HISTORY_CAPACITY))()
@@ -169,7 +169,7 @@ class CompiledPasses:
     def iterate(
         self, flight: FlightProblem, settings: FlightSettings, w: float
     ) -> tuple[PassResult, list[FlightPass]]:
-        """As :func:`~pinhop.planning.flight.passes.iterate`, through ``ph_flight_iterate``."""
+        """As :func:`~pinhop.planning.flight.passes.iterate`, through ``pk_flight_iterate``."""
         if not self._fits(flight, settings):
             return iterate(flight, settings, w)
         with self._lock:
@@ -188,7 +188,7 @@ class CompiledPasses:
         cog_takeoff: tuple[float, float, float],
         python: Callable[[FlightProblem, FlightSettings, float, tuple[float, float, float]], Plan],
     ) -> Plan:
-        """The passes and ``check_numbers`` of the planner in one ``ph_flight_plan`` call.
+        """The passes and ``check_numbers`` of the planner in one ``pk_flight_plan`` call.
 
         Args:
             flight: The plan's problem.
@@ -252,6 +252,6 @@ def load_compiled_passes() -> CompiledPasses | None:
     except ImportError:
         return None
     library = kernels()
-    if library is None or not hasattr(library, "ph_flight_plan"):
+    if library is None or not hasattr(library, "pk_flight_plan"):
         return None
     return CompiledPasses(library)

@@ -118,7 +118,7 @@ def check_numbers(
     """The final plan on the check grid: the foot's lowest and highest points, the joints' spans.
 
     Returns (foot-minimum time, its height, foot-apex time, its height, min and max of
-    zeta12, min and max of zeta23) [s, m, rad]; ``ph_flight_check`` computes the same.
+    zeta12, min and max of zeta23) [s, m, rad]; ``pk_flight_check`` computes the same.
     """
     T = flight.T
     m = CHECK_POINTS
