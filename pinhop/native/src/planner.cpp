@@ -123,6 +123,9 @@ double steer_quintics(const Problem& f, double w, double* coefficients) {
 }
 
 // Both quintics at every column of the evaluation matrix (numpy's product in passes.py).
+// The sum as OpenBLAS's dgemm kernels form it on x86-64 with FMA (one fused multiply-add
+// per term, in order): then the rows equal numpy's to the bit (3,000 random products
+// checked); a BLAS that sums otherwise differs from them by round-off.
 void evaluate_rows(const Problem& f, const double* coefficients, double* row12, double* row23) {
   const int cols = 2 * f.n + 2 * (f.m + 1);
   const double* e = f.evaluation;
@@ -130,8 +133,8 @@ void evaluate_rows(const Problem& f, const double* coefficients, double* row12, 
     double s12 = coefficients[0] * e[j], s23 = coefficients[6] * e[j];
     for (int k = 1; k < 6; ++k) {
       const double ekj = e[k * cols + j];
-      s12 += coefficients[k] * ekj;
-      s23 += coefficients[6 + k] * ekj;
+      s12 = std::fma(coefficients[k], ekj, s12);
+      s23 = std::fma(coefficients[6 + k], ekj, s23);
     }
     row12[j] = s12;
     row23[j] = s23;
