@@ -1,20 +1,23 @@
 """The compiled flight planner (pinhop/native/src/planner*.cpp) against the Python passes.
 
-The kernel does the Python passes' arithmetic operation for operation except one: the
-quintics' values at the quadrature nodes and the check grid are small matrix products,
-which numpy hands to BLAS (its own summation order, with FMA) and the kernel sums term by
-term. So the two agree to round-off, not to the bit. Measured over 3,000 random plans the
-largest difference is 6e-12 relative (K12; the pull-up's quadratic amplifies the rows'
-round-off where its roots are close, and the secant's steps carry it on): the tests allow
-1e-10 (relative, or absolute below 1). Errors are the same type with the same message;
-where the iteration diverges (angles of thousands of degrees, residuals of radians) the
-round-off grows chaotically and only the type is compared.
+The kernels do the Python's arithmetic operation for operation. The one product numpy hands
+to BLAS in the passes (the quintics at the quadrature nodes) is summed as OpenBLAS's x86-64
+FMA kernels sum it, so where numpy's BLAS does that (this machine) every pass equals the
+Python's to the bit: :func:`test_the_passes_are_the_python_bits_where_blas_sums_in_order`.
+The check grid's products are summed term by term (numpy's matrix-vector kernels order
+theirs otherwise), so the foot's extremes agree to round-off. Elsewhere the tests allow
+round-off: 1e-10 relative (absolute below 1), against a largest difference of 6e-12 (K12)
+measured over 3,000 random plans with a term-by-term sum (the pull-up's quadratic amplifies
+the rows' round-off where its roots are close; the secant's steps carry it on). Errors are
+the same type; where an iteration diverges (angles of thousands of degrees, residuals of
+radians) round-off can grow chaotically and change a message, so a few may differ.
 """
 
 from __future__ import annotations
 
 import ctypes
 import math
+from fractions import Fraction
 
 import numpy as np
 import pytest
@@ -218,6 +221,43 @@ def test_each_kernel_against_its_python_function(planners, robot: Robot) -> None
         assert len(ref_history) == len(got_history)
         _, _, numbers = passes.plan(flight, settings, start, cog, python._plan_python)
         assert all(map(_close, check_numbers(flight, got, levers, cog), numbers))
+
+
+def _blas_sums_in_order() -> bool:
+    """Whether numpy's small matrix product is the in-order FMA chain the kernel forms."""
+    from pinhop.planning.flight.grids import HALF_PROFILE
+
+    rng = np.random.default_rng(5)
+    coefficients = rng.normal(size=(2, 6)).tolist()
+    evaluation = HALF_PROFILE.evaluation
+    rows = (np.array(coefficients) @ evaluation).tolist()
+
+    def fma(x: float, y: float, z: float) -> float:  # exact, then rounded once (as math.fma)
+        return float(Fraction(x) * Fraction(y) + Fraction(z))
+
+    for row, c in zip(rows, coefficients, strict=True):
+        for j, column in enumerate(evaluation.T.tolist()):
+            acc = c[0] * column[0]
+            for k in range(1, 6):
+                acc = fma(c[k], column[k], acc)
+            if acc != row[j]:
+                return False
+    return True
+
+
+def test_the_passes_are_the_python_bits_where_blas_sums_in_order(planners) -> None:
+    """Section 4.1's plans: every number of the passes equal (the check's to round-off)."""
+    if not _blas_sums_in_order():
+        pytest.skip("numpy's BLAS sums the small product in another order")
+    python, compiled = planners
+    for settings in SETTINGS.values():
+        a = python.plan(PAPER_OBJECTIVE, PAPER_TAKEOFF, PAPER_TOUCHDOWN, settings=settings)
+        b = compiled.plan(PAPER_OBJECTIVE, PAPER_TAKEOFF, PAPER_TOUCHDOWN, settings=settings)
+        for name in ("mu_G", "theta3dot_td", "K12", "K23", "theta3_touchdown_real", "residual"):
+            assert getattr(a, name) == getattr(b, name), name
+        assert a.history == b.history
+        assert a.theta12_polynomial.coefficients == b.theta12_polynomial.coefficients
+        assert a.theta23_polynomial.coefficients == b.theta23_polynomial.coefficients
 
 
 def test_eq16_is_the_python_arithmetic_to_the_bit(robot: Robot) -> None:

@@ -8,10 +8,10 @@
 //
 // Arithmetic: the same expressions in the same order as the Python (no FMA: the library is
 // built with -ffp-contract=off), glibc's sin/cos/asin/atan2 as Python's math module calls
-// them, IEEE remainder (exact), and math.fsum's exactly rounded sum. What differs are the
-// small matrix products (the quintics at the quadrature nodes here, the check grid in
-// planner_check.cpp), which numpy hands to BLAS (another summation order, FMA) and these
-// kernels sum term by term: plans agree with Python to round-off, not to the bit.
+// them, IEEE remainder (exact), and math.fsum's exactly rounded sum. The small matrix
+// products numpy hands to BLAS are summed as OpenBLAS's x86-64 FMA kernels sum them (the
+// quintics at the nodes, evaluate_rows: then every pass equals the Python's to the bit) or
+// term by term (the check grid in planner_check.cpp: its numbers agree to round-off).
 //
 // Where Python would raise something other than the planner's typed errors (math's domain
 // error on cos(inf), ZeroDivisionError), the call returns PH_PLAN_FALLBACK and the caller

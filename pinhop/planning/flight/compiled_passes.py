@@ -7,11 +7,14 @@ arithmetic in scalar C, both in one ``pk_flight_plan`` call per plan. :class:`Co
 packs a :class:`~pinhop.planning.flight.passes.FlightProblem` for it and unpacks the
 :class:`~pinhop.planning.flight.passes.PassResult`, the history and the check's numbers.
 
-The two agree to round-off, not to the bit: the quintics' values at the quadrature nodes and
-the check grid are small matrix products, which numpy hands to BLAS (its own summation
-order, with FMA) and the kernels sum term by term; every other operation is the Python's,
-in its order (eq. (16) is equal to the bit; tested in
-``tests/planning/test_compiled_passes.py``). Errors are the Python path's: the kernel
+Every operation is the Python's, in its order. The quintics' values at the quadrature nodes
+are a small matrix product that numpy hands to BLAS; the kernel sums it as OpenBLAS's x86-64
+kernels do (one fused multiply-add per term, in order), so on such a machine every pass, and
+so the plan's trajectories, equal the Python's to the bit (3,000 random requests: the same
+plans and the same errors word for word). The check grid's products (numpy's matrix-vector
+kernels) are summed term by term: the foot's extremes agree to round-off (~1e-15 m). A BLAS
+that sums otherwise leaves round-off differences, which the tests
+(``tests/planning/test_compiled_passes.py``) allow. Errors are the Python path's: the kernel
 reports the typed failures (a non-finite pass, the three pull-up failures, no convergence)
 with the numbers their messages need, and where Python would raise something else (math's
 domain error for cos(inf), a division by zero) the Python passes and check run instead.
