@@ -2,10 +2,13 @@
 
 Times one complete section 4.1 plan (median of many single calls, one process, one thread):
 the paper's update at n = 2, the paper's update run to |theta3_real - theta3_td| < 1e-6 rad,
-and the default secant update to the same tolerance. Then solves the same boundary-value
-problem the way one would without the paper's Chaplygin trick: scipy root-finding on
-theta3dot_td, each evaluation integrating the floating-base flight dynamics with Pinocchio
-ABA, the joints forced along zeta12(t), zeta23(t) by computed torque. Prints the ratio.
+and the default secant update to the same tolerance, with the compiled planner core when the
+kernels library is built (``PINHOP_KERNELS=0``: the Python passes), and the secant update on
+the Python passes (``FlightPlanner(compiled=False)``, the reference). Then solves the same
+boundary-value problem the way one would without the paper's Chaplygin trick: scipy
+root-finding on theta3dot_td, each evaluation integrating the floating-base flight dynamics
+with Pinocchio ABA, the joints forced along zeta12(t), zeta23(t) by computed torque. Prints
+the ratio.
 
 The last line is one JSON object (``us_per_plan_converged``, ``passes_converged``,
 ``us_per_plan_paper``, ``ratio_vs_shooting``, ...).
@@ -16,7 +19,11 @@ interpreters, alternating, ``--rounds`` rounds, the CPU time per plan (``time.pr
 on a shared machine wall time is inflated by other processes) and the best of each side,
 and prints the ratio old / new (>= 1: this checkout is no slower).
 
-Usage: ``python bench/plan_flight.py [--repeats N] [--against DIR [--rounds R]]``
+``--closed-loop R`` also times the planner inside the section 4.1 closed loop (20 hops), the
+Python passes against the compiled core, alternating in one process, best of R.
+
+Usage: ``python bench/plan_flight.py [--repeats N] [--against DIR [--rounds R]]
+[--closed-loop R]``
 """
 
 from __future__ import annotations
@@ -28,6 +35,7 @@ for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
 
 import argparse  # noqa: E402
 import json  # noqa: E402
+import math  # noqa: E402
 import statistics  # noqa: E402
 import subprocess  # noqa: E402
 import sys  # noqa: E402
@@ -47,8 +55,10 @@ from pinhop.planning.flight import (  # noqa: E402
     PAPER_TAKEOFF,
     PAPER_TOUCHDOWN,
     FlightPlan,
+    FlightPlanner,
     FlightSettings,
     plan_flight,
+    planner_for,
 )
 
 
@@ -155,6 +165,46 @@ def side_by_side(old: Path, rounds: int, repeats: int = 5) -> dict:
             "ratio_old_over_new": ratio, "theta3dot_td_change": rates["new"] - rates["old"]}
 
 
+def closed_loop(robot, rounds: int) -> dict:
+    """CPU time of the flight planner inside the section 4.1 closed loop (20 hops).
+
+    The Python passes and the compiled core alternate in one process (each run's planner
+    calls timed with ``time.thread_time``; best of ``rounds`` each): the planner's share of
+    the controller as the closed loop sees it (cold caches, interleaved with the simulator).
+    """
+    from pinhop.experiments.paper import run_experiment, steady_state_config
+
+    planners = {"python": FlightPlanner(robot, compiled=False), "compiled": planner_for(robot)}
+    spent = [0.0, 0]
+    plan = FlightPlanner.plan
+
+    def timed(self, *args, **kwargs):
+        start = time.thread_time()
+        try:
+            return plan(self, *args, **kwargs)
+        finally:
+            spent[0] += time.thread_time() - start
+            spent[1] += 1
+
+    best = {name: (math.inf, 0) for name in planners}
+    FlightPlanner.plan = timed
+    try:
+        for _ in range(max(1, rounds)):
+            for name, planner in planners.items():
+                robot.__dict__["_flight_planner"] = planner  # what planner_for hands out
+                spent[:] = [0.0, 0]
+                run_experiment(steady_state_config(), robot=robot, progress=False)
+                best[name] = min(best[name], (spent[0], spent[1]))
+    finally:
+        FlightPlanner.plan = plan
+        robot.__dict__["_flight_planner"] = planners["compiled"]
+    (py_s, n), (c_s, _) = best["python"], best["compiled"]
+    print(f"closed loop (section 4.1, 20 hops, best of {rounds}): flight planner CPU "
+          f"{py_s * 1e3:.2f} ms (Python passes) vs {c_s * 1e3:.2f} ms (compiled) in {n} "
+          f"plans: ratio {py_s / c_s:.2f}")
+    return {"python_ms": py_s * 1e3, "compiled_ms": c_s * 1e3, "plans": n}
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--repeats", type=int, default=3000, help="timed calls per variant")
@@ -162,6 +212,8 @@ def main() -> None:
     parser.add_argument("--against", type=Path, default=None,
                         help="a checkout to time side by side with this one (see the doc)")
     parser.add_argument("--rounds", type=int, default=5, help="alternating rounds (--against)")
+    parser.add_argument("--closed-loop", type=int, default=0, metavar="R",
+                        help="also time the planner inside the 4.1 closed loop, R rounds")
     args = parser.parse_args()
 
     robot = load_robot()
@@ -171,11 +223,15 @@ def main() -> None:
         "secant to 1e-6": FlightSettings(update="secant"),
     }
     results = {}
+    python_planner = FlightPlanner(robot, compiled=False)  # the reference passes, for a ratio
+    print(f"compiled planner core: {'yes' if planner_for(robot).compiled else 'no'}")
     print(f"{'variant':<16} {'us/plan':>9} {'passes':>7} {'|residual| [rad]':>17}")
-    for name, settings in variants.items():
-        def call(settings=settings):
-            return plan_flight(robot, PAPER_OBJECTIVE, PAPER_TAKEOFF, PAPER_TOUCHDOWN,
-                               settings=settings)
+    for name, settings in {**variants, "secant, Python": FlightSettings(update="secant")}.items():
+        planner = python_planner if name.endswith("Python") else planner_for(robot)
+
+        def call(settings=settings, planner=planner):
+            return planner.plan(PAPER_OBJECTIVE, PAPER_TAKEOFF, PAPER_TOUCHDOWN,
+                                settings=settings)
 
         plan = call()
         us = median_us(call, args.repeats)
@@ -195,11 +251,14 @@ def main() -> None:
     print(f"shooting / planner: {ratio:.0f}x; theta3dot_td: planner {converged.theta3dot_td:.9f}, "
           f"shooting {rate:.9f} rad/s")
     against = None if args.against is None else side_by_side(args.against, args.rounds)
+    loop = closed_loop(robot, args.closed_loop) if args.closed_loop else None
     print(json.dumps({
         "side_by_side": against,
+        "closed_loop_planner": loop,
         "us_per_plan_converged": round(converged_us, 2),
         "passes_converged": converged.passes,
         "residual_converged": abs(converged.residual),
+        "us_per_plan_converged_python_passes": round(results["secant, Python"][0], 2),
         "us_per_plan_paper": round(results["paper n=2"][0], 2),
         "passes_paper": results["paper n=2"][1].passes,
         "us_per_plan_paper_converged": round(results["paper to 1e-6"][0], 2),
