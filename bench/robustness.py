@@ -173,7 +173,7 @@ def plot_maps(maps: dict[str, list[list[bool]]], phases: list[tuple[str, float]]
     import numpy as np
 
     x = [f if p == "flight" else 1.0 + f for p, f in phases]
-    fig, axes = plt.subplots(1, len(maps), figsize=(5.5 * len(maps), 4.2), squeeze=False)
+    fig, axes = plt.subplots(1, len(maps), figsize=(5.5 * len(maps), 4.6), squeeze=False)
     for ax, (name, grid) in zip(axes[0], maps.items(), strict=True):
         values = np.array(grid, dtype=float)
         xs, ys = np.meshgrid(x, sizes)
@@ -181,10 +181,14 @@ def plot_maps(maps: dict[str, list[list[bool]]], phases: list[tuple[str, float]]
         ax.scatter(xs[ok], ys[ok], marker="s", s=90, c="tab:green", label="recovered")
         ax.scatter(xs[~ok], ys[~ok], marker="x", s=60, c="tab:red", label="not recovered")
         ax.axvline(1.0, color="0.5", lw=0.8)
+        # issue 13's acceptance range: +-6 N s in the flight, +-3 N s in the stance
+        ax.fill_between([0.0, 1.0], -6.5, 6.5, color="0.85", zorder=0, lw=0)
+        ax.fill_between([1.0, 2.0], -3.5, 3.5, color="0.85", zorder=0, lw=0,
+                        label="acceptance range")
         ax.set_xlabel("impulse phase: flight 0-1, stance 1-2 [-]")
         ax.set_ylabel("horizontal impulse on the body over 10 ms [N s]")
         ax.set_title(f"capture map, {name} ({ok.sum()}/{ok.size} recovered)")
-        ax.legend(loc="lower left", fontsize=8)
+        ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.16), ncol=3, fontsize=8)
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=110)
