@@ -335,6 +335,8 @@ class PushRecovery:
         hop's take-off are planned, and the first whose stance keeps ``stance_margin``
         (:func:`stance_margin`) is flown, else the one with the best margin. A ``takeoff``
         error (``RecoverySettings.takeoff_errors``) lands on the flight plan's own foothold.
+        Early in a flight (``FOLLOW_UP_TIME``), when footholds could not be planned to and
+        none kept its margin, nothing is flown yet: the watch tries again at its next check.
         """
         assert ctrl._refs is not None
         params = ctrl.robot.params
@@ -343,19 +345,28 @@ class PushRecovery:
         off = state.cog_velocity[0] - record.flight.objective.velocity
         step = math.copysign(self.settings.foothold_step, off)
         best: tuple[float, FlightRemainder, LandingRequest] | None = None
+        unreachable = False  # a foothold the remainder could not be planned to
         for i in range(1 if takeoff else self.settings.foothold_candidates + 1):
             request = self._request(ctrl, record, i * step, takeoff)
             try:
                 remainder = plan_remainder(params, state, start_acc, request, guess)
             except (InfeasibleHopError, np.linalg.LinAlgError):
+                unreachable = True
                 continue
             score = self._landing_margin(ctrl, record, remainder, request)
             if best is None or score > best[0]:
                 best = (score, remainder, request)
             if score >= self.settings.stance_margin:
                 break
-        if best is None:
-            return  # keep flying the plan: the touch-down will do what it can
+        if best is None or (unreachable and best[0] < self.settings.stance_margin
+                            and state.time < FOLLOW_UP_TIME):
+            # keep flying the plan: the touch-down will do what it can. In the first
+            # FOLLOW_UP_TIME of a flight the foot is still near the ground and the further
+            # footholds' remainders dip below it: a stance short of its margins is not taken
+            # while one of them may clear it at a later check (+3 N s at 92.5 % of the
+            # stance: up to 6 ms only the own foothold, margin -2.3; at 12 ms one 100 mm on,
+            # 0.37; flying the own one cost 4 hops to recover)
+            return
         remainder, request = best[1], best[2]
         times, step_t = _grid(remainder.touchdown_time, ctrl.settings.reference_step)
         table = remainder.table(params, times, step_t, ctrl.settings.gains.feedforward)
