@@ -131,10 +131,9 @@ def capture_map(settings: ControllerSettings, phases: list[tuple[str, float]],
             push = Push(impulse=(size, 0.0), phase=phase, hop=PUSH_HOP, fraction=fraction)
             result = run_scenario(Scenario.steady("map", PUSH_RUN, controller=settings,
                                                   pushes=(push,)), robot, progress=False)
-            recover = result.hops_to_recover()
-            row.append(bool(result.completed and recover is not None and recover <= 3))
+            row.append(result.recovered())
             if hops is not None:
-                hops[-1].append(recover if row[-1] else None)
+                hops[-1].append(result.hops_to_recover() if row[-1] else None)
         grid.append(row)
     return grid
 

@@ -19,6 +19,8 @@ from pinhop.sim.sensors import SensorModel
 
 #: A step within this of the objective counts as recovered [m] (issue 13's 5 mm).
 RECOVERY_TOLERANCE = 5e-3
+#: Issue 13's acceptance: back within ``RECOVERY_TOLERANCE`` within this many hops.
+RECOVERY_HOPS = 3
 #: The mean step error is taken over at most this many last hops.
 MEAN_WINDOW = 100
 
@@ -228,6 +230,18 @@ class ScenarioResult:
                 return None
             worst = max(worst, n)
         return worst
+
+    def recovered(self, within: int = RECOVERY_HOPS) -> bool:
+        """True when the run completed and every disturbance took at most ``within`` hops."""
+        recover = self.hops_to_recover()
+        return recover is not None and recover <= within
+
+    def summary(self) -> str:
+        """One line for a failed check: completed, hops to recover, step errors, failure."""
+        failure = self.experiment.simulation.failure
+        return (f"completed={self.completed} recover={self.hops_to_recover()} "
+                f"errors mm={np.round(1e3 * self.step_errors, 1).tolist()} "
+                f"failure={None if failure is None else failure.reason}")
 
     def row(self) -> dict[str, Any]:
         """The bench's JSON row (mm)."""

@@ -189,7 +189,7 @@ def test_a_replanned_flight_is_not_filtered_in_closed_loop(robot, monkeypatch):
     assert on.completed and recover is not None and recover <= 2, on.step_errors
     monkeypatch.setattr(TouchdownFilter, "stop", lambda self: None)
     off = _run(robot, combined_settings(), 14, pushes=(push,))
-    assert not off.completed or off.hops_to_recover() is None or off.hops_to_recover() > 3
+    assert not off.recovered(), off.summary()
 
 
 def test_a_replanned_flight_goes_on_past_its_touchdown(robot, monkeypatch):
@@ -221,9 +221,7 @@ def test_the_profile_recovers_flight_pushes(robot, impulse, fraction):
     # the ends of the flight and the cells the recovery profile alone missed
     push = Push(impulse=(impulse, 0.0), phase="flight", hop=8, fraction=fraction)
     result = _run(robot, combined_settings(), 14, pushes=(push,))
-    recover = result.hops_to_recover()
-    assert result.completed and recover is not None and recover <= 3, (
-        np.round(1e3 * result.step_errors, 2).tolist())
+    assert result.recovered(), result.summary()
 
 
 def test_the_profile_takes_a_wrong_mass_and_noise(robot):

@@ -12,16 +12,12 @@ one put the next recovery stance at its limits: hops 11 and 12 landed 15.8 and 1
 
 from __future__ import annotations
 
-import numpy as np
 import pytest
 
 from pinhop.control.robust import combined_settings
 from pinhop.experiments.scenario import Scenario, run_scenario
 from pinhop.model.robot import load_robot
 from pinhop.sim.disturbance import Push
-
-#: The acceptance: back within 5 mm of the objective within this many hops.
-RECOVERY_HOPS = 3
 
 
 @pytest.fixture(scope="module")
@@ -33,10 +29,8 @@ def late_push():
 
 def test_late_stance_push_recovered(late_push):
     """The run completes and the steps are back within 5 mm within 3 hops."""
-    recover = late_push.hops_to_recover()
-    errors = np.round(1e3 * late_push.step_errors, 1).tolist()
-    assert late_push.completed, errors
-    assert recover is not None and recover <= RECOVERY_HOPS, (recover, errors)
+    assert late_push.completed, late_push.summary()
+    assert late_push.recovered(), late_push.summary()
 
 
 def test_late_stance_push_steps_further(late_push):

@@ -22,8 +22,6 @@ from pinhop.model.robot import load_robot
 from pinhop.sim.disturbance import Push
 
 HOPS = 14
-#: The acceptance: back within 5 mm within this many hops.
-RECOVERY_HOPS = 3
 
 ON = dataclasses.replace(ControllerSettings(), replan_flight=True, recovery_objectives=True)
 
@@ -40,30 +38,20 @@ def _run(robot, phase: str, impulse: float, fraction: float,
     return run_scenario(scenario, robot, progress=False)
 
 
-def _recovered(result: ScenarioResult) -> bool:
-    recover = result.hops_to_recover()
-    return bool(result.completed and recover is not None and recover <= RECOVERY_HOPS)
-
-
-def _describe(result: ScenarioResult) -> str:
-    failure = result.experiment.simulation.failure
-    return (f"completed={result.completed} recover={result.hops_to_recover()} "
-            f"errors mm={np.round(1e3 * result.step_errors, 1).tolist()} "
-            f"failure={None if failure is None else failure.reason}")
 
 
 @pytest.mark.parametrize("impulse", [6.0, -6.0])
 @pytest.mark.parametrize("fraction", [0.1, 0.5, 0.9])
 def test_flight_push_recovered(robot, impulse, fraction):
     result = _run(robot, "flight", impulse, fraction, ON)
-    assert _recovered(result), _describe(result)
+    assert result.recovered(), result.summary()
 
 
 @pytest.mark.parametrize("impulse", [3.0, -3.0])
 @pytest.mark.parametrize("fraction", [0.1, 0.9])
 def test_stance_push_recovered(robot, impulse, fraction):
     result = _run(robot, "stance", impulse, fraction, ON)
-    assert _recovered(result), _describe(result)
+    assert result.recovered(), result.summary()
 
 
 @pytest.mark.parametrize("impulse", [6.0, -6.0])
@@ -74,24 +62,24 @@ def test_flight_push_fails_without_replanning(robot, impulse):
     the steps stay tens of millimetres off.
     """
     baseline = _run(robot, "flight", impulse, 0.5, ControllerSettings())
-    assert not baseline.completed, _describe(baseline)
+    assert not baseline.completed, baseline.summary()
     off = _run(robot, "flight", impulse, 0.5, dataclasses.replace(ON, replan_flight=False))
-    assert not _recovered(off), _describe(off)
+    assert not off.recovered(), off.summary()
 
 
 def test_replan_flight_alone_recovers_a_flight_push(robot):
     alone = dataclasses.replace(ControllerSettings(), replan_flight=True)
     result = _run(robot, "flight", 6.0, 0.5, alone)
-    assert _recovered(result), _describe(result)
+    assert result.recovered(), result.summary()
 
 
 def test_recovery_objectives_alone_speed_up_a_stance_push(robot):
     """An early stance push: 5 hops to recover by default, at most 3 with the objectives."""
     baseline = _run(robot, "stance", 3.0, 0.1, ControllerSettings())
-    assert not _recovered(baseline), _describe(baseline)
+    assert not baseline.recovered(), baseline.summary()
     alone = dataclasses.replace(ControllerSettings(), recovery_objectives=True)
     result = _run(robot, "stance", 3.0, 0.1, alone)
-    assert _recovered(result), _describe(result)
+    assert result.recovered(), result.summary()
 
 
 def test_pushed_hop_replanned_and_not_integrated(robot):
@@ -106,7 +94,7 @@ def test_pushed_hop_replanned_and_not_integrated(robot):
     with pytest.MonkeyPatch.context() as patch:
         patch.setattr(HoppingController, "__init__", capture)
         result = _run(robot, "flight", 6.0, 0.5, ON, hops=11)
-    assert result.completed, _describe(result)
+    assert result.completed, result.summary()
     recovery = captured[-1]._recovery
     assert recovery is not None
     assert set(recovery.replans) == {8}, recovery.replans

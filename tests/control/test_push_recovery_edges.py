@@ -24,7 +24,6 @@ from pinhop.model.robot import load_robot
 from pinhop.sim.disturbance import Push
 
 HOPS = 14
-RECOVERY_HOPS = 3
 ON = dataclasses.replace(ControllerSettings(), replan_flight=True, recovery_objectives=True)
 
 
@@ -39,12 +38,6 @@ def _run(robot, phase: str, impulse: float, fraction: float) -> ScenarioResult:
     return run_scenario(scenario, robot, progress=False)
 
 
-def _describe(result: ScenarioResult) -> str:
-    failure = result.experiment.simulation.failure
-    return (f"completed={result.completed} recover={result.hops_to_recover()} "
-            f"errors mm={np.round(1e3 * result.step_errors, 1).tolist()} "
-            f"failure={None if failure is None else failure.reason}")
-
 
 @pytest.mark.parametrize(("phase", "impulse", "fraction"), [
     ("flight", 3.0, 0.05),   # just after the take-off: the foot is still near the ground
@@ -54,9 +47,7 @@ def _describe(result: ScenarioResult) -> str:
 ])
 def test_edge_push_recovered(robot, phase, impulse, fraction):
     result = _run(robot, phase, impulse, fraction)
-    recover = result.hops_to_recover()
-    assert result.completed and recover is not None and recover <= RECOVERY_HOPS, \
-        _describe(result)
+    assert result.recovered(), result.summary()
 
 
 def test_replanned_flights_clear_the_ground(robot):
@@ -93,7 +84,7 @@ def test_replanned_flights_clear_the_ground(robot):
         patch.setattr(PushRecovery, "_replan_flight", replan_flight)
         patch.setattr("pinhop.control.recovery.plan_remainder", record)
         result = _run(robot, "flight", 3.0, 0.05)
-    assert result.completed, _describe(result)
+    assert result.completed, result.summary()
     params = robot.params
     for plan in flown:
         end = plan.duration - replan.LATE_WINDOW

@@ -22,8 +22,6 @@ from pinhop.sim.disturbance import Push
 from pinhop.sim.ground import GroundParameters
 from pinhop.sim.sensors import SensorModel
 
-#: The acceptance: back within 5 mm within this many hops.
-RECOVERY_HOPS = 3
 RECOVERY = dataclasses.replace(robust_settings(), replan_flight=True, recovery_objectives=True)
 WATCH = dataclasses.replace(RECOVERY, stance_watch=True)
 #: Issue 13's sensors: noise on the joints and the foot, a 2 ms delay, 1 ms samples.
@@ -59,16 +57,6 @@ def _pushed(robot, settings: ControllerSettings, impulse: float, fraction: float
     return _run(robot, settings, hops, pushes=(push,))
 
 
-def _recovered(result: ScenarioResult) -> bool:
-    recover = result.hops_to_recover()
-    return bool(result.completed and recover is not None and recover <= RECOVERY_HOPS)
-
-
-def _describe(result: ScenarioResult) -> str:
-    failure = result.experiment.simulation.failure
-    return (f"completed={result.completed} recover={result.hops_to_recover()} "
-            f"errors mm={np.round(1e3 * result.step_errors, 1).tolist()} "
-            f"failure={None if failure is None else failure.reason}")
 
 
 @pytest.mark.parametrize(("name", "kwargs", "largest"), [
@@ -84,7 +72,7 @@ def test_watch_quiet_without_a_push(robot, name, kwargs, largest):
     times the mass, averaged over 4 samples); the tolerance is 1.5 N s.
     """
     result, controller = _run(robot, WATCH, 30, **kwargs)
-    assert result.completed, _describe(result)
+    assert result.completed, result.summary()
     watch = controller._stance_watch
     assert watch is not None
     assert watch.detections == {}, (name, watch.detections)
@@ -113,7 +101,7 @@ def test_watch_sees_the_pushed_stance_only(robot, impulse, fraction):
                                                    (-3.0, 0.55), (3.0, 0.75), (-3.0, 0.65)])
 def test_stance_push_recovered(robot, impulse, fraction):
     result, _ = _pushed(robot, WATCH, impulse, fraction)
-    assert _recovered(result), _describe(result)
+    assert result.recovered(), result.summary()
 
 
 def test_stance_push_missed_without_the_watch(robot):
@@ -123,9 +111,9 @@ def test_stance_push_missed_without_the_watch(robot):
     flight watch's tolerance off its plan, and the foothold loop learns the pushed step.
     """
     off, _ = _pushed(robot, RECOVERY, -3.0, 0.65)
-    assert not _recovered(off), _describe(off)
+    assert not off.recovered(), off.summary()
     on, _ = _pushed(robot, WATCH, -3.0, 0.65)
-    assert _recovered(on), _describe(on)
+    assert on.recovered(), on.summary()
 
 
 def test_unpushed_run_unchanged_with_the_watch(robot):
